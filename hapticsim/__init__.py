@@ -1,0 +1,22 @@
+"""hapticsim: a sampled-data virtual-wall simulator and haptic interface controller tuner.
+
+The loop is the paper's 1-DOF haptic device pressing on a spring-damper virtual wall, with
+sampling, hold, delay and parametric uncertainty (see SPEC.md). Typical use::
+
+    from hapticsim import Params, simulate, compute_metrics, stability
+    from hapticsim.paper import paper_gains
+    traj = simulate(Params(), paper_gains("zn"), engine="mujoco", duration=0.2)
+    print(compute_metrics(traj).row(0), stability(Params(), paper_gains("zn")).row(0))
+"""
+
+from .engines import ENGINES, simulate
+from .metrics import Metrics, compute_metrics
+from .params import Gains, ParameterError, Params
+from .stability import Stability, stability
+from .trajectory import Trajectory
+
+__all__ = [
+    "ENGINES", "Gains", "Metrics", "ParameterError", "Params", "Stability", "Trajectory",
+    "compute_metrics", "simulate", "stability",
+]
+__version__ = "0.1.0"

@@ -1,0 +1,99 @@
+"""Three engines behind one call: :func:`simulate`.
+
+- ``mujoco``: the MJCF slider integrated by MuJoCo, the coupling closed at every sample;
+- ``discrete``: the exact zero-order-hold discretisation of the same loop;
+- ``tf``: the paper's continuous transfer-function model with a rational delay approximation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..params import Gains, ParameterError, Params
+from ..trajectory import Bounds, Trajectory
+from . import discrete, mujoco, tf
+
+__all__ = ["ENGINES", "simulate", "split_gains"]
+
+ENGINES = ("mujoco", "discrete", "tf")
+
+
+def split_gains(gains) -> tuple[np.ndarray, np.ndarray]:
+    """(stiffness, damping) arrays from a Gains, a sequence of Gains, or a (B, 2) array of (k, c).
+
+    Raises
+    ------
+    ParameterError
+        If the gains have another shape (validity of the values is checked by the engines).
+    """
+    if isinstance(gains, Gains):
+        return np.array([gains.stiffness]), np.array([gains.damping])
+    if isinstance(gains, Sequence) and gains and all(isinstance(g, Gains) for g in gains):
+        return (np.array([g.stiffness for g in gains]), np.array([g.damping for g in gains]))
+    arr = np.asarray(gains, dtype=float)
+    if arr.ndim == 1 and arr.size == 2:
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
+        raise ParameterError(
+            f"gains must be a Gains, a sequence of Gains or a (B, 2) array of (k, c); "
+            f"got shape {arr.shape}"
+        )
+    return arr[:, 0].copy(), arr[:, 1].copy()
+
+
+def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "mujoco",
+             position_bound: float = 1e3, force_bound: float | None = None,
+             substeps: int = 1, delay_model: str = "taylor", pade_order: int = 3,
+             zoh_delay: bool = False, oversample: int = 10, progress=None) -> Trajectory:
+    """Simulate the user's step force against the virtual wall for one or many gain pairs.
+
+    Parameters
+    ----------
+    params : Params
+        Device, loop and input.
+    gains : Gains, sequence of Gains, or array_like of shape (B, 2)
+        The coupling gains (k in N/m, c in N s/m) of each run.
+    duration : float
+        Horizon, s, rounded up to whole sample periods.
+    engine : {"mujoco", "discrete", "tf"}
+        Which model integrates the loop.
+    position_bound, force_bound : float
+        Divergence bounds on |x| (m) and |F_f| (N); ``force_bound`` defaults to 1000 |F_h|.
+    substeps : int
+        MuJoCo steps per sample period (``mujoco`` only; 1 is exact, see the engine).
+    delay_model : {"taylor", "lag", "pade", "none"}
+        Delay approximation (``tf`` only).
+    pade_order : int
+        Order of the Pade approximation (``tf`` with ``delay_model="pade"``).
+    zoh_delay : bool
+        Add the hold's T/2 to the delay (``tf`` only).
+    oversample : int
+        Grid points per sample period (``tf`` only).
+    progress : callable, optional
+        ``progress(done, total)`` as the simulation advances.
+
+    Returns
+    -------
+    Trajectory
+        B runs on the engine's time grid.
+
+    Raises
+    ------
+    ParameterError
+        For invalid gains, duration or bounds.
+    """
+    if engine not in ENGINES:
+        raise ParameterError(f"engine must be one of {', '.join(ENGINES)}; got {engine!r}")
+    k, c = split_gains(gains)
+    bounds = Bounds.for_params(params, position=position_bound, force=force_bound)
+    if engine == "mujoco":
+        return mujoco.simulate(params, k, c, duration=duration, bounds=bounds,
+                               substeps=substeps, progress=progress)
+    if engine == "discrete":
+        return discrete.simulate(params, k, c, duration=duration, bounds=bounds,
+                                 progress=progress)
+    return tf.simulate(params, k, c, duration=duration, bounds=bounds, delay_model=delay_model,
+                       pade_order=pade_order, zoh_delay=zoh_delay, oversample=oversample,
+                       progress=progress)

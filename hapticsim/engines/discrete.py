@@ -1,0 +1,57 @@
+"""The exact discrete-time engine: the plant's zero-order-hold discretisation, batched.
+
+Between samples the force is constant, so the plant m_D x'' + b_D x' = F of eq. (1) (with the
+uncertainty of eq. 4) advances exactly by its ZOH discretisation, computed by
+``scipy.signal.cont2discrete``. The coupling law is the one of :mod:`hapticsim.coupling`, the same
+code the MuJoCo engine calls, and every array operation runs over the whole batch of gain pairs at
+once, so a population of 50 costs one numpy pass per sample.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import signal
+
+from ..coupling import Coupling
+from ..params import Params
+from ..trajectory import Bounds, Trajectory
+from .sampled import run_sampled
+
+__all__ = ["plant_matrices", "DiscretePlant", "simulate"]
+
+
+def plant_matrices(params: Params) -> tuple[np.ndarray, np.ndarray]:
+    """(Ad, Bd): the exact ZOH discretisation of m_D x'' + b_D x' = F, state (x, v), at period T."""
+    m, b = params.effective_mass, params.effective_damping
+    a = np.array([[0.0, 1.0], [0.0, -b / m]])
+    bvec = np.array([[0.0], [1.0 / m]])
+    ad, bd, *_ = signal.cont2discrete((a, bvec, np.eye(2), np.zeros((2, 1))), params.period,
+                                      method="zoh")
+    return ad, bd[:, 0]
+
+
+class DiscretePlant:
+    """B copies of the device, advanced one period at a time by (Ad, Bd)."""
+
+    def __init__(self, params: Params, batch_size: int):
+        self._ad, self._bd = plant_matrices(params)
+        self._z = np.zeros((batch_size, 2))
+        self._z[:, 0] = params.initial_position
+        self._hand_force = params.force
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._z[:, 0].copy(), self._z[:, 1].copy()
+
+    def advance(self, coupling_force: np.ndarray, active: np.ndarray) -> None:
+        net = self._hand_force - coupling_force
+        nxt = self._z @ self._ad.T + net[:, None] * self._bd
+        self._z = np.where(active[:, None], nxt, self._z)
+
+
+def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bounds,
+             progress=None) -> Trajectory:
+    """Simulate B gain pairs on the exact discrete model; see :func:`hapticsim.simulate`."""
+    coupling = Coupling(params, stiffness, damping)
+    plant = DiscretePlant(params, coupling.batch_size)
+    return run_sampled("discrete", params, coupling, plant, duration=duration, bounds=bounds,
+                       progress=progress)

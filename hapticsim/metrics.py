@@ -1,0 +1,140 @@
+"""Transparency metrics of a trajectory (SPEC.md "Metrics"; the paper's Table 2 and section 6).
+
+Over the horizon [0, t_end]:
+
+- IAE = int |e| dt, ISE = int e^2 dt, ITSE = int t e^2 dt, ITAE = int t |e| dt (Table 2 with the
+  absolute values it omits). On held signals (the sampled engines) they are exact sums over the
+  periods, e.g. ITAE = sum_k |e_k| T^2 (2k + 1) / 2; on the tf engine's grid they are trapezoidal
+  integrals.
+- Settling time t_s: the first time after which |e| stays within ``band`` (2 %) of |F_h| up to
+  t_end; infinite if it never does.
+- Peak overshoot M_p = 100 max(0, max F_f - F_h) / F_h, percent.
+- Steady-state error: e at the end of the horizon, N.
+
+A diverged run's signals are held at the divergence bounds (see :mod:`hapticsim.trajectory`), so
+its metrics are finite and large; ``diverged`` flags it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import trapezoid
+
+from .trajectory import Trajectory
+
+__all__ = ["Metrics", "compute_metrics", "METRIC_NAMES"]
+
+METRIC_NAMES = ("itae", "iae", "ise", "itse")
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Metrics of B runs, one array entry per run.
+
+    Attributes
+    ----------
+    itae : ndarray
+        N s^2.
+    iae : ndarray
+        N s.
+    ise : ndarray
+        N^2 s.
+    itse : ndarray
+        N^2 s^2.
+    settling_time : ndarray
+        s; ``inf`` when the error never settles within the horizon.
+    overshoot : ndarray
+        Percent of F_h.
+    steady_state_error : ndarray
+        N.
+    diverged : ndarray of bool
+    diverged_at : ndarray
+        s; ``inf`` for runs that did not diverge.
+    """
+
+    itae: np.ndarray
+    iae: np.ndarray
+    ise: np.ndarray
+    itse: np.ndarray
+    settling_time: np.ndarray
+    overshoot: np.ndarray
+    steady_state_error: np.ndarray
+    diverged: np.ndarray
+    diverged_at: np.ndarray
+
+    def row(self, i: int = 0) -> dict:
+        """Run ``i`` as a JSON-ready dict; an infinite settling time is written as None."""
+        ts = float(self.settling_time[i])
+        return {
+            "itae": float(self.itae[i]), "iae": float(self.iae[i]), "ise": float(self.ise[i]),
+            "itse": float(self.itse[i]), "settling_time": ts if np.isfinite(ts) else None,
+            "overshoot": float(self.overshoot[i]),
+            "steady_state_error": float(self.steady_state_error[i]),
+            "diverged": bool(self.diverged[i]),
+        }
+
+
+def _settling_held(abs_e: np.ndarray, tol: float, period: float) -> np.ndarray:
+    n = abs_e.shape[1]
+    out = abs_e > tol
+    # Index of the last period outside the band; the error settles at the start of the next one.
+    last = np.where(out.any(axis=1), n - 1 - np.argmax(out[:, ::-1], axis=1), -1)
+    ts = (last + 1) * period
+    return np.where(last == n - 1, np.inf, ts)
+
+
+def _settling_points(abs_e: np.ndarray, tol: float, t: np.ndarray) -> np.ndarray:
+    n = abs_e.shape[1]
+    out = abs_e > tol
+    last = np.where(out.any(axis=1), n - 1 - np.argmax(out[:, ::-1], axis=1), -1)
+    ts = np.full(abs_e.shape[0], np.inf)
+    for i, j in enumerate(last):
+        if j < 0:
+            ts[i] = 0.0
+        elif j < n - 1:
+            # Linear interpolation of the band crossing between grid points j and j + 1.
+            a, b = abs_e[i, j] - tol, abs_e[i, j + 1] - tol
+            ts[i] = t[j] + (t[j + 1] - t[j]) * a / (a - b) if a != b else t[j + 1]
+    return ts
+
+
+def compute_metrics(traj: Trajectory, *, band: float = 0.02) -> Metrics:
+    """Metrics of every run of ``traj``.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        From any engine.
+    band : float
+        Settling band as a fraction of |F_h| (SPEC: 2 %).
+
+    Raises
+    ------
+    ValueError
+        If ``band`` is not in (0, 1).
+    """
+    if not 0.0 < band < 1.0:
+        raise ValueError(f"band must lie in (0, 1), got {band!r}")
+    fh = traj.params.force
+    e, t = traj.error, traj.t
+    abs_e, sq_e = np.abs(e), e * e
+    tol = band * abs(fh)
+    if traj.held:
+        T = traj.params.period
+        k = np.arange(t.size)
+        w1 = np.full(t.size, T)                 # int over [t_k, t_k + T) of dt
+        wt = T * T * (2 * k + 1) / 2.0          # int over [t_k, t_k + T) of t dt
+        iae, ise = abs_e @ w1, sq_e @ w1
+        itae, itse = abs_e @ wt, sq_e @ wt
+        ts = _settling_held(abs_e, tol, T)
+    else:
+        iae, ise = trapezoid(abs_e, t, axis=1), trapezoid(sq_e, t, axis=1)
+        itae, itse = trapezoid(t * abs_e, t, axis=1), trapezoid(t * sq_e, t, axis=1)
+        ts = _settling_points(abs_e, tol, t)
+    overshoot = 100.0 * np.maximum(0.0, traj.force.max(axis=1) - fh) / fh
+    div = traj.diverged
+    div_at = np.where(div, t[np.maximum(traj.diverged_index, 0)], np.inf)
+    return Metrics(itae=itae, iae=iae, ise=ise, itse=itse, settling_time=ts, overshoot=overshoot,
+                   steady_state_error=e[:, -1].copy(), diverged=div, diverged_at=div_at)

@@ -1,0 +1,87 @@
+"""Load the MJCF scenario and apply a parameter set to the compiled model.
+
+The model file is read through ``importlib.resources`` from the installed ``hapticsim.models``
+package (the repository's top-level ``models/`` folder, mapped in ``pyproject.toml``), so it is found
+from an editable install and from a built wheel alike. Python refers to the model's elements by
+name only; :class:`ModelIndex` resolves those names once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from importlib import resources
+
+import mujoco
+import numpy as np
+
+from .params import Params
+
+__all__ = ["SLIDER", "model_path", "load_spec", "load_model", "ModelIndex"]
+
+#: The 1-DOF slider against a wall.
+SLIDER = "haptic_slider.xml"
+
+_HANDLE, _JOINT, _WALL = "handle", "slider", "wall"
+_HAND_ACTUATOR, _COUPLING_ACTUATOR = "hand", "coupling"
+
+
+def model_path(name: str = SLIDER) -> str:
+    """Filesystem path of a scenario file shipped in ``hapticsim.models``."""
+    ref = resources.files("hapticsim.models").joinpath(name)
+    if not ref.is_file():
+        raise FileNotFoundError(f"no scenario model {name!r} in hapticsim.models")
+    return str(ref)
+
+
+def load_spec(params: Params, *, name: str = SLIDER, substeps: int = 1) -> mujoco.MjSpec:
+    """The scenario's MjSpec with ``params`` applied (before compiling).
+
+    Sets the handle's mass to m_D = m (1 + psi Delta) and the joint damping to
+    b_D = b (1 + Omega Delta) (eqs. 1 and 4), the timestep to T / substeps, and moves the drawn wall
+    to x_w.
+    """
+    if int(substeps) != substeps or substeps < 1:
+        raise ValueError(f"substeps must be a whole number >= 1, got {substeps!r}")
+    spec = mujoco.MjSpec.from_file(model_path(name))
+    spec.body(_HANDLE).mass = params.effective_mass
+    damping = np.zeros(3)
+    damping[0] = params.effective_damping  # MuJoCo 4 takes a 3-vector; its first entry is linear
+    spec.joint(_JOINT).damping = damping
+    spec.option.timestep = params.period / substeps
+    spec.body(_WALL).pos = [params.wall_position, 0.0, 0.0]
+    return spec
+
+
+def load_model(params: Params, *, name: str = SLIDER, substeps: int = 1) -> mujoco.MjModel:
+    """Compile the scenario with ``params`` applied; see :func:`load_spec`."""
+    return load_spec(params, name=name, substeps=substeps).compile()
+
+
+@dataclass(frozen=True)
+class ModelIndex:
+    """Addresses of the named elements the engines read and write, resolved once per model."""
+
+    qpos: int
+    qvel: int
+    hand: int
+    coupling: int
+    handle_body: int
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel) -> "ModelIndex":
+        joint = model.joint(_JOINT)
+        return cls(
+            qpos=int(joint.qposadr[0]),
+            qvel=int(joint.dofadr[0]),
+            hand=int(model.actuator(_HAND_ACTUATOR).id),
+            coupling=int(model.actuator(_COUPLING_ACTUATOR).id),
+            handle_body=int(model.body(_HANDLE).id),
+        )
+
+    def mass(self, model: mujoco.MjModel) -> float:
+        """The compiled handle mass, kg."""
+        return float(model.body_mass[self.handle_body])
+
+    def damping(self, model: mujoco.MjModel) -> float:
+        """The compiled joint damping, N s/m."""
+        return float(model.dof_damping[self.qvel])

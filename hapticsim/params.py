@@ -1,0 +1,193 @@
+"""Physical parameter sets and coupling gains, validated on construction.
+
+Every quantity is in SI units: kilograms, seconds, metres, newtons. The defaults are the paper's
+Table 1 device in its case 2 (delay td = 10 ms and uncertainty Delta = 1), the default scenario of
+``SPEC.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+
+__all__ = ["ParameterError", "Params", "Gains", "VELOCITY_ESTIMATES", "WALL_MODES"]
+
+VELOCITY_ESTIMATES = ("backward", "true")
+WALL_MODES = ("coupled", "one-sided")
+
+# A delay is a whole number of periods when td / T is within this of an integer; the slack only
+# absorbs binary round-off (0.01 / 0.001 = 10.000000000000002), never a real fraction of a period.
+_WHOLE_PERIODS_RTOL = 1e-9
+
+
+class ParameterError(ValueError):
+    """A parameter breaks the rule its message states (the message names both)."""
+
+
+def _finite(name: str, value: float) -> float:
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a real number, got {value!r}") from None
+    if not math.isfinite(value):
+        raise ParameterError(f"{name} must be finite, got {value!r}")
+    return value
+
+
+def _positive(name: str, value: float) -> float:
+    value = _finite(name, value)
+    if value <= 0.0:
+        raise ParameterError(f"{name} must be > 0, got {value!r}")
+    return value
+
+
+def _nonnegative(name: str, value: float) -> float:
+    value = _finite(name, value)
+    if value < 0.0:
+        raise ParameterError(f"{name} must be >= 0, got {value!r}")
+    return value
+
+
+def _choice(name: str, value: str, allowed: tuple[str, ...]) -> str:
+    if value not in allowed:
+        raise ParameterError(f"{name} must be one of {', '.join(allowed)}; got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class Params:
+    """One haptic device, its sampled-data loop and the user's input (SPEC.md, "The loop").
+
+    Parameters
+    ----------
+    mass : float
+        Device mass m, kg (Table 1: 0.01).
+    device_damping : float
+        Physical damping b of the device, N s/m (Table 1: 0.022).
+    period : float
+        Sampling period T of the controller, s (Table 1: 0.001).
+    delay : float
+        Loop delay td, s; a whole number of periods (Table 1: 0.01).
+    psi, omega : float
+        Weights of the uncertainty W(s) = psi m s + Omega b of eq. (4) (Table 1: 0.5, 0.5).
+    uncertainty : float
+        Delta of eq. (4), in [-1, 1]; 1 is the paper's case 2, 0 the nominal device.
+    force : float
+        The user's step force F_h, N (the paper's 5 N).
+    velocity : {"backward", "true"}
+        Velocity estimate: backward difference of the sampled positions, or the ideal measured one.
+    quantization : float
+        Position resolution q, m; 0 reads positions exactly.
+    force_limit : float or None
+        Saturation F_max of the applied force, N; None for no limit.
+    wall : {"coupled", "one-sided"}
+        ``coupled``: the coupling acts on both sides of x_w (the paper's loop);
+        ``one-sided``: it pushes only while the handle is past x_w, and never pulls.
+    wall_position : float
+        x_w, m.
+    initial_position : float
+        x(0), m; the initial velocity is 0.
+    """
+
+    mass: float = 0.01
+    device_damping: float = 0.022
+    period: float = 0.001
+    delay: float = 0.01
+    psi: float = 0.5
+    omega: float = 0.5
+    uncertainty: float = 1.0
+    force: float = 5.0
+    velocity: str = "backward"
+    quantization: float = 0.0
+    force_limit: float | None = None
+    wall: str = "coupled"
+    wall_position: float = 0.0
+    initial_position: float = 0.0
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__  # frozen: normalise the validated values in place
+        set_(self, "mass", _positive("mass", self.mass))
+        set_(self, "device_damping", _nonnegative("device_damping", self.device_damping))
+        set_(self, "period", _positive("period", self.period))
+        set_(self, "delay", _nonnegative("delay", self.delay))
+        set_(self, "psi", _nonnegative("psi", self.psi))
+        set_(self, "omega", _nonnegative("omega", self.omega))
+        set_(self, "uncertainty", _finite("uncertainty", self.uncertainty))
+        set_(self, "force", _finite("force", self.force))
+        set_(self, "quantization", _nonnegative("quantization", self.quantization))
+        if self.force_limit is not None:
+            set_(self, "force_limit", _positive("force_limit", self.force_limit))
+        set_(self, "wall_position", _finite("wall_position", self.wall_position))
+        set_(self, "initial_position", _finite("initial_position", self.initial_position))
+        _choice("velocity", self.velocity, VELOCITY_ESTIMATES)
+        _choice("wall", self.wall, WALL_MODES)
+        if not -1.0 <= self.uncertainty <= 1.0:
+            raise ParameterError(f"uncertainty must lie in [-1, 1] (eq. 4), got {self.uncertainty!r}")
+        ratio = self.delay / self.period
+        if abs(ratio - round(ratio)) > _WHOLE_PERIODS_RTOL * max(1.0, ratio):
+            raise ParameterError(
+                f"delay must be a whole number of periods (td = d T); got td = {self.delay!r} s "
+                f"with T = {self.period!r} s, td/T = {ratio:.6g}"
+            )
+        if self.effective_mass <= 0.0:
+            raise ParameterError(
+                f"mass m (1 + psi uncertainty) must be > 0; got {self.effective_mass!r} kg "
+                f"(mass={self.mass}, psi={self.psi}, uncertainty={self.uncertainty})"
+            )
+        if self.effective_damping < 0.0:
+            raise ParameterError(
+                f"device_damping b (1 + omega uncertainty) must be >= 0; got "
+                f"{self.effective_damping!r} N s/m (omega={self.omega}, "
+                f"uncertainty={self.uncertainty})"
+            )
+
+    @property
+    def delay_samples(self) -> int:
+        """d = td / T, the delay in whole sample periods."""
+        return int(round(self.delay / self.period))
+
+    @property
+    def effective_mass(self) -> float:
+        """m_D = m (1 + psi Delta), kg: the device mass with the uncertainty of eq. (4)."""
+        return self.mass * (1.0 + self.psi * self.uncertainty)
+
+    @property
+    def effective_damping(self) -> float:
+        """b_D = b (1 + Omega Delta), N s/m: the device damping with the uncertainty of eq. (4)."""
+        return self.device_damping * (1.0 + self.omega * self.uncertainty)
+
+    def with_(self, **changes) -> "Params":
+        """A copy with some fields changed (validated again)."""
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """The fields as a plain dict (JSON-ready)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+@dataclass(frozen=True)
+class Gains:
+    """The virtual wall's spring-damper coupling (SPEC.md: the paper's B is k, its K is c).
+
+    Parameters
+    ----------
+    stiffness : float
+        k, N/m, >= 0.
+    damping : float
+        c, N s/m, >= 0.
+    """
+
+    stiffness: float
+    damping: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "stiffness", _nonnegative("stiffness", self.stiffness))
+        object.__setattr__(self, "damping", _nonnegative("damping", self.damping))
+
+    @classmethod
+    def from_paper(cls, K: float, B: float) -> "Gains":
+        """Gains from the paper's (K, B) of Table 5: K is the damping c, B the stiffness k."""
+        return cls(stiffness=B, damping=K)
+
+    def to_dict(self) -> dict:
+        return {"stiffness": self.stiffness, "damping": self.damping}

@@ -1,0 +1,150 @@
+"""Stability of the coupled sampled-data loop, exact and by the analytic conditions.
+
+Exact test (SPEC.md "Stability"): the coupled loop (no saturation, quantisation or one-sided
+contact) is linear and time-invariant at the sample instants. Its state after sample k is the
+device state (x_k, v_k), the previous sampled position x_{k-1} (for the backward difference) and
+the delay line u_{k-1} .. u_{k-d}. Its closed-loop matrix A_cl has as eigenvalues the roots of the
+characteristic polynomial of G(z) D(z) z^-d (plus a root at 0 for every state the law ignores);
+the loop is stable when the spectral radius is below 1.
+
+Analytic conditions, with b the device's actual damping b_D = b (1 + Omega Delta):
+
+- eq. (5), Hulin et al.: k < (b + c) / (T/2 + td);
+- eq. (6), Gil et al.: b + c > k T / 2;
+- Colgate and Schenkel's passivity: b > k T / 2 + |c|.
+
+Everything is vectorised over gain arrays of any (broadcastable) shape, so a whole (k, c) grid is
+one call.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .engines.discrete import plant_matrices
+from .params import ParameterError, Params
+
+__all__ = ["Stability", "closed_loop_matrix", "spectral_radius", "stability",
+           "STABLE_RADIUS"]
+
+#: A loop is called stable when its spectral radius is below this (1 less round-off; a pole at
+#: exactly z = 1, as with k = 0, is not stable: the device drifts under a constant force).
+STABLE_RADIUS = 1.0 - 1e-9
+
+
+def _gain_grids(stiffness, damping) -> tuple[np.ndarray, np.ndarray]:
+    k, c = np.broadcast_arrays(np.asarray(stiffness, float), np.asarray(damping, float))
+    if not (np.all(np.isfinite(k)) and np.all(np.isfinite(c))):
+        raise ParameterError("stiffness and damping must be finite")
+    return k, c
+
+
+def closed_loop_matrix(params: Params, stiffness, damping) -> np.ndarray:
+    """A_cl of the coupled loop for every gain pair, shape (..., 3 + d, 3 + d).
+
+    State order: x_k, v_k, x_{k-1}, u_{k-1}, ..., u_{k-d}.
+    """
+    k, c = _gain_grids(stiffness, damping)
+    d, T = params.delay_samples, params.period
+    ad, bd = plant_matrices(params)
+    n = 3 + d
+    a = np.zeros(k.shape + (n, n))
+    # The command u_k as a row over the state: u_k = gx . [x_k, v_k, x_{k-1}] (line excluded).
+    gain = np.zeros(k.shape + (n,))
+    if params.velocity == "true":
+        gain[..., 0], gain[..., 1] = k, c
+    else:
+        gain[..., 0], gain[..., 2] = k + c / T, -c / T
+    # The force held over [t_k, t_{k+1}): u_k itself when d = 0, otherwise u_{k-d}.
+    force = gain if d == 0 else np.zeros(k.shape + (n,))
+    if d > 0:
+        force[..., n - 1] = 1.0
+    # Device: z_{k+1} = Ad z_k - Bd F_f (the constant F_h does not affect stability).
+    a[..., 0:2, 0:2] = ad
+    a[..., 0:2, :] -= bd[:, None] * force[..., None, :]
+    a[..., 2, 0] = 1.0                    # x_{k-1} <- x_k
+    if d > 0:
+        a[..., 3, :] = gain               # u_k enters the line
+        for j in range(4, n):             # the line shifts by one
+            a[..., j, j - 1] = 1.0
+    return a
+
+
+def spectral_radius(params: Params, stiffness, damping) -> np.ndarray:
+    """max |eigenvalue of A_cl| for every gain pair (same shape as the broadcast gains)."""
+    return np.max(np.abs(np.linalg.eigvals(closed_loop_matrix(params, stiffness, damping))),
+                  axis=-1)
+
+
+@dataclass(frozen=True)
+class Stability:
+    """Stability verdicts for an array of gain pairs (every field has the gains' shape).
+
+    Attributes
+    ----------
+    spectral_radius : ndarray
+        Of the exact closed-loop matrix.
+    exact_stable : ndarray of bool
+        spectral_radius < 1.
+    condition5, condition6, passive : ndarray of bool
+        Eq. (5), eq. (6), Colgate-Schenkel passivity.
+    stiffness_limit5 : ndarray
+        (b + c) / (T/2 + td), N/m: the largest k that eq. (5) admits at each c.
+    """
+
+    spectral_radius: np.ndarray
+    exact_stable: np.ndarray
+    condition5: np.ndarray
+    condition6: np.ndarray
+    passive: np.ndarray
+    stiffness_limit5: np.ndarray
+
+    def row(self, i=0) -> dict:
+        """Entry ``i`` (flat index) as a JSON-ready dict."""
+        def pick(a):
+            return np.ravel(a)[i]
+
+        return {
+            "exact_stable": bool(pick(self.exact_stable)),
+            "spectral_radius": float(pick(self.spectral_radius)),
+            "condition5": bool(pick(self.condition5)),
+            "condition6": bool(pick(self.condition6)),
+            "passive": bool(pick(self.passive)),
+        }
+
+
+def stability(params: Params, gains=None, *, stiffness=None, damping=None) -> Stability:
+    """Exact and analytic stability of the coupled loop.
+
+    Parameters
+    ----------
+    params : Params
+        The device and loop (its Delta, T and td matter; F_h does not).
+    gains : Gains, sequence of Gains or (B, 2) array, optional
+        Gain pairs; alternatively give ``stiffness`` and ``damping`` as broadcastable arrays
+        (e.g. a meshgrid).
+
+    Returns
+    -------
+    Stability
+    """
+    if gains is not None:
+        from .engines import split_gains
+
+        stiffness, damping = split_gains(gains)
+    if stiffness is None or damping is None:
+        raise ParameterError("give gains, or both stiffness and damping")
+    k, c = _gain_grids(stiffness, damping)
+    b, T, td = params.effective_damping, params.period, params.delay
+    rho = spectral_radius(params, k, c)
+    limit5 = (b + c) / (T / 2 + td)
+    return Stability(
+        spectral_radius=rho,
+        exact_stable=rho < STABLE_RADIUS,
+        condition5=k < limit5,
+        condition6=b + c > k * T / 2,
+        passive=b > k * T / 2 + np.abs(c),
+        stiffness_limit5=limit5,
+    )

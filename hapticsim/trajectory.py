@@ -1,0 +1,182 @@
+"""The result of a simulation, the same for every engine, and the divergence rule.
+
+A :class:`Trajectory` holds B runs (one per gain pair) on one time grid. For the sampled engines
+(``mujoco``, ``discrete``) the grid is the sample instants t_k = k T, k = 0 .. N-1, the horizon is
+[0, N T], and ``force`` and ``error`` are held: F_f = force[k] over [t_k, t_{k+1}). For the
+continuous ``tf`` engine the grid is a fine one and every signal is a point value.
+
+Divergence (SPEC.md): a run diverges when |x| or |F_f| leaves a bound a sound run never reaches,
+or a value stops being finite. From that sample on, its signals are held at their values there,
+clipped to the bounds, so every metric stays finite and a run that diverges earlier carries a
+larger error for longer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .params import ParameterError, Params
+
+__all__ = ["Trajectory", "Bounds", "sample_count"]
+
+
+def sample_count(duration: float, period: float) -> int:
+    """N, the number of sample periods in a horizon: duration / T rounded up to a whole number.
+
+    Raises
+    ------
+    ParameterError
+        If ``duration`` is not finite or is shorter than one period.
+    """
+    try:
+        duration = float(duration)
+    except (TypeError, ValueError):
+        raise ParameterError(f"duration must be a real number, got {duration!r}") from None
+    if not np.isfinite(duration) or duration < period:
+        raise ParameterError(
+            f"duration must be finite and at least one period T = {period!r} s, got {duration!r}"
+        )
+    # The slack only absorbs round-off, e.g. 0.3 / 0.001 = 299.99999999999994.
+    return int(np.ceil(duration / period - 1e-9))
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """Limits a sound run never reaches; leaving them is divergence.
+
+    Attributes
+    ----------
+    position : float
+        |x| limit, m.
+    force : float
+        |F_f| limit, N.
+    """
+
+    position: float
+    force: float
+
+    @classmethod
+    def for_params(cls, params: Params, *, position: float = 1e3, force: float | None = None
+                   ) -> "Bounds":
+        """Default bounds: |x| < 1 km and |F_f| < 1000 |F_h| (a stable wall overshoots by tens of %).
+
+        Raises
+        ------
+        ParameterError
+            If a bound is not a positive finite number.
+        """
+        force = 1e3 * abs(params.force) if force is None else force
+        for name, value in (("position bound", position), ("force bound", force)):
+            if not (np.isfinite(value) and value > 0):
+                raise ParameterError(f"{name} must be a positive finite number, got {value!r}")
+        return cls(position=float(position), force=float(force))
+
+    def exceeded(self, position: np.ndarray, force: np.ndarray) -> np.ndarray:
+        """True where a run has left the bounds (or produced a non-finite value)."""
+        with np.errstate(invalid="ignore"):
+            return ~((np.abs(position) <= self.position) & (np.abs(force) <= self.force))
+
+    def clip(self, position, velocity, command, force, *, period: float):
+        """Signals of a diverged run brought back into the bounds, to hold from then on.
+
+        Non-finite values go to the nearer edge; velocities are clipped at position bound / T.
+        Returns (position, velocity, command, force).
+        """
+        def edge(value, limit):
+            value = np.nan_to_num(np.asarray(value, dtype=float), nan=limit, posinf=limit,
+                                  neginf=-limit)
+            return np.clip(value, -limit, limit)
+
+        return (edge(position, self.position), edge(velocity, self.position / period),
+                edge(command, self.force), edge(force, self.force))
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """B simulated runs on one time grid.
+
+    Attributes
+    ----------
+    engine : str
+        ``mujoco``, ``discrete`` or ``tf``.
+    params : Params
+        The loop that was simulated.
+    stiffness, damping : ndarray, shape (B,)
+        k (N/m) and c (N s/m) of each run.
+    t : ndarray, shape (N,)
+        Time, s.
+    x : ndarray, shape (B, N)
+        Device position, m.
+    v : ndarray, shape (B, N)
+        Velocity estimate the controller used (sampled engines) or the true velocity (tf), m/s.
+    command : ndarray, shape (B, N)
+        u_k, N: the coupling command before the delay (tf: the undelayed coupling force).
+    force : ndarray, shape (B, N)
+        Applied coupling force F_f, N.
+    error : ndarray, shape (B, N)
+        e = F_h - F_f, N (eq. 3).
+    held : bool
+        True when ``force`` and ``error`` are held over [t[i], t[i] + T) (sampled engines).
+    horizon : float
+        t_end, s: N T for held signals, t[-1] otherwise.
+    diverged_index : ndarray of int, shape (B,)
+        Index of the sample at which each run diverged, -1 for none.
+    """
+
+    engine: str
+    params: Params
+    stiffness: np.ndarray
+    damping: np.ndarray
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    command: np.ndarray
+    force: np.ndarray
+    error: np.ndarray
+    held: bool
+    horizon: float
+    diverged_index: np.ndarray
+
+    @property
+    def batch_size(self) -> int:
+        return int(self.stiffness.size)
+
+    @property
+    def diverged(self) -> np.ndarray:
+        """Boolean array (B,): which runs diverged."""
+        return self.diverged_index >= 0
+
+    def diverged_at(self, i: int = 0) -> float | None:
+        """The time run ``i`` diverged, s, or None if it did not."""
+        j = int(self.diverged_index[i])
+        return None if j < 0 else float(self.t[j])
+
+    def run(self, i: int) -> "Trajectory":
+        """Run ``i`` alone, as a trajectory of batch size 1."""
+        sl = slice(i, i + 1)
+        return Trajectory(
+            engine=self.engine, params=self.params, stiffness=self.stiffness[sl],
+            damping=self.damping[sl], t=self.t, x=self.x[sl], v=self.v[sl],
+            command=self.command[sl], force=self.force[sl], error=self.error[sl],
+            held=self.held, horizon=self.horizon, diverged_index=self.diverged_index[sl],
+        )
+
+    def at_samples(self) -> "Trajectory":
+        """The trajectory read at the sample instants t_k = k T (a no-op for sampled engines).
+
+        For the tf engine this keeps the grid points that fall on multiples of T.
+        """
+        if self.held:
+            return self
+        T = self.params.period
+        step = int(round(T / (self.t[1] - self.t[0])))
+        idx = np.arange(0, self.t.size - 1, step)
+        div = np.where(self.diverged_index >= 0, -(-self.diverged_index // step), -1)
+        return Trajectory(
+            engine=self.engine, params=self.params, stiffness=self.stiffness,
+            damping=self.damping, t=self.t[idx], x=self.x[:, idx], v=self.v[:, idx],
+            command=self.command[:, idx], force=self.force[:, idx], error=self.error[:, idx],
+            held=False, horizon=float(self.t[idx[-1]]), diverged_index=div,
+        )

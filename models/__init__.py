@@ -1,0 +1,1 @@
+"""MJCF scenarios of hapticsim, installed as the package data ``hapticsim.models``."""
