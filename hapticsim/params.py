@@ -73,7 +73,7 @@ class Params:
     uncertainty : float
         Delta of eq. (4), in [-1, 1]; 1 is the paper's case 2, 0 the nominal device.
     force : float
-        The user's step force F_h, N (the paper's 5 N).
+        The user's step force F_h, N, > 0 (into the wall; the paper's 5 N).
     velocity : {"backward", "true"}
         Velocity estimate: backward difference of the sampled positions, or the ideal measured one.
     quantization : float
@@ -113,7 +113,7 @@ class Params:
         set_(self, "psi", _nonnegative("psi", self.psi))
         set_(self, "omega", _nonnegative("omega", self.omega))
         set_(self, "uncertainty", _finite("uncertainty", self.uncertainty))
-        set_(self, "force", _finite("force", self.force))
+        set_(self, "force", _positive("force", self.force))
         set_(self, "quantization", _nonnegative("quantization", self.quantization))
         if self.force_limit is not None:
             set_(self, "force_limit", _positive("force_limit", self.force_limit))

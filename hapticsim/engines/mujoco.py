@@ -20,7 +20,7 @@ import numpy as np
 
 from ..coupling import Coupling
 from ..model import ModelIndex, load_model
-from ..params import Params
+from ..params import ParameterError, Params
 from ..trajectory import Bounds, Trajectory
 from .sampled import run_sampled
 
@@ -58,9 +58,27 @@ class MujocoPlant:
                 mujoco.mj_step(m, d, nstep=n)
 
 
+#: MuJoCo resets any state whose entries pass 1e10 (mjMAXVAL); divergence must be caught first.
+MAX_POSITION_BOUND = 1e5
+MAX_FORCE_BOUND = 1e9
+
+
 def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bounds,
              substeps: int = 1, progress=None) -> Trajectory:
-    """Simulate B gain pairs on MuJoCo; see :func:`hapticsim.simulate`."""
+    """Simulate B gain pairs on MuJoCo; see :func:`hapticsim.simulate`.
+
+    Raises
+    ------
+    ParameterError
+        If a divergence bound is so wide that MuJoCo would reset a growing run before the bound
+        caught it (position bound > 1e5 m or force bound > 1e9 N).
+    """
+    if bounds.position > MAX_POSITION_BOUND or bounds.force > MAX_FORCE_BOUND:
+        raise ParameterError(
+            f"divergence bounds on the mujoco engine must be at most {MAX_POSITION_BOUND:g} m and "
+            f"{MAX_FORCE_BOUND:g} N (MuJoCo resets states past 1e10); got {bounds.position:g} m, "
+            f"{bounds.force:g} N"
+        )
     coupling = Coupling(params, stiffness, damping)
     plant = MujocoPlant(params, coupling.batch_size, substeps=substeps)
     return run_sampled("mujoco", params, coupling, plant, duration=duration, bounds=bounds,

@@ -55,7 +55,10 @@ def delay_polynomials(tau: float, model: str = "taylor", *, pade_order: int = 3
     if int(pade_order) != pade_order or pade_order < 1:
         raise ValueError(f"pade_order must be a whole number >= 1, got {pade_order!r}")
     num, den = control.pade(tau, int(pade_order))
-    return np.asarray(num, float), np.asarray(den, float)
+    # Scale to a unit constant term: control.pade returns a monic denominator whose constant
+    # term grows like tau^-n, which would swamp the plant's coefficients.
+    scale = den[-1]
+    return np.asarray(num, float) / scale, np.asarray(den, float) / scale
 
 
 def closed_loop(params: Params, stiffness: float, damping: float, *, delay_model: str = "taylor",
@@ -77,7 +80,13 @@ def closed_loop(params: Params, stiffness: float, damping: float, *, delay_model
     hn, hd = hn[::-1], hd[::-1]
     plant_den = np.array([0.0, b, m])          # s (m s + b)
     ctrl = np.array([stiffness, damping])      # c s + k
-    den = P.polyadd(P.polymul(plant_den, hd), P.polymul(ctrl, hn))
+    loop, feedback = P.polymul(plant_den, hd), P.polymul(ctrl, hn)
+    size = max(loop.size, feedback.size)
+    loop, feedback = (np.pad(a, (0, size - a.size)) for a in (loop, feedback))
+    den = loop + feedback
+    # Where the leading terms cancel (Taylor form with m_D = c tau) leave an exact zero, so the
+    # response sees the improper model for what it is rather than a round-off coefficient.
+    den[np.abs(den) <= 1e-12 * (np.abs(loop) + np.abs(feedback))] = 0.0
     rows = [hd, P.polymul([0.0, 1.0], hd), P.polymul(ctrl, hd), P.polymul(plant_den, hd)]
     n = den.size
     num = np.zeros((4, n))
@@ -89,12 +98,10 @@ def closed_loop(params: Params, stiffness: float, damping: float, *, delay_model
 def _response(num: np.ndarray, den: np.ndarray, t: np.ndarray, force: float) -> np.ndarray | None:
     """x, v, u, e on the grid t (shape (4, N)), or None when the model is improper."""
     den = np.trim_zeros(den, "f")
-    scale = np.max(np.abs(den))
-    if den.size < num.shape[1] and np.any(np.abs(num[:, : num.shape[1] - den.size]) > 0):
+    extra = num.shape[1] - den.size
+    if den.size == 0 or np.any(num[:, :extra] != 0):  # numerator outranks D(s): improper
         return None
-    if abs(den[0]) <= 1e-12 * scale:  # leading coefficient cancels: no proper realisation
-        return None
-    num = num[:, num.shape[1] - den.size:]
+    num = num[:, extra:]
     a, b, c, d = signal.tf2ss(num, den)
     with np.errstate(all="ignore"):
         _, y, _ = signal.lsim((a, b, c, d), np.full(t.size, force), t)

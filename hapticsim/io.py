@@ -1,0 +1,89 @@
+"""Result files: written whole or not at all, into folders checked before any work starts."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .trajectory import Trajectory
+
+__all__ = ["OutputError", "prepare_output", "write_atomic", "write_json", "trajectory_csv"]
+
+
+class OutputError(OSError):
+    """An output path cannot be written (the message names the path and why)."""
+
+
+def prepare_output(path, *, what: str = "output") -> Path:
+    """Make sure ``path``'s folder exists and is writable, before the work that fills it.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to be written.
+    what : str
+        How the error message names it (e.g. the command-line flag).
+
+    Raises
+    ------
+    OutputError
+        If the folder cannot be created or written, or ``path`` is a folder.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"{what}: {path} is a folder, expected a file name")
+    folder = path.parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{what}: cannot create folder {folder}: {exc.strerror or exc}") from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(f"{what}: folder {folder} is not writable")
+    return path
+
+
+def write_atomic(path, data: str | bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file and a rename, so that ``path`` either
+    keeps its old content or has all of the new one."""
+    path = Path(path)
+    mode = "wb" if isinstance(data, bytes) else "w"
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, mode) as fh:
+            fh.write(data)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; results are ordinary files
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def write_json(path, obj) -> None:
+    """Atomically write ``obj`` as JSON; NaN or infinity in it is an error, not invalid JSON."""
+    write_atomic(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
+
+
+def trajectory_csv(traj: Trajectory, i: int = 0) -> str:
+    """Run ``i`` as CSV text with columns t, x, v, force, error.
+
+    For the sampled engines each row is a sample instant t_k and ``force`` is F_f held over
+    [t_k, t_k + T); for the tf engine the rows are its grid points.
+    """
+    buf = io.StringIO()
+    cols = np.column_stack([traj.t, traj.x[i], traj.v[i], traj.force[i], traj.error[i]])
+    np.savetxt(buf, cols, delimiter=",", header="t,x,v,force,error", comments="", fmt="%.17g")
+    return buf.getvalue()

@@ -1,0 +1,105 @@
+"""Command-line plumbing shared by the scripts: scenario and gain flags, one-line errors.
+
+Only the scripts import this; the library never parses flags or prints.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from functools import wraps
+
+from hapticsim import Gains, ParameterError, Params
+from hapticsim.io import OutputError
+from hapticsim.paper import TABLE5
+
+EXIT_USAGE = 2
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with a one-line error (no usage dump) and exit code 2."""
+
+    def error(self, message):  # noqa: D401 - argparse API
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+def add_scenario_args(parser: argparse.ArgumentParser) -> None:
+    """The device, loop and input flags (defaults: Table 1, case 2)."""
+    d = Params()
+    g = parser.add_argument_group("scenario (defaults: the paper's Table 1, case 2)")
+    g.add_argument("--mass", type=float, default=d.mass, help="device mass m, kg (%(default)s)")
+    g.add_argument("--device-damping", type=float, default=d.device_damping,
+                   help="physical damping b, N s/m (%(default)s)")
+    g.add_argument("--period", type=float, default=d.period,
+                   help="sampling period T, s (%(default)s)")
+    g.add_argument("--delay", type=float, default=d.delay,
+                   help="loop delay td, s, a whole number of periods (%(default)s)")
+    g.add_argument("--uncertainty", type=float, default=d.uncertainty,
+                   help="Delta of eq. (4) in [-1, 1]; 1 is case 2, 0 nominal (%(default)s)")
+    g.add_argument("--psi", type=float, default=d.psi, help="mass uncertainty weight (%(default)s)")
+    g.add_argument("--omega", type=float, default=d.omega,
+                   help="damping uncertainty weight (%(default)s)")
+    g.add_argument("--force", type=float, default=d.force,
+                   help="user's step force F_h, N (%(default)s)")
+    g.add_argument("--velocity", choices=("backward", "true"), default=d.velocity,
+                   help="velocity estimate (%(default)s)")
+    g.add_argument("--wall", choices=("coupled", "one-sided"), default=d.wall,
+                   help="coupling acts both ways, or pushes only inside the wall (%(default)s)")
+    g.add_argument("--wall-position", type=float, default=d.wall_position,
+                   help="wall surface x_w, m (%(default)s)")
+    g.add_argument("--initial-position", type=float, default=d.initial_position,
+                   help="x(0), m (%(default)s)")
+    g.add_argument("--quantization", type=float, default=d.quantization,
+                   help="position resolution q, m; 0 for exact reads (%(default)s)")
+    g.add_argument("--force-limit", type=float, default=None,
+                   help="saturation F_max of the applied force, N (none)")
+
+
+def params_from_args(args) -> Params:
+    return Params(
+        mass=args.mass, device_damping=args.device_damping, period=args.period,
+        delay=args.delay, psi=args.psi, omega=args.omega, uncertainty=args.uncertainty,
+        force=args.force, velocity=args.velocity, quantization=args.quantization,
+        force_limit=args.force_limit, wall=args.wall, wall_position=args.wall_position,
+        initial_position=args.initial_position,
+    )
+
+
+def add_gain_args(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("gains (k, c); the paper's (K, B) are (c, k)")
+    g.add_argument("--stiffness", type=float, help="virtual stiffness k, N/m")
+    g.add_argument("--damping", type=float, help="virtual damping c, N s/m")
+    g.add_argument("--paper-gains", choices=tuple(TABLE5),
+                   help="Table 5 gains of a method (default zn when no gain is given)")
+
+
+def gains_from_args(args) -> tuple[str, Gains]:
+    """(label, gains) from --stiffness/--damping or --paper-gains."""
+    given = args.stiffness is not None or args.damping is not None
+    if given and args.paper_gains:
+        raise ParameterError("give either --stiffness and --damping or --paper-gains, not both")
+    if given:
+        if args.stiffness is None or args.damping is None:
+            raise ParameterError("--stiffness and --damping must be given together")
+        return "custom", Gains(stiffness=args.stiffness, damping=args.damping)
+    name = args.paper_gains or "zn"
+    return name, TABLE5[name].gains
+
+
+def command(main):
+    """Run ``main()`` turning input and output errors into one line on stderr and exit 2.
+
+    Ctrl-C ends with exit 130 after ``main`` has had its chance to keep what is done.
+    """
+    @wraps(main)
+    def wrapper(argv=None):
+        try:
+            return main(argv) or 0
+        except (ParameterError, OutputError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        except KeyboardInterrupt:
+            print("interrupted", file=sys.stderr)
+            return 130
+
+    return wrapper

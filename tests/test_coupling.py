@@ -1,0 +1,96 @@
+import numpy as np
+import pytest
+
+from hapticsim import ParameterError, Params
+from hapticsim.coupling import Coupling
+
+
+def drive(params, k, c, xs, vs=None):
+    """Feed a position sequence to a coupling and collect (velocity, command, force)."""
+    cp = Coupling(params, k, c)
+    out = [cp.step([x], None if vs is None else [vs[i]]) for i, x in enumerate(xs)]
+    return (np.array([s.velocity[0] for s in out]), np.array([s.command[0] for s in out]),
+            np.array([s.force[0] for s in out]))
+
+
+@pytest.mark.parametrize("d", [0, 1, 3, 10])
+def test_delay_line_holds_u_k_minus_d(d):
+    p = Params(delay=d * 0.001, uncertainty=0)
+    xs = np.arange(1.0, 16.0) * 1e-3
+    _, u, f = drive(p, 100.0, 0.0, xs)
+    np.testing.assert_array_equal(u, 100.0 * xs)
+    np.testing.assert_array_equal(f[:d], 0.0)            # u_j = 0 for j < 0
+    np.testing.assert_array_equal(f[d:], u[: len(xs) - d])
+
+
+def test_backward_difference_starts_from_x0():
+    p = Params(delay=0.0)
+    xs = np.array([0.5, 0.5, 0.7, 0.4])
+    v, u, _ = drive(p, 0.0, 2.0, xs)
+    np.testing.assert_allclose(v, [0.0, 0.0, 200.0, -300.0])   # (x_k - x_{k-1}) / T, x_{-1} = x_0
+    np.testing.assert_allclose(u, 2.0 * v)
+
+
+def test_true_velocity_option():
+    p = Params(delay=0.0, velocity="true")
+    v, u, _ = drive(p, 10.0, 2.0, [0.1, 0.2], vs=[3.0, -1.0])
+    np.testing.assert_allclose(v, [3.0, -1.0])
+    np.testing.assert_allclose(u, [10 * 0.1 + 2 * 3.0, 10 * 0.2 - 2 * 1.0])
+
+
+def test_quantisation_rounds_the_sample():
+    p = Params(delay=0.0, quantization=1e-3)
+    v, u, _ = drive(p, 1000.0, 0.0, [0.0004, 0.0006, 0.00149, 0.0021])
+    np.testing.assert_allclose(u, 1000.0 * np.array([0.0, 0.001, 0.001, 0.002]), atol=1e-12)
+
+
+def test_saturation():
+    p = Params(delay=0.0, force_limit=3.0)
+    _, u, _ = drive(p, 1000.0, 0.0, [0.001, 0.01, -0.01])
+    np.testing.assert_allclose(u, [1.0, 3.0, -3.0])
+
+
+def test_one_sided_wall_pushes_only_inside():
+    p = Params(delay=0.0, wall="one-sided", wall_position=0.01)
+    xs = [0.0, 0.012, 0.013, 0.012, 0.008]
+    v, u, _ = drive(p, 1000.0, 5.0, xs)
+    # Inside (x > x_w) the spring-damper pushes, never pulls: at index 3 it would pull
+    # (2 N - 5 N), so it gives 0; outside (index 0 and 4) it is 0 whatever the velocity.
+    expect = [0.0, 1000 * 0.002 + 5 * 12.0, 1000 * 0.003 + 5 * 1.0, 0.0, 0.0]
+    np.testing.assert_allclose(u, expect, atol=1e-12)
+    # Leaving fast inside the wall: the damper would pull, the one-sided wall gives 0.
+    _, u2, _ = drive(p, 10.0, 5.0, [0.02, 0.015])
+    assert u2[1] == 0.0
+
+
+def test_batched_gains_are_independent():
+    p = Params(delay=0.002)
+    cp = Coupling(p, [0.0, 10.0, 20.0], [1.0, 0.0, 2.0])
+    for x in (0.0, 0.1, 0.3):
+        s = cp.step(np.array([x, x, x]))
+    np.testing.assert_allclose(s.command, [1.0 * 200, 10 * 0.3, 20 * 0.3 + 2.0 * 200])
+    np.testing.assert_allclose(s.force, [0.0, 0.0, 0.0])  # u_0, all zero at x = 0
+
+
+@pytest.mark.parametrize("k, c", [([1.0, np.nan], 1.0), (1.0, [-1.0]), ([[1.0]], [[1.0]])])
+def test_bad_gain_arrays(k, c):
+    with pytest.raises(ParameterError):
+        Coupling(Params(), k, c)
+
+
+def test_engines_share_the_coupling(monkeypatch):
+    """Both sampled engines call Coupling.step once per sample: one law, no copy."""
+    from hapticsim import simulate
+
+    calls = []
+    original = Coupling.step
+
+    def spy(self, *a, **kw):
+        calls.append(1)
+        return original(self, *a, **kw)
+
+    monkeypatch.setattr(Coupling, "step", spy)
+    for engine in ("mujoco", "discrete"):
+        calls.clear()
+        simulate(Params(), [(10.0, 0.5)], engine=engine, duration=0.05)
+        assert len(calls) == 50

@@ -1,0 +1,88 @@
+"""Metrics against closed-form integrals of simple error signals."""
+
+import numpy as np
+import pytest
+
+from hapticsim import Params, compute_metrics
+from hapticsim.trajectory import Trajectory
+
+
+def make(error, *, held=True, t=None, params=Params(), diverged=-1):
+    error = np.atleast_2d(np.asarray(error, float))
+    n = error.shape[1]
+    if t is None:
+        t = np.arange(n) * params.period
+    horizon = n * params.period if held else float(t[-1])
+    zeros = np.zeros_like(error)
+    return Trajectory(engine="test", params=params, stiffness=np.zeros(1), damping=np.zeros(1),
+                      t=t, x=zeros, v=zeros, command=zeros, force=params.force - error,
+                      error=error, held=held, horizon=horizon,
+                      diverged_index=np.array([diverged]))
+
+
+@pytest.mark.parametrize("n", [1, 10, 237])
+@pytest.mark.parametrize("level", [5.0, -2.0])
+def test_constant_held_error(n, level):
+    m = compute_metrics(make(np.full(n, level))).row()
+    te = n * 0.001
+    assert m["iae"] == pytest.approx(abs(level) * te, rel=1e-12)
+    assert m["ise"] == pytest.approx(level ** 2 * te, rel=1e-12)
+    assert m["itae"] == pytest.approx(abs(level) * te ** 2 / 2, rel=1e-12)
+    assert m["itse"] == pytest.approx(level ** 2 * te ** 2 / 2, rel=1e-12)
+    assert m["settling_time"] is None          # never within 2 % of F_h
+
+
+def test_held_sums_are_exact_per_period():
+    # e_k = k on [kT, (k+1)T): ITAE = sum_k k T^2 (2k+1)/2, written out term by term.
+    T, n = 0.001, 50
+    e = np.arange(n, dtype=float)
+    m = compute_metrics(make(e)).row()
+    itae = sum(k * ((k + 1) ** 2 - k ** 2) * T ** 2 / 2 for k in range(n))
+    itse = sum(k * k * ((k + 1) ** 2 - k ** 2) * T ** 2 / 2 for k in range(n))
+    assert m["itae"] == pytest.approx(itae, rel=1e-12)
+    assert m["itse"] == pytest.approx(itse, rel=1e-12)
+
+
+def test_settling_time_of_a_held_signal():
+    # Out of the 2 % band (0.1 N) up to sample 29, inside from sample 30: t_s = 30 T.
+    e = np.r_[np.full(30, 1.0), np.full(20, 0.05)]
+    assert compute_metrics(make(e)).row()["settling_time"] == pytest.approx(0.030)
+    # A late excursion resets it.
+    e[45] = -0.2
+    assert compute_metrics(make(e)).row()["settling_time"] == pytest.approx(0.046)
+    # Inside from the start.
+    assert compute_metrics(make(np.full(10, 0.01))).row()["settling_time"] == 0.0
+
+
+def test_continuous_exponential_error():
+    # e = F_h exp(-t/tau): IAE = F_h tau (1 - exp(-t_e/tau)), ITAE and settling in closed form.
+    tau, te, fh = 0.01, 0.1, 5.0
+    t = np.linspace(0.0, te, 20001)
+    e = fh * np.exp(-t / tau)
+    m = compute_metrics(make(e, held=False, t=t)).row()
+    x = te / tau
+    assert m["iae"] == pytest.approx(fh * tau * (1 - np.exp(-x)), rel=1e-6)
+    assert m["itae"] == pytest.approx(fh * tau ** 2 * (1 - (1 + x) * np.exp(-x)), rel=1e-6)
+    assert m["ise"] == pytest.approx(fh ** 2 * tau / 2 * (1 - np.exp(-2 * x)), rel=1e-6)
+    assert m["settling_time"] == pytest.approx(tau * np.log(1 / 0.02), rel=1e-6)
+
+
+def test_overshoot_and_steady_state():
+    p = Params()
+    e = np.r_[np.full(5, 5.0), np.full(5, -0.39), np.full(5, 0.1)]   # F_f peaks at 5.39 N
+    m = compute_metrics(make(e, params=p)).row()
+    assert m["overshoot"] == pytest.approx(100 * 0.39 / 5.0)
+    assert m["steady_state_error"] == pytest.approx(0.1)
+    assert compute_metrics(make(np.full(5, 1.0))).row()["overshoot"] == 0.0
+
+
+def test_diverged_run_is_flagged_and_finite():
+    traj = make(np.r_[np.ones(10), np.full(10, -5e3)], diverged=10)
+    m = compute_metrics(traj)
+    assert m.diverged[0] and m.diverged_at[0] == pytest.approx(0.010)
+    assert np.isfinite([m.itae, m.iae, m.ise, m.itse]).all()
+
+
+def test_band_is_validated():
+    with pytest.raises(ValueError, match="band"):
+        compute_metrics(make(np.ones(3)), band=0.0)

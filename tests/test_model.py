@@ -1,0 +1,53 @@
+import xml.etree.ElementTree as ET
+
+import mujoco
+import numpy as np
+import pytest
+
+from hapticsim import Params
+from hapticsim.model import ModelIndex, load_model, model_path
+
+# MJCF elements that have no name attribute in the schema, or are settings rather than things.
+UNNAMED = {"mujoco", "compiler", "option", "flag", "visual", "global", "headlight", "asset",
+           "worldbody", "actuator", "sensor", "inertial"}
+
+
+@pytest.mark.parametrize("delta", [-1.0, -0.3, 0.0, 0.5, 1.0])
+@pytest.mark.parametrize("mass, damping", [(0.01, 0.022), (0.2, 1.5)])
+def test_compiled_mass_and_damping(mass, damping, delta):
+    p = Params(mass=mass, device_damping=damping, uncertainty=delta)
+    model = load_model(p)
+    idx = ModelIndex.of(model)
+    assert idx.mass(model) == pytest.approx(mass * (1 + 0.5 * delta), rel=1e-12)
+    assert idx.damping(model) == pytest.approx(damping * (1 + 0.5 * delta), rel=1e-12)
+    # The dynamics see that mass: the joint-space inertia is m_D, with no armature.
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    assert data.M.ravel()[0] == pytest.approx(p.effective_mass, rel=1e-12)
+
+
+def test_model_file_defaults_are_table1():
+    model = mujoco.MjModel.from_xml_path(model_path())
+    idx = ModelIndex.of(model)
+    assert idx.mass(model) == 0.01 and idx.damping(model) == 0.022
+    assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+    assert model.nq == 1 and model.nv == 1 and model.nu == 2
+
+
+def test_timestep_and_wall_follow_params():
+    model = load_model(Params(period=0.0005, delay=0.001, wall_position=0.02), substeps=2)
+    assert model.opt.timestep == pytest.approx(0.00025)
+    assert model.body("wall").pos[0] == pytest.approx(0.02)
+
+
+def test_wall_makes_no_contact_force():
+    model = load_model(Params())
+    assert np.all(model.geom_contype == 0) and np.all(model.geom_conaffinity == 0)
+
+
+def test_every_element_named():
+    tree = ET.parse(model_path())
+    unnamed = [el.tag for el in tree.iter() if el.tag not in UNNAMED and "name" not in el.attrib]
+    assert unnamed == []
+    tags = {el.tag for el in tree.iter()}
+    assert {"camera", "light", "joint", "motor"} <= tags

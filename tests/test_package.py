@@ -1,0 +1,52 @@
+"""The package installs and finds its MJCF from an editable install and from a built wheel."""
+
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from hapticsim.model import model_path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_model_found_from_this_install():
+    path = Path(model_path())
+    assert path.is_file() and path.name == "haptic_slider.xml"
+
+
+def test_missing_model_is_a_clear_error():
+    with pytest.raises(FileNotFoundError, match="no scenario model"):
+        model_path("nope.xml")
+
+
+def test_built_wheel_carries_and_finds_the_model(tmp_path):
+    src = tmp_path / "src"
+    src.mkdir()
+    for name in ("pyproject.toml", "README.md"):
+        if (ROOT / name).exists():
+            shutil.copy(ROOT / name, src / name)
+    for folder in ("hapticsim", "tuning", "models"):
+        shutil.copytree(ROOT / folder, src / folder,
+                        ignore=shutil.ignore_patterns("__pycache__"))
+    wheels = tmp_path / "wheels"
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",
+                    "-q", "-w", str(wheels), str(src)], check=True, capture_output=True)
+    wheel = next(wheels.glob("hapticsim-*.whl"))
+    names = zipfile.ZipFile(wheel).namelist()
+    assert "hapticsim/models/haptic_slider.xml" in names
+    assert "tuning/__init__.py" in names
+    target = tmp_path / "site"
+    subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target",
+                    str(target), str(wheel)], check=True, capture_output=True)
+    code = ("import hapticsim, hapticsim.model as m; print(hapticsim.__file__); "
+            "print(m.model_path()); print(m.load_model(hapticsim.Params()).body('handle').mass[0])")
+    env = {**os.environ, "PYTHONPATH": str(target)}
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                         text=True, env=env, cwd=tmp_path).stdout.split()
+    assert out[0].startswith(str(target)) and out[1].startswith(str(target))
+    assert float(out[2]) == pytest.approx(0.015)

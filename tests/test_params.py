@@ -1,0 +1,75 @@
+import math
+
+import pytest
+
+from hapticsim import Gains, ParameterError, Params
+from hapticsim.paper import CASE1, TABLE5, paper_gains
+
+
+def test_defaults_are_table1_case2():
+    p = Params()
+    assert (p.mass, p.device_damping, p.period, p.delay, p.psi, p.omega) == (
+        0.01, 0.022, 0.001, 0.01, 0.5, 0.5)
+    assert p.uncertainty == 1.0 and p.force == 5.0 and p.delay_samples == 10
+    assert CASE1.delay == 0.0 and CASE1.uncertainty == 0.0 and CASE1.delay_samples == 0
+
+
+@pytest.mark.parametrize("delta, m_d, b_d", [(1.0, 0.015, 0.033), (0.0, 0.01, 0.022),
+                                             (-1.0, 0.005, 0.011), (0.5, 0.0125, 0.0275)])
+def test_uncertainty_of_eq4(delta, m_d, b_d):
+    p = Params(uncertainty=delta)
+    assert math.isclose(p.effective_mass, m_d, rel_tol=1e-12)
+    assert math.isclose(p.effective_damping, b_d, rel_tol=1e-12)
+
+
+@pytest.mark.parametrize("changes, words", [
+    ({"mass": -0.01}, ["mass", "> 0"]),
+    ({"mass": float("nan")}, ["mass", "finite"]),
+    ({"device_damping": -1}, ["device_damping", ">= 0"]),
+    ({"period": 0}, ["period", "> 0"]),
+    ({"delay": 0.0015}, ["delay", "whole number of periods"]),
+    ({"delay": -0.001}, ["delay", ">= 0"]),
+    ({"uncertainty": 1.5}, ["uncertainty", "[-1, 1]"]),
+    ({"psi": 1.0, "uncertainty": -1.0}, ["mass", "> 0"]),
+    ({"force": 0.0}, ["force", "> 0"]),
+    ({"force": float("inf")}, ["force", "finite"]),
+    ({"velocity": "forward"}, ["velocity", "backward"]),
+    ({"wall": "soft"}, ["wall", "one-sided"]),
+    ({"quantization": -1e-6}, ["quantization", ">= 0"]),
+    ({"force_limit": 0.0}, ["force_limit", "> 0"]),
+    ({"mass": "heavy"}, ["mass", "real number"]),
+])
+def test_bad_parameters_name_the_parameter_and_rule(changes, words):
+    with pytest.raises(ParameterError) as err:
+        Params(**changes)
+    msg = str(err.value)
+    assert "\n" not in msg
+    for w in words:
+        assert w in msg
+
+
+@pytest.mark.parametrize("delay, period, d", [(0.01, 0.001, 10), (0.003, 0.001, 3),
+                                              (0.0, 0.002, 0), (0.0009, 0.0003, 3)])
+def test_delay_in_whole_periods(delay, period, d):
+    assert Params(delay=delay, period=period).delay_samples == d
+
+
+@pytest.mark.parametrize("k, c", [(float("nan"), 1.0), (1.0, float("inf")), (-1.0, 1.0),
+                                  (1.0, -0.1)])
+def test_bad_gains(k, c):
+    with pytest.raises(ParameterError, match="stiffness|damping"):
+        Gains(k, c)
+
+
+def test_frozen():
+    with pytest.raises(AttributeError):
+        Params().mass = 1.0
+
+
+@pytest.mark.parametrize("name, K, B", [("zn", 12, 1000), ("ga", 4.26, 810.30),
+                                        ("mpso", 10.04, 1245.7)])
+def test_table5_mapping(name, K, B):
+    # SPEC: the paper's K is the damping c, its B the stiffness k.
+    g = paper_gains(name)
+    assert (g.damping, g.stiffness) == (K, B)
+    assert TABLE5[name].gains == Gains.from_paper(K=K, B=B)

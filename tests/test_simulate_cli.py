@@ -1,0 +1,87 @@
+"""scripts/simulate.py end to end, and its answers to bad input."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+
+def test_writes_csv_json_plot(run_script, tmp_path):
+    rc, out, err = run_script("simulate.py", "--stiffness", 30, "--damping", 0.8,
+                              "--engine", "mujoco", "--engine", "discrete", "--engine", "tf",
+                              "--duration", 0.1, "--csv", "o/r.csv", "--json", "o/r.json",
+                              "--plot", "o/r.png")
+    assert rc == 0, err
+    assert "exact stable" in out and "mujoco" in out and "tf" in out
+    doc = json.loads((tmp_path / "o/r.json").read_text())
+    assert set(doc["metrics"]) >= {"itae", "iae", "ise", "itse", "settling_time", "overshoot"}
+    assert set(doc["stability"]) == {"exact_stable", "spectral_radius", "condition5",
+                                     "condition6", "passive"}
+    assert doc["diverged_at"] is None and doc["params"]["delay"] == 0.01
+    assert doc["gains"]["stiffness"] == 30 and doc["gains"]["paper_B"] == 30
+    assert set(doc["engines"]) == {"mujoco", "discrete", "tf"}
+    with open(tmp_path / "o/r_mujoco.csv") as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0] == ["t", "x", "v", "force", "error"] and len(rows) == 101
+    data = np.array(rows[1:], dtype=float)
+    np.testing.assert_allclose(data[:, 0], np.arange(100) * 1e-3, atol=1e-15)
+    np.testing.assert_allclose(data[:, 3] + data[:, 4], 5.0)          # F_f + e = F_h
+    assert (tmp_path / "o/r.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("name", ["zn", "ga", "mpso"])
+def test_paper_gains_flag(run_script, tmp_path, name):
+    rc, _, err = run_script("simulate.py", "--paper-gains", name, "--engine", "discrete",
+                            "--json", "p.json", "--duration", 0.05)
+    assert rc == 0, err
+    g = json.loads((tmp_path / "p.json").read_text())["gains"]
+    table5 = {"zn": (12, 1000), "ga": (4.26, 810.30), "mpso": (10.04, 1245.7)}[name]
+    assert (g["paper_K"], g["paper_B"]) == table5 and g["damping"] == table5[0]
+
+
+def test_diverging_run_is_reported_not_crashed(run_script, tmp_path):
+    rc, out, err = run_script("simulate.py", "--paper-gains", "zn", "--engine", "mujoco",
+                              "--json", "d.json")
+    assert rc == 0, err
+    doc = json.loads((tmp_path / "d.json").read_text())
+    assert 0 < doc["diverged_at"] < 0.2 and doc["metrics"]["diverged"]
+    assert "UNSTABLE" in out and "NaN" not in out and "nan" not in out
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--mass", "-1"], ["mass", "> 0"]),
+    (["--delay", "0.0015"], ["delay", "whole number of periods"]),
+    (["--stiffness", "nan", "--damping", "1"], ["stiffness", "finite"]),
+    (["--stiffness", "10"], ["--damping", "together"]),
+    (["--uncertainty", "2"], ["uncertainty", "[-1, 1]"]),
+    (["--period", "0"], ["period", "> 0"]),
+    (["--duration", "0"], ["duration"]),
+    (["--engine", "bullet"], ["--engine", "invalid choice"]),
+    (["--mass", "abc"], ["--mass", "invalid float"]),
+    (["--json", "/proc/nope/r.json"], ["--json", "cannot create folder"]),
+])
+def test_bad_input_one_line_exit_2(run_script, tmp_path, args, words):
+    rc, out, err = run_script("simulate.py", *args, "--csv", "never.csv")
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err
+    for w in words:
+        assert w in lines[0]
+    assert not (tmp_path / "never.csv").exists()
+
+
+def test_unwritable_folder(run_script, tmp_path):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    import os
+
+    if os.access(ro, os.W_OK):  # root ignores permission bits; use a path under a file
+        target = tmp_path / "afile"
+        target.write_text("x")
+        path = target / "r.json"
+    else:
+        path = ro / "r.json"
+    rc, _, err = run_script("simulate.py", "--json", path, "--engine", "discrete")
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "--json" in err
