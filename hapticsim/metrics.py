@@ -126,8 +126,9 @@ def compute_metrics(traj: Trajectory, *, band: float = 0.02) -> Metrics:
         k = np.arange(t.size)
         w1 = np.full(t.size, T)                 # int over [t_k, t_k + T) of dt
         wt = T * T * (2 * k + 1) / 2.0          # int over [t_k, t_k + T) of t dt
-        iae, ise = abs_e @ w1, sq_e @ w1
-        itae, itse = abs_e @ wt, sq_e @ wt
+        # Row-wise sums, not BLAS products, so each run's value is independent of the batch.
+        iae, ise = (abs_e * w1).sum(axis=1), (sq_e * w1).sum(axis=1)
+        itae, itse = (abs_e * wt).sum(axis=1), (sq_e * wt).sum(axis=1)
         ts = _settling_held(abs_e, tol, T)
     else:
         iae, ise = trapezoid(abs_e, t, axis=1), trapezoid(sq_e, t, axis=1)

@@ -43,9 +43,15 @@ class DiscretePlant:
         return self._z[:, 0].copy(), self._z[:, 1].copy()
 
     def advance(self, coupling_force: np.ndarray, active: np.ndarray) -> None:
+        # Written out element by element (no BLAS call) so that each run's numbers do not depend
+        # on how many runs share the batch: results are bit-identical across batch splits.
+        (a00, a01), (a10, a11) = self._ad
+        b0, b1 = self._bd
+        x, v = self._z[:, 0], self._z[:, 1]
         net = self._hand_force - coupling_force
-        nxt = self._z @ self._ad.T + net[:, None] * self._bd
-        self._z = np.where(active[:, None], nxt, self._z)
+        nx = a00 * x + a01 * v + b0 * net
+        nv = a10 * x + a11 * v + b1 * net
+        self._z = np.where(active[:, None], np.column_stack([nx, nv]), self._z)
 
 
 def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bounds,
