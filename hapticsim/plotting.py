@@ -31,6 +31,15 @@ def plot_responses(runs: dict[str, Trajectory], *, title: str = "") -> bytes:
         if at is not None:
             for ax in axes:
                 ax.axvline(at * 1e3, color="0.5", lw=0.8, ls=":")
+    sound = [tr for tr in runs.values() if not tr.diverged[0]]
+    if sound and len(sound) < len(runs):
+        # Diverged runs sit at the divergence bound; scale the axes to the sound ones.
+        for ax, get in zip(axes, (lambda tr: tr.error[0], lambda tr: tr.x[0] * 1e3,
+                                  lambda tr: tr.force[0])):
+            lo = min(get(tr).min() for tr in sound)
+            hi = max(get(tr).max() for tr in sound)
+            pad = 0.25 * (hi - lo or 1.0)
+            ax.set_ylim(lo - pad, hi + pad)
     fh = next(iter(runs.values())).params.force
     axes[2].axhline(fh, color="0.4", lw=0.8, ls="--", label="F_h")
     axes[0].set_ylabel("error e (N)")
@@ -42,6 +51,53 @@ def plot_responses(runs: dict[str, Trajectory], *, title: str = "") -> bytes:
     axes[0].legend(loc="best", fontsize=8)
     if title:
         fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def plot_convergence(histories: dict[str, list[dict]], *, ylabel: str = "best objective"
+                     ) -> bytes:
+    """PNG bytes of the best objective against evaluations spent, one curve per method."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for label, hist in histories.items():
+        if hist:
+            ax.step([h["nfev"] for h in hist], [h["best"] for h in hist], where="post",
+                    label=label)
+    ax.set_xlabel("objective evaluations (rollouts)")
+    ax.set_ylabel(ylabel)
+    ax.set_yscale("log")
+    ax.grid(True, alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def plot_bars(labels: list[str], settling: list, overshoot: list, *, horizon: float) -> bytes:
+    """PNG bytes of settling time and peak overshoot per method (the paper's figures 15-16).
+
+    A settling time that never happened within the horizon is drawn at the horizon, hatched.
+    """
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.8))
+    ts = [horizon if s is None else s for s in settling]
+    bars = a1.bar(labels, ts, color="tab:blue")
+    for bar, s in zip(bars, settling):
+        if s is None:
+            bar.set_hatch("//")
+            bar.set_alpha(0.5)
+    a1.set_ylabel("settling time t_s (s)")
+    a1.set_title("t_s (hatched: not settled in the horizon)", fontsize=9)
+    a2.bar(labels, overshoot, color="tab:orange")
+    a2.set_ylabel("peak overshoot M_p (%)")
+    a2.set_yscale("symlog", linthresh=10)
+    for ax in (a1, a2):
+        ax.tick_params(axis="x", rotation=45, labelsize=8)
+        ax.grid(True, axis="y", alpha=0.3)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)

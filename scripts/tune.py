@@ -1,0 +1,207 @@
+#!/usr/bin/env python3
+"""Tune the virtual wall's stiffness k and damping c with the paper's GA and m-PSO (and
+Ziegler-Nichols, DE, CMA-ES) on full simulated rollouts, then cross-check every result.
+
+The default is the paper's study: case 2 (td = 10 ms, Delta = 1), ITAE, GA, m-PSO and ZN on
+MuJoCo, in the wide box that holds every Table 5 pair and the device's whole stable region.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import _cli  # noqa: E402
+
+from hapticsim import ENGINES  # noqa: E402
+from hapticsim.io import prepare_output, write_atomic, write_json  # noqa: E402
+from hapticsim.metrics import METRIC_NAMES  # noqa: E402
+from hapticsim.params import ParameterError  # noqa: E402
+from tuning.evaluators import make_evaluator  # noqa: E402
+from tuning.objective import ROBUST_MODES, Objective  # noqa: E402
+from tuning.result import as_bounds  # noqa: E402
+from tuning.study import BOUNDS, METHODS, run_study  # noqa: E402
+
+
+def build_parser():
+    p = _cli.Parser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--engine", choices=ENGINES, default="mujoco",
+                   help="engine the candidates are scored on (%(default)s)")
+    p.add_argument("--method", action="append", choices=METHODS + ("all",),
+                   help="method, repeatable (default ga, mpso and zn)")
+    p.add_argument("--objective", choices=METRIC_NAMES, default="itae",
+                   help="metric to minimise (%(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (%(default)s)")
+    p.add_argument("--population", type=int, default=50,
+                   help="population of every method (%(default)s, Table 4)")
+    p.add_argument("--iterations", type=int,
+                   help="iterations of m-PSO and generations of GA (default 50 and 150)")
+    p.add_argument("--budget", type=int,
+                   help="evaluations for DE and CMA-ES (default: m-PSO's population x iterations)")
+    p.add_argument("--bounds", choices=tuple(BOUNDS), default="wide",
+                   help="wide: k in [0, 1500] N/m, c in [0, 15] N s/m (every Table 5 pair and the "
+                        "stable region); table3: c in [3, 8], k in [300, 2000] (%(default)s)")
+    p.add_argument("--stiffness-bounds", type=float, nargs=2, metavar=("LO", "HI"),
+                   help="override the k bounds, N/m")
+    p.add_argument("--damping-bounds", type=float, nargs=2, metavar=("LO", "HI"),
+                   help="override the c bounds, N s/m")
+    p.add_argument("--robust", choices=ROBUST_MODES, default="none",
+                   help="score over Delta in {-1, -0.5, 0, 0.5, 1}: worst case or mean "
+                        "(%(default)s)")
+    p.add_argument("--duration", type=float, default=0.3,
+                   help="horizon of each rollout, s (%(default)s)")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes (%(default)s)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler of an existing cluster")
+    p.add_argument("--dask-local", type=int, metavar="N",
+                   help="start a Dask LocalCluster of N workers")
+    p.add_argument("--out", default="out/tune", help="output folder (%(default)s)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    _cli.add_scenario_args(p)
+    return p
+
+
+class Progress:
+    """A line per method every few seconds (and at the end): iteration, evaluations, best."""
+
+    def __init__(self, quiet: bool, totals: dict):
+        self.quiet, self.totals, self._last = quiet, totals, 0.0
+
+    def __call__(self, method, opt):
+        now = time.monotonic()
+        total = self.totals.get(method)
+        last = getattr(opt, "done", False) or (total is not None and opt.nit >= total)
+        if self.quiet or (now - self._last < 2.0 and not last and opt.nit != 1):
+            return
+        self._last = now
+        best = opt.best_x
+        of = f"/{total}" if total else ""
+        print(f"[{method}] iteration {opt.nit}{of}  evaluations {opt.nfev}  best {opt.best_f:.6g}"
+              f"  k = {best[0]:.5g} N/m, c = {best[1]:.5g} N s/m", file=sys.stderr, flush=True)
+
+
+def _fmt(v, spec=".4g", none="never"):
+    return none if v is None else format(v, spec)
+
+
+def table(study) -> str:
+    others = [e for e in ENGINES if e != study.objective.engine]
+    head = (f"{'method':<11}{'k N/m':>10}{'c Ns/m':>9}{'K':>8}{'B':>9}{'t_s s':>8}{'M_p %':>10}"
+            f"{'ITAE':>11}{'exact':>7}{'(5)':>6}{'(6)':>6}{'pass.':>6}{'allD':>6}"
+            + "".join(f"{'ITAE ' + e:>14}" for e in others))
+    lines = [head, "-" * len(head)]
+    yn = {True: "yes", False: "no"}
+    for r in study.rows:
+        m, s = r.metrics, r.stability
+        lines.append(
+            f"{r.method:<11}{r.stiffness:>10.5g}{r.damping:>9.4g}{r.damping:>8.4g}"
+            f"{r.stiffness:>9.5g}{_fmt(m['settling_time']):>8}{m['overshoot']:>10.4g}"
+            f"{m['itae']:>11.4g}{yn[s['exact_stable']]:>7}{yn[s['condition5']]:>6}"
+            f"{yn[s['condition6']]:>6}{yn[s['passive']]:>6}{yn[r.stable_all_delta]:>6}"
+            + "".join(f"{r.cross_check[e]:>14.4g}" for e in others))
+    return "\n".join(lines)
+
+
+def history_csv(study) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["method", "iteration", "nfev", "best", "mean", "stiffness", "damping"])
+    for r in study.rows:
+        if r.result is None:
+            continue
+        for h in r.result.history:
+            w.writerow([r.method, h["nit"], h["nfev"], repr(h["best"]), repr(h["mean"]),
+                        repr(h["x"][0]), repr(h["x"][1])])
+    return buf.getvalue()
+
+
+def write_outputs(out: Path, study, params, args) -> None:
+    from hapticsim import simulate
+    from hapticsim.plotting import plot_bars, plot_convergence, plot_responses
+
+    doc = {
+        "params": params.to_dict(), "seed": study.seed, "engine": study.objective.engine,
+        "objective": study.objective.metric, "robust": study.objective.robust,
+        "duration": study.objective.duration, "bounds": {"stiffness": study.bounds[0],
+                                                         "damping": study.bounds[1]},
+        "stable_region_found": study.stable_region_found, "interrupted": study.interrupted,
+        "methods": [r.to_dict() for r in study.rows],
+    }
+    write_json(out / "results.json", doc)
+    write_atomic(out / "history.csv", history_csv(study))
+    if not study.rows:
+        return
+    runs = {r.method: simulate(params, [[r.stiffness, r.damping]], engine=study.objective.engine,
+                               duration=study.objective.duration) for r in study.rows}
+    write_atomic(out / "responses.png", plot_responses(
+        runs, title=f"{study.objective.engine}: T = {params.period} s, td = {params.delay} s, "
+                    f"Delta = {params.uncertainty}"))
+    write_atomic(out / "convergence.png", plot_convergence(
+        {r.method: r.result.history for r in study.rows if r.result is not None},
+        ylabel=f"best {study.objective.metric.upper()}"))
+    write_atomic(out / "bars.png", plot_bars(
+        [r.method for r in study.rows], [r.metrics["settling_time"] for r in study.rows],
+        [r.metrics["overshoot"] for r in study.rows], horizon=study.objective.duration))
+
+
+@_cli.command
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    params = _cli.params_from_args(args)
+    methods = args.method or ["ga", "mpso", "zn"]
+    methods = list(METHODS) if "all" in methods else list(dict.fromkeys(methods))
+    box = [list(b) for b in BOUNDS[args.bounds]]
+    if args.stiffness_bounds:
+        box[0] = args.stiffness_bounds
+    if args.damping_bounds:
+        box[1] = args.damping_bounds
+    bounds = as_bounds(box, ["--stiffness-bounds", "--damping-bounds"])
+    for (lo, _), flag in zip(box, ("--stiffness-bounds", "--damping-bounds")):
+        if lo < 0:
+            raise ParameterError(f"{flag} must be >= 0 (a wall's gains are not negative), got {lo}")
+    for name, value in (("--population", args.population), ("--iterations", args.iterations),
+                        ("--budget", args.budget)):
+        if value is not None and value < (2 if name == "--population" else 1):
+            raise ParameterError(f"{name} must be >= {2 if name == '--population' else 1}, "
+                                 f"got {value}")
+    out = Path(args.out)
+    for name in ("results.json", "history.csv", "responses.png", "convergence.png", "bars.png"):
+        prepare_output(out / name, what="--out")
+    objective = Objective(params, engine=args.engine, metric=args.objective,
+                          duration=args.duration, robust=args.robust)
+    iterations = ({"mpso": args.iterations, "ga": args.iterations} if args.iterations else None)
+    totals = {"mpso": args.iterations or 50, "ga": args.iterations or 150}
+    evaluator = make_evaluator(workers=args.workers, scheduler=args.scheduler,
+                               dask_local=args.dask_local)
+    try:
+        study = run_study(objective, methods, bounds=bounds, seed=args.seed,
+                          population=args.population, iterations=iterations, budget=args.budget,
+                          evaluator=evaluator, progress=Progress(args.quiet, totals))
+    finally:
+        evaluator.close()
+
+    print(f"scenario: m = {params.mass} kg, b = {params.device_damping} N s/m, T = "
+          f"{params.period} s, td = {params.delay} s, Delta = {params.uncertainty}; engine "
+          f"{args.engine}, objective {args.objective}, robust {args.robust}, seed {args.seed}")
+    print(f"bounds: k in [{bounds.lower[0]:g}, {bounds.upper[0]:g}] N/m, c in "
+          f"[{bounds.lower[1]:g}, {bounds.upper[1]:g}] N s/m")
+    print(table(study))
+    print("K and B are the paper's names (K = c, B = k); exact: root test of the sampled loop; "
+          "allD: stable for every Delta in [-1, 1]")
+    if not study.stable_region_found:
+        print("no stable gain pair exists in these bounds (exact root test on a 120 x 120 grid): "
+              "every result above is unstable on this device")
+    write_outputs(out, study, params, args)
+    print(f"wrote {out}/results.json, history.csv, responses.png, convergence.png, bars.png")
+    if study.interrupted:
+        print("interrupted: the results above are what was done", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

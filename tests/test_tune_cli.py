@@ -1,0 +1,115 @@
+"""scripts/tune.py end to end on small budgets, and the study it runs."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from hapticsim import Params
+from tuning.objective import Objective
+from tuning.study import run_study
+
+from conftest import SCRIPTS
+
+SMALL = ["--population", "6", "--iterations", "3", "--quiet"]
+
+
+def test_mujoco_end_to_end(run_script, tmp_path):
+    rc, out, err = run_script("tune.py", "--engine", "mujoco", *SMALL, "--out", "o")
+    assert rc == 0, err
+    doc = json.loads((tmp_path / "o/results.json").read_text())
+    assert set(doc) >= {"params", "seed", "engine", "methods"} and doc["engine"] == "mujoco"
+    names = [m["method"] for m in doc["methods"]]
+    assert names == ["ga", "mpso", "zn", "paper-zn", "paper-ga", "paper-mpso"]
+    for m in doc["methods"]:
+        assert set(m) >= {"method", "stiffness", "damping", "objective", "nfev", "metrics",
+                          "stability", "stable_all_delta", "cross_check"}
+        assert set(m["cross_check"]) == {"discrete", "tf"}
+        # The MuJoCo ITAE and the exact discrete one agree (the model validation, here too).
+        assert m["metrics"]["itae"] == pytest.approx(m["cross_check"]["discrete"], rel=1e-6)
+    assert doc["methods"][0]["nfev"] == 18 and doc["methods"][1]["nfev"] == 18
+    hist = (tmp_path / "o/history.csv").read_text().splitlines()
+    assert hist[0] == "method,iteration,nfev,best,mean,stiffness,damping" and len(hist) == 7
+    for name in ("responses.png", "convergence.png", "bars.png"):
+        assert (tmp_path / "o" / name).read_bytes()[:4] == b"\x89PNG"
+    assert "paper-zn" in out and "ITAE discrete" in out
+
+
+def test_all_methods_and_bit_identical_across_workers(run_script, tmp_path):
+    args = ["--engine", "discrete", "--method", "all", "--budget", "30", *SMALL]
+    rc1, _, err1 = run_script("tune.py", *args, "--out", "a")
+    rc2, _, err2 = run_script("tune.py", *args, "--workers", "2", "--out", "b")
+    assert rc1 == 0 and rc2 == 0, err1 + err2
+    a = json.loads((tmp_path / "a/results.json").read_text())
+    b = json.loads((tmp_path / "b/results.json").read_text())
+    assert [m["method"] for m in a["methods"]][:5] == ["ga", "mpso", "zn", "de", "cmaes"]
+    assert a["methods"] == b["methods"]
+    assert (tmp_path / "a/history.csv").read_text() == (tmp_path / "b/history.csv").read_text()
+
+
+def test_discrete_tuning_is_stable_and_beats_the_paper_zn():
+    obj = Objective(Params(), engine="discrete", duration=0.3)
+    study = run_study(obj, ["mpso", "ga"], seed=0, population=20,
+                      iterations={"mpso": 15, "ga": 15})
+    rows = {r.method: r for r in study.rows}
+    for m in ("mpso", "ga"):
+        assert rows[m].stability["exact_stable"]
+        assert rows[m].objective < rows["paper-zn"].objective
+        assert rows[m].metrics["itae"] < rows["paper-zn"].metrics["itae"]
+
+
+def test_no_stable_pair_in_table3_bounds(run_script, tmp_path):
+    rc, out, err = run_script("tune.py", "--engine", "discrete", "--bounds", "table3",
+                              "--method", "mpso", *SMALL, "--out", "t3")
+    assert rc == 0, err
+    assert "no stable gain pair exists in these bounds" in out
+    doc = json.loads((tmp_path / "t3/results.json").read_text())
+    assert doc["stable_region_found"] is False
+    assert doc["methods"][0]["stability"]["exact_stable"] is False
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--stiffness-bounds", "100", "10"], ["--stiffness-bounds", "lower < upper"]),
+    (["--damping-bounds", "-1", "2"], ["--damping-bounds", ">= 0"]),
+    (["--damping-bounds", "nan", "2"], ["--damping-bounds", "finite"]),
+    (["--population", "1"], ["--population", ">= 2"]),
+    (["--delay", "0.0105"], ["delay", "whole number of periods"]),
+    (["--mass", "-0.01"], ["mass", "> 0"]),
+    (["--out", "/proc/nope"], ["--out", "cannot create folder"]),
+    (["--robust", "median"], ["--robust", "invalid choice"]),
+])
+def test_bad_input_one_line_exit_2(run_script, tmp_path, args, words):
+    rc, _, err = run_script("tune.py", "--engine", "discrete", *SMALL, "--out", "bad", *args)
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err
+    for w in words:
+        assert w in lines[0]
+    assert not (tmp_path / "bad" / "results.json").exists()
+
+
+def test_ctrl_c_keeps_what_is_done(tmp_path):
+    proc = subprocess.Popen(
+        [sys.executable, str(SCRIPTS / "tune.py"), "--engine", "mujoco", "--method", "mpso",
+         "--method", "ga", "--population", "20", "--iterations", "400", "--out", "c"],
+        cwd=tmp_path, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        for line in proc.stderr:            # wait until the first progress line
+            if line.startswith("[mpso] iteration"):
+                break
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130
+    doc = json.loads((tmp_path / "c/results.json").read_text())
+    assert doc["interrupted"] is True
+    m = doc["methods"][0]
+    assert m["method"] == "mpso" and m["success"] is False and m["message"] == "interrupted"
+    assert 0 < m["nfev"] < 8000 and np.isfinite(m["objective"])
+    assert "Traceback" not in err

@@ -1,0 +1,116 @@
+"""Where a batch of candidates is evaluated: this process, local processes, or a Dask cluster.
+
+An evaluator splits a batch into contiguous chunks and maps a function over them, returning the
+results in order. Every candidate's score is computed by element-wise arithmetic that does not
+depend on which other candidates share its chunk, so results are bit-identical whatever the
+evaluator and however many workers.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from hapticsim.params import ParameterError
+
+__all__ = ["Serial", "Processes", "DaskEvaluator", "make_evaluator"]
+
+
+def _slices(n: int, parts: int) -> list[slice]:
+    edges = np.linspace(0, n, min(parts, n) + 1).round().astype(int)
+    return [slice(a, b) for a, b in zip(edges[:-1], edges[1:]) if b > a]
+
+
+class Serial:
+    """Everything in this process, as one chunk."""
+
+    workers = 1
+
+    def split(self, n: int) -> list[slice]:
+        return [slice(0, n)]
+
+    def map(self, fn, tasks):
+        return [fn(t) for t in tasks]
+
+    def close(self):
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class Processes(Serial):
+    """A pool of local worker processes, one chunk per worker."""
+
+    def __init__(self, workers: int):
+        if int(workers) != workers or workers < 1:
+            raise ParameterError(f"workers must be a whole number >= 1, got {workers!r}")
+        self.workers = int(workers)
+        self._pool = ProcessPoolExecutor(max_workers=self.workers)
+
+    def split(self, n: int) -> list[slice]:
+        return _slices(n, self.workers)
+
+    def map(self, fn, tasks):
+        return list(self._pool.map(fn, tasks))
+
+    def close(self):
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+class DaskEvaluator(Serial):
+    """A Dask distributed cluster: an existing scheduler, or a LocalCluster started here.
+
+    Parameters
+    ----------
+    address : str, optional
+        Scheduler address of an existing cluster (``tcp://host:8786``).
+    local_workers : int, optional
+        Start a ``LocalCluster`` of this many single-threaded worker processes instead.
+    """
+
+    def __init__(self, *, address: str | None = None, local_workers: int | None = None):
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError:  # pragma: no cover - dask is a dependency
+            raise ParameterError("the Dask evaluator needs dask[distributed] installed") from None
+        if (address is None) == (local_workers is None):
+            raise ParameterError("give either a scheduler address or a local worker count")
+        self._cluster = None
+        if address is None:
+            if int(local_workers) != local_workers or local_workers < 1:
+                raise ParameterError(f"local workers must be a whole number >= 1, "
+                                     f"got {local_workers!r}")
+            self._cluster = LocalCluster(n_workers=int(local_workers), threads_per_worker=1,
+                                         processes=True, dashboard_address=None)
+            self._client = Client(self._cluster)
+        else:
+            self._client = Client(address)
+        self.workers = max(1, len(self._client.scheduler_info().get("workers", {})) or 1)
+
+    def split(self, n: int) -> list[slice]:
+        return _slices(n, self.workers)
+
+    def map(self, fn, tasks):
+        futures = self._client.map(fn, tasks, pure=False)
+        return self._client.gather(futures)
+
+    def close(self):
+        self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+
+
+def make_evaluator(*, workers: int = 1, scheduler: str | None = None,
+                   dask_local: int | None = None):
+    """The evaluator a command line asks for: Dask if an address or local count is given,
+    local processes for ``workers`` > 1, otherwise serial."""
+    if scheduler is not None or dask_local is not None:
+        return DaskEvaluator(address=scheduler, local_workers=dask_local)
+    if int(workers) != workers or workers < 1:
+        raise ParameterError(f"workers must be a whole number >= 1, got {workers!r}")
+    return Processes(workers) if workers > 1 else Serial()

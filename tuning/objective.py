@@ -1,0 +1,140 @@
+"""The tuning objective: a batch of gain pairs in, one finite score per pair out.
+
+The score is a transparency metric (ITAE by default) of the full simulated response on the chosen
+engine: every candidate is a rollout. Two rules keep a population that starts mostly unstable
+moving into the stable region, which for the paper's device is a small corner of any sensible box:
+
+- a run that diverges has its signals held at the divergence bound from then on
+  (:mod:`hapticsim.trajectory`), so its metric is finite and grows the earlier it diverges;
+- on the coupled wall, where the exact root test applies, a candidate whose spectral radius rho is
+  >= 1 gets a penalty ``P (1 + 10 (rho - 1))`` added, where P is the metric of the error e = F_h
+  held over the whole horizon (no wall at all). Any stable candidate that does better than no wall
+  thus beats every unstable one, and among unstable ones the less unstable wins.
+
+Robust tuning scores each candidate over several Delta values (``robust="worst"`` takes the
+largest score, ``"mean"`` the average).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hapticsim import Params, compute_metrics, simulate, stability
+from hapticsim.metrics import METRIC_NAMES
+from hapticsim.params import ParameterError
+
+from .evaluators import Serial
+
+__all__ = ["Objective", "ROBUST_MODES", "DEFAULT_DELTAS", "no_wall_score", "stable_over_delta"]
+
+ROBUST_MODES = ("none", "worst", "mean")
+#: Delta values a robust objective scores over.
+DEFAULT_DELTAS = (-1.0, -0.5, 0.0, 0.5, 1.0)
+#: Delta values on which "stable for every Delta in [-1, 1]" is checked (ends included).
+CHECK_DELTAS = tuple(np.linspace(-1.0, 1.0, 41))
+
+
+def no_wall_score(params: Params, metric: str, duration: float) -> float:
+    """The metric of e = F_h held over [0, t_end]: the response with no wall at all."""
+    n = int(np.ceil(duration / params.period - 1e-9))
+    te, fh = n * params.period, abs(params.force)
+    return {"iae": fh * te, "ise": fh ** 2 * te, "itae": fh * te ** 2 / 2,
+            "itse": fh ** 2 * te ** 2 / 2}[metric]
+
+
+def stable_over_delta(params: Params, gains: np.ndarray, deltas=CHECK_DELTAS) -> np.ndarray:
+    """True where the exact root test says stable for every Delta in ``deltas``."""
+    gains = np.atleast_2d(gains)
+    ok = np.ones(gains.shape[0], dtype=bool)
+    for delta in deltas:
+        ok &= stability(params.with_(uncertainty=float(delta)),
+                        stiffness=gains[:, 0], damping=gains[:, 1]).exact_stable
+    return ok
+
+
+def _evaluate_chunk(task) -> np.ndarray:
+    """Score one chunk of candidates (module level, so worker processes can run it)."""
+    objective, gains = task
+    return objective.scores(gains)
+
+
+@dataclass(frozen=True)
+class Objective:
+    """Batch objective over gain pairs (k, c).
+
+    Parameters
+    ----------
+    params : Params
+        The scenario; its Delta is the one tuned for unless ``robust`` is set.
+    engine : {"mujoco", "discrete", "tf"}
+    metric : {"itae", "iae", "ise", "itse"}
+    duration : float
+        Horizon of each rollout, s.
+    robust : {"none", "worst", "mean"}
+    deltas : tuple of float
+        Delta values of a robust objective.
+    stability_penalty : bool
+        Add the unstable-candidate penalty (coupled wall only).
+    engine_options : dict
+        Passed to :func:`hapticsim.simulate` (e.g. the tf delay model).
+    """
+
+    params: Params
+    engine: str = "mujoco"
+    metric: str = "itae"
+    duration: float = 0.3
+    robust: str = "none"
+    deltas: tuple = DEFAULT_DELTAS
+    stability_penalty: bool = True
+    engine_options: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.metric not in METRIC_NAMES:
+            raise ParameterError(f"objective must be one of {', '.join(METRIC_NAMES)}; "
+                                 f"got {self.metric!r}")
+        if self.robust not in ROBUST_MODES:
+            raise ParameterError(f"robust must be one of {', '.join(ROBUST_MODES)}; "
+                                 f"got {self.robust!r}")
+        if self.robust != "none" and not self.deltas:
+            raise ParameterError("a robust objective needs at least one Delta")
+        for d in self.deltas:
+            if not -1.0 <= d <= 1.0:
+                raise ParameterError(f"robust Delta values must lie in [-1, 1], got {d!r}")
+
+    def scenarios(self) -> list[Params]:
+        if self.robust == "none":
+            return [self.params]
+        return [self.params.with_(uncertainty=float(d)) for d in self.deltas]
+
+    def _score_one(self, params: Params, gains: np.ndarray) -> np.ndarray:
+        traj = simulate(params, gains, duration=self.duration, engine=self.engine,
+                        **self.engine_options)
+        score = getattr(compute_metrics(traj), self.metric).copy()
+        if self.stability_penalty and params.wall == "coupled":
+            rho = stability(params, stiffness=gains[:, 0], damping=gains[:, 1]).spectral_radius
+            worst = no_wall_score(params, self.metric, self.duration)
+            unstable = rho >= 1.0 - 1e-9
+            score = np.where(unstable, score + worst * (1.0 + 10.0 * (rho - 1.0)), score)
+        return score
+
+    def scores(self, gains) -> np.ndarray:
+        """Scores of the gain pairs ``gains`` (shape (n, 2)), in this process."""
+        gains = np.atleast_2d(np.asarray(gains, dtype=float))
+        per = np.array([self._score_one(p, gains) for p in self.scenarios()])
+        if self.robust == "mean":
+            return per.mean(axis=0)
+        return per.max(axis=0)
+
+    def __call__(self, gains, *, evaluator=None) -> np.ndarray:
+        """Scores of ``gains`` through ``evaluator`` (serial by default)."""
+        gains = np.atleast_2d(np.asarray(gains, dtype=float))
+        evaluator = evaluator or Serial()
+        chunks = evaluator.split(gains.shape[0])
+        parts = evaluator.map(_evaluate_chunk, [(self, gains[s]) for s in chunks])
+        return np.concatenate(parts)
+
+    def bind(self, evaluator):
+        """This objective as a one-argument function evaluated through ``evaluator``."""
+        return lambda gains: self(gains, evaluator=evaluator)

@@ -1,0 +1,124 @@
+"""The paper's modified particle swarm optimisation (m-PSO, section 5, eqs. 7-13, Table 4).
+
+- Velocity and position updates, eqs. (7)-(8), with c1 = c2 = 2 and independent uniform random
+  numbers per particle and dimension.
+- Inertia weight falling linearly from w_max = 0.9 to w_min = 0.4 (Shi and Eberhart; the text and
+  Table 4), w = w_max - (w_max - w_min) iter / iter_max with iter = 1 .. iter_max. The formula as
+  printed, eq. (9) w = (w_max - w_min) - ((iter_max - iter) / iter_max) w_min, rises from 0.1 to
+  0.5 instead (SPEC misprint 2); ``inertia="printed"`` uses it.
+- Velocity clamp |v_j| <= v_max,j = 0.1 (k_max,j - k_min,j) per dimension, eqs. (10)-(11).
+- Initial velocities uniform in [v_min, v_max], eq. (12); initial positions uniform in the
+  parameter bounds, eq. (13) corrected (SPEC misprint 3: it prints v_min, v_max).
+- Bounds policy (the paper states none): ``clip`` (default) puts a particle that leaves the box
+  on the boundary and zeroes that velocity component (an absorbing wall, so no evaluation is ever
+  spent outside the bounds); ``reflect`` mirrors it back and reverses that velocity component.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .optimizer import AskTell, run
+from .result import OptimizeResult
+
+__all__ = ["MPSO", "inertia_weight", "minimize_mpso", "INERTIA_SCHEDULES", "BOUNDARY_POLICIES"]
+
+INERTIA_SCHEDULES = ("linear", "printed")
+BOUNDARY_POLICIES = ("clip", "reflect")
+
+
+def inertia_weight(iteration: int, iterations: int, *, w_max: float = 0.9, w_min: float = 0.4,
+                   schedule: str = "linear") -> float:
+    """Inertia weight at ``iteration`` (1 .. ``iterations``), eq. (9) read per ``schedule``."""
+    if schedule not in INERTIA_SCHEDULES:
+        raise ValueError(f"inertia schedule must be one of {', '.join(INERTIA_SCHEDULES)}; "
+                         f"got {schedule!r}")
+    if schedule == "linear":
+        return w_max - (w_max - w_min) * iteration / iterations
+    return (w_max - w_min) - (iterations - iteration) / iterations * w_min
+
+
+class MPSO(AskTell):
+    """Ask/tell m-PSO over a box.
+
+    Parameters
+    ----------
+    bounds : sequence of (lower, upper)
+        One pair per dimension (for the coupling: stiffness, then damping).
+    population : int
+        Particles (Table 4: 50).
+    iterations : int
+        Iterations (Table 4: 50); each evaluates the whole swarm once.
+    c1, c2 : float
+        Acceleration coefficients (Table 4: 2, 2).
+    w_max, w_min : float
+        Inertia weight range (0.9, 0.4).
+    inertia : {"linear", "printed"}
+        Inertia schedule, see the module docstring.
+    velocity_fraction : float
+        v_max as a fraction of each dimension's span (eqs. 10-11: 0.1).
+    boundary : {"clip", "reflect"}
+        Bounds policy.
+    rng : int, Generator or None
+        Seed or generator.
+    """
+
+    method = "mpso"
+
+    def __init__(self, bounds, *, population: int = 50, iterations: int = 50, c1: float = 2.0,
+                 c2: float = 2.0, w_max: float = 0.9, w_min: float = 0.4,
+                 inertia: str = "linear", velocity_fraction: float = 0.1,
+                 boundary: str = "clip", rng=None, names=None):
+        super().__init__(bounds, max_iterations=iterations, rng=rng, names=names)
+        if int(population) != population or population < 2:
+            raise ValueError(f"population must be a whole number >= 2, got {population!r}")
+        if boundary not in BOUNDARY_POLICIES:
+            raise ValueError(f"boundary must be one of {', '.join(BOUNDARY_POLICIES)}; "
+                             f"got {boundary!r}")
+        if not velocity_fraction > 0:
+            raise ValueError(f"velocity_fraction must be > 0, got {velocity_fraction!r}")
+        inertia_weight(1, iterations, schedule=inertia)  # validates the schedule name
+        self.population, self.c1, self.c2 = int(population), float(c1), float(c2)
+        self.w_max, self.w_min, self.inertia = float(w_max), float(w_min), inertia
+        self.boundary = boundary
+        lo, span = self.bounds.lower, self.bounds.span
+        self.v_max = velocity_fraction * span                                   # eqs. (10)-(11)
+        shape = (self.population, self.bounds.dim)
+        self.x = lo + span * self.rng.random(shape)                             # eq. (13)
+        self.v = -self.v_max + 2.0 * self.v_max * self.rng.random(shape)        # eq. (12)
+        self.pbest_x = self.x.copy()
+        self.pbest_f = np.full(self.population, np.inf)
+
+    def ask(self) -> np.ndarray:
+        return self.x.copy()
+
+    def _advance(self, x: np.ndarray, f: np.ndarray) -> None:
+        better = f < self.pbest_f
+        self.pbest_f = np.where(better, f, self.pbest_f)
+        self.pbest_x = np.where(better[:, None], x, self.pbest_x)
+        if self._done:
+            return
+        gbest = self.pbest_x[np.argmin(self.pbest_f)]
+        w = inertia_weight(self.nit, self.max_iterations, w_max=self.w_max, w_min=self.w_min,
+                           schedule=self.inertia)
+        r1 = self.rng.random(self.x.shape)
+        r2 = self.rng.random(self.x.shape)
+        v = w * self.v + self.c1 * r1 * (self.pbest_x - x) + self.c2 * r2 * (gbest - x)  # (7)
+        v = np.clip(v, -self.v_max, self.v_max)                                          # clamp
+        nx = x + v                                                                       # (8)
+        lo, hi = self.bounds.lower, self.bounds.upper
+        out = (nx < lo) | (nx > hi)
+        if self.boundary == "clip":
+            nx = np.clip(nx, lo, hi)
+            v = np.where(out, 0.0, v)
+        else:
+            nx = np.where(nx < lo, 2 * lo - nx, nx)
+            nx = np.where(nx > hi, 2 * hi - nx, nx)
+            nx = np.clip(nx, lo, hi)  # a step longer than the box itself
+            v = np.where(out, -v, v)
+        self.x, self.v = nx, v
+
+
+def minimize_mpso(objective, bounds, *, callback=None, **options) -> OptimizeResult:
+    """Run :class:`MPSO` on a batch objective; ``options`` are MPSO's keyword arguments."""
+    return run(MPSO(bounds, **options), objective, callback=callback)
