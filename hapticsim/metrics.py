@@ -24,7 +24,7 @@ from scipy.integrate import trapezoid
 
 from .trajectory import Trajectory
 
-__all__ = ["Metrics", "compute_metrics", "METRIC_NAMES"]
+__all__ = ["Metrics", "compute_metrics", "oscillation_growth", "METRIC_NAMES"]
 
 METRIC_NAMES = ("itae", "iae", "ise", "itse")
 
@@ -139,3 +139,23 @@ def compute_metrics(traj: Trajectory, *, band: float = 0.02) -> Metrics:
     div_at = np.where(div, t[np.maximum(traj.diverged_index, 0)], np.inf)
     return Metrics(itae=itae, iae=iae, ise=ise, itse=itse, settling_time=ts, overshoot=overshoot,
                    steady_state_error=e[:, -1].copy(), diverged=div, diverged_at=div_at)
+
+
+def oscillation_growth(traj: Trajectory) -> np.ndarray:
+    """Growth factor per sample of each run's oscillation: > 1 growing, < 1 decaying.
+
+    Measured on the sample-to-sample change of F_f, which removes its steady value: the ratio
+    of its largest magnitude over the last quarter of the run to that over the quarter before the
+    middle, to the power 1 / (samples between them). A run that decays to round-off (below 1e-9
+    of its early amplitude) counts as 0, a diverged run as infinity.
+    """
+    df = np.abs(np.diff(traj.force, axis=1))
+    n = df.shape[1]
+    w = max(1, n // 4)
+    a0 = df[:, :w].max(axis=1)
+    a1 = df[:, n // 2 - w: n // 2].max(axis=1)
+    a2 = df[:, n - w:].max(axis=1)
+    decayed = a2 <= 1e-9 * a0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        growth = np.where(decayed | (a1 == 0), 0.0, (a2 / a1) ** (1.0 / (n - n // 2)))
+    return np.where(traj.diverged, np.inf, growth)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")  # files only: no display is needed or used
 import matplotlib.pyplot as plt  # noqa: E402
@@ -98,6 +99,64 @@ def plot_bars(labels: list[str], settling: list, overshoot: list, *, horizon: fl
     for ax in (a1, a2):
         ax.tick_params(axis="x", rotation=45, labelsize=8)
         ax.grid(True, axis="y", alpha=0.3)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def plot_stability_map(boundaries: list, *, field=None, analytic=None, empirical=None,
+                       points=None, log: bool = False, xlim=None, ylim=None,
+                       title: str = "") -> bytes:
+    """PNG bytes of the stable (k, c) plane: x axis stiffness k (N/m), y axis damping c (N s/m).
+
+    Parameters
+    ----------
+    boundaries : list of (label, damping, stiffness)
+        Exact boundaries k*(c), one curve each.
+    field : (K, C, rho), optional
+        Spectral radius on a grid, drawn shaded (its colour bar is capped at 1.2).
+    analytic : dict of name -> (damping, stiffness), optional
+        Boundaries of the analytic conditions.
+    empirical : (k, c, stable), optional
+        Classified simulation points: filled stable, hollow growing.
+    points : list of (label, k, c), optional
+        Labelled gain pairs.
+    """
+    fig, ax = plt.subplots(figsize=(8, 6))
+    if field is not None:
+        k, c, rho = field
+        mesh = ax.pcolormesh(k, c, np.minimum(rho, 1.2), shading="auto", cmap="viridis",
+                             vmin=min(0.8, float(np.nanmin(rho))), vmax=1.2, alpha=0.85)
+        fig.colorbar(mesh, ax=ax, label="spectral radius (capped at 1.2)")
+        ax.contour(k, c, rho, levels=[1.0], colors="white", linewidths=0.6)
+    styles = {"condition5": ("eq. (5) Hulin", "--"), "condition6": ("eq. (6) Gil", "-."),
+              "passive": ("passivity", ":")}
+    for name, (cc, kk) in (analytic or {}).items():
+        label, ls = styles.get(name, (name, "--"))
+        ax.plot(kk, cc, ls, color="0.15", lw=1.2, label=label)
+    for label, cc, kk in boundaries:
+        ax.plot(kk, cc, lw=2.0, label=f"exact boundary {label}")
+    if empirical is not None:
+        ek, ec, est = (np.ravel(a) for a in empirical)
+        ax.scatter(ek[est], ec[est], s=22, c="white", edgecolors="k", label="MuJoCo: bounded")
+        ax.scatter(ek[~est], ec[~est], s=22, c="red", marker="x", label="MuJoCo: growing")
+    for label, k, c in points or []:
+        ax.plot(k, c, "o", ms=6, mfc="orange", mec="k")
+        ax.annotate(label, (k, c), textcoords="offset points", xytext=(5, 4), fontsize=8)
+    if log:
+        ax.set_xscale("log")
+        ax.set_yscale("symlog", linthresh=0.1)
+    if xlim:
+        ax.set_xlim(*xlim)
+    if ylim:
+        ax.set_ylim(*ylim)
+    ax.set_xlabel("virtual stiffness k (N/m)  [paper's B]")
+    ax.set_ylabel("virtual damping c (N s/m)  [paper's K]")
+    ax.legend(fontsize=7, loc="best", framealpha=0.85)
+    if title:
+        ax.set_title(title, fontsize=9)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)

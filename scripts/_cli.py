@@ -23,8 +23,12 @@ class Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
-def add_scenario_args(parser: argparse.ArgumentParser) -> None:
-    """The device, loop and input flags (defaults: Table 1, case 2)."""
+def add_scenario_args(parser: argparse.ArgumentParser, *, repeatable: tuple = ()) -> None:
+    """The device, loop and input flags (defaults: Table 1, case 2).
+
+    Flags named in ``repeatable`` (``delay``, ``uncertainty``) may be given several times; see
+    :func:`params_list_from_args`.
+    """
     d = Params()
     g = parser.add_argument_group("scenario (defaults: the paper's Table 1, case 2)")
     g.add_argument("--mass", type=float, default=d.mass, help="device mass m, kg (%(default)s)")
@@ -32,10 +36,14 @@ def add_scenario_args(parser: argparse.ArgumentParser) -> None:
                    help="physical damping b, N s/m (%(default)s)")
     g.add_argument("--period", type=float, default=d.period,
                    help="sampling period T, s (%(default)s)")
-    g.add_argument("--delay", type=float, default=d.delay,
-                   help="loop delay td, s, a whole number of periods (%(default)s)")
-    g.add_argument("--uncertainty", type=float, default=d.uncertainty,
-                   help="Delta of eq. (4) in [-1, 1]; 1 is case 2, 0 nominal (%(default)s)")
+    many = {name: {"action": "append", "default": None} for name in repeatable}
+    g.add_argument("--delay", type=float, **many.get("delay", {"default": d.delay}),
+                   help="loop delay td, s, a whole number of periods (%s)"
+                   % ("repeatable; 0.01" if "delay" in many else "%(default)s"))
+    g.add_argument("--uncertainty", type=float,
+                   **many.get("uncertainty", {"default": d.uncertainty}),
+                   help="Delta of eq. (4) in [-1, 1]; 1 is case 2, 0 nominal (%s)"
+                   % ("repeatable; 1" if "uncertainty" in many else "%(default)s"))
     g.add_argument("--psi", type=float, default=d.psi, help="mass uncertainty weight (%(default)s)")
     g.add_argument("--omega", type=float, default=d.omega,
                    help="damping uncertainty weight (%(default)s)")
@@ -63,6 +71,24 @@ def params_from_args(args) -> Params:
         force_limit=args.force_limit, wall=args.wall, wall_position=args.wall_position,
         initial_position=args.initial_position,
     )
+
+
+def params_list_from_args(args) -> list[Params]:
+    """One Params per combination of the repeated --delay and --uncertainty values."""
+    d = Params()
+
+    def values(v, default):
+        if v is None:
+            return [default]
+        return v if isinstance(v, list) else [v]
+
+    delays, deltas = values(args.delay, d.delay), values(args.uncertainty, d.uncertainty)
+    out = []
+    for td in delays:
+        for delta in deltas:
+            args_one = argparse.Namespace(**{**vars(args), "delay": td, "uncertainty": delta})
+            out.append(params_from_args(args_one))
+    return out
 
 
 def add_gain_args(parser: argparse.ArgumentParser) -> None:

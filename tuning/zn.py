@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from hapticsim import Params, simulate
+from hapticsim.metrics import oscillation_growth
 
 from .result import OptimizeResult
 
@@ -25,26 +26,12 @@ __all__ = ["ultimate_gain", "ziegler_nichols", "growth_per_sample"]
 
 def growth_per_sample(params: Params, dampings, *, engine: str = "mujoco",
                       samples: int = 2000) -> tuple[np.ndarray, object]:
-    """Growth factor per sample of the k = 0 loop's oscillation, for each damping in the batch.
-
-    Returns the growth array (> 1 growing, < 1 decaying; a diverged run counts as growing) and
-    the trajectory.
-    """
+    """Growth factor per sample of the k = 0 loop's oscillation for each damping in the batch
+    (see :func:`hapticsim.metrics.oscillation_growth`), and the trajectory."""
     c = np.atleast_1d(np.asarray(dampings, dtype=float))
     traj = simulate(params, np.column_stack([np.zeros_like(c), c]), engine=engine,
                     duration=samples * params.period)
-    df = np.abs(np.diff(traj.force, axis=1))
-    n = df.shape[1]
-    w = n // 4
-    a0 = df[:, :w].max(axis=1)
-    a1 = df[:, n // 2 - w: n // 2].max(axis=1)
-    a2 = df[:, n - w:].max(axis=1)
-    # A well-damped run decays to round-off, whose level then neither grows nor shrinks: below
-    # 1e-9 of the early amplitude the oscillation has died out.
-    decayed = a2 <= 1e-9 * a0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        growth = np.where(decayed | (a1 == 0), 0.0, (a2 / a1) ** (1.0 / (n - n // 2)))
-    return np.where(traj.diverged, np.inf, growth), traj
+    return oscillation_growth(traj), traj
 
 
 def _period(force: np.ndarray, T: float) -> float:

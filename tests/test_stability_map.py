@@ -1,0 +1,100 @@
+import json
+
+import numpy as np
+import pytest
+
+from hapticsim import Params, stability
+from hapticsim.paper import CASE1, CASE2
+from hapticsim.stability_map import (analytic_boundaries, compute_map, condition_errors,
+                                     empirical_stability, trace_boundary)
+
+CASES = [pytest.param(CASE2, id="case2"), pytest.param(CASE1, id="case1"),
+         pytest.param(Params(delay=0.002, uncertainty=-1.0), id="td2ms-delta-1")]
+
+
+@pytest.mark.parametrize("params", CASES)
+def test_boundary_straddles_the_root_test(params):
+    b = trace_boundary(params, points=40)
+    ok = np.isfinite(b.stiffness) & (b.stiffness > 0)
+    k, c = b.stiffness[ok], b.damping[ok]
+    inside = stability(params, stiffness=k * (1 - 1e-3), damping=c).exact_stable
+    outside = stability(params, stiffness=k * (1 + 1e-3), damping=c).exact_stable
+    assert inside.all() and not outside.any()
+
+
+@pytest.mark.parametrize("params", CASES)
+def test_largest_stable_stiffness_to_one_percent(params):
+    b = trace_boundary(params)
+    # Independent: brute force on a dense grid (a lower bound, within a cell of the truth).
+    kk = np.linspace(0, 1.2 * b.max_stable_stiffness, 600)
+    cc = np.linspace(0, b.damping[-1], 300)
+    K, C = np.meshgrid(kk, cc)
+    st = stability(params, stiffness=K, damping=C).exact_stable
+    brute = K[st].max()
+    assert brute <= b.max_stable_stiffness * (1 + 1e-6)
+    assert b.max_stable_stiffness <= brute * 1.01
+    assert stability(params, stiffness=0.999 * b.max_stable_stiffness,
+                     damping=b.damping_at_max).exact_stable
+
+
+def test_analytic_boundaries_by_hand():
+    # Case 2: b_D = 0.033, T = 1e-3, td = 1e-2.
+    an = analytic_boundaries(CASE2, [0.0, 1.0, 0.01])
+    np.testing.assert_allclose(an["condition5"], [0.033 / 0.0105, 1.033 / 0.0105, 0.043 / 0.0105])
+    np.testing.assert_allclose(an["condition6"], [66.0, 2066.0, 86.0])
+    np.testing.assert_allclose(an["passive"][[0, 2]], [66.0, 46.0])
+    assert np.isnan(an["passive"][1])
+    # Consistent with the verdicts of stability(): just inside each line is admitted.
+    for c in (0.0, 0.01):
+        for name, k in an.items():
+            if np.isfinite(k[[0.0, 1.0, 0.01].index(c)]):
+                kk = k[[0.0, 1.0, 0.01].index(c)]
+                row = stability(CASE2, stiffness=kk * 0.999, damping=c).row()
+                assert row[name]
+                assert not stability(CASE2, stiffness=kk * 1.001, damping=c).row()[name]
+
+
+def test_condition_errors_sign():
+    b = trace_boundary(CASE2)
+    e = condition_errors(b)
+    k5 = (0.033 + b.damping_at_max) / 0.0105
+    assert e["condition5"]["at_damping_of_max_percent"] == pytest.approx(
+        100 * (k5 / b.max_stable_stiffness - 1))
+    assert e["condition5"]["at_damping_of_max_percent"] > 0      # too optimistic at 10 ms
+
+
+@pytest.mark.parametrize("engine", ["mujoco", "discrete"])
+def test_empirical_agrees_away_from_the_boundary(engine):
+    b = trace_boundary(CASE2, points=20)
+    c = b.damping_at_max
+    k = np.array([0.8, 1.2]) * b.max_stable_stiffness
+    assert empirical_stability(CASE2, k, c, engine=engine, samples=2000).tolist() == [True, False]
+
+
+def test_compute_map_includes_points_and_checks_engine():
+    m = compute_map([CASE2], empirical_points=4, samples=800, include=[(1000.0, 12.0)])
+    assert m.stiffness_range[1] >= 1000 and m.damping_range[1] >= 12
+    agree, total = m.empirical_agreement
+    assert total == 16 and agree >= 14     # points next to the boundary may grow too slowly
+
+
+def test_script(run_script, tmp_path):
+    rc, out, err = run_script("stability_map.py", "--delay", "0.01", "--delay", "0.001",
+                              "--empirical", "3", "--samples", "600", "--png", "m.png",
+                              "--json", "m.json", "--csv", "m.csv")
+    assert rc == 0, err
+    doc = json.loads((tmp_path / "m.json").read_text())
+    assert [m["delay"] for m in doc["maps"]] == [0.01, 0.001]
+    for m in doc["maps"]:
+        assert m["max_stable_stiffness"] > 0 and m["damping_at_max"] > 0
+    assert "largest stable stiffness" in out and "eq. (5)" in out
+    assert (tmp_path / "m.png").read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "m.csv").read_text().startswith("delay,uncertainty,damping,k_exact")
+
+
+@pytest.mark.parametrize("args, word", [(["--damping-range", "5", "1"], "--damping-range"),
+                                        (["--delay", "0.0005", "--period", "0.001"], "delay"),
+                                        (["--results", "missing.json"], "--results")])
+def test_script_bad_input(run_script, args, word):
+    rc, _, err = run_script("stability_map.py", "--empirical", "0", *args)
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and word in err
