@@ -37,16 +37,22 @@ def load_spec(params: Params, *, name: str = SLIDER, substeps: int = 1) -> mujoc
     """The scenario's MjSpec with ``params`` applied (before compiling).
 
     Sets the handle's mass to m_D = m (1 + psi Delta) and the joint damping to
-    b_D = b (1 + Omega Delta) (eqs. 1 and 4), the timestep to T / substeps, and moves the drawn wall
-    to x_w.
+    b_D = b (1 + Omega Delta) (eqs. 1 and 4), plus the hand's mass, damping and spring when a hand
+    model is set, the timestep to T / substeps, and moves the drawn wall to x_w.
     """
     if int(substeps) != substeps or substeps < 1:
         raise ValueError(f"substeps must be a whole number >= 1, got {substeps!r}")
     spec = mujoco.MjSpec.from_file(model_path(name))
-    spec.body(_HANDLE).mass = params.effective_mass
+    spec.body(_HANDLE).mass = params.plant_mass
     damping = np.zeros(3)
-    damping[0] = params.effective_damping  # MuJoCo 4 takes a 3-vector; its first entry is linear
-    spec.joint(_JOINT).damping = damping
+    damping[0] = params.plant_damping  # MuJoCo 4 takes a 3-vector; its first entry is linear
+    joint = spec.joint(_JOINT)
+    joint.damping = damping
+    if params.hand_stiffness:
+        stiffness = np.zeros(3)
+        stiffness[0] = params.hand_stiffness
+        joint.stiffness = stiffness    # the hand's spring, rest at x = 0 (see hand_bias)
+        joint.springref = 0.0
     spec.option.timestep = params.period / substeps
     spec.body(_WALL).pos = [params.wall_position, 0.0, 0.0]
     return spec

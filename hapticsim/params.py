@@ -10,10 +10,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields, replace
 
-__all__ = ["ParameterError", "Params", "Gains", "VELOCITY_ESTIMATES", "WALL_MODES"]
+import numpy as np
+
+__all__ = ["ParameterError", "Params", "Gains", "VELOCITY_ESTIMATES", "WALL_MODES",
+           "FORCE_PROFILES"]
 
 VELOCITY_ESTIMATES = ("backward", "true")
 WALL_MODES = ("coupled", "one-sided")
+FORCE_PROFILES = ("step", "ramp")
 
 # A delay is a whole number of periods when td / T is within this of an integer; the slack only
 # absorbs binary round-off (0.01 / 0.001 = 10.000000000000002), never a real fraction of a period.
@@ -87,6 +91,15 @@ class Params:
         x_w, m.
     initial_position : float
         x(0), m; the initial velocity is 0.
+    force_profile : {"step", "ramp"}
+        The user's force: a step of F_h at t = 0, or a ramp reaching F_h at ``ramp_time``
+        (updated every sample period).
+    ramp_time : float
+        Rise time of the ramp, s.
+    hand_mass, hand_damping, hand_stiffness : float
+        A simple hand impedance (kg, N s/m, N/m; 0 = no hand): the hand's mass and damping move
+        with the handle, and the hand pushes with F_h + k_h (x_w - x), i.e. F_h when the handle
+        is at the wall surface, less as it goes in (the sampled engines only).
     """
 
     mass: float = 0.01
@@ -103,6 +116,11 @@ class Params:
     wall: str = "coupled"
     wall_position: float = 0.0
     initial_position: float = 0.0
+    force_profile: str = "step"
+    ramp_time: float = 0.05
+    hand_mass: float = 0.0
+    hand_damping: float = 0.0
+    hand_stiffness: float = 0.0
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__  # frozen: normalise the validated values in place
@@ -119,6 +137,10 @@ class Params:
             set_(self, "force_limit", _positive("force_limit", self.force_limit))
         set_(self, "wall_position", _finite("wall_position", self.wall_position))
         set_(self, "initial_position", _finite("initial_position", self.initial_position))
+        set_(self, "ramp_time", _positive("ramp_time", self.ramp_time))
+        for name in ("hand_mass", "hand_damping", "hand_stiffness"):
+            set_(self, name, _nonnegative(name, getattr(self, name)))
+        _choice("force_profile", self.force_profile, FORCE_PROFILES)
         _choice("velocity", self.velocity, VELOCITY_ESTIMATES)
         _choice("wall", self.wall, WALL_MODES)
         if not -1.0 <= self.uncertainty <= 1.0:
@@ -155,6 +177,27 @@ class Params:
     def effective_damping(self) -> float:
         """b_D = b (1 + Omega Delta), N s/m: the device damping with the uncertainty of eq. (4)."""
         return self.device_damping * (1.0 + self.omega * self.uncertainty)
+
+    @property
+    def plant_mass(self) -> float:
+        """Mass the actuators move, kg: m_D plus the hand's mass."""
+        return self.effective_mass + self.hand_mass
+
+    @property
+    def plant_damping(self) -> float:
+        """Damping of the moving mass, N s/m: b_D plus the hand's damping."""
+        return self.effective_damping + self.hand_damping
+
+    @property
+    def has_hand(self) -> bool:
+        return (self.hand_mass, self.hand_damping, self.hand_stiffness) != (0.0, 0.0, 0.0)
+
+    def user_force(self, t):
+        """F_h(t), N, of the force profile (the hand spring's part is in the plant)."""
+        t = np.asarray(t, dtype=float)
+        if self.force_profile == "ramp":
+            return self.force * np.clip(t / self.ramp_time, 0.0, 1.0)
+        return np.full_like(t, self.force)
 
     def with_(self, **changes) -> "Params":
         """A copy with some fields changed (validated again)."""

@@ -25,6 +25,9 @@
   </option>
 
   <visual>
+    <!-- One small shadow map (the key light's) keeps software (llvmpipe) off-screen renders at
+         ~20 ms a frame; MuJoCo's default 4096 map costs ~150 ms there. -->
+    <quality shadowsize="1024" offsamples="4"/>
     <global offwidth="1280" offheight="720"/>
     <headlight ambient="0.3 0.3 0.3" diffuse="0.4 0.4 0.4"/>
   </visual>
@@ -34,14 +37,14 @@
              width="256" height="256"/>
     <material name="floor_mat" texture="grid" texrepeat="8 8" reflectance="0.1"/>
     <material name="handle_mat" rgba="0.15 0.45 0.85 1"/>
-    <material name="wall_mat" rgba="0.85 0.35 0.2 0.85"/>
+    <material name="wall_mat" rgba="0.85 0.35 0.2 0.35"/>
     <material name="rail_mat" rgba="0.6 0.6 0.6 1"/>
     <material name="marker_mat" rgba="1 1 1 1"/>
   </asset>
 
   <worldbody>
     <light name="key_light" pos="0.05 -0.3 0.4" dir="-0.1 0.6 -0.8" diffuse="0.8 0.8 0.8"/>
-    <light name="fill_light" pos="-0.2 0.2 0.3" dir="0.5 -0.4 -0.6" diffuse="0.3 0.3 0.3"/>
+    <light name="fill_light" castshadow="false" pos="-0.2 0.2 0.3" dir="0.5 -0.4 -0.6" diffuse="0.3 0.3 0.3"/>
     <geom name="floor" type="plane" pos="0 0 -0.03" size="0.3 0.3 0.01" material="floor_mat"
           contype="0" conaffinity="0"/>
     <geom name="rail" type="box" pos="-0.05 0 -0.022" size="0.12 0.004 0.004" material="rail_mat"
@@ -49,7 +52,7 @@
 
     <!-- The wall surface is the plane x = x_w; the box sits behind it (x > x_w). -->
     <body name="wall" pos="0 0 0">
-      <geom name="wall_geom" type="box" pos="0.006 0 0" size="0.006 0.04 0.03"
+      <geom name="wall_geom" type="box" pos="0.006 0 0" size="0.006 0.018 0.03"
             material="wall_mat" contype="0" conaffinity="0"/>
     </body>
 
@@ -65,8 +68,8 @@
             material="rail_mat" contype="0" conaffinity="0" mass="0"/>
     </body>
 
-    <camera name="side" pos="-0.02 -0.22 0.03" xyaxes="1 0 0 0 0.14 1" fovy="35"/>
-    <camera name="top" pos="-0.02 0 0.25" xyaxes="1 0 0 0 1 0" fovy="35"/>
+    <camera name="side" pos="-0.008 -0.3 0.025" xyaxes="1 0 0 0 0.1 1" fovy="13"/>
+    <camera name="top" pos="-0.008 0 0.3" xyaxes="1 0 0 0 1 0" fovy="13"/>
   </worldbody>
 
   <actuator>

@@ -11,6 +11,7 @@ from functools import wraps
 
 from hapticsim import Gains, ParameterError, Params
 from hapticsim.io import OutputError
+from hapticsim.render import GLUnavailable
 from hapticsim.paper import TABLE5
 
 EXIT_USAGE = 2
@@ -23,13 +24,14 @@ class Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
-def add_scenario_args(parser: argparse.ArgumentParser, *, repeatable: tuple = ()) -> None:
-    """The device, loop and input flags (defaults: Table 1, case 2).
+def add_scenario_args(parser: argparse.ArgumentParser, *, repeatable: tuple = (),
+                      defaults: dict | None = None) -> None:
+    """The device, loop and input flags (defaults: Table 1, case 2, unless ``defaults`` says).
 
     Flags named in ``repeatable`` (``delay``, ``uncertainty``) may be given several times; see
     :func:`params_list_from_args`.
     """
-    d = Params()
+    d = Params(**(defaults or {}))
     g = parser.add_argument_group("scenario (defaults: the paper's Table 1, case 2)")
     g.add_argument("--mass", type=float, default=d.mass, help="device mass m, kg (%(default)s)")
     g.add_argument("--device-damping", type=float, default=d.device_damping,
@@ -59,8 +61,19 @@ def add_scenario_args(parser: argparse.ArgumentParser, *, repeatable: tuple = ()
                    help="x(0), m (%(default)s)")
     g.add_argument("--quantization", type=float, default=d.quantization,
                    help="position resolution q, m; 0 for exact reads (%(default)s)")
-    g.add_argument("--force-limit", type=float, default=None,
-                   help="saturation F_max of the applied force, N (none)")
+    g.add_argument("--force-limit", type=float, default=d.force_limit,
+                   help="saturation F_max of the applied force, N (%(default)s)")
+    g.add_argument("--force-profile", choices=("step", "ramp"), default=d.force_profile,
+                   help="user's force: a step, or a ramp to F_h over --ramp-time (%(default)s)")
+    g.add_argument("--ramp-time", type=float, default=d.ramp_time,
+                   help="ramp rise time, s (%(default)s)")
+    g.add_argument("--hand-mass", type=float, default=d.hand_mass,
+                   help="hand impedance: mass moving with the handle, kg (%(default)s)")
+    g.add_argument("--hand-damping", type=float, default=d.hand_damping,
+                   help="hand impedance: damping, N s/m (%(default)s)")
+    g.add_argument("--hand-stiffness", type=float, default=d.hand_stiffness,
+                   help="hand impedance: spring; the hand pushes F_h + k_h (x_w - x), N/m "
+                        "(%(default)s)")
 
 
 def params_from_args(args) -> Params:
@@ -69,7 +82,9 @@ def params_from_args(args) -> Params:
         delay=args.delay, psi=args.psi, omega=args.omega, uncertainty=args.uncertainty,
         force=args.force, velocity=args.velocity, quantization=args.quantization,
         force_limit=args.force_limit, wall=args.wall, wall_position=args.wall_position,
-        initial_position=args.initial_position,
+        initial_position=args.initial_position, force_profile=args.force_profile,
+        ramp_time=args.ramp_time, hand_mass=args.hand_mass, hand_damping=args.hand_damping,
+        hand_stiffness=args.hand_stiffness,
     )
 
 
@@ -121,7 +136,7 @@ def command(main):
     def wrapper(argv=None):
         try:
             return main(argv) or 0
-        except (ParameterError, OutputError) as exc:
+        except (ParameterError, OutputError, GLUnavailable) as exc:
             print(f"error: {exc}", file=sys.stderr)
             return EXIT_USAGE
         except KeyboardInterrupt:

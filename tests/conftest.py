@@ -1,7 +1,19 @@
+import os
 import sys
 from pathlib import Path
 
 import pytest
+
+# MuJoCo fixes its OpenGL backend at import: choose a headless one (EGL, else OSMesa) before any
+# test module imports mujoco. Without one, the rendering tests say why and skip.
+from hapticsim.render import GLUnavailable, select_gl_backend
+
+try:
+    GL_BACKEND = select_gl_backend()
+except GLUnavailable as exc:
+    GL_BACKEND = None
+    GL_PROBLEM = str(exc)
+os.environ.setdefault("MPLBACKEND", "Agg")
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = ROOT / "scripts"

@@ -29,6 +29,11 @@ STABLE_POINTS = [
     pytest.param(Params(delay=0.001, force_limit=6.0), Gains(600.0, 4.0), id="saturated"),
     pytest.param(Params(delay=0.001, wall="one-sided", wall_position=0.005),
                  Gains(600.0, 4.0), id="one-sided"),
+    pytest.param(Params(delay=0.001, force_profile="ramp", ramp_time=0.02),
+                 Gains(600.0, 4.0), id="ramp"),
+    pytest.param(Params(delay=0.001, wall="one-sided", initial_position=-0.01, hand_mass=0.05,
+                        hand_damping=0.5, hand_stiffness=100.0, force_limit=8.0),
+                 Gains(600.0, 4.0), id="hand-impedance"),
 ]
 
 
@@ -69,7 +74,8 @@ def closed_loop_reference(params, gains, n):
 # The linear, backward-difference points (the reference models exactly that loop).
 LINEAR_POINTS = [p for p in STABLE_POINTS
                  if p.values[0].velocity == "backward" and p.values[0].wall == "coupled"
-                 and p.values[0].quantization == 0 and p.values[0].force_limit is None]
+                 and p.values[0].quantization == 0 and p.values[0].force_limit is None
+                 and p.values[0].force_profile == "step" and not p.values[0].has_hand]
 
 
 @pytest.mark.parametrize("params, gains", LINEAR_POINTS)
@@ -90,6 +96,30 @@ def test_free_motion_matches_analytic(engine, delta):
     x = f / b * (t - m / b * (1.0 - np.exp(-b * t / m)))
     assert np.max(np.abs(traj.x[0] - x)) / np.max(x) < 1e-10
     np.testing.assert_array_equal(traj.force, 0.0)
+
+
+@pytest.mark.parametrize("engine", ["mujoco", "discrete"])
+def test_hand_spring_settles_where_it_pushes_f_h_less_the_spring(engine):
+    # No wall: m x'' + b x' = F_h + k_h (x_w - x) settles at x = x_w + F_h / k_h.
+    p = Params(hand_stiffness=200.0, hand_damping=2.0, hand_mass=0.05, wall_position=0.01)
+    traj = simulate(p, Gains(0.0, 0.0), engine=engine, duration=2.0)
+    assert traj.x[0, -1] == pytest.approx(0.01 + 5.0 / 200.0, rel=1e-6)
+
+
+def test_ramp_force_reaches_f_h_at_ramp_time():
+    p = Params(force_profile="ramp", ramp_time=0.02)
+    traj = simulate(p, Gains(0.0, 0.0), engine="discrete", duration=0.05)
+    user = traj.error + traj.force
+    np.testing.assert_allclose(user[0, :21], 5.0 * np.arange(21) / 20)
+    np.testing.assert_allclose(user[0, 20:], 5.0)
+
+
+def test_tf_refuses_what_it_does_not_model():
+    from hapticsim import ParameterError
+
+    for p in (Params(force_profile="ramp"), Params(hand_stiffness=10.0)):
+        with pytest.raises(ParameterError, match="tf engine"):
+            simulate(p, Gains(10.0, 1.0), engine="tf")
 
 
 def test_uncertainty_is_the_mass_and_damping_of_eq4():

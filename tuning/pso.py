@@ -8,7 +8,8 @@
   0.5 instead (SPEC misprint 2); ``inertia="printed"`` uses it.
 - Velocity clamp |v_j| <= v_max,j = 0.1 (k_max,j - k_min,j) per dimension, eqs. (10)-(11).
 - Initial velocities uniform in [v_min, v_max], eq. (12); initial positions uniform in the
-  parameter bounds, eq. (13) corrected (SPEC misprint 3: it prints v_min, v_max).
+  parameter bounds, eq. (13) corrected (SPEC misprint 3: it prints v_min, v_max;
+  ``initial="printed"`` draws them there, as printed, then clips them into the bounds).
 - Bounds policy (the paper states none): ``clip`` (default) puts a particle that leaves the box
   on the boundary and zeroes that velocity component (an absorbing wall, so no evaluation is ever
   spent outside the bounds); ``reflect`` mirrors it back and reverses that velocity component.
@@ -59,6 +60,8 @@ class MPSO(AskTell):
         v_max as a fraction of each dimension's span (eqs. 10-11: 0.1).
     boundary : {"clip", "reflect"}
         Bounds policy.
+    initial : {"bounds", "printed"}
+        Initial positions: uniform in the bounds (eq. 13 corrected) or as printed.
     rng : int, Generator or None
         Seed or generator.
     """
@@ -68,7 +71,7 @@ class MPSO(AskTell):
     def __init__(self, bounds, *, population: int = 50, iterations: int = 50, c1: float = 2.0,
                  c2: float = 2.0, w_max: float = 0.9, w_min: float = 0.4,
                  inertia: str = "linear", velocity_fraction: float = 0.1,
-                 boundary: str = "clip", rng=None, names=None):
+                 boundary: str = "clip", initial: str = "bounds", rng=None, names=None):
         super().__init__(bounds, max_iterations=iterations, rng=rng, names=names)
         if int(population) != population or population < 2:
             raise ValueError(f"population must be a whole number >= 2, got {population!r}")
@@ -78,13 +81,19 @@ class MPSO(AskTell):
         if not velocity_fraction > 0:
             raise ValueError(f"velocity_fraction must be > 0, got {velocity_fraction!r}")
         inertia_weight(1, iterations, schedule=inertia)  # validates the schedule name
+        if initial not in ("bounds", "printed"):
+            raise ValueError(f"initial must be 'bounds' or 'printed', got {initial!r}")
         self.population, self.c1, self.c2 = int(population), float(c1), float(c2)
         self.w_max, self.w_min, self.inertia = float(w_max), float(w_min), inertia
         self.boundary = boundary
         lo, span = self.bounds.lower, self.bounds.span
         self.v_max = velocity_fraction * span                                   # eqs. (10)-(11)
         shape = (self.population, self.bounds.dim)
-        self.x = lo + span * self.rng.random(shape)                             # eq. (13)
+        if initial == "bounds":
+            self.x = lo + span * self.rng.random(shape)                         # eq. (13)
+        else:  # eq. (13) as printed, v_min + (v_max - v_min) eps, brought into the bounds
+            self.x = np.clip(-self.v_max + 2.0 * self.v_max * self.rng.random(shape),
+                             lo, self.bounds.upper)
         self.v = -self.v_max + 2.0 * self.v_max * self.rng.random(shape)        # eq. (12)
         self.pbest_x = self.x.copy()
         self.pbest_f = np.full(self.population, np.inf)

@@ -21,9 +21,12 @@ __all__ = ["plant_matrices", "DiscretePlant", "simulate"]
 
 
 def plant_matrices(params: Params) -> tuple[np.ndarray, np.ndarray]:
-    """(Ad, Bd): the exact ZOH discretisation of m_D x'' + b_D x' = F, state (x, v), at period T."""
-    m, b = params.effective_mass, params.effective_damping
-    a = np.array([[0.0, 1.0], [0.0, -b / m]])
+    """(Ad, Bd): the exact ZOH discretisation of m x'' + b x' + k_h x = F, state (x, v), period T.
+
+    m and b are the device's m_D and b_D plus the hand's, k_h the hand's spring (0 without one).
+    """
+    m, b, kh = params.plant_mass, params.plant_damping, params.hand_stiffness
+    a = np.array([[0.0, 1.0], [-kh / m, -b / m]])
     bvec = np.array([[0.0], [1.0 / m]])
     ad, bd, *_ = signal.cont2discrete((a, bvec, np.eye(2), np.zeros((2, 1))), params.period,
                                       method="zoh")
@@ -37,18 +40,18 @@ class DiscretePlant:
         self._ad, self._bd = plant_matrices(params)
         self._z = np.zeros((batch_size, 2))
         self._z[:, 0] = params.initial_position
-        self._hand_force = params.force
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         return self._z[:, 0].copy(), self._z[:, 1].copy()
 
-    def advance(self, coupling_force: np.ndarray, active: np.ndarray) -> None:
+    def advance(self, coupling_force: np.ndarray, hand_force: float,
+                active: np.ndarray) -> None:
         # Written out element by element (no BLAS call) so that each run's numbers do not depend
         # on how many runs share the batch: results are bit-identical across batch splits.
         (a00, a01), (a10, a11) = self._ad
         b0, b1 = self._bd
         x, v = self._z[:, 0], self._z[:, 1]
-        net = self._hand_force - coupling_force
+        net = hand_force - coupling_force
         nx = a00 * x + a01 * v + b0 * net
         nv = a10 * x + a11 * v + b1 * net
         self._z = np.where(active[:, None], np.column_stack([nx, nv]), self._z)

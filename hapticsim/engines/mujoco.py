@@ -41,7 +41,6 @@ class MujocoPlant:
             d.qpos[self.index.qpos] = params.initial_position
             mujoco.mj_forward(self.model, d)
             self._data.append(d)
-        self._hand_force = params.force
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         i = self.index
@@ -49,11 +48,12 @@ class MujocoPlant:
         v = np.fromiter((d.qvel[i.qvel] for d in self._data), float, len(self._data))
         return x, v
 
-    def advance(self, coupling_force: np.ndarray, active: np.ndarray) -> None:
+    def advance(self, coupling_force: np.ndarray, hand_force: float,
+                active: np.ndarray) -> None:
         i, m, n = self.index, self.model, self._substeps
         for d, f, on in zip(self._data, coupling_force, active):
             if on:
-                d.ctrl[i.hand] = self._hand_force
+                d.ctrl[i.hand] = hand_force
                 d.ctrl[i.coupling] = f  # gear -1 in the MJCF: F_f pushes out of the wall
                 mujoco.mj_step(m, d, nstep=n)
 

@@ -3,8 +3,10 @@
 Both engines advance a plant over one sample period under a held force and let
 :class:`hapticsim.coupling.Coupling` close the loop at the sample instants; only the plant
 differs. A plant has ``state() -> (x, v)`` (arrays of shape (B,)) and
-``advance(coupling_force, active)``, which integrates m_D x'' + b_D x' = F_h - F_f over one period
-under the held coupling force F_f for the runs flagged ``active`` and leaves the others untouched.
+``advance(coupling_force, hand_force, active)``, which integrates
+m x'' + b x' (+ k_h x) = hand_force - F_f over one period, both forces held, for the runs flagged
+``active`` and leaves the others untouched. ``hand_force`` is the user's F_h(t_k), plus
+k_h x_w when a hand spring is modelled.
 """
 
 from __future__ import annotations
@@ -23,7 +25,8 @@ __all__ = ["Plant", "run_sampled"]
 class Plant(Protocol):
     def state(self) -> tuple[np.ndarray, np.ndarray]: ...
 
-    def advance(self, coupling_force: np.ndarray, active: np.ndarray) -> None: ...
+    def advance(self, coupling_force: np.ndarray, hand_force: float,
+                active: np.ndarray) -> None: ...
 
 
 def run_sampled(engine: str, params: Params, coupling: Coupling, plant: Plant, *,
@@ -54,6 +57,9 @@ def run_sampled(engine: str, params: Params, coupling: Coupling, plant: Plant, *
     held_after = {name: np.zeros(b) for name in names}  # values a diverged run is held at
     diverged = np.full(b, -1, dtype=np.int64)
     active = np.ones(b, dtype=bool)
+    t = np.arange(n) * params.period
+    user = params.user_force(t)                       # F_h(t_k), held over each period
+    drive = user + params.hand_stiffness * params.wall_position
 
     for k in range(n):
         x, v_true = plant.state()
@@ -76,14 +82,13 @@ def run_sampled(engine: str, params: Params, coupling: Coupling, plant: Plant, *
                 progress(n, n)
             break
         if k + 1 < n:
-            plant.advance(np.where(active, s.force, 0.0), active)
+            plant.advance(np.where(active, s.force, 0.0), float(drive[k]), active)
         if progress is not None:
             progress(k + 1, n)
 
-    t = np.arange(n) * params.period
     return Trajectory(
         engine=engine, params=params, stiffness=coupling.stiffness, damping=coupling.damping,
         t=t, x=out["x"], v=out["v"], command=out["command"], force=out["force"],
-        error=params.force - out["force"], held=True, horizon=n * params.period,
+        error=user - out["force"], held=True, horizon=n * params.period,
         diverged_index=diverged,
     )

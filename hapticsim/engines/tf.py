@@ -27,7 +27,7 @@ from numpy.polynomial import polynomial as P
 from scipy import signal
 
 from ..coupling import as_gain_arrays
-from ..params import Params
+from ..params import ParameterError, Params
 from ..trajectory import Bounds, Trajectory, sample_count
 
 __all__ = ["DELAY_MODELS", "delay_polynomials", "closed_loop", "simulate"]
@@ -119,6 +119,9 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
     """
     if int(oversample) != oversample or oversample < 1:
         raise ValueError(f"oversample must be a whole number >= 1, got {oversample!r}")
+    if params.force_profile != "step" or params.has_hand:
+        raise ParameterError("the tf engine models the paper's step force without a hand; use "
+                             "the mujoco or discrete engine for a ramp or a hand model")
     k_all, c_all = as_gain_arrays(stiffness, damping)
     n = sample_count(duration, params.period)
     t = np.linspace(0.0, n * params.period, n * int(oversample) + 1)

@@ -1,0 +1,345 @@
+"""The paper-reproduction report: every number computed by the project when it runs.
+
+:func:`reproduce` evaluates the paper's Table 5 gains on the MuJoCo engine and on the paper's
+transfer-function model (first-order Taylor delay), for case 1 (td = 0, Delta = 0) and case 2
+(td = 10 ms, Delta = 1); tunes with the project's GA, m-PSO, ZN, DE and CMA-ES on both cases and
+robustly over Delta; traces the case-2 stability map; and runs the misprint experiments. It
+returns a JSON-ready dict and the figures as PNG bytes; :func:`render_markdown` writes the
+report from that dict alone, so the text cannot state a number the run did not produce.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+
+import mujoco
+import numpy as np
+
+import hapticsim
+from hapticsim import Params, compute_metrics, simulate, stability
+from hapticsim.paper import CASE1, CASE2, TABLE5
+from hapticsim.plotting import plot_bars, plot_responses, plot_stability_map
+from hapticsim.stability_map import analytic_boundaries, compute_map, condition_errors
+
+from .objective import Objective, stable_over_delta
+from .optimizer import run
+from .pso import MPSO
+from .study import BOUNDS, run_study, stable_region_exists
+
+__all__ = ["reproduce", "render_markdown", "CASES"]
+
+CASES = {"case1": CASE1, "case2": CASE2}
+_TF = {"delay_model": "taylor"}
+
+
+def _evaluate(params: Params, k: float, c: float, duration: float) -> dict:
+    g = [[k, c]]
+    out = {"stability": stability(params, stiffness=k, damping=c).row()}
+    for label, engine, opts in (("mujoco", "mujoco", {}), ("tf_taylor", "tf", _TF),
+                                ("tf_lag", "tf", {"delay_model": "lag"})):
+        traj = simulate(params, g, engine=engine, duration=duration, **opts)
+        m = compute_metrics(traj).row(0)
+        out[label] = {"settling_time": m["settling_time"], "overshoot": m["overshoot"],
+                      "itae": m["itae"], "diverged_at": traj.diverged_at(0)}
+    out["stable_all_delta"] = bool(stable_over_delta(params, np.array(g))[0])
+    return out
+
+
+def _table5(duration: float) -> dict:
+    return {case: {name: {"K": row.gains.damping, "B": row.gains.stiffness,
+                          "paper_settling_time": row.settling_time,
+                          "paper_overshoot": row.overshoot,
+                          **_evaluate(p, row.gains.stiffness, row.gains.damping, duration)}
+                   for name, row in TABLE5.items()}
+            for case, p in CASES.items()}
+
+
+def _tuned(engine, seed, population, iterations, budget, duration, progress) -> dict:
+    out = {}
+    for case, p in CASES.items():
+        obj = Objective(p, engine=engine, duration=duration)
+        study = run_study(obj, ["ga", "mpso", "zn", "de", "cmaes"], seed=seed,
+                          population=population, iterations=iterations, budget=budget,
+                          progress=progress, baselines=False)
+        out[case] = [r.to_dict() for r in study.rows]
+    robust = Objective(CASE2, engine=engine, duration=duration, robust="worst")
+    study = run_study(robust, ["mpso"], seed=seed, population=population,
+                      iterations=iterations, budget=budget, progress=progress, baselines=False)
+    out["case2_robust_worst"] = [r.to_dict() for r in study.rows]
+    return out
+
+
+def _misprints(seed, population, iterations, duration) -> dict:
+    """What the printed forms of eqs. (2), (9) and (13) would change, on the exact model."""
+    obj = Objective(CASE2, engine="discrete", duration=duration)
+    n_it = (iterations or {}).get("mpso", 50)
+    runs = {}
+    for label, kw in (("corrected", {}), ("printed_inertia", {"inertia": "printed"}),
+                      ("printed_initial_positions", {"initial": "printed"})):
+        res = run(MPSO(BOUNDS["wide"], population=population, iterations=n_it,
+                       rng=np.random.default_rng([seed, 2]), **kw), obj)
+        runs[label] = {"stiffness": float(res.x[0]), "damping": float(res.x[1]),
+                       "itae": float(res.fun),
+                       "exact_stable": stability(CASE2, stiffness=res.x[0],
+                                                 damping=res.x[1]).row()["exact_stable"]}
+    swapped = {}
+    for name, row in TABLE5.items():  # read K as stiffness and B as damping instead
+        k, c = row.gains.damping, row.gains.stiffness
+        swapped[name] = {case: stability(p, stiffness=k, damping=c).row()["exact_stable"]
+                         for case, p in CASES.items()}
+    return {"mpso_case2_discrete": runs, "swapped_K_B_exact_stable": swapped,
+            "table3_box_has_stable_pair": {case: stable_region_exists(p, BOUNDS["table3"])
+                                           for case, p in CASES.items()},
+            "mpso_gains_inside_table3_box": bool(3.0 <= TABLE5["mpso"].gains.damping <= 8.0
+                                                 and 300 <= TABLE5["mpso"].gains.stiffness <= 2000)}
+
+
+def _figures(tuned: dict, duration: float, smap) -> dict:
+    figs = {}
+
+    def runs(params, pairs, engine="mujoco", **opts):
+        return {lbl: simulate(params, [[k, c]], engine=engine, duration=duration, **opts)
+                for lbl, k, c in pairs}
+
+    zn = TABLE5["zn"].gains
+    ga = TABLE5["ga"].gains
+    figs["fig_zn_case1_case2.png"] = plot_responses(
+        {f"{case} MuJoCo": simulate(p, [[zn.stiffness, zn.damping]], engine="mujoco",
+                                    duration=duration) for case, p in CASES.items()},
+        title="Paper's ZN gains (k = 1000 N/m, c = 12 N s/m): case 1 against case 2 (figs. 4-6)")
+    figs["fig_ga_case2.png"] = plot_responses(
+        {"MuJoCo": simulate(CASE2, [[ga.stiffness, ga.damping]], engine="mujoco",
+                            duration=duration),
+         "tf, Taylor delay": simulate(CASE2, [[ga.stiffness, ga.damping]], engine="tf",
+                                      duration=duration, **_TF)},
+        title="Paper's GA gains (k = 810.3 N/m, c = 4.26 N s/m), case 2 (figs. 8-10)")
+    paper = [(name, r.gains.stiffness, r.gains.damping) for name, r in TABLE5.items()]
+    figs["fig_table5_case1_mujoco.png"] = plot_responses(
+        runs(CASE1, paper), title="Table 5 gains on MuJoCo, case 1 (figs. 12-14, ideal system)")
+    figs["fig_table5_case2_tf.png"] = plot_responses(
+        runs(CASE2, paper, engine="tf", **_TF),
+        title="Table 5 gains on the tf model with Taylor delay, case 2 (figs. 12-14)")
+    own = [(r["method"], r["stiffness"], r["damping"]) for r in tuned["case2"]]
+    figs["fig_tuned_case2_mujoco.png"] = plot_responses(
+        runs(CASE2, own), title="The project's tuned gains on MuJoCo, case 2")
+    c1 = [(name, _evaluate(CASE1, r.gains.stiffness, r.gains.damping, duration)["mujoco"])
+          for name, r in TABLE5.items()]
+    figs["fig_bars_case1.png"] = plot_bars(
+        [f"{n} paper" for n in TABLE5] + [f"{n} MuJoCo" for n, _ in c1],
+        [r.settling_time for r in TABLE5.values()] + [m["settling_time"] for _, m in c1],
+        [r.overshoot for r in TABLE5.values()] + [m["overshoot"] for _, m in c1],
+        horizon=duration)
+    b = smap.boundaries[0]
+    c_line = np.linspace(*smap.damping_range, 200)
+    an = analytic_boundaries(CASE2, c_line)
+    pts = paper + own + [("robust mpso", r["stiffness"], r["damping"])
+                         for r in tuned["case2_robust_worst"]]
+    figs["fig_stability_map_case2.png"] = plot_stability_map(
+        [("td = 10 ms, Delta = 1", b.damping, b.stiffness)], field=smap.field,
+        analytic={n: (c_line, an[n]) for n in an}, empirical=smap.empirical,
+        points=[(f"paper {lbl}" if lbl in TABLE5 else lbl, k, c) for lbl, k, c in pts],
+        xlim=smap.stiffness_range, ylim=smap.damping_range, log=True,
+        title="Case 2: spectral radius, exact and analytic boundaries, every gain pair")
+    return figs
+
+
+def reproduce(*, engine: str = "mujoco", seed: int = 0, population: int = 50,
+              iterations: dict | None = None, budget: int | None = None,
+              duration: float = 0.3, empirical_points: int = 9, samples: int = 3000,
+              progress=None) -> tuple[dict, dict]:
+    """Run the whole reproduction; returns (data, figures) with figures as {name: PNG bytes}."""
+    table5 = _table5(duration)
+    tuned = _tuned(engine, seed, population, iterations, budget, duration, progress)
+    maps = {}
+    for case, p in CASES.items():
+        smap = compute_map([p], empirical_points=empirical_points if case == "case2" else 0,
+                           samples=samples, log=True,
+                           include=[(r.gains.stiffness, r.gains.damping)
+                                    for r in TABLE5.values()])
+        b = smap.boundaries[0]
+        maps[case] = {"max_stable_stiffness": b.max_stable_stiffness,
+                      "damping_at_max": b.damping_at_max, "condition_errors": condition_errors(b),
+                      "empirical_agreement": smap.empirical_agreement}
+        if case == "case2":
+            case2_map = smap
+    data = {
+        "generated": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "versions": {"hapticsim": hapticsim.__version__, "mujoco": mujoco.__version__},
+        "settings": {"engine": engine, "seed": seed, "population": population,
+                     "iterations": {"mpso": 50, "ga": 150, **(iterations or {})},
+                     "budget": budget or population * (iterations or {}).get("mpso", 50),
+                     "duration": duration, "empirical_points": empirical_points,
+                     "samples": samples},
+        "table5": table5, "tuned": tuned, "maps": maps,
+        "misprints": _misprints(seed, population, iterations, duration),
+    }
+    return data, _figures(tuned, duration, case2_map)
+
+
+def _ts(v):
+    return "never" if v is None else f"{v:.3f}"
+
+
+def _yn(v):
+    return "yes" if v else "no"
+
+
+def render_markdown(data: dict, *, figures_dir: str = "figures") -> str:
+    """The report as Markdown, from the data of :func:`reproduce` only."""
+    s = data["settings"]
+    t5, tuned, maps, mis = data["table5"], data["tuned"], data["maps"], data["misprints"]
+    L = []
+    a = L.append
+    a("# Reproducing *Optimal interface controller design for haptic system*")
+    a("")
+    a(f"Generated by `scripts/reproduce_paper.py` on {data['generated']} (hapticsim "
+      f"{data['versions']['hapticsim']}, MuJoCo {data['versions']['mujoco']}). Every number "
+      f"below was computed by that run; the paper's own values are quoted from Table 5 and "
+      f"marked *paper*. Tuning engine: {s['engine']}, seed {s['seed']}, population "
+      f"{s['population']}, m-PSO {s['iterations']['mpso']} iterations, GA up to "
+      f"{s['iterations']['ga']} generations, DE and CMA-ES {s['budget']} evaluations; horizon "
+      f"{s['duration']} s; F_h = 5 N step.")
+    a("")
+    a("Gains are named as in SPEC.md: stiffness k (N/m) is the paper's B, damping c (N s/m) is "
+      "its K. Case 1 is the ideal device (td = 0, Delta = 0), case 2 the paper's study case "
+      "(td = 10 ms, Delta = 1, so m_D = 0.015 kg and b_D = 0.033 N s/m).")
+    a("")
+    a("## 1. Table 5, recomputed")
+    a("")
+    for case in ("case1", "case2"):
+        a(f"### {case.replace('case', 'Case ')}")
+        a("")
+        a("| method | K = c | B = k | t_s paper | M_p paper % | t_s MuJoCo | M_p MuJoCo % "
+          "| t_s tf Taylor | M_p tf Taylor % | exact stable (rho) | eq. (5) | eq. (6) | passive "
+          "| stable all Delta |")
+        a("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+        for name, r in t5[case].items():
+            st, mj, tf = r["stability"], r["mujoco"], r["tf_taylor"]
+            a(f"| {name} | {r['K']:g} | {r['B']:g} | {r['paper_settling_time']:.3f} | "
+              f"{r['paper_overshoot']:g} | {_ts(mj['settling_time'])} | {mj['overshoot']:.3g} | "
+              f"{_ts(tf['settling_time'])} | {tf['overshoot']:.3g} | "
+              f"{_yn(st['exact_stable'])} ({st['spectral_radius']:.4f}) | "
+              f"{_yn(st['condition5'])} | {_yn(st['condition6'])} | {_yn(st['passive'])} | "
+              f"{_yn(r['stable_all_delta'])} |")
+        a("")
+        div = [f"{n} at {r['mujoco']['diverged_at'] * 1e3:.0f} ms" for n, r in t5[case].items()
+               if r["mujoco"]["diverged_at"] is not None]
+        if div:
+            a(f"On MuJoCo the force diverged (|F_f| > 1000 F_h): {', '.join(div)}. A diverged "
+              "run's overshoot is measured at the divergence bound.")
+            a("")
+    a(f"![ZN, case 1 against case 2]({figures_dir}/fig_zn_case1_case2.png)")
+    a(f"![GA gains, case 2]({figures_dir}/fig_ga_case2.png)")
+    a(f"![Table 5 gains, case 1, MuJoCo]({figures_dir}/fig_table5_case1_mujoco.png)")
+    a(f"![Table 5 gains, case 2, tf]({figures_dir}/fig_table5_case2_tf.png)")
+    a(f"![settling time and overshoot, case 1]({figures_dir}/fig_bars_case1.png)")
+    a("")
+    a("## 2. The project's own tuning")
+    a("")
+    for case, title in (("case1", "Case 1"), ("case2", "Case 2"),
+                        ("case2_robust_worst", "Case 2, robust (worst ITAE over Delta in "
+                                               "{-1, -0.5, 0, 0.5, 1}), m-PSO")):
+        a(f"### {title}")
+        a("")
+        a("| method | k N/m | c N s/m | objective | evaluations | t_s | M_p % | exact stable "
+          "(rho) | stable all Delta | ITAE discrete | ITAE tf |")
+        a("|---|---|---|---|---|---|---|---|---|---|---|")
+        for r in tuned[case]:
+            m, st, cc = r["metrics"], r["stability"], r["cross_check"]
+            a(f"| {r['method']} | {r['stiffness']:.4g} | {r['damping']:.4g} | "
+              f"{r['objective']:.4g} | {r['nfev']} | {_ts(m['settling_time'])} | "
+              f"{m['overshoot']:.3g} | {_yn(st['exact_stable'])} ({st['spectral_radius']:.4f}) | "
+              f"{_yn(r['stable_all_delta'])} | {cc.get('discrete', float('nan')):.4g} | "
+              f"{cc.get('tf', float('nan')):.4g} |")
+        a("")
+        best = min(tuned[case], key=lambda r: r["objective"])
+        a(f"Best objective: {best['method']} ({best['objective']:.4g}).")
+        a("")
+    a(f"![tuned gains, case 2]({figures_dir}/fig_tuned_case2_mujoco.png)")
+    a("")
+    a("## 3. Where the stable region is")
+    a("")
+    a("| case | largest stable k (N/m) | at c (N s/m) | eq. (5) at that c | eq. (6) at that c "
+      "| MuJoCo rollouts agreeing with the root test |")
+    a("|---|---|---|---|---|---|")
+    for case, mp in maps.items():
+        e = mp["condition_errors"]
+        ag = mp["empirical_agreement"]
+        a(f"| {case} | {mp['max_stable_stiffness']:.5g} | {mp['damping_at_max']:.4g} | "
+          f"{e['condition5']['at_damping_of_max_percent']:+.1f} % | "
+          f"{e['condition6']['at_damping_of_max_percent']:+.1f} % | "
+          f"{'not run' if ag is None else f'{ag[0]} of {ag[1]}'} |")
+    a("")
+    a("A positive percentage means the condition admits stiffness that the exact sampled loop "
+      "finds unstable (too optimistic).")
+    a("")
+    a(f"![case 2 stability map]({figures_dir}/fig_stability_map_case2.png)")
+    a("")
+    a("## 4. What the misprints change")
+    a("")
+    sw = mis["swapped_K_B_exact_stable"]
+    a("1. **Eq. (2), K and B.** Read as SPEC does (K damping, B stiffness). Read the other way "
+      "(k = K, c = B), the exact test gives: " + "; ".join(
+          f"{n}: case 1 {'stable' if v['case1'] else 'unstable'}, case 2 "
+          f"{'stable' if v['case2'] else 'unstable'}" for n, v in sw.items()) + ".")
+    r = mis["mpso_case2_discrete"]
+    a("2. **Eq. (9), inertia.** m-PSO on case 2 (exact discrete engine, same seed): linear "
+      f"0.9 to 0.4 reaches ITAE {r['corrected']['itae']:.4g} at k = "
+      f"{r['corrected']['stiffness']:.4g}, c = {r['corrected']['damping']:.4g}; the printed "
+      f"schedule (0.1 to 0.5) reaches {r['printed_inertia']['itae']:.4g} at k = "
+      f"{r['printed_inertia']['stiffness']:.4g}, c = {r['printed_inertia']['damping']:.4g}.")
+    a("3. **Eq. (13), initial positions.** Drawn in [v_min, v_max] as printed (clipped into the "
+      f"box), m-PSO reaches ITAE {r['printed_initial_positions']['itae']:.4g} at k = "
+      f"{r['printed_initial_positions']['stiffness']:.4g}, c = "
+      f"{r['printed_initial_positions']['damping']:.4g}.")
+    t3 = mis["table3_box_has_stable_pair"]
+    a(f"4. **Bounds.** Table 3's box (c in [3, 8], k in [300, 2000]) holds a stable pair in case 1: "
+      f"{_yn(t3['case1'])}; in case 2: {_yn(t3['case2'])}. The m-PSO gains lie inside that box: "
+      f"{_yn(mis['mpso_gains_inside_table3_box'])}.")
+    a("")
+    a("## 5. Conclusion")
+    a("")
+    for line in _conclusion(data):
+        a(f"- {line}")
+    a("")
+    return "\n".join(L)
+
+
+def _conclusion(data: dict) -> list[str]:
+    t5, maps = data["table5"], data["maps"]
+    out = []
+    for case, label in (("case1", "case 1 (ideal)"), ("case2", "case 2 (td = 10 ms, Delta = 1)")):
+        st = {n: r["stability"]["exact_stable"] for n, r in t5[case].items()}
+        tf = {n: r["tf_taylor"]["diverged_at"] is None and r["tf_taylor"]["settling_time"]
+              is not None for n, r in t5[case].items()}
+        c56 = {n: r["stability"]["condition5"] and r["stability"]["condition6"]
+               for n, r in t5[case].items()}
+        out.append(
+            f"In {label}, the exact sampled loop finds stable: "
+            f"{', '.join(n for n, v in st.items() if v) or 'none'} of ZN, GA, m-PSO; conditions "
+            f"(5) and (6) both hold for: {', '.join(n for n, v in c56.items() if v) or 'none'}; "
+            f"on the paper's tf model with Taylor delay the response settles for: "
+            f"{', '.join(n for n, v in tf.items() if v) or 'none'}.")
+    c2 = t5["case2"]
+    sampled = all(c2[n]["stability"]["exact_stable"] for n in TABLE5)
+    taylor = all(c2[n]["tf_taylor"]["diverged_at"] is None
+                 and c2[n]["tf_taylor"]["settling_time"] is not None for n in TABLE5)
+    conds = all(c2[n]["stability"]["condition5"] and c2[n]["stability"]["condition6"]
+                for n in TABLE5)
+    out.append(
+        "The paper's claim that its three pairs are stable for its case-2 device "
+        f"{'holds' if sampled else 'does not hold'} under the sampled-data loop (MuJoCo and the "
+        f"exact model agree), {'holds' if taylor else 'does not hold'} under its own tf model "
+        f"with the Taylor delay, and its check by eqs. (5) and (6) "
+        f"{'passes' if conds else 'does not pass'} for all three.")
+    out.append(
+        f"The largest stable stiffness of the Table 1 device is "
+        f"{maps['case1']['max_stable_stiffness']:.4g} N/m in case 1 and "
+        f"{maps['case2']['max_stable_stiffness']:.4g} N/m in case 2.")
+    ranks = {case: sorted(TABLE5, key=lambda n: (t5[case][n]["mujoco"]["settling_time"] or 1e9))
+             for case in ("case1",)}
+    paper_rank = sorted(TABLE5, key=lambda n: TABLE5[n].settling_time)
+    out.append(
+        f"Ranking by settling time on MuJoCo in case 1: {' < '.join(ranks['case1'])}; the paper "
+        f"ranks {' < '.join(paper_rank)}.")
+    return out
