@@ -8,30 +8,19 @@ sampling, hold, delay and parametric uncertainty (see SPEC.md). Typical use::
     traj = simulate(Params(), paper_gains("zn"), engine="mujoco", duration=0.2)
     print(compute_metrics(traj).row(0), stability(Params(), paper_gains("zn")).row(0))
 
-The names below are imported on first use, so that ``hapticsim.render`` can choose MuJoCo's
-OpenGL backend before anything imports ``mujoco`` (which fixes the backend at import).
+Importing the package does not import ``mujoco`` (only the mujoco engine, the model loader and
+the renderer do), so that :func:`hapticsim.render.select_gl_backend` can choose MuJoCo's OpenGL
+backend first: MuJoCo fixes it at import.
 """
 
-from importlib import import_module
+from .engines import ENGINES, simulate
+from .metrics import Metrics, compute_metrics
+from .params import Gains, ParameterError, Params
+from .stability import Stability, stability
+from .trajectory import Trajectory
 
-_EXPORTS = {
-    "ENGINES": "engines", "simulate": "engines",
-    "Metrics": "metrics", "compute_metrics": "metrics",
-    "Gains": "params", "ParameterError": "params", "Params": "params",
-    "Stability": "stability", "stability": "stability",
-    "Trajectory": "trajectory",
-}
-__all__ = sorted(_EXPORTS)
+__all__ = [
+    "ENGINES", "Gains", "Metrics", "ParameterError", "Params", "Stability", "Trajectory",
+    "compute_metrics", "simulate", "stability",
+]
 __version__ = "0.1.0"
-
-
-def __getattr__(name):
-    if name in _EXPORTS:
-        value = getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'hapticsim' has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(list(globals()) + __all__)

@@ -1,8 +1,8 @@
 """The haptic interface controller: the sampled, delayed, held spring-damper coupling.
 
 This is the only implementation of the coupling law; every sampled engine (MuJoCo and the exact
-discrete model) calls :meth:`Coupling.step` once per sample period, so the engines differ only in
-how they integrate the plant between samples. The law follows SPEC.md ("The loop"):
+discrete model) calls it, so the engines differ only in how they integrate the plant between
+samples. The law follows SPEC.md ("The loop"):
 
 - at t_k = k T read x_k, quantised to the resolution q when q > 0;
 - velocity estimate v_k = (x_k - x_{k-1}) / T with x_{-1} = x_0 (or the ideal measured velocity);
@@ -12,8 +12,10 @@ how they integrate the plant between samples. The law follows SPEC.md ("The loop
 - saturation |u_k| <= F_max when a force limit is set;
 - delay and hold: the force applied over [t_k, t_{k+1}) is F_f = u_{k-d}, with u_j = 0 for j < 0.
 
-Everything is batched: ``stiffness`` and ``damping`` are arrays of B gain pairs, and each call
-advances all B loops by one sample.
+Everything is batched over B gain pairs, and the controller takes samples in blocks: because the
+force over [t_k, t_{k+1}) is u_{k-d}, the next d held forces are known before the plant reaches
+them (:meth:`Coupling.forces`), so an engine can integrate d periods at a time and hand the d new
+samples to :meth:`Coupling.observe` afterwards. With d = 0 the block is one sample, observed first.
 """
 
 from __future__ import annotations
@@ -57,24 +59,21 @@ def as_gain_arrays(stiffness, damping) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True)
 class Sample:
-    """What the controller did at one sample instant, for each of the B loops.
+    """What the controller did over a block of n samples, for each of the B loops.
 
     Attributes
     ----------
-    position : ndarray
-        The sampled (and quantised) position x_k, m.
-    velocity : ndarray
-        The velocity estimate v_k, m/s.
-    command : ndarray
+    position : ndarray, shape (B, n)
+        The sampled (and quantised) positions x_k, m.
+    velocity : ndarray, shape (B, n)
+        The velocity estimates v_k, m/s.
+    command : ndarray, shape (B, n)
         u_k, N (after saturation).
-    force : ndarray
-        F_f = u_{k-d}, N, applied over [t_k, t_{k+1}).
     """
 
     position: np.ndarray
     velocity: np.ndarray
     command: np.ndarray
-    force: np.ndarray
 
 
 class Coupling:
@@ -86,64 +85,69 @@ class Coupling:
         The loop: period, delay, velocity estimate, quantisation, force limit, wall mode.
     stiffness, damping : float or array_like
         k (N/m) and c (N s/m) of each of the B loops.
+    samples : int
+        How many samples the run will take (the length of the command history).
     """
 
-    def __init__(self, params: Params, stiffness, damping):
+    def __init__(self, params: Params, stiffness, damping, *, samples: int):
         self.params = params
         self.stiffness, self.damping = as_gain_arrays(stiffness, damping)
         self.batch_size = self.stiffness.size
         self.delay_samples = params.delay_samples
-        self.reset()
+        self._u = np.zeros((self.batch_size, int(samples)))  # u_0 .. u_{N-1}
+        self._seen = 0                                         # samples observed so far
+        self._previous = None                                  # x_{k-1} of the next sample
 
-    def reset(self) -> None:
-        """Forget the past: no previous sample, and u_j = 0 in the whole delay line."""
-        self._previous = None
-        # Ring buffer of the last d + 1 commands: slot k % (d + 1) holds u_k.
-        self._line = np.zeros((self.delay_samples + 1, self.batch_size))
-        self._k = 0
+    def forces(self, start: int, count: int) -> np.ndarray:
+        """F_f held over samples start .. start + count - 1: u_{k-d}, zero before u_0.
 
-    def _measure(self, x: np.ndarray) -> np.ndarray:
-        q = self.params.quantization
-        return q * np.round(x / q) if q > 0 else x
+        Raises
+        ------
+        ValueError
+            If a needed command has not been computed yet (count > d ahead of the samples seen).
+        """
+        first = start - self.delay_samples
+        last = first + count            # exclusive
+        if last > self._seen:
+            raise ValueError(f"forces up to sample {start + count - 1} need u_{last - 1}, but only "
+                             f"{self._seen} samples have been observed")
+        out = np.zeros((self.batch_size, count))
+        lo = max(first, 0)
+        if last > lo:
+            out[:, lo - first:] = self._u[:, lo:last]
+        return out
 
-    def step(self, position, velocity=None) -> Sample:
-        """Advance every loop by one sample.
+    def observe(self, position, velocity=None) -> Sample:
+        """Take the next block of samples and compute their commands.
 
         Parameters
         ----------
-        position : array_like, shape (B,)
-            The device positions x(t_k), m.
-        velocity : array_like, shape (B,), optional
-            The true velocities at t_k, m/s; required when ``params.velocity == "true"``.
-
-        Returns
-        -------
-        Sample
-            The sampled position, velocity estimate, command u_k and the force F_f to hold over
-            [t_k, t_{k+1}).
+        position : array_like, shape (B, n)
+            The device positions x(t_k) of the next n samples, m.
+        velocity : array_like, shape (B, n), optional
+            True velocities at those instants, m/s; required when ``params.velocity == "true"``.
         """
         p = self.params
-        x = self._measure(np.asarray(position, dtype=float))
+        x = np.asarray(position, dtype=float)
+        if p.quantization > 0:
+            x = p.quantization * np.round(x / p.quantization)
         if p.velocity == "true":
             if velocity is None:
                 raise ValueError("velocity is required when params.velocity is 'true'")
             v = np.asarray(velocity, dtype=float)
         else:
-            previous = x if self._previous is None else self._previous  # x_{-1} = x_0
-            v = (x - previous) / p.period
-        self._previous = x
+            previous = x[:, :1] if self._previous is None else self._previous  # x_{-1} = x_0
+            v = np.diff(np.concatenate([previous, x], axis=1), axis=1) / p.period
+        self._previous = x[:, -1:]
 
         # Eq. (2) as a spring-damper acting on the device position (SPEC.md).
         stretch = x - p.wall_position
-        u = self.stiffness * stretch + self.damping * v
+        u = self.stiffness[:, None] * stretch + self.damping[:, None] * v
         if p.wall == "one-sided":
             u = np.where(stretch > 0.0, np.maximum(u, 0.0), 0.0)
         if p.force_limit is not None:
             u = np.clip(u, -p.force_limit, p.force_limit)
-
-        n = self.delay_samples + 1
-        self._line[self._k % n] = u
-        # u_{k-d} sits d slots back; it is still a zero from reset() while k < d.
-        force = self._line[(self._k - self.delay_samples) % n].copy()
-        self._k += 1
-        return Sample(position=x, velocity=v, command=u, force=force)
+        n = x.shape[1]
+        self._u[:, self._seen:self._seen + n] = u
+        self._seen += n
+        return Sample(position=x, velocity=v, command=u)

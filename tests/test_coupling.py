@@ -6,11 +6,14 @@ from hapticsim.coupling import Coupling
 
 
 def drive(params, k, c, xs, vs=None):
-    """Feed a position sequence to a coupling and collect (velocity, command, force)."""
-    cp = Coupling(params, k, c)
-    out = [cp.step([x], None if vs is None else [vs[i]]) for i, x in enumerate(xs)]
-    return (np.array([s.velocity[0] for s in out]), np.array([s.command[0] for s in out]),
-            np.array([s.force[0] for s in out]))
+    """Feed a position sequence to a coupling sample by sample; (velocity, command, force)."""
+    cp = Coupling(params, k, c, samples=len(xs))
+    out, forces = [], []
+    for i, x in enumerate(xs):
+        out.append(cp.observe([[x]], None if vs is None else [[vs[i]]]))
+        forces.append(cp.forces(i, 1)[0, 0])
+    return (np.array([s.velocity[0, 0] for s in out]), np.array([s.command[0, 0] for s in out]),
+            np.array(forces))
 
 
 @pytest.mark.parametrize("d", [0, 1, 3, 10])
@@ -65,32 +68,57 @@ def test_one_sided_wall_pushes_only_inside():
 
 def test_batched_gains_are_independent():
     p = Params(delay=0.002)
-    cp = Coupling(p, [0.0, 10.0, 20.0], [1.0, 0.0, 2.0])
+    cp = Coupling(p, [0.0, 10.0, 20.0], [1.0, 0.0, 2.0], samples=3)
     for x in (0.0, 0.1, 0.3):
-        s = cp.step(np.array([x, x, x]))
-    np.testing.assert_allclose(s.command, [1.0 * 200, 10 * 0.3, 20 * 0.3 + 2.0 * 200])
-    np.testing.assert_allclose(s.force, [0.0, 0.0, 0.0])  # u_0, all zero at x = 0
+        s = cp.observe(np.full((3, 1), x))
+    np.testing.assert_allclose(s.command[:, 0], [1.0 * 200, 10 * 0.3, 20 * 0.3 + 2.0 * 200])
+    np.testing.assert_allclose(cp.forces(2, 1)[:, 0], 0.0)  # u_0, all zero at x = 0
+
+
+@pytest.mark.parametrize("d, block", [(3, 3), (5, 2), (4, 4)])
+def test_blocks_equal_single_samples(d, block):
+    """Observing d samples at a time gives the commands of observing them one by one."""
+    p = Params(delay=d * 0.001, uncertainty=0)
+    xs = np.sin(np.arange(12.0))[None, :] * 1e-3
+    one = Coupling(p, 300.0, 2.0, samples=12)
+    for i in range(12):
+        one.observe(xs[:, i:i + 1])
+    many = Coupling(p, 300.0, 2.0, samples=12)
+    for i in range(0, 12, block):
+        ahead = many.forces(i, min(block, 12 - i))      # known before the block is observed
+        np.testing.assert_array_equal(ahead, one.forces(i, min(block, 12 - i)))
+        many.observe(xs[:, i:i + block])
+    np.testing.assert_array_equal(many.forces(0, 12), one.forces(0, 12))
+
+
+def test_forces_ahead_of_the_delay_are_refused():
+    cp = Coupling(Params(delay=0.002), 1.0, 1.0, samples=5)
+    cp.forces(0, 2)
+    with pytest.raises(ValueError, match="observed"):
+        cp.forces(0, 3)
 
 
 @pytest.mark.parametrize("k, c", [([1.0, np.nan], 1.0), (1.0, [-1.0]), ([[1.0]], [[1.0]])])
 def test_bad_gain_arrays(k, c):
     with pytest.raises(ParameterError):
-        Coupling(Params(), k, c)
+        Coupling(Params(), k, c, samples=1)
 
 
-def test_engines_share_the_coupling(monkeypatch):
-    """Both sampled engines call Coupling.step once per sample: one law, no copy."""
+@pytest.mark.parametrize("delay, calls_expected", [(0.01, 5), (0.0, 50), (0.003, 17)])
+def test_engines_share_the_coupling(monkeypatch, delay, calls_expected):
+    """Both sampled engines pass every sample through Coupling.observe: one law, no copy
+    (in blocks of d samples, or one at a time without delay)."""
     from hapticsim import simulate
 
-    calls = []
-    original = Coupling.step
+    seen = []
+    original = Coupling.observe
 
-    def spy(self, *a, **kw):
-        calls.append(1)
-        return original(self, *a, **kw)
+    def spy(self, position, velocity=None):
+        seen.append(np.shape(position)[1])
+        return original(self, position, velocity)
 
-    monkeypatch.setattr(Coupling, "step", spy)
+    monkeypatch.setattr(Coupling, "observe", spy)
     for engine in ("mujoco", "discrete"):
-        calls.clear()
-        simulate(Params(), [(10.0, 0.5)], engine=engine, duration=0.05)
-        assert len(calls) == 50
+        seen.clear()
+        simulate(Params(delay=delay), [(10.0, 0.5)], engine=engine, duration=0.05)
+        assert sum(seen) == 50 and len(seen) == calls_expected

@@ -8,7 +8,7 @@ from hapticsim import Params
 from hapticsim.model import ModelIndex, load_model, model_path
 
 # MJCF elements that have no name attribute in the schema, or are settings rather than things.
-UNNAMED = {"mujoco", "compiler", "option", "flag", "visual", "global", "headlight", "asset",
+UNNAMED = {"mujoco", "compiler", "option", "flag", "visual", "quality", "global", "headlight", "asset",
            "worldbody", "actuator", "sensor", "inertial"}
 
 

@@ -13,7 +13,10 @@ import numpy as np
 
 from ..params import Gains, ParameterError, Params
 from ..trajectory import Bounds, Trajectory
-from . import discrete, mujoco, tf
+from . import discrete, tf
+
+# The mujoco engine module is imported on first use: importing mujoco fixes its OpenGL backend,
+# which hapticsim.render must be able to choose first.
 
 __all__ = ["ENGINES", "simulate", "split_gains"]
 
@@ -45,7 +48,7 @@ def split_gains(gains) -> tuple[np.ndarray, np.ndarray]:
 
 def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "mujoco",
              position_bound: float = 1e3, force_bound: float | None = None,
-             substeps: int = 1, delay_model: str = "taylor", pade_order: int = 3,
+             substeps: int = 1, threads: int = 1, delay_model: str = "taylor", pade_order: int = 3,
              zoh_delay: bool = False, oversample: int = 10, progress=None) -> Trajectory:
     """Simulate the user's step force against the virtual wall for one or many gain pairs.
 
@@ -63,6 +66,8 @@ def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "muj
         Divergence bounds on |x| (m) and |F_f| (N); ``force_bound`` defaults to 1000 |F_h|.
     substeps : int
         MuJoCo steps per sample period (``mujoco`` only; 1 is exact, see the engine).
+    threads : int
+        Threads of ``mujoco.rollout`` (``mujoco`` only).
     delay_model : {"taylor", "lag", "pade", "none"}
         Delay approximation (``tf`` only).
     pade_order : int
@@ -89,8 +94,10 @@ def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "muj
     k, c = split_gains(gains)
     bounds = Bounds.for_params(params, position=position_bound, force=force_bound)
     if engine == "mujoco":
+        from . import mujoco
+
         return mujoco.simulate(params, k, c, duration=duration, bounds=bounds,
-                               substeps=substeps, progress=progress)
+                               substeps=substeps, threads=threads, progress=progress)
     if engine == "discrete":
         return discrete.simulate(params, k, c, duration=duration, bounds=bounds,
                                  progress=progress)

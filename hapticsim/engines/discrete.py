@@ -1,10 +1,15 @@
 """The exact discrete-time engine: the plant's zero-order-hold discretisation, batched.
 
-Between samples the force is constant, so the plant m_D x'' + b_D x' = F of eq. (1) (with the
-uncertainty of eq. 4) advances exactly by its ZOH discretisation, computed by
-``scipy.signal.cont2discrete``. The coupling law is the one of :mod:`hapticsim.coupling`, the same
-code the MuJoCo engine calls, and every array operation runs over the whole batch of gain pairs at
-once, so a population of 50 costs one numpy pass per sample.
+Between samples the force is constant, so the plant m x'' + b x' = F of eq. (1) (with the
+uncertainty of eq. 4, and a hand's mass, damping and spring when one is modelled) advances exactly
+by its ZOH discretisation (Ad, Bd), computed by ``scipy.signal.cont2discrete``. The coupling law is
+the one of :mod:`hapticsim.coupling`, the same code the MuJoCo engine calls.
+
+A block of m periods under known held forces w_0 .. w_{m-1} is one pass over the whole batch:
+s_i = Ad^i s_0 + sum_{l<i} Ad^(i-1-l) Bd w_l for i = 0 .. m, with the powers and convolution
+coefficients computed once. The pass is written as element-wise multiply-adds (no BLAS call), so
+each run's numbers do not depend on how many runs share the batch: results are bit-identical
+across batch splits and worker counts.
 """
 
 from __future__ import annotations
@@ -12,10 +17,10 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal
 
-from ..coupling import Coupling
+from ..coupling import as_gain_arrays
 from ..params import Params
 from ..trajectory import Bounds, Trajectory
-from .sampled import run_sampled
+from .sampled import MAX_BLOCK, run_sampled
 
 __all__ = ["plant_matrices", "DiscretePlant", "simulate"]
 
@@ -34,33 +39,44 @@ def plant_matrices(params: Params) -> tuple[np.ndarray, np.ndarray]:
 
 
 class DiscretePlant:
-    """B copies of the device, advanced one period at a time by (Ad, Bd)."""
+    """B copies of the device, advanced a block of periods at a time by (Ad, Bd)."""
 
     def __init__(self, params: Params, batch_size: int):
-        self._ad, self._bd = plant_matrices(params)
-        self._z = np.zeros((batch_size, 2))
-        self._z[:, 0] = params.initial_position
+        ad, bd = plant_matrices(params)
+        m = max(1, min(params.delay_samples, MAX_BLOCK))
+        # powers[i] = Ad^i and conv[i, l] = Ad^(i-1-l) Bd (l < i), for i = 0 .. m.
+        self._powers = np.empty((m + 1, 2, 2))
+        self._powers[0] = np.eye(2)
+        for i in range(1, m + 1):
+            self._powers[i] = ad @ self._powers[i - 1]
+        self._conv = np.zeros((m + 1, m, 2))
+        for i in range(1, m + 1):
+            for l in range(i):
+                self._conv[i, l] = self._powers[i - 1 - l] @ bd
+        self._x = np.full(batch_size, float(params.initial_position))
+        self._v = np.zeros(batch_size)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
-        return self._z[:, 0].copy(), self._z[:, 1].copy()
+        return self._x.copy(), self._v.copy()
 
-    def advance(self, coupling_force: np.ndarray, hand_force: float,
-                active: np.ndarray) -> None:
-        # Written out element by element (no BLAS call) so that each run's numbers do not depend
-        # on how many runs share the batch: results are bit-identical across batch splits.
-        (a00, a01), (a10, a11) = self._ad
-        b0, b1 = self._bd
-        x, v = self._z[:, 0], self._z[:, 1]
-        net = hand_force - coupling_force
-        nx = a00 * x + a01 * v + b0 * net
-        nv = a10 * x + a11 * v + b1 * net
-        self._z = np.where(active[:, None], np.column_stack([nx, nv]), self._z)
+    def advance(self, forces: np.ndarray, drive: np.ndarray, active: np.ndarray):
+        m = forces.shape[1]
+        p, g = self._powers[: m + 1], self._conv[: m + 1, :m]
+        w = drive[None, :] - forces                          # (B, m) net held force
+        # s[i] for i = 0 .. m, shape (m + 1, 2, B), as element-wise multiply-adds.
+        s = p[:, :, 0, None] * self._x + p[:, :, 1, None] * self._v
+        for l in range(m):
+            s = s + g[:, l, :, None] * w[:, l]
+        x, v = s[:m, 0].T, s[:m, 1].T                        # states at the start of each period
+        self._x = np.where(active, s[m, 0], self._x)
+        self._v = np.where(active, s[m, 1], self._v)
+        return np.where(active[:, None], x, self._x[:, None]), np.where(active[:, None], v,
+                                                                        self._v[:, None])
 
 
 def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bounds,
              progress=None) -> Trajectory:
     """Simulate B gain pairs on the exact discrete model; see :func:`hapticsim.simulate`."""
-    coupling = Coupling(params, stiffness, damping)
-    plant = DiscretePlant(params, coupling.batch_size)
-    return run_sampled("discrete", params, coupling, plant, duration=duration, bounds=bounds,
-                       progress=progress)
+    plant = DiscretePlant(params, as_gain_arrays(stiffness, damping)[0].size)
+    return run_sampled("discrete", params, stiffness, damping, plant, duration=duration,
+                       bounds=bounds, progress=progress)

@@ -1,77 +1,113 @@
-"""The MuJoCo engine: a full rollout of the MJCF slider, the coupling closed at every sample.
+"""The MuJoCo engine: full rollouts of the MJCF slider, the coupling closed at every sample.
 
-At each sample instant t_k the engine reads the handle's position and velocity from MuJoCo (by
-joint name), calls :meth:`hapticsim.coupling.Coupling.step` (the controller callback), writes the
-held force F_f to the actuator ``coupling`` and the user's force to ``hand``, and steps MuJoCo over
-one period. MuJoCo integrates eq. (1) itself: the body mass is m_D and the joint damping b_D.
+The handle's mass is m_D and its joint damping b_D (:mod:`hapticsim.model`), so MuJoCo integrates
+eq. (1) itself; the engine only writes the actuators: ``hand`` carries the user's force and
+``coupling`` the held force F_f. Because F_f over [t_k, t_{k+1}) is u_{k-d}, the forces of the
+next d periods are known in advance: each block of d periods is one ``mujoco.rollout`` call for
+the whole batch (the GIL released, on ``threads`` threads), after which the controller callback
+(:meth:`hapticsim.coupling.Coupling.observe`) reads the sampled positions and velocities, by joint
+name, from the returned states and computes the next d commands. Without delay a block is one
+period.
 
 Integrator choice (measured, see the README): within one period the force is constant and the
 plant's only time constant is m_D / b_D (0.45 s for Table 1), so RK4 at timestep T gives the exact
-ZOH solution to round-off (relative error ~1e-13 against :mod:`hapticsim.engines.discrete`).
+ZOH solution to round-off (relative error ~1e-11 against :mod:`hapticsim.engines.discrete`).
 MuJoCo's first-order integrators (Euler, implicitfast) are cheaper per step (about a third) but
-their position error is O(h): reaching 1e-6 would take thousands of substeps per period. One RK4
-step per sample is therefore the cheapest setting that meets 1e-6.
+their position error is O(h): 2e-5 at 1000 substeps per period. One RK4 step per sample is the
+cheapest setting that meets 1e-6.
 """
 
 from __future__ import annotations
 
+import functools
+
 import mujoco
 import numpy as np
+from mujoco import rollout
 
-from ..coupling import Coupling
+from ..coupling import as_gain_arrays
 from ..model import ModelIndex, load_model
 from ..params import ParameterError, Params
 from ..trajectory import Bounds, Trajectory
 from .sampled import run_sampled
 
-__all__ = ["MujocoPlant", "simulate"]
-
-
-class MujocoPlant:
-    """B MuJoCo instances of the slider (one model, one MjData per gain pair)."""
-
-    def __init__(self, params: Params, batch_size: int, *, substeps: int = 1,
-                 model: mujoco.MjModel | None = None):
-        self.model = load_model(params, substeps=substeps) if model is None else model
-        self.index = ModelIndex.of(self.model)
-        self._substeps = int(substeps)
-        self._data = []
-        for _ in range(batch_size):
-            d = mujoco.MjData(self.model)
-            d.qpos[self.index.qpos] = params.initial_position
-            mujoco.mj_forward(self.model, d)
-            self._data.append(d)
-
-    def state(self) -> tuple[np.ndarray, np.ndarray]:
-        i = self.index
-        x = np.fromiter((d.qpos[i.qpos] for d in self._data), float, len(self._data))
-        v = np.fromiter((d.qvel[i.qvel] for d in self._data), float, len(self._data))
-        return x, v
-
-    def advance(self, coupling_force: np.ndarray, hand_force: float,
-                active: np.ndarray) -> None:
-        i, m, n = self.index, self.model, self._substeps
-        for d, f, on in zip(self._data, coupling_force, active):
-            if on:
-                d.ctrl[i.hand] = hand_force
-                d.ctrl[i.coupling] = f  # gear -1 in the MJCF: F_f pushes out of the wall
-                mujoco.mj_step(m, d, nstep=n)
-
+__all__ = ["MujocoPlant", "simulate", "cached_model"]
 
 #: MuJoCo resets any state whose entries pass 1e10 (mjMAXVAL); divergence must be caught first.
 MAX_POSITION_BOUND = 1e5
 MAX_FORCE_BOUND = 1e9
+_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+@functools.lru_cache(maxsize=32)
+def cached_model(params: Params, substeps: int = 1) -> mujoco.MjModel:
+    """The compiled model of ``params``, built once per process (a worker reuses it)."""
+    return load_model(params, substeps=substeps)
+
+
+def _state_offsets(model: mujoco.MjModel, index: ModelIndex) -> tuple[int, int]:
+    """Where the joint's position and velocity sit in a full-physics state vector."""
+    data = mujoco.MjData(model)
+    data.qpos[index.qpos] = 1234.5
+    data.qvel[index.qvel] = -678.25
+    state = np.empty(mujoco.mj_stateSize(model, _SPEC))
+    mujoco.mj_getState(model, data, state, _SPEC)
+    return int(np.flatnonzero(state == 1234.5)[0]), int(np.flatnonzero(state == -678.25)[0])
+
+
+class MujocoPlant:
+    """B MuJoCo instances of the slider, rolled out together block by block."""
+
+    def __init__(self, params: Params, batch_size: int, *, substeps: int = 1, threads: int = 1,
+                 model: mujoco.MjModel | None = None):
+        self.model = cached_model(params, substeps) if model is None else model
+        self.index = ModelIndex.of(self.model)
+        self._substeps = int(substeps)
+        self._ix, self._iv = _state_offsets(self.model, self.index)
+        data = mujoco.MjData(self.model)
+        data.qpos[self.index.qpos] = params.initial_position
+        mujoco.mj_forward(self.model, data)
+        state = np.empty(mujoco.mj_stateSize(self.model, _SPEC))
+        mujoco.mj_getState(self.model, data, state, _SPEC)
+        self._state = np.tile(state, (batch_size, 1))
+        self._threads = int(threads)
+        self._data = [mujoco.MjData(self.model) for _ in range(self._threads)]
+        self._runner = rollout.Rollout(nthread=self._threads if self._threads > 1 else 0)
+
+    def close(self) -> None:
+        self._runner.close()
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._state[:, self._ix].copy(), self._state[:, self._iv].copy()
+
+    def advance(self, forces: np.ndarray, drive: np.ndarray, active: np.ndarray):
+        b, m = forces.shape
+        sub = self._substeps
+        x = np.repeat(self._state[:, self._ix, None], m, axis=1)
+        v = np.repeat(self._state[:, self._iv, None], m, axis=1)
+        rows = np.flatnonzero(active)
+        if rows.size:
+            ctrl = np.empty((rows.size, m * sub, self.model.nu))
+            ctrl[:, :, self.index.hand] = np.repeat(drive, sub)[None, :]
+            ctrl[:, :, self.index.coupling] = np.repeat(forces[rows], sub, axis=1)  # gear -1
+            states, _ = self._runner.rollout([self.model] * rows.size, self._data,
+                                             self._state[rows], ctrl, nstep=m * sub)
+            ends = states[:, sub - 1::sub]                  # the state after each period
+            x[rows, 1:] = ends[:, :-1, self._ix]
+            v[rows, 1:] = ends[:, :-1, self._iv]
+            self._state[rows] = ends[:, -1]
+        return x, v
 
 
 def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bounds,
-             substeps: int = 1, progress=None) -> Trajectory:
+             substeps: int = 1, threads: int = 1, progress=None) -> Trajectory:
     """Simulate B gain pairs on MuJoCo; see :func:`hapticsim.simulate`.
 
     Raises
     ------
     ParameterError
         If a divergence bound is so wide that MuJoCo would reset a growing run before the bound
-        caught it (position bound > 1e5 m or force bound > 1e9 N).
+        caught it (position bound > 1e5 m or force bound > 1e9 N), or ``threads`` < 1.
     """
     if bounds.position > MAX_POSITION_BOUND or bounds.force > MAX_FORCE_BOUND:
         raise ParameterError(
@@ -79,7 +115,12 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
             f"{MAX_FORCE_BOUND:g} N (MuJoCo resets states past 1e10); got {bounds.position:g} m, "
             f"{bounds.force:g} N"
         )
-    coupling = Coupling(params, stiffness, damping)
-    plant = MujocoPlant(params, coupling.batch_size, substeps=substeps)
-    return run_sampled("mujoco", params, coupling, plant, duration=duration, bounds=bounds,
-                       progress=progress)
+    if int(threads) != threads or threads < 1:
+        raise ParameterError(f"threads must be a whole number >= 1, got {threads!r}")
+    plant = MujocoPlant(params, as_gain_arrays(stiffness, damping)[0].size, substeps=substeps,
+                        threads=threads)
+    try:
+        return run_sampled("mujoco", params, stiffness, damping, plant, duration=duration,
+                           bounds=bounds, progress=progress)
+    finally:
+        plant.close()

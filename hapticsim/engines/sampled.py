@@ -1,12 +1,18 @@
 """The sampled-data loop shared by the MuJoCo and exact discrete engines.
 
-Both engines advance a plant over one sample period under a held force and let
+Both engines advance a plant over whole sample periods under held forces and let
 :class:`hapticsim.coupling.Coupling` close the loop at the sample instants; only the plant
-differs. A plant has ``state() -> (x, v)`` (arrays of shape (B,)) and
-``advance(coupling_force, hand_force, active)``, which integrates
-m x'' + b x' (+ k_h x) = hand_force - F_f over one period, both forces held, for the runs flagged
-``active`` and leaves the others untouched. ``hand_force`` is the user's F_h(t_k), plus
-k_h x_w when a hand spring is modelled.
+differs. Because the force over [t_k, t_{k+1}) is u_{k-d}, the next d forces are known before the
+plant gets there, so with a delay the loop runs in blocks of d periods: one call integrates the
+whole block for the whole batch (one ``mujoco.rollout`` call, or one pass of the exact
+discretisation), and the controller then computes the block's d commands. That keeps the time in
+the integrator rather than in Python. Without delay the block is a single period.
+
+A plant has ``state() -> (x, v)`` (arrays of shape (B,)) and
+``advance(forces, drive, active) -> (X, V)``: with ``forces`` (B, m) the held coupling forces
+F_f and ``drive`` (m,) the user's force (plus k_h x_w with a hand spring) of the next m periods,
+it integrates m x'' + b x' (+ k_h x) = drive - F_f over them for the runs flagged ``active``
+(the others stay where they are) and returns the states at the start of each period, (B, m).
 """
 
 from __future__ import annotations
@@ -19,17 +25,20 @@ from ..coupling import Coupling
 from ..params import Params
 from ..trajectory import Bounds, Trajectory, sample_count
 
-__all__ = ["Plant", "run_sampled"]
+__all__ = ["Plant", "run_sampled", "MAX_BLOCK"]
+
+#: Longest block integrated in one call (bounds the work arrays for long delays).
+MAX_BLOCK = 64
 
 
 class Plant(Protocol):
     def state(self) -> tuple[np.ndarray, np.ndarray]: ...
 
-    def advance(self, coupling_force: np.ndarray, hand_force: float,
-                active: np.ndarray) -> None: ...
+    def advance(self, forces: np.ndarray, drive: np.ndarray,
+                active: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
 
 
-def run_sampled(engine: str, params: Params, coupling: Coupling, plant: Plant, *,
+def run_sampled(engine: str, params: Params, stiffness, damping, plant: Plant, *,
                 duration: float, bounds: Bounds, progress=None) -> Trajectory:
     """Run the loop for ``duration`` seconds and collect the trajectory at the sample instants.
 
@@ -39,53 +48,64 @@ def run_sampled(engine: str, params: Params, coupling: Coupling, plant: Plant, *
         Name recorded in the trajectory.
     params : Params
         The loop.
-    coupling : Coupling
-        The controller (freshly reset), batched over B gain pairs.
+    stiffness, damping : array_like
+        The B gain pairs.
     plant : Plant
         Integrates the device between samples.
     duration : float
         Horizon, s; rounded up to whole periods.
     bounds : Bounds
-        Divergence bounds.
+        Divergence bounds: a run that leaves them stops being integrated, and its signals are
+        held at their (clipped) values at that sample for the rest of the horizon.
     progress : callable, optional
-        Called as ``progress(k, N)`` after each sample.
+        Called as ``progress(k, N)`` after each block.
     """
     n = sample_count(duration, params.period)
-    b = coupling.batch_size
-    names = ("x", "v", "command", "force")
-    out = {name: np.zeros((b, n)) for name in names}
-    held_after = {name: np.zeros(b) for name in names}  # values a diverged run is held at
+    coupling = Coupling(params, stiffness, damping, samples=n)
+    b, d = coupling.batch_size, params.delay_samples
+    block = max(1, min(d, MAX_BLOCK))
+    out = {name: np.zeros((b, n)) for name in ("x", "v", "command", "force")}
     diverged = np.full(b, -1, dtype=np.int64)
     active = np.ones(b, dtype=bool)
     t = np.arange(n) * params.period
     user = params.user_force(t)                       # F_h(t_k), held over each period
     drive = user + params.hand_stiffness * params.wall_position
 
-    for k in range(n):
-        x, v_true = plant.state()
-        s = coupling.step(x, v_true)
-        signals = {"x": x, "v": s.velocity, "command": s.command, "force": s.force}
-        gone = active & bounds.exceeded(x, s.force)
+    k = 0
+    while k < n:
+        m = min(block, n - k)
+        if d == 0:                                    # u_k acts at once: observe, then step
+            x, v = plant.state()
+            s = coupling.observe(x[:, None], v[:, None])
+            forces = coupling.forces(k, 1)
+            if k + 1 < n:
+                plant.advance(forces, drive[k:k + 1], active)
+        else:                                         # the block's forces are already known
+            forces = coupling.forces(k, m)
+            x, v = plant.advance(forces, drive[k:k + m], active)
+            s = coupling.observe(x, v)
+        sl = slice(k, k + m)
+        out["x"][:, sl] = np.reshape(x, (b, m))        # the true position, not the quantised one
+        out["v"][:, sl] = s.velocity
+        out["command"][:, sl] = s.command
+        out["force"][:, sl] = forces
+        bad = bounds.exceeded(out["x"][:, sl], forces) & active[:, None]
+        gone = bad.any(axis=1)
         if gone.any():
-            diverged[gone] = k
+            diverged[gone] = k + np.argmax(bad[gone], axis=1)
             active &= ~gone
-            clipped = bounds.clip(x, s.velocity, s.command, s.force, period=params.period)
-            for name, value in zip(names, clipped):
-                held_after[name][gone] = value[gone]
-        for name in names:
-            out[name][:, k] = np.where(active, signals[name], held_after[name])
-        if not active.any():
-            # Every run has diverged: the rest of the horizon is held at the frozen values.
-            for name in names:
-                out[name][:, k + 1:] = held_after[name][:, None]
-            if progress is not None:
-                progress(n, n)
-            break
-        if k + 1 < n:
-            plant.advance(np.where(active, s.force, 0.0), float(drive[k]), active)
+        k += m
         if progress is not None:
-            progress(k + 1, n)
+            progress(k, n)
+        if not active.any():
+            break
 
+    for i in np.flatnonzero(diverged >= 0):           # hold diverged runs from where they left
+        j = diverged[i]
+        held = bounds.clip(out["x"][i, j], out["v"][i, j], out["command"][i, j],
+                           out["force"][i, j], period=params.period)
+        for name, value in zip(("x", "v", "command", "force"), held):
+            out[name][i, j:] = value
     return Trajectory(
         engine=engine, params=params, stiffness=coupling.stiffness, damping=coupling.damping,
         t=t, x=out["x"], v=out["v"], command=out["command"], force=out["force"],
