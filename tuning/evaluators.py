@@ -17,6 +17,17 @@ from hapticsim.params import ParameterError
 __all__ = ["Serial", "Processes", "DaskEvaluator", "make_evaluator"]
 
 
+def _single_threaded() -> None:
+    """Run a worker's BLAS single-threaded: with one worker per core, BLAS threads on top only
+    oversubscribe the cores (measured: 2 processes gave 1.1x instead of 1.8x on 2 cores)."""
+    import scipy.linalg  # noqa: F401 - load both BLAS copies first: limits apply to loaded ones
+    from threadpoolctl import threadpool_limits
+
+    import hapticsim  # noqa: F401
+
+    threadpool_limits(limits=1)
+
+
 def _slices(n: int, parts: int) -> list[slice]:
     edges = np.linspace(0, n, min(parts, n) + 1).round().astype(int)
     return [slice(a, b) for a, b in zip(edges[:-1], edges[1:]) if b > a]
@@ -50,7 +61,7 @@ class Processes(Serial):
         if int(workers) != workers or workers < 1:
             raise ParameterError(f"workers must be a whole number >= 1, got {workers!r}")
         self.workers = int(workers)
-        self._pool = ProcessPoolExecutor(max_workers=self.workers)
+        self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_single_threaded)
 
     def split(self, n: int) -> list[slice]:
         return _slices(n, self.workers)
@@ -90,6 +101,7 @@ class DaskEvaluator(Serial):
             self._client = Client(self._cluster)
         else:
             self._client = Client(address)
+        self._client.run(_single_threaded)
         self.workers = max(1, len(self._client.scheduler_info().get("workers", {})) or 1)
 
     def split(self, n: int) -> list[slice]:
