@@ -65,14 +65,11 @@ class Sample:
     ----------
     position : ndarray, shape (B, n)
         The sampled (and quantised) positions x_k, m.
-    velocity : ndarray, shape (B, n)
-        The velocity estimates v_k, m/s.
     command : ndarray, shape (B, n)
         u_k, N (after saturation).
     """
 
     position: np.ndarray
-    velocity: np.ndarray
     command: np.ndarray
 
 
@@ -95,8 +92,15 @@ class Coupling:
         self.batch_size = self.stiffness.size
         self.delay_samples = params.delay_samples
         self._u = np.zeros((self.batch_size, int(samples)))  # u_0 .. u_{N-1}
+        self._k, self._c = self.stiffness[:, None], self.damping[:, None]
+        self._c_over_t = self._c / params.period
         self._seen = 0                                         # samples observed so far
         self._previous = None                                  # x_{k-1} of the next sample
+
+    @property
+    def commands(self) -> np.ndarray:
+        """u_0 .. u_{N-1} of every loop, shape (B, N) (zeros for samples not yet observed)."""
+        return self._u
 
     def forces(self, start: int, count: int) -> np.ndarray:
         """F_f held over samples start .. start + count - 1: u_{k-d}, zero before u_0.
@@ -111,10 +115,11 @@ class Coupling:
         if last > self._seen:
             raise ValueError(f"forces up to sample {start + count - 1} need u_{last - 1}, but only "
                              f"{self._seen} samples have been observed")
+        if first >= 0:
+            return self._u[:, first:last]   # a view: those commands never change again
         out = np.zeros((self.batch_size, count))
-        lo = max(first, 0)
-        if last > lo:
-            out[:, lo - first:] = self._u[:, lo:last]
+        if last > 0:
+            out[:, -first:] = self._u[:, :last]
         return out
 
     def observe(self, position, velocity=None) -> Sample:
@@ -129,25 +134,39 @@ class Coupling:
         """
         p = self.params
         x = np.asarray(position, dtype=float)
+        n = x.shape[1]
         if p.quantization > 0:
             x = p.quantization * np.round(x / p.quantization)
         if p.velocity == "true":
             if velocity is None:
                 raise ValueError("velocity is required when params.velocity is 'true'")
-            v = np.asarray(velocity, dtype=float)
+            damper = self._c * np.asarray(velocity, dtype=float)
         else:
-            previous = x[:, :1] if self._previous is None else self._previous  # x_{-1} = x_0
-            v = np.diff(np.concatenate([previous, x], axis=1), axis=1) / p.period
-        self._previous = x[:, -1:]
+            # c v_k = (c / T) (x_k - x_{k-1}), with x_{-1} = x_0 at the very first sample.
+            dx = np.empty_like(x)
+            np.subtract(x[:, 1:], x[:, :-1], out=dx[:, 1:])
+            dx[:, 0] = 0.0 if self._previous is None else x[:, 0] - self._previous
+            damper = self._c_over_t * dx
+        self._previous = x[:, -1].copy()
 
         # Eq. (2) as a spring-damper acting on the device position (SPEC.md).
-        stretch = x - p.wall_position
-        u = self.stiffness[:, None] * stretch + self.damping[:, None] * v
+        stretch = x - p.wall_position if p.wall_position else x
+        u = self._k * stretch
+        u += damper
         if p.wall == "one-sided":
             u = np.where(stretch > 0.0, np.maximum(u, 0.0), 0.0)
         if p.force_limit is not None:
-            u = np.clip(u, -p.force_limit, p.force_limit)
-        n = x.shape[1]
+            np.clip(u, -p.force_limit, p.force_limit, out=u)
         self._u[:, self._seen:self._seen + n] = u
         self._seen += n
-        return Sample(position=x, velocity=v, command=u)
+        return Sample(position=x, command=u)
+
+    def velocity_estimates(self, positions: np.ndarray) -> np.ndarray:
+        """The backward-difference estimates v_k of a whole run of true positions (B, N)."""
+        p = self.params
+        x = positions
+        if p.quantization > 0:
+            x = p.quantization * np.round(x / p.quantization)
+        v = np.zeros_like(x)
+        np.subtract(x[:, 1:], x[:, :-1], out=v[:, 1:])
+        return v / p.period

@@ -75,8 +75,8 @@ class Bounds:
 
     def exceeded(self, position: np.ndarray, force: np.ndarray) -> np.ndarray:
         """True where a run has left the bounds (or produced a non-finite value)."""
-        with np.errstate(invalid="ignore"):
-            return ~((np.abs(position) <= self.position) & (np.abs(force) <= self.force))
+        # Written as "not inside" so that NaN counts as outside.
+        return ~((np.abs(position) <= self.position) & (np.abs(force) <= self.force))
 
     def clip(self, position, velocity, command, force, *, period: float):
         """Signals of a diverged run brought back into the bounds, to hold from then on.

@@ -12,8 +12,9 @@ def drive(params, k, c, xs, vs=None):
     for i, x in enumerate(xs):
         out.append(cp.observe([[x]], None if vs is None else [[vs[i]]]))
         forces.append(cp.forces(i, 1)[0, 0])
-    return (np.array([s.velocity[0, 0] for s in out]), np.array([s.command[0, 0] for s in out]),
-            np.array(forces))
+    velocity = (np.asarray(vs, float) if params.velocity == "true"
+                else cp.velocity_estimates(np.array([xs], float))[0])
+    return velocity, np.array([s.command[0, 0] for s in out]), np.array(forces)
 
 
 @pytest.mark.parametrize("d", [0, 1, 3, 10])

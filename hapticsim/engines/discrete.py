@@ -6,13 +6,15 @@ by its ZOH discretisation (Ad, Bd), computed by ``scipy.signal.cont2discrete``. 
 the one of :mod:`hapticsim.coupling`, the same code the MuJoCo engine calls.
 
 A block of m periods under known held forces w_0 .. w_{m-1} is one pass over the whole batch:
-s_i = Ad^i s_0 + sum_{l<i} Ad^(i-1-l) Bd w_l for i = 0 .. m, with the powers and convolution
-coefficients computed once. The pass is written as element-wise multiply-adds (no BLAS call), so
-each run's numbers do not depend on how many runs share the batch: results are bit-identical
-across batch splits and worker counts.
+s_i = Ad^i s_0 + sum_{l<i} Ad^(i-1-l) Bd w_l for i = 0 .. m, with the coefficients computed once.
+The pass is a matrix product over the batch in fixed-size chunks (see :data:`CHUNK`), so each
+run's numbers do not depend on how many runs share the batch: results are bit-identical across
+batch splits and worker counts (tested).
 """
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 from scipy import signal
@@ -20,16 +22,13 @@ from scipy import signal
 from ..coupling import as_gain_arrays
 from ..params import Params
 from ..trajectory import Bounds, Trajectory
-from .sampled import MAX_BLOCK, run_sampled
+from .sampled import run_sampled
 
 __all__ = ["plant_matrices", "DiscretePlant", "simulate"]
 
 
-def plant_matrices(params: Params) -> tuple[np.ndarray, np.ndarray]:
-    """(Ad, Bd): the exact ZOH discretisation of m x'' + b x' + k_h x = F, state (x, v), period T.
-
-    m and b are the device's m_D and b_D plus the hand's, k_h the hand's spring (0 without one).
-    """
+@functools.lru_cache(maxsize=64)
+def _plant(params: Params) -> tuple[np.ndarray, np.ndarray]:
     m, b, kh = params.plant_mass, params.plant_damping, params.hand_stiffness
     a = np.array([[0.0, 1.0], [-kh / m, -b / m]])
     bvec = np.array([[0.0], [1.0 / m]])
@@ -38,45 +37,85 @@ def plant_matrices(params: Params) -> tuple[np.ndarray, np.ndarray]:
     return ad, bd[:, 0]
 
 
+def plant_matrices(params: Params) -> tuple[np.ndarray, np.ndarray]:
+    """(Ad, Bd): the exact ZOH discretisation of m x'' + b x' + k_h x = F, state (x, v), period T.
+
+    m and b are the device's m_D and b_D plus the hand's, k_h the hand's spring (0 without one).
+    """
+    ad, bd = _plant(params)
+    return ad.copy(), bd.copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _block_coefficients(params: Params, n: int) -> np.ndarray:
+    """coef[k] (shape (n + 2, 2 (n + 1))): how s_0 .. s_n depend on the k-th input of a block.
+
+    Inputs are (x_0, v_0, w_0 .. w_{n-1}); s_i = Ad^i s_0 + sum_{l<i} Ad^(i-1-l) Bd w_l.
+    Columns 0 .. n are x_0 .. x_n and columns n + 1 .. 2 n + 1 are v_0 .. v_n.
+    """
+    ad, bd = _plant(params)
+    powers = [np.eye(2)]
+    for _ in range(n):
+        powers.append(ad @ powers[-1])
+    c = np.zeros((n + 2, 2 * (n + 1)))
+    for i in range(n + 1):
+        cols = [i, n + 1 + i]
+        c[:2, cols] = powers[i].T
+        for l in range(i):
+            c[2 + l, cols] = powers[i - 1 - l] @ bd
+    return c
+
+
+#: Rows per matrix product. Every product has exactly this many rows (the batch is cut into
+#: chunks and the last one zero-padded), so each run's row goes through the same BLAS kernel
+#: whatever the batch size and its place in it: results are bit-identical across batch splits
+#: and worker counts (tested; a plain product over the whole batch is not).
+CHUNK = 64
+
+
 class DiscretePlant:
     """B copies of the device, advanced a block of periods at a time by (Ad, Bd)."""
 
+    #: Runs past the divergence bounds are harmless here (held afterwards anyway).
+    stop_diverged = False
+
     def __init__(self, params: Params, batch_size: int):
-        ad, bd = plant_matrices(params)
-        m = max(1, min(params.delay_samples, MAX_BLOCK))
-        # powers[i] = Ad^i and conv[i, l] = Ad^(i-1-l) Bd (l < i), for i = 0 .. m.
-        self._powers = np.empty((m + 1, 2, 2))
-        self._powers[0] = np.eye(2)
-        for i in range(1, m + 1):
-            self._powers[i] = ad @ self._powers[i - 1]
-        self._conv = np.zeros((m + 1, m, 2))
-        for i in range(1, m + 1):
-            for l in range(i):
-                self._conv[i, l] = self._powers[i - 1 - l] @ bd
+        self._params = params
+        self._coef = {}
         self._x = np.full(batch_size, float(params.initial_position))
         self._v = np.zeros(batch_size)
+        rows = -(-batch_size // CHUNK) * CHUNK
+        self._y = {}                       # padded inputs per block length
+        self._rows = rows
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         return self._x.copy(), self._v.copy()
 
     def advance(self, forces: np.ndarray, drive: np.ndarray, active: np.ndarray):
-        m = forces.shape[1]
-        p, g = self._powers[: m + 1], self._conv[: m + 1, :m]
-        w = drive[None, :] - forces                          # (B, m) net held force
-        # s[i] for i = 0 .. m, shape (m + 1, 2, B), as element-wise multiply-adds.
-        s = p[:, :, 0, None] * self._x + p[:, :, 1, None] * self._v
-        for l in range(m):
-            s = s + g[:, l, :, None] * w[:, l]
-        x, v = s[:m, 0].T, s[:m, 1].T                        # states at the start of each period
-        self._x = np.where(active, s[m, 0], self._x)
-        self._v = np.where(active, s[m, 1], self._v)
-        return np.where(active[:, None], x, self._x[:, None]), np.where(active[:, None], v,
-                                                                        self._v[:, None])
+        b, n = forces.shape
+        if n not in self._coef:
+            self._coef[n] = _block_coefficients(self._params, n)
+            self._y[n] = np.zeros((self._rows, n + 2))
+        coef, y = self._coef[n], self._y[n]
+        y[:b, 0], y[:b, 1] = self._x, self._v
+        np.subtract(drive, forces, out=y[:b, 2:])            # net held force of each period
+        if self._rows == CHUNK:
+            s = (y @ coef)[:b]
+        else:
+            s = np.concatenate([y[i:i + CHUNK] @ coef for i in range(0, self._rows, CHUNK)])[:b]
+        x, v = s[:, :n], s[:, n + 1:2 * n + 1]               # states at the start of each period
+        if not active.all():
+            frozen = ~active
+            x[frozen], v[frozen] = self._x[frozen, None], self._v[frozen, None]
+            s[frozen, n], s[frozen, 2 * n + 1] = self._x[frozen], self._v[frozen]
+        self._x, self._v = s[:, n], s[:, 2 * n + 1]
+        return x, v
 
 
 def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bounds,
              progress=None) -> Trajectory:
     """Simulate B gain pairs on the exact discrete model; see :func:`hapticsim.simulate`."""
     plant = DiscretePlant(params, as_gain_arrays(stiffness, damping)[0].size)
-    return run_sampled("discrete", params, stiffness, damping, plant, duration=duration,
+    with np.errstate(over="ignore", invalid="ignore"):  # a diverging run may overflow: held
+        return run_sampled("discrete", params, stiffness, damping, plant, duration=duration,
                        bounds=bounds, progress=progress)

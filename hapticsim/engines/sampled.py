@@ -64,7 +64,12 @@ def run_sampled(engine: str, params: Params, stiffness, damping, plant: Plant, *
     coupling = Coupling(params, stiffness, damping, samples=n)
     b, d = coupling.batch_size, params.delay_samples
     block = max(1, min(d, MAX_BLOCK))
-    out = {name: np.zeros((b, n)) for name in ("x", "v", "command", "force")}
+    xs, vs = np.zeros((b, n)), np.zeros((b, n))
+    true_velocity = params.velocity == "true"
+    # A plant that must not run past the bounds (MuJoCo resets a state past 1e10) is checked
+    # every block and stops integrating a run that left them; one that may (the exact model)
+    # is checked once at the end, with the same result.
+    stop_diverged = getattr(plant, "stop_diverged", True)
     diverged = np.full(b, -1, dtype=np.int64)
     active = np.ones(b, dtype=bool)
     t = np.arange(n) * params.period
@@ -76,39 +81,51 @@ def run_sampled(engine: str, params: Params, stiffness, damping, plant: Plant, *
         m = min(block, n - k)
         if d == 0:                                    # u_k acts at once: observe, then step
             x, v = plant.state()
-            s = coupling.observe(x[:, None], v[:, None])
+            x, v = x[:, None], v[:, None]
+            coupling.observe(x, v)
             forces = coupling.forces(k, 1)
             if k + 1 < n:
                 plant.advance(forces, drive[k:k + 1], active)
         else:                                         # the block's forces are already known
             forces = coupling.forces(k, m)
             x, v = plant.advance(forces, drive[k:k + m], active)
-            s = coupling.observe(x, v)
-        sl = slice(k, k + m)
-        out["x"][:, sl] = np.reshape(x, (b, m))        # the true position, not the quantised one
-        out["v"][:, sl] = s.velocity
-        out["command"][:, sl] = s.command
-        out["force"][:, sl] = forces
-        bad = bounds.exceeded(out["x"][:, sl], forces) & active[:, None]
-        gone = bad.any(axis=1)
-        if gone.any():
-            diverged[gone] = k + np.argmax(bad[gone], axis=1)
-            active &= ~gone
+            coupling.observe(x, v)
+        xs[:, k:k + m] = x                            # the true position, not the quantised one
+        if true_velocity:
+            vs[:, k:k + m] = v
+        if stop_diverged:
+            inside = np.abs(x) <= bounds.position     # NaN counts as outside
+            inside &= np.abs(forces) <= bounds.force
+            gone = active & ~inside.all(axis=1)
+            if gone.any():
+                bad = bounds.exceeded(x[gone], forces[gone])
+                diverged[gone] = k + np.argmax(bad, axis=1)
+                active &= ~gone
+                if not active.any():
+                    k += m
+                    break
         k += m
         if progress is not None:
             progress(k, n)
-        if not active.any():
-            break
 
+    if not true_velocity:
+        vs = coupling.velocity_estimates(xs)
+    force = np.zeros((b, n))  # a copy, not a view of the commands: the holds below edit it
+    force[:, :k] = coupling.forces(0, k)  # k < n when every run diverged before the end
+    if not stop_diverged:                 # one test over the whole run instead of per block
+        bad = bounds.exceeded(xs, force)
+        hit = bad.any(axis=1)
+        diverged[hit] = np.argmax(bad[hit], axis=1)
+    signals = {"x": xs, "v": vs, "command": coupling.commands, "force": force}
     for i in np.flatnonzero(diverged >= 0):           # hold diverged runs from where they left
         j = diverged[i]
-        held = bounds.clip(out["x"][i, j], out["v"][i, j], out["command"][i, j],
-                           out["force"][i, j], period=params.period)
+        held = bounds.clip(*(signals[name][i, j] for name in ("x", "v", "command", "force")),
+                           period=params.period)
         for name, value in zip(("x", "v", "command", "force"), held):
-            out[name][i, j:] = value
+            signals[name][i, j:] = value
     return Trajectory(
         engine=engine, params=params, stiffness=coupling.stiffness, damping=coupling.damping,
-        t=t, x=out["x"], v=out["v"], command=out["command"], force=out["force"],
-        error=user - out["force"], held=True, horizon=n * params.period,
-        diverged_index=diverged,
+        t=t, x=signals["x"], v=signals["v"], command=signals["command"],
+        force=signals["force"], error=user - signals["force"], held=True,
+        horizon=n * params.period, diverged_index=diverged,
     )
