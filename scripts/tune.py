@@ -8,8 +8,10 @@ MuJoCo, in the wide box that holds every Table 5 pair and the device's whole sta
 
 from __future__ import annotations
 
+import argparse
 import csv
 import io
+import pickle
 import sys
 import time
 from pathlib import Path
@@ -60,6 +62,9 @@ def build_parser():
     p.add_argument("--dask-local", type=int, metavar="N",
                    help="start a Dask LocalCluster of N workers")
     p.add_argument("--out", default="out/tune", help="output folder (%(default)s)")
+    p.add_argument("--resume", metavar="DIR",
+                   help="continue the interrupted run in DIR (its checkpoint.pkl) with its own "
+                        "settings; the result is bit-identical to an uninterrupted run")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     _cli.add_scenario_args(p)
     return p
@@ -148,9 +153,30 @@ def write_outputs(out: Path, study, params, args) -> None:
         [r.metrics["overshoot"] for r in study.rows], horizon=study.objective.duration))
 
 
+#: Flags a resumed run may change: where and how it computes, not what.
+_FREE_ON_RESUME = ("workers", "scheduler", "dask_local", "quiet", "resume")
+
+
+def _load_checkpoint(folder: str):
+    path = Path(folder) / "checkpoint.pkl"
+    try:
+        with open(path, "rb") as fh:
+            saved = pickle.load(fh)
+        return saved["args"], saved["state"]
+    except FileNotFoundError:
+        raise ParameterError(f"--resume: no checkpoint.pkl in {folder}") from None
+    except (pickle.UnpicklingError, EOFError, KeyError, TypeError, AttributeError) as exc:
+        raise ParameterError(f"--resume: {path} is not a tune.py checkpoint ({exc})") from None
+
+
 @_cli.command
 def main(argv=None):
     args = build_parser().parse_args(argv)
+    resume_state = None
+    if args.resume:
+        saved, resume_state = _load_checkpoint(args.resume)
+        free = {k: getattr(args, k) for k in _FREE_ON_RESUME}
+        args = argparse.Namespace(**{**saved, **free, "out": args.resume})
     params = _cli.params_from_args(args)
     methods = args.method or ["ga", "mpso", "zn"]
     methods = list(METHODS) if "all" in methods else list(dict.fromkeys(methods))
@@ -175,12 +201,19 @@ def main(argv=None):
                           duration=args.duration, robust=args.robust)
     iterations = ({"mpso": args.iterations, "ga": args.iterations} if args.iterations else None)
     totals = {"mpso": args.iterations or 50, "ga": args.iterations or 150}
+    saved_args = {k: v for k, v in vars(args).items() if k not in _FREE_ON_RESUME}
+
+    def checkpoint(state):
+        # Written whole after every iteration: a killed run loses at most the one in progress.
+        write_atomic(out / "checkpoint.pkl", pickle.dumps({"args": saved_args, "state": state}))
+
     evaluator = make_evaluator(workers=args.workers, scheduler=args.scheduler,
                                dask_local=args.dask_local)
     try:
         study = run_study(objective, methods, bounds=bounds, seed=args.seed,
                           population=args.population, iterations=iterations, budget=args.budget,
-                          evaluator=evaluator, progress=Progress(args.quiet, totals))
+                          evaluator=evaluator, progress=Progress(args.quiet, totals),
+                          checkpoint=checkpoint, resume=resume_state)
     finally:
         evaluator.close()
 
@@ -198,8 +231,10 @@ def main(argv=None):
     write_outputs(out, study, params, args)
     print(f"wrote {out}/results.json, history.csv, responses.png, convergence.png, bars.png")
     if study.interrupted:
-        print("interrupted: the results above are what was done", file=sys.stderr)
+        print(f"interrupted: the results above are what was done; continue with "
+              f"--resume {out}", file=sys.stderr)
         return 130
+    (out / "checkpoint.pkl").unlink(missing_ok=True)
     return 0
 
 

@@ -112,4 +112,59 @@ def test_ctrl_c_keeps_what_is_done(tmp_path):
     m = doc["methods"][0]
     assert m["method"] == "mpso" and m["success"] is False and m["message"] == "interrupted"
     assert 0 < m["nfev"] < 8000 and np.isfinite(m["objective"])
+    assert (tmp_path / "c" / "checkpoint.pkl").exists()    # to resume from
     assert "Traceback" not in err
+
+
+def _tune_cmd(out, *extra):
+    return [sys.executable, str(SCRIPTS / "tune.py"), "--engine", "mujoco", "--method", "mpso",
+            "--method", "ga", "--population", "10", "--iterations", "30", "--quiet",
+            "--out", out, *extra]
+
+
+def test_killed_run_resumes_bit_identical(tmp_path):
+    import pickle
+
+    subprocess.run(_tune_cmd("full"), cwd=tmp_path, check=True, capture_output=True,
+                   timeout=300)
+    proc = subprocess.Popen(_tune_cmd("cut"), cwd=tmp_path, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    ckpt = tmp_path / "cut" / "checkpoint.pkl"
+    try:
+        deadline = time.monotonic() + 120
+        while not ckpt.exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.3)
+        proc.kill()                                  # no chance to clean up: SIGKILL
+        proc.wait(timeout=30)
+    finally:
+        proc.kill()
+    state = pickle.loads(ckpt.read_bytes())["state"]
+    assert state["next"] == 0 and 0 < state["optimizer"].nit < 30   # killed inside m-PSO
+    assert not (tmp_path / "cut" / "results.json").exists()
+    res = subprocess.run([sys.executable, str(SCRIPTS / "tune.py"), "--resume", "cut",
+                          "--quiet"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    full = json.loads((tmp_path / "full/results.json").read_text())
+    cut = json.loads((tmp_path / "cut/results.json").read_text())
+    assert cut["methods"] == full["methods"]
+    assert (tmp_path / "cut/history.csv").read_text() == (tmp_path / "full/history.csv").read_text()
+    assert not ckpt.exists()                         # a finished run leaves no checkpoint
+
+
+def test_resume_without_checkpoint(run_script, tmp_path):
+    (tmp_path / "empty").mkdir()
+    rc, _, err = run_script("tune.py", "--resume", "empty")
+    assert rc == 2 and "no checkpoint.pkl" in err and len(err.strip().splitlines()) == 1
+
+
+def test_dask_local_cluster_tuning(run_script, tmp_path):
+    """A real Dask LocalCluster evaluates a small tuning, with the serial run's result."""
+    args = ["--engine", "discrete", "--method", "mpso", "--population", "8", "--iterations", "3",
+            "--quiet"]
+    rc1, _, err1 = run_script("tune.py", *args, "--out", "serial")
+    rc2, _, err2 = run_script("tune.py", *args, "--dask-local", "2", "--out", "dask")
+    assert rc1 == 0 and rc2 == 0, err1 + err2
+    a = json.loads((tmp_path / "serial/results.json").read_text())
+    b = json.loads((tmp_path / "dask/results.json").read_text())
+    assert a["methods"] == b["methods"]

@@ -104,10 +104,16 @@ def describe(objective: Objective, method: str, x, *, fun=None, nfev=0, result=N
 
 
 def _tune(method, objective, bounds, *, seed, population, iterations, budget, evaluator,
-          progress):
+          progress, optimizer=None, checkpoint=None):
     rng = np.random.default_rng([seed, _STREAM.get(method, 0)])
     fn = objective.bind(evaluator)
-    cb = (lambda opt: progress(method, opt)) if progress else None
+
+    def cb(opt):
+        if progress:
+            progress(method, opt)
+        if checkpoint and isinstance(opt, (MPSO, GA)):
+            checkpoint(opt)
+
     if method == "zn":
         try:
             return ziegler_nichols(objective.params, engine=objective.engine, objective=fn)
@@ -115,11 +121,12 @@ def _tune(method, objective, bounds, *, seed, population, iterations, budget, ev
             return OptimizeResult(x=np.full(2, np.nan), fun=float("inf"), nfev=0, nit=0,
                                   success=False, message=str(exc), method="zn")
     if method == "mpso":
-        return run(MPSO(bounds, population=population, iterations=iterations["mpso"], rng=rng,
-                        names=_NAMES), fn, callback=cb)
+        return run(optimizer or MPSO(bounds, population=population,
+                                     iterations=iterations["mpso"], rng=rng, names=_NAMES),
+                   fn, callback=cb)
     if method == "ga":
-        return run(GA(bounds, population=population, generations=iterations["ga"], rng=rng,
-                      names=_NAMES), fn, callback=cb)
+        return run(optimizer or GA(bounds, population=population, generations=iterations["ga"],
+                                   rng=rng, names=_NAMES), fn, callback=cb)
     if method == "de":
         return minimize_de(fn, bounds, budget=budget, population=population, rng=rng,
                            callback=cb, names=_NAMES)
@@ -131,7 +138,8 @@ def _tune(method, objective, bounds, *, seed, population, iterations, budget, ev
 
 def run_study(objective: Objective, methods, *, bounds=BOUNDS["wide"], seed: int = 0,
               population: int = 50, iterations: dict | None = None, budget: int | None = None,
-              evaluator=None, progress=None, baselines: bool = True) -> Study:
+              evaluator=None, progress=None, baselines: bool = True, checkpoint=None,
+              resume: dict | None = None) -> Study:
     """Tune with each of ``methods`` and describe every result and the paper's Table 5 pairs.
 
     Parameters
@@ -155,6 +163,13 @@ def run_study(objective: Objective, methods, *, bounds=BOUNDS["wide"], seed: int
         ``progress(method, optimizer_or_tracker)`` after every iteration.
     baselines : bool
         Add the rows ``paper-zn``, ``paper-ga``, ``paper-mpso`` (Table 5 gains).
+    checkpoint : callable, optional
+        ``checkpoint(state)`` after every GA or m-PSO iteration and after every method, with a
+        picklable ``state`` that :func:`run_study` takes back as ``resume``.
+    resume : dict, optional
+        A state from ``checkpoint``: finished methods are kept, an interrupted GA or m-PSO goes
+        on from its last iteration (rng included, so the result is bit-identical to a run that
+        was never interrupted), and ZN, DE or CMA-ES start that method again.
     """
     for m in methods:
         if m not in METHODS:
@@ -164,17 +179,25 @@ def run_study(objective: Objective, methods, *, bounds=BOUNDS["wide"], seed: int
         raise ValueError("stiffness and damping bounds must be >= 0")
     iterations = {"mpso": 50, "ga": 150, **(iterations or {})}
     budget = budget or population * iterations["mpso"]
-    rows, interrupted = [], False
-    for method in methods:
+    state = resume or {"rows": [], "next": 0, "optimizer": None}
+    rows, interrupted = list(state["rows"]), False
+    for i, method in enumerate(methods):
+        if i < state["next"]:
+            continue
+        save = (None if checkpoint is None else
+                (lambda opt, i=i: checkpoint({"rows": rows, "next": i, "optimizer": opt})))
         res = _tune(method, objective, b, seed=seed, population=population,
                     iterations=iterations, budget=budget, evaluator=evaluator,
-                    progress=progress)
+                    progress=progress, checkpoint=save,
+                    optimizer=state["optimizer"] if i == state["next"] else None)
         if res.x is not None and np.all(np.isfinite(res.x)):
             rows.append(describe(objective, method, res.x, fun=res.fun, nfev=res.nfev,
                                  result=res))
-        if res.message == "interrupted":
+        if res.message == "interrupted":  # its last checkpoint stays, to resume it from there
             interrupted = True
             break
+        if checkpoint is not None:
+            checkpoint({"rows": rows, "next": i + 1, "optimizer": None})
     if baselines and not interrupted:
         for name, row in TABLE5.items():
             g = row.gains
