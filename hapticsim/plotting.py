@@ -12,7 +12,16 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from .trajectory import Trajectory  # noqa: E402
 
-__all__ = ["plot_responses"]
+__all__ = ["plot_responses", "plot_convergence", "plot_bars", "plot_stability_map", "figure_png"]
+
+
+def figure_png(fig, *, dpi: int = 110) -> bytes:
+    """A matplotlib figure as PNG bytes (the figure is closed)."""
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    plt.close(fig)
+    return buf.getvalue()
 
 
 def plot_responses(runs: dict[str, Trajectory], *, title: str = "") -> bytes:
@@ -52,11 +61,7 @@ def plot_responses(runs: dict[str, Trajectory], *, title: str = "") -> bytes:
     axes[0].legend(loc="best", fontsize=8)
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    return buf.getvalue()
+    return figure_png(fig)
 
 
 def plot_convergence(histories: dict[str, list[dict]], *, ylabel: str = "best objective"
@@ -72,11 +77,7 @@ def plot_convergence(histories: dict[str, list[dict]], *, ylabel: str = "best ob
     ax.set_yscale("log")
     ax.grid(True, alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    return buf.getvalue()
+    return figure_png(fig)
 
 
 def plot_bars(labels: list[str], settling: list, overshoot: list, *, horizon: float) -> bytes:
@@ -99,11 +100,7 @@ def plot_bars(labels: list[str], settling: list, overshoot: list, *, horizon: fl
     for ax in (a1, a2):
         ax.tick_params(axis="x", rotation=45, labelsize=8)
         ax.grid(True, axis="y", alpha=0.3)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    return buf.getvalue()
+    return figure_png(fig)
 
 
 def plot_stability_map(boundaries: list, *, field=None, analytic=None, empirical=None,
@@ -157,8 +154,4 @@ def plot_stability_map(boundaries: list, *, field=None, analytic=None, empirical
     ax.legend(fontsize=7, loc="best", framealpha=0.85)
     if title:
         ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    return buf.getvalue()
+    return figure_png(fig)

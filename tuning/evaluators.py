@@ -1,7 +1,7 @@
 """Where a batch of candidates is evaluated: this process, local processes, or a Dask cluster.
 
-An evaluator splits a batch into contiguous chunks and maps a function over them, returning the
-results in order. Every candidate's score is computed by element-wise arithmetic that does not
+An evaluator splits a batch into parts (index arrays) and maps a function over them, returning
+the results in order. Every candidate's score is computed by element-wise arithmetic that does not
 depend on which other candidates share its chunk, so results are bit-identical whatever the
 evaluator and however many workers.
 """
@@ -28,9 +28,10 @@ def _single_threaded() -> None:
     threadpool_limits(limits=1)
 
 
-def _slices(n: int, parts: int) -> list[slice]:
-    edges = np.linspace(0, n, min(parts, n) + 1).round().astype(int)
-    return [slice(a, b) for a, b in zip(edges[:-1], edges[1:]) if b > a]
+def _slices(n: int, parts: int) -> list[np.ndarray]:
+    # Interleaved (candidate i to part i mod parts): neighbours in a population tend to cost
+    # alike (a diverging run stops early), so dealing them out balances the parts better.
+    return [np.arange(i, n, parts) for i in range(min(parts, n))]
 
 
 class Serial:
@@ -38,8 +39,9 @@ class Serial:
 
     workers = 1
 
-    def split(self, n: int) -> list[slice]:
-        return [slice(0, n)]
+    def split(self, n: int) -> list[np.ndarray]:
+        """Index arrays of the parts a batch of ``n`` is cut into."""
+        return [np.arange(n)]
 
     def map(self, fn, tasks):
         return [fn(t) for t in tasks]
@@ -55,7 +57,7 @@ class Serial:
 
 
 class Processes(Serial):
-    """A pool of local worker processes, one chunk per worker."""
+    """A pool of local worker processes, one part of each batch per worker."""
 
     def __init__(self, workers: int):
         if int(workers) != workers or workers < 1:
@@ -63,7 +65,7 @@ class Processes(Serial):
         self.workers = int(workers)
         self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_single_threaded)
 
-    def split(self, n: int) -> list[slice]:
+    def split(self, n: int) -> list[np.ndarray]:
         return _slices(n, self.workers)
 
     def map(self, fn, tasks):
@@ -104,7 +106,7 @@ class DaskEvaluator(Serial):
         self._client.run(_single_threaded)
         self.workers = max(1, len(self._client.scheduler_info().get("workers", {})) or 1)
 
-    def split(self, n: int) -> list[slice]:
+    def split(self, n: int) -> list[np.ndarray]:
         return _slices(n, self.workers)
 
     def map(self, fn, tasks):

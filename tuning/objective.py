@@ -131,9 +131,12 @@ class Objective:
         """Scores of ``gains`` through ``evaluator`` (serial by default)."""
         gains = np.atleast_2d(np.asarray(gains, dtype=float))
         evaluator = evaluator or Serial()
-        chunks = evaluator.split(gains.shape[0])
-        parts = evaluator.map(_evaluate_chunk, [(self, gains[s]) for s in chunks])
-        return np.concatenate(parts)
+        parts = evaluator.split(gains.shape[0])
+        scores = evaluator.map(_evaluate_chunk, [(self, gains[idx]) for idx in parts])
+        out = np.empty(gains.shape[0])
+        for idx, part in zip(parts, scores):
+            out[idx] = part
+        return out
 
     def bind(self, evaluator):
         """This objective as a one-argument function evaluated through ``evaluator``."""

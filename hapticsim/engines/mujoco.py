@@ -45,6 +45,7 @@ def cached_model(params: Params, substeps: int = 1) -> mujoco.MjModel:
     return load_model(params, substeps=substeps)
 
 
+@functools.lru_cache(maxsize=32)
 def _state_offsets(model: mujoco.MjModel, index: ModelIndex) -> tuple[int, int]:
     """Where the joint's position and velocity sit in a full-physics state vector."""
     data = mujoco.MjData(model)
@@ -90,8 +91,12 @@ class MujocoPlant:
             ctrl = np.empty((rows.size, m * sub, self.model.nu))
             ctrl[:, :, self.index.hand] = np.repeat(drive, sub)[None, :]
             ctrl[:, :, self.index.coupling] = np.repeat(forces[rows], sub, axis=1)  # gear -1
-            states, _ = self._runner.rollout([self.model] * rows.size, self._data,
-                                             self._state[rows], ctrl, nstep=m * sub)
+            states = np.empty((rows.size, m * sub, self._state.shape[1]))
+            # skip_checks: the shapes are built right here, and the checks cost ~10 %.
+            self._runner.rollout([self.model] * rows.size, self._data,
+                                 np.ascontiguousarray(self._state[rows]), ctrl,
+                                 nstep=m * sub, skip_checks=True, state=states,
+                                 sensordata=np.empty((rows.size, m * sub, self.model.nsensordata)))
             ends = states[:, sub - 1::sub]                  # the state after each period
             x[rows, 1:] = ends[:, :-1, self._ix]
             v[rows, 1:] = ends[:, :-1, self._iv]

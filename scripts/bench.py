@@ -1,0 +1,230 @@
+#!/usr/bin/env python3
+"""Benchmarks, every figure a ratio against a baseline measured in the same run.
+
+- raw MuJoCo: mj_step(m, d, nstep=N) in C on the slider model, per step;
+- the project's MuJoCo population evaluation (an objective over 50 candidates), per simulated
+  sample and candidate, against raw, with 1 worker and with 2 worker processes;
+- the exact discrete engine on a population against a per-candidate scipy.signal.dlsim loop of
+  the same closed-loop system;
+- the default `tune.py --engine mujoco` wall time against (simulated steps x raw step cost /
+  workers), and its peak memory;
+- how the MuJoCo evaluation cost grows with population, horizon and delay.
+
+Prints a table and writes bench.json and bench.png into --out.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import _cli  # noqa: E402
+import numpy as np  # noqa: E402
+
+from hapticsim.io import prepare_output, write_atomic, write_json  # noqa: E402
+
+SCRIPTS = Path(__file__).resolve().parent
+
+
+def build_parser():
+    p = _cli.Parser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", default="out/bench", help="output folder (%(default)s)")
+    p.add_argument("--quick", action="store_true", help="a smaller version of everything "
+                                                        "(under two minutes)")
+    return p
+
+
+def best_of(fn, repeats):
+    fn()
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def raw_step_cost(params, steps):
+    import mujoco
+
+    from hapticsim.engines.mujoco import cached_model
+
+    model = cached_model(params)
+    data = mujoco.MjData(model)
+    data.ctrl[:] = [params.force, 0.0]
+    return best_of(lambda: mujoco.mj_step(model, data, nstep=steps), 3) / steps
+
+
+def population(n, params=None, seed=0):
+    """n gain pairs drawn from the stable region of ``params`` (default: the paper's case 2), so
+    that no run stops early at a divergence and every sample costs a full MuJoCo step."""
+    from hapticsim import Params, stability
+
+    params = params or Params()
+    rng = np.random.default_rng(seed)
+    out = np.empty((0, 2))
+    while out.shape[0] < n:
+        g = np.column_stack([rng.uniform(0.0, 60.0, 4 * n), rng.uniform(0.3, 1.5, 4 * n)])
+        out = np.concatenate([out, g[stability(params, g).exact_stable]])
+    return out[:n]
+
+
+def mujoco_cost(params, gains, duration, evaluator, repeats):
+    """Seconds per simulated sample and candidate of the tuning objective on MuJoCo."""
+    from tuning.objective import Objective
+
+    obj = Objective(params, engine="mujoco", duration=duration)
+    t = best_of(lambda: obj(gains, evaluator=evaluator), repeats)
+    return t / (gains.shape[0] * round(duration / params.period))
+
+
+def discrete_vs_dlsim(params, gains, samples, repeats):
+    from scipy import signal
+
+    from hapticsim import simulate
+    from hapticsim.engines.discrete import plant_matrices
+    from hapticsim.stability import closed_loop_matrix
+
+    _, bd = plant_matrices(params)
+
+    def dlsim_loop():
+        for k, c in gains:
+            a = closed_loop_matrix(params, k, c)
+            n = a.shape[0]
+            b = np.zeros((n, 1))
+            b[:2, 0] = bd
+            signal.dlsim((a, b, np.eye(n), np.zeros((n, 1)), params.period),
+                         np.full(samples, params.force))
+
+    t_dlsim = best_of(dlsim_loop, max(1, repeats // 3))
+    t_engine = best_of(lambda: simulate(params, gains, engine="discrete",
+                                        duration=samples * params.period), repeats * 3)
+    return t_dlsim, t_engine
+
+
+def tune_run(out, quick):
+    """Wall time, peak memory (MB) and simulated steps of the default tune.py --engine mujoco."""
+    args = [sys.executable, str(SCRIPTS / "tune.py"), "--engine", "mujoco", "--quiet",
+            "--out", str(out)]
+    if quick:
+        args += ["--population", "20", "--iterations", "10"]
+    t0 = time.perf_counter()
+    subprocess.run(args, check=True, capture_output=True)
+    wall = time.perf_counter() - t0
+    peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+    doc = json.loads((out / "results.json").read_text())
+    samples = round(doc["duration"] / doc["params"]["period"])
+    steps = 0
+    for m in doc["methods"]:
+        if m["method"] == "zn":       # the ultimate-gain rollouts are 2000 samples each
+            steps += (m["nfev"] - 1) * 2000 + samples
+        elif not m["method"].startswith("paper-"):
+            steps += m["nfev"] * samples
+    return wall, peak_mb, steps
+
+
+@_cli.command
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    out = Path(args.out)
+    prepare_output(out / "bench.json", what="--out")
+    from hapticsim import Params
+    from tuning.evaluators import Processes, Serial
+
+    quick = args.quick
+    reps = 3 if quick else 6
+    p = Params()
+    duration = 0.3
+    gains = population(50)
+    raw = raw_step_cost(p, 50_000 if quick else 200_000)
+    # Interleaved best-of: this machine's speed drifts, so both sides see the same drift.
+    c1 = c2 = float("inf")
+    with Processes(2) as ev:
+        for _ in range(reps):
+            c1 = min(c1, mujoco_cost(p, gains, duration, Serial(), 1))
+            c2 = min(c2, mujoco_cost(p, gains, duration, ev, 1))
+    t_dlsim, t_disc = discrete_vs_dlsim(p, gains, 300, reps)
+    wall, peak_mb, steps = tune_run(out / "tune", quick)
+    tune_raw = steps * raw
+
+    growth = []
+    for label, value, pp, g, dur in (
+            [("population", n, p, population(n), duration) for n in (10, 50, 200)]
+            + [("horizon_s", h, p, gains, h) for h in (0.1, 0.3, 1.0)]
+            + [("delay_s", td, p.with_(delay=td), population(50, p.with_(delay=td)), duration)
+               for td in (0.0, 0.001, 0.01)]):
+        if quick and value in (200, 1.0):
+            continue
+        cost = mujoco_cost(pp, g, dur, Serial(), max(1, reps // 2))
+        growth.append({"vary": label, "value": value, "us_per_sample": cost * 1e6,
+                       "ratio_to_raw": cost / raw})
+
+    res = {
+        "machine": {"platform": platform.platform(), "processor": platform.processor() or
+                    platform.machine(), "python": platform.python_version(),
+                    "cpus": __import__("os").cpu_count()},
+        "quick": quick,
+        "raw_mj_step_us": raw * 1e6,
+        "mujoco_population_us_per_sample_1worker": c1 * 1e6,
+        "mujoco_population_us_per_sample_2workers": c2 * 1e6,
+        "mujoco_ratio_1worker": c1 / raw,
+        "mujoco_speedup_2workers": c1 / c2,
+        "dlsim_loop_ms": t_dlsim * 1e3,
+        "discrete_population_ms": t_disc * 1e3,
+        "discrete_vs_dlsim_speedup": t_dlsim / t_disc,
+        "tune_wall_s": wall,
+        "tune_simulated_steps": steps,
+        "tune_raw_s": tune_raw,
+        "tune_ratio": wall / tune_raw,
+        "peak_memory_mb": peak_mb,
+        "growth": growth,
+    }
+    import mujoco
+
+    res["machine"]["mujoco"] = mujoco.__version__
+    write_json(out / "bench.json", res)
+
+    from hapticsim.plotting import figure_png, plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(10, 3.2))
+    for ax, vary, unit in zip(axes, ("population", "horizon_s", "delay_s"),
+                              ("candidates", "horizon (s)", "delay (s)")):
+        rows = [g for g in growth if g["vary"] == vary]
+        ax.plot([r["value"] for r in rows], [r["ratio_to_raw"] for r in rows], "o-")
+        ax.axhline(1.25, color="0.5", ls="--", lw=0.8)
+        ax.set_xlabel(unit)
+        ax.set_ylabel("cost / raw mj_step")
+        ax.grid(True, alpha=0.3)
+    write_atomic(out / "bench.png", figure_png(fig))
+
+    print(f"machine: {res['machine']['processor']}, {res['machine']['cpus']} CPUs, "
+          f"Python {res['machine']['python']}, MuJoCo {mujoco.__version__}"
+          f"{' (quick)' if quick else ''}")
+    rows = [
+        ("raw mj_step (C loop)", f"{raw * 1e6:.2f} us/step", "1 (baseline)"),
+        ("MuJoCo population, 1 worker", f"{c1 * 1e6:.2f} us/sample", f"{c1 / raw:.3f} x raw"),
+        ("MuJoCo population, 2 workers", f"{c2 * 1e6:.2f} us/sample",
+         f"{c1 / c2:.2f} x the 1-worker throughput"),
+        ("dlsim loop, 50 candidates", f"{t_dlsim * 1e3:.1f} ms", "1 (baseline)"),
+        ("discrete engine, 50 candidates", f"{t_disc * 1e3:.2f} ms",
+         f"{t_dlsim / t_disc:.0f} x faster"),
+        ("tune.py --engine mujoco", f"{wall:.1f} s", f"{wall / tune_raw:.2f} x "
+                                                     f"({steps} steps x raw)"),
+        ("tune.py peak memory", f"{peak_mb:.0f} MB", ""),
+    ]
+    for name, value, ratio in rows:
+        print(f"{name:<34}{value:>18}   {ratio}")
+    print("cost growth (1 worker):  " + ", ".join(
+        f"{g['vary']}={g['value']:g}: {g['ratio_to_raw']:.2f}x" for g in growth))
+    print(f"wrote {out}/bench.json and bench.png")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

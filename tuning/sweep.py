@@ -1,0 +1,62 @@
+"""Sweeps over delays, periods and uncertainty: the largest stable stiffness and the tuned gains
+of every cell.
+
+Each cell is a parameter set. For each: the exact boundary's largest stable stiffness and the
+damping where it occurs (:func:`hapticsim.stability_map.trace_boundary`), what eq. (5) predicts at
+that damping, and the m-PSO gains minimising the objective (and, on request, the worst case over
+Delta), every population evaluated through the given evaluator.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from hapticsim import Params, stability
+from hapticsim.stability_map import analytic_boundaries, trace_boundary
+
+from .objective import Objective, stable_over_delta
+from .optimizer import run
+from .pso import MPSO
+from .study import BOUNDS
+
+__all__ = ["cells", "sweep_cell", "COLUMNS"]
+
+COLUMNS = ("delay", "period", "uncertainty", "max_stable_stiffness", "damping_at_max",
+           "condition5_stiffness", "itae_stiffness", "itae_damping", "itae", "itae_stable",
+           "robust_stiffness", "robust_damping", "robust_objective", "robust_stable_all_delta")
+
+
+def cells(base: Params, delays, periods, deltas) -> list[Params]:
+    """Every (td, T, Delta) combination as a Params (validated: td a whole number of T)."""
+    return [base.with_(delay=td, period=T, uncertainty=dl)
+            for td, T, dl in itertools.product(delays, periods, deltas)]
+
+
+def sweep_cell(params: Params, *, engine: str = "discrete", metric: str = "itae",
+               duration: float = 0.3, population: int = 20, iterations: int = 20,
+               robust: bool = False, seed: int = 0, evaluator=None, bounds=None) -> dict:
+    """One row of the sweep (keys :data:`COLUMNS`; robust entries None unless ``robust``)."""
+    b = trace_boundary(params.with_(wall="coupled", force_limit=None), points=80)
+    k5 = float(analytic_boundaries(params, [b.damping_at_max])["condition5"][0])
+    row = {"delay": params.delay, "period": params.period, "uncertainty": params.uncertainty,
+           "max_stable_stiffness": b.max_stable_stiffness, "damping_at_max": b.damping_at_max,
+           "condition5_stiffness": k5}
+    box = bounds or BOUNDS["wide"]
+    obj = Objective(params, engine=engine, metric=metric, duration=duration)
+    res = run(MPSO(box, population=population, iterations=iterations,
+                   rng=np.random.default_rng([seed, 2])), obj.bind(evaluator))
+    row.update(itae_stiffness=float(res.x[0]), itae_damping=float(res.x[1]), itae=res.fun,
+               itae_stable=bool(stability(params, stiffness=res.x[0],
+                                          damping=res.x[1]).exact_stable))
+    row.update(robust_stiffness=None, robust_damping=None, robust_objective=None,
+               robust_stable_all_delta=None)
+    if robust:
+        robj = Objective(params, engine=engine, metric=metric, duration=duration, robust="worst")
+        rr = run(MPSO(box, population=population, iterations=iterations,
+                      rng=np.random.default_rng([seed, 5])), robj.bind(evaluator))
+        row.update(robust_stiffness=float(rr.x[0]), robust_damping=float(rr.x[1]),
+                   robust_objective=rr.fun,
+                   robust_stable_all_delta=bool(stable_over_delta(params, rr.x[None, :])[0]))
+    return row
