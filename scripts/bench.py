@@ -163,8 +163,9 @@ def main(argv=None):
         if quick and value in (200, 1.0):
             continue
         cost = mujoco_cost(pp, g, dur, Serial(), max(1, reps // 2))
+        raw_here = raw_step_cost(pp, 50_000)    # measured beside it: the machine drifts
         growth.append({"vary": label, "value": value, "us_per_sample": cost * 1e6,
-                       "ratio_to_raw": cost / raw})
+                       "raw_us": raw_here * 1e6, "ratio_to_raw": cost / raw_here})
 
     res = {
         "machine": {"platform": platform.platform(), "processor": platform.processor() or

@@ -1,0 +1,54 @@
+import csv
+
+import pytest
+
+from hapticsim import Params
+from hapticsim.stability_map import trace_boundary
+from tuning.sweep import COLUMNS, cells
+
+
+def test_cells_cover_the_grid():
+    grid = cells(Params(), [0.0, 0.002], [0.001, 0.0005], [0.0, 1.0])
+    assert len(grid) == 8 and {(p.delay, p.period, p.uncertainty) for p in grid} == {
+        (td, T, d) for td in (0.0, 0.002) for T in (0.001, 0.0005) for d in (0.0, 1.0)}
+
+
+def test_a_delay_that_is_not_whole_periods_is_refused():
+    from hapticsim import ParameterError
+
+    with pytest.raises(ParameterError, match="whole number of periods"):
+        cells(Params(), [0.0015], [0.001], [1.0])
+
+
+def _rows(path):
+    with open(path) as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_script_rows_and_workers(run_script, tmp_path):
+    common = ["--delays", "0.002", "0.01", "--population", "6", "--iterations", "3",
+              "--robust", "--quiet"]
+    rc, out, err = run_script("sweep.py", *common, "--csv", "a.csv", "--png", "a.png")
+    assert rc == 0, err
+    rows = _rows(tmp_path / "a.csv")
+    assert list(rows[0]) == list(COLUMNS) and len(rows) == 2
+    for r in rows:
+        p = Params(delay=float(r["delay"]))
+        assert float(r["max_stable_stiffness"]) == pytest.approx(
+            trace_boundary(p, points=80).max_stable_stiffness, rel=1e-9)
+        # eq. (5) at the damping of the maximum, by hand.
+        c = float(r["damping_at_max"])
+        assert float(r["condition5_stiffness"]) == pytest.approx(
+            (0.033 + c) / (0.0005 + p.delay), rel=1e-12)
+    # Longer delay, softer wall.
+    assert float(rows[0]["max_stable_stiffness"]) > float(rows[1]["max_stable_stiffness"])
+    assert (tmp_path / "a.png").read_bytes()[:4] == b"\x89PNG"
+    rc, _, err = run_script("sweep.py", *common, "--workers", "2", "--csv", "b.csv",
+                            "--png", "b.png")
+    assert rc == 0, err
+    assert _rows(tmp_path / "b.csv") == rows          # bit-identical through 2 workers
+
+
+def test_script_bad_input(run_script):
+    rc, _, err = run_script("sweep.py", "--delays", "0.0015", "--quiet")
+    assert rc == 2 and "whole number of periods" in err and len(err.strip().splitlines()) == 1
