@@ -145,19 +145,23 @@ class Coupling:
             # c v_k = (c / T) (x_k - x_{k-1}), with x_{-1} = x_0 at the very first sample.
             dx = np.empty_like(x)
             np.subtract(x[:, 1:], x[:, :-1], out=dx[:, 1:])
-            dx[:, 0] = 0.0 if self._previous is None else x[:, 0] - self._previous
-            damper = self._c_over_t * dx
-        self._previous = x[:, -1].copy()
+            if self._previous is None:
+                dx[:, 0] = 0.0
+            else:
+                np.subtract(x[:, 0], self._previous, out=dx[:, 0])
+            damper = np.multiply(self._c_over_t, dx, out=dx)
+        self._previous = x[:, -1]  # the engines hand over fresh arrays: a view is safe
 
-        # Eq. (2) as a spring-damper acting on the device position (SPEC.md).
+        # Eq. (2) as a spring-damper acting on the device position (SPEC.md), computed straight
+        # into the command history.
         stretch = x - p.wall_position if p.wall_position else x
-        u = self._k * stretch
+        u = self._u[:, self._seen:self._seen + n]
+        np.multiply(self._k, stretch, out=u)
         u += damper
         if p.wall == "one-sided":
-            u = np.where(stretch > 0.0, np.maximum(u, 0.0), 0.0)
+            u[...] = np.where(stretch > 0.0, np.maximum(u, 0.0), 0.0)
         if p.force_limit is not None:
             np.clip(u, -p.force_limit, p.force_limit, out=u)
-        self._u[:, self._seen:self._seen + n] = u
         self._seen += n
         return Sample(position=x, command=u)
 

@@ -51,6 +51,23 @@ def best_of(fn, repeats):
     return best
 
 
+def paired(fa, fb, rounds):
+    """Time fa and fb alternately ``rounds`` times: (best a, best b, median of a/b per round).
+
+    This machine's speed drifts by tens of percent within seconds; a ratio of two measurements
+    taken side by side, then the median over rounds, is what survives that drift.
+    """
+    fa(), fb()
+    ta, tb = [], []
+    for _ in range(rounds):
+        for fn, out in ((fa, ta), (fb, tb)):
+            t0 = time.perf_counter()
+            fn()
+            out.append(time.perf_counter() - t0)
+    ratios = np.array(ta) / np.array(tb)
+    return min(ta), min(tb), float(np.median(ratios))
+
+
 def raw_step_cost(params, steps):
     import mujoco
 
@@ -103,10 +120,10 @@ def discrete_vs_dlsim(params, gains, samples, repeats):
             signal.dlsim((a, b, np.eye(n), np.zeros((n, 1)), params.period),
                          np.full(samples, params.force))
 
-    t_dlsim = best_of(dlsim_loop, max(1, repeats // 3))
-    t_engine = best_of(lambda: simulate(params, gains, engine="discrete",
-                                        duration=samples * params.period), repeats * 3)
-    return t_dlsim, t_engine
+    def engine():
+        simulate(params, gains, engine="discrete", duration=samples * params.period)
+
+    return paired(dlsim_loop, engine, repeats)
 
 
 def tune_run(out, quick):
@@ -143,16 +160,28 @@ def main(argv=None):
     p = Params()
     duration = 0.3
     gains = population(50)
-    raw = raw_step_cost(p, 50_000 if quick else 200_000)
-    # Interleaved best-of: this machine's speed drifts, so both sides see the same drift.
-    c1 = c2 = float("inf")
+    samples = round(duration / p.period)
+    steps = gains.shape[0] * samples
+    rounds = 5 if quick else 10
+
+    import mujoco
+
+    from hapticsim.engines.mujoco import cached_model
+    from tuning.objective import Objective
+
+    model = cached_model(p)
+    data = mujoco.MjData(model)
+    data.ctrl[:] = [p.force, 0.0]
+    obj = Objective(p, engine="mujoco", duration=duration)
+    raw_t, pop_t, r1 = paired(lambda: mujoco.mj_step(model, data, nstep=steps),
+                              lambda: obj(gains), rounds)
+    raw, c1 = raw_t / steps, pop_t / steps
     with Processes(2) as ev:
-        for _ in range(reps):
-            c1 = min(c1, mujoco_cost(p, gains, duration, Serial(), 1))
-            c2 = min(c2, mujoco_cost(p, gains, duration, ev, 1))
-    t_dlsim, t_disc = discrete_vs_dlsim(p, gains, 300, reps)
-    wall, peak_mb, steps = tune_run(out / "tune", quick)
-    tune_raw = steps * raw
+        t1, t2, s2 = paired(lambda: obj(gains), lambda: obj(gains, evaluator=ev), rounds)
+    c2 = t2 / steps
+    t_dlsim, t_disc, dl_ratio = discrete_vs_dlsim(p, gains, 300, max(3, rounds // 2))
+    wall, peak_mb, tune_steps = tune_run(out / "tune", quick)
+    tune_raw = tune_steps * raw
 
     growth = []
     for label, value, pp, g, dur in (
@@ -162,10 +191,14 @@ def main(argv=None):
                for td in (0.0, 0.001, 0.01)]):
         if quick and value in (200, 1.0):
             continue
-        cost = mujoco_cost(pp, g, dur, Serial(), max(1, reps // 2))
-        raw_here = raw_step_cost(pp, 50_000)    # measured beside it: the machine drifts
-        growth.append({"vary": label, "value": value, "us_per_sample": cost * 1e6,
-                       "raw_us": raw_here * 1e6, "ratio_to_raw": cost / raw_here})
+        o = Objective(pp, engine="mujoco", duration=dur)
+        n_steps = g.shape[0] * round(dur / pp.period)
+        m2 = cached_model(pp)
+        d2 = mujoco.MjData(m2)
+        _, t_cost, ratio = paired(lambda: mujoco.mj_step(m2, d2, nstep=n_steps),
+                                  lambda: o(g), 3 if quick else 5)
+        growth.append({"vary": label, "value": value, "us_per_sample": t_cost / n_steps * 1e6,
+                       "ratio_to_raw": 1.0 / ratio})
 
     res = {
         "machine": {"platform": platform.platform(), "processor": platform.processor() or
@@ -175,20 +208,18 @@ def main(argv=None):
         "raw_mj_step_us": raw * 1e6,
         "mujoco_population_us_per_sample_1worker": c1 * 1e6,
         "mujoco_population_us_per_sample_2workers": c2 * 1e6,
-        "mujoco_ratio_1worker": c1 / raw,
-        "mujoco_speedup_2workers": c1 / c2,
+        "mujoco_ratio_1worker": 1.0 / r1,
+        "mujoco_speedup_2workers": s2,
         "dlsim_loop_ms": t_dlsim * 1e3,
         "discrete_population_ms": t_disc * 1e3,
-        "discrete_vs_dlsim_speedup": t_dlsim / t_disc,
+        "discrete_vs_dlsim_speedup": dl_ratio,
         "tune_wall_s": wall,
-        "tune_simulated_steps": steps,
+        "tune_simulated_steps": tune_steps,
         "tune_raw_s": tune_raw,
         "tune_ratio": wall / tune_raw,
         "peak_memory_mb": peak_mb,
         "growth": growth,
     }
-    import mujoco
-
     res["machine"]["mujoco"] = mujoco.__version__
     write_json(out / "bench.json", res)
 
@@ -210,18 +241,19 @@ def main(argv=None):
           f"{' (quick)' if quick else ''}")
     rows = [
         ("raw mj_step (C loop)", f"{raw * 1e6:.2f} us/step", "1 (baseline)"),
-        ("MuJoCo population, 1 worker", f"{c1 * 1e6:.2f} us/sample", f"{c1 / raw:.3f} x raw"),
+        ("MuJoCo population, 1 worker", f"{c1 * 1e6:.2f} us/sample", f"{1 / r1:.3f} x raw"),
         ("MuJoCo population, 2 workers", f"{c2 * 1e6:.2f} us/sample",
-         f"{c1 / c2:.2f} x the 1-worker throughput"),
+         f"{s2:.2f} x the 1-worker throughput"),
         ("dlsim loop, 50 candidates", f"{t_dlsim * 1e3:.1f} ms", "1 (baseline)"),
         ("discrete engine, 50 candidates", f"{t_disc * 1e3:.2f} ms",
-         f"{t_dlsim / t_disc:.0f} x faster"),
+         f"{dl_ratio:.0f} x faster"),
         ("tune.py --engine mujoco", f"{wall:.1f} s", f"{wall / tune_raw:.2f} x "
-                                                     f"({steps} steps x raw)"),
+                                                     f"({tune_steps} steps x raw)"),
         ("tune.py peak memory", f"{peak_mb:.0f} MB", ""),
     ]
     for name, value, ratio in rows:
         print(f"{name:<34}{value:>18}   {ratio}")
+    print("ratios are medians over rounds of side-by-side measurements")
     print("cost growth (1 worker):  " + ", ".join(
         f"{g['vary']}={g['value']:g}: {g['ratio_to_raw']:.2f}x" for g in growth))
     print(f"wrote {out}/bench.json and bench.png")

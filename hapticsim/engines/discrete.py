@@ -104,7 +104,7 @@ class DiscretePlant:
         else:
             s = np.concatenate([y[i:i + CHUNK] @ coef for i in range(0, self._rows, CHUNK)])[:b]
         x, v = s[:, :n], s[:, n + 1:2 * n + 1]               # states at the start of each period
-        if not active.all():
+        if active is not None and not active.all():
             frozen = ~active
             x[frozen], v[frozen] = self._x[frozen, None], self._v[frozen, None]
             s[frozen, n], s[frozen, 2 * n + 1] = self._x[frozen], self._v[frozen]

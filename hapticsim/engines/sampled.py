@@ -85,10 +85,10 @@ def run_sampled(engine: str, params: Params, stiffness, damping, plant: Plant, *
             coupling.observe(x, v)
             forces = coupling.forces(k, 1)
             if k + 1 < n:
-                plant.advance(forces, drive[k:k + 1], active)
+                plant.advance(forces, drive[k:k + 1], active if stop_diverged else None)
         else:                                         # the block's forces are already known
             forces = coupling.forces(k, m)
-            x, v = plant.advance(forces, drive[k:k + m], active)
+            x, v = plant.advance(forces, drive[k:k + m], active if stop_diverged else None)
             coupling.observe(x, v)
         xs[:, k:k + m] = x                            # the true position, not the quantised one
         if true_velocity:
