@@ -127,6 +127,28 @@ def gains_from_args(args) -> tuple[str, Gains]:
     return name, TABLE5[name].gains
 
 
+def gains_from_results(paths) -> list[tuple[str, float, float]]:
+    """(method, k, c) of the tuned rows (not the paper's) of tune.py results.json files.
+
+    Raises
+    ------
+    ParameterError
+        If a file cannot be read as tune.py results.
+    """
+    import json
+    from pathlib import Path
+
+    pairs = []
+    for path in paths or []:
+        try:
+            doc = json.loads(Path(path).read_text())
+            pairs += [(m["method"], float(m["stiffness"]), float(m["damping"]))
+                      for m in doc["methods"] if not m["method"].startswith("paper-")]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise ParameterError(f"--results: cannot read gains from {path}: {exc}") from None
+    return pairs
+
+
 def command(main):
     """Run ``main()`` turning input and output errors into one line on stderr and exit 2.
 

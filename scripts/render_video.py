@@ -3,8 +3,8 @@
 
 Several gain pairs are shown side by side (or one after another), each labelled, with an
 on-frame readout of time, wall force and penetration and a force bar. By default: the paper's
-ZN, GA and m-PSO gains of Table 5 and a stable stiff pair (70 % of the largest stable stiffness),
-on the paper's device (Table 1 mass and damping) against a one-sided wall.
+ZN, GA and m-PSO gains of Table 5 and a pair tuned here by m-PSO (ITAE, seed 0) for the same
+device and delay, on the paper's device (Table 1 mass and damping) against a one-sided wall.
 
 Delay: at the paper's td = 10 ms no stiff wall is stable (the largest stable stiffness is tens of
 N/m), so the default delay is one sample period (1 ms), where a stable wall of hundreds of N/m is
@@ -13,7 +13,6 @@ visibly a wall; --delay 0.01 shows the paper's case. Rendering needs no display:
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -47,7 +46,7 @@ def build_parser():
     p.add_argument("--duration", type=float, default=0.2, help="simulated time, s (%(default)s)")
     p.add_argument("--layout", choices=("side-by-side", "sequence"), default="side-by-side",
                    help="panels next to each other or one after another (%(default)s)")
-    g = p.add_argument_group("gain pairs (default: Table 5 zn, ga, mpso and a stable stiff pair)")
+    g = p.add_argument_group("gain pairs (default: Table 5 zn, ga, mpso and an m-PSO tuned pair)")
     g.add_argument("--paper-gains", action="append", choices=tuple(TABLE5),
                    help="Table 5 gains by name (repeatable)")
     g.add_argument("--gains", action="append", nargs=2, type=float, metavar=("K", "C"),
@@ -72,20 +71,27 @@ def _pairs(args, params):
     pairs = [(f"paper {n}", TABLE5[n].gains.stiffness, TABLE5[n].gains.damping)
              for n in args.paper_gains or []]
     pairs += [(f"k={k:g} c={c:g}", k, c) for k, c in args.gains or []]
-    for path in args.results or []:
-        try:
-            doc = json.loads(Path(path).read_text())
-            pairs += [(m["method"], float(m["stiffness"]), float(m["damping"]))
-                      for m in doc["methods"] if not m["method"].startswith("paper-")]
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise ParameterError(f"--results: cannot read gains from {path}: {exc}") from None
+    pairs += _cli.gains_from_results(args.results)
     if not pairs:
-        from hapticsim.stability_map import trace_boundary
-
-        b = trace_boundary(params.with_(wall="coupled", force_limit=None), points=60)
         pairs = [(f"paper {n}", r.gains.stiffness, r.gains.damping) for n, r in TABLE5.items()]
-        pairs.append(("stable, 0.7 k_max", 0.7 * b.max_stable_stiffness, b.damping_at_max))
+        pairs.append(("m-PSO tuned", *_tuned_pair(params)))
     return pairs
+
+
+def _tuned_pair(params):
+    """m-PSO (Table 4 settings, seed 0) on ITAE of the coupled loop of this device and delay,
+    on the exact discrete engine (under a second)."""
+    import numpy as np
+
+    from tuning.objective import Objective
+    from tuning.optimizer import run
+    from tuning.pso import MPSO
+    from tuning.study import BOUNDS
+
+    loop = params.with_(wall="coupled", force_limit=None, initial_position=0.0)
+    res = run(MPSO(BOUNDS["wide"], rng=np.random.default_rng([0, 2])),
+              Objective(loop, engine="discrete"))
+    return float(res.x[0]), float(res.x[1])
 
 
 @_cli.command

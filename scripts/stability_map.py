@@ -9,7 +9,6 @@ and how far each analytic condition is from the exact boundary.
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -49,14 +48,7 @@ def build_parser():
 def _points(args):
     pts = [] if args.no_paper_gains else [
         (f"paper {n}", r.gains.stiffness, r.gains.damping) for n, r in TABLE5.items()]
-    for path in args.results or []:
-        try:
-            doc = json.loads(Path(path).read_text())
-            pts += [(m["method"], float(m["stiffness"]), float(m["damping"]))
-                    for m in doc["methods"] if not m["method"].startswith("paper-")]
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise ParameterError(f"--results: cannot read gains from {path}: {exc}") from None
-    return pts
+    return pts + _cli.gains_from_results(args.results)
 
 
 def _nan_none(a):

@@ -2,6 +2,7 @@ import os
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 # MuJoCo fixes its OpenGL backend at import: choose a headless one (EGL, else OSMesa) before any
@@ -30,3 +31,13 @@ def run_script(tmp_path):
         return proc.returncode, proc.stdout, proc.stderr
 
     return run
+
+
+def sphere(x, centre=(0.0, 0.0)):
+    """Analytic test function: a paraboloid with its minimum 0 at ``centre``."""
+    return np.sum((x - np.asarray(centre)) ** 2, axis=1)
+
+
+def rosenbrock(x):
+    """Analytic test function: the curved valley with its minimum 0 at (1, 1)."""
+    return (1 - x[:, 0]) ** 2 + 100 * (x[:, 1] - x[:, 0] ** 2) ** 2

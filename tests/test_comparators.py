@@ -1,11 +1,8 @@
 import numpy as np
 import pytest
+from conftest import rosenbrock
 
 from tuning.comparators import minimize_cmaes, minimize_de
-
-
-def rosenbrock(x):
-    return (1 - x[:, 0]) ** 2 + 100 * (x[:, 1] - x[:, 0] ** 2) ** 2
 
 
 @pytest.mark.parametrize("minimize", [minimize_de, minimize_cmaes])

@@ -1,17 +1,10 @@
 import numpy as np
 import pytest
+from conftest import rosenbrock, sphere
 
 from tuning.ga import GA, minimize_ga
 
 BOX = [(-5.0, 5.0), (-5.0, 5.0)]
-
-
-def sphere(x, centre=(0.0, 0.0)):
-    return np.sum((x - np.asarray(centre)) ** 2, axis=1)
-
-
-def rosenbrock(x):
-    return (1 - x[:, 0]) ** 2 + 100 * (x[:, 1] - x[:, 0] ** 2) ** 2
 
 
 @pytest.mark.parametrize("fn, opt, xtol, ftol", [
