@@ -78,10 +78,10 @@ def as_bounds(bounds, names=None) -> SearchBounds:
     arr = np.asarray(bounds, dtype=float)
     if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
         raise ParameterError(f"bounds must be a list of (lower, upper) pairs, got shape {arr.shape}")
-    names = names or [f"dimension {i}" for i in range(arr.shape[0])]
+    names = names or [f"bounds of dimension {i}" for i in range(arr.shape[0])]
     for (lo, hi), name in zip(arr, names):
         if not (np.isfinite(lo) and np.isfinite(hi)):
-            raise ParameterError(f"{name} bounds must be finite, got [{lo}, {hi}]")
+            raise ParameterError(f"{name} must be finite, got [{lo}, {hi}]")
         if not lo < hi:
-            raise ParameterError(f"{name} bounds must satisfy lower < upper, got [{lo}, {hi}]")
+            raise ParameterError(f"{name} must satisfy lower < upper, got [{lo}, {hi}]")
     return SearchBounds(lower=arr[:, 0].copy(), upper=arr[:, 1].copy())

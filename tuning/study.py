@@ -34,7 +34,7 @@ BOUNDS = {
     "table3": (TABLE3_STIFFNESS_BOUNDS, TABLE3_DAMPING_BOUNDS),
 }
 _STREAM = {"ga": 1, "mpso": 2, "de": 3, "cmaes": 4}   # one rng stream per method and seed
-_NAMES = ("stiffness", "damping")
+_NAMES = ("stiffness bounds", "damping bounds")
 
 
 @dataclass(frozen=True)
