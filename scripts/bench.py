@@ -41,16 +41,6 @@ def build_parser():
     return p
 
 
-def best_of(fn, repeats):
-    fn()
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
-
-
 def paired(fa, fb, rounds):
     """Time fa and fb alternately ``rounds`` times: (best a, best b, median of a/b per round).
 
@@ -68,17 +58,6 @@ def paired(fa, fb, rounds):
     return min(ta), min(tb), float(np.median(ratios))
 
 
-def raw_step_cost(params, steps):
-    import mujoco
-
-    from hapticsim.engines.mujoco import cached_model
-
-    model = cached_model(params)
-    data = mujoco.MjData(model)
-    data.ctrl[:] = [params.force, 0.0]
-    return best_of(lambda: mujoco.mj_step(model, data, nstep=steps), 3) / steps
-
-
 def population(n, params=None, seed=0):
     """n gain pairs drawn from the stable region of ``params`` (default: the paper's case 2), so
     that no run stops early at a divergence and every sample costs a full MuJoCo step."""
@@ -91,15 +70,6 @@ def population(n, params=None, seed=0):
         g = np.column_stack([rng.uniform(0.0, 60.0, 4 * n), rng.uniform(0.3, 1.5, 4 * n)])
         out = np.concatenate([out, g[stability(params, g).exact_stable]])
     return out[:n]
-
-
-def mujoco_cost(params, gains, duration, evaluator, repeats):
-    """Seconds per simulated sample and candidate of the tuning objective on MuJoCo."""
-    from tuning.objective import Objective
-
-    obj = Objective(params, engine="mujoco", duration=duration)
-    t = best_of(lambda: obj(gains, evaluator=evaluator), repeats)
-    return t / (gains.shape[0] * round(duration / params.period))
 
 
 def discrete_vs_dlsim(params, gains, samples, repeats):
@@ -153,10 +123,9 @@ def main(argv=None):
     out = Path(args.out)
     prepare_output(out / "bench.json", what="--out")
     from hapticsim import Params
-    from tuning.evaluators import Processes, Serial
+    from tuning.evaluators import Processes
 
     quick = args.quick
-    reps = 3 if quick else 6
     p = Params()
     duration = 0.3
     gains = population(50)
