@@ -20,7 +20,7 @@ samples to :meth:`Coupling.observe` afterwards. With d = 0 the block is one samp
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -42,23 +42,27 @@ def as_gain_arrays(stiffness, damping) -> tuple[np.ndarray, np.ndarray]:
     ParameterError
         If a gain is not finite or is negative, or the shapes do not broadcast to one axis.
     """
-    try:
-        k, c = np.broadcast_arrays(np.atleast_1d(np.asarray(stiffness, dtype=float)),
-                                   np.atleast_1d(np.asarray(damping, dtype=float)))
-    except ValueError:
-        raise ParameterError("stiffness and damping must broadcast to one batch shape") from None
+    k = np.atleast_1d(np.asarray(stiffness, dtype=float))
+    c = np.atleast_1d(np.asarray(damping, dtype=float))
+    if k.shape != c.shape:
+        try:
+            k, c = np.broadcast_arrays(k, c)
+        except ValueError:
+            raise ParameterError("stiffness and damping must broadcast to one batch shape") from None
     if k.ndim != 1:
         raise ParameterError(f"stiffness and damping must be scalars or 1-D, got shape {k.shape}")
-    for name, arr in (("stiffness", k), ("damping", c)):
-        if not np.all(np.isfinite(arr)):
-            raise ParameterError(f"{name} must be finite, got {arr[~np.isfinite(arr)][0]!r}")
-        if np.any(arr < 0):
-            raise ParameterError(f"{name} must be >= 0, got {arr[arr < 0][0]!r}")
+    # One quick test for the usual case (NaN fails >= 0; +inf shows in the sum), then the
+    # message that names the culprit.
+    if not ((k >= 0).all() and (c >= 0).all() and np.isfinite(k + c).all()):
+        for name, arr in (("stiffness", k), ("damping", c)):
+            if not np.isfinite(arr).all():
+                raise ParameterError(f"{name} must be finite, got {arr[~np.isfinite(arr)][0]!r}")
+            if (arr < 0).any():
+                raise ParameterError(f"{name} must be >= 0, got {arr[arr < 0][0]!r}")
     return k.copy(), c.copy()
 
 
-@dataclass(frozen=True)
-class Sample:
+class Sample(NamedTuple):
     """What the controller did over a block of n samples, for each of the B loops.
 
     Attributes

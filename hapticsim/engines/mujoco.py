@@ -56,6 +56,24 @@ def _state_offsets(model: mujoco.MjModel, index: ModelIndex) -> tuple[int, int]:
     return int(np.flatnonzero(state == 1234.5)[0]), int(np.flatnonzero(state == -678.25)[0])
 
 
+@functools.lru_cache(maxsize=32)
+def _initial_state(model: mujoco.MjModel, index: ModelIndex, x0: float) -> np.ndarray:
+    """The full-physics state with the handle at x0 at rest (read-only, shared)."""
+    data = mujoco.MjData(model)
+    data.qpos[index.qpos] = x0
+    mujoco.mj_forward(model, data)
+    state = np.empty(mujoco.mj_stateSize(model, _SPEC))
+    mujoco.mj_getState(model, data, state, _SPEC)
+    state.flags.writeable = False
+    return state
+
+
+@functools.lru_cache(maxsize=32)
+def _scratch(model: mujoco.MjModel, threads: int) -> list:
+    """The rollout threads' MjData, allocated once per process (rollout sets their state)."""
+    return [mujoco.MjData(model) for _ in range(threads)]
+
+
 class MujocoPlant:
     """B MuJoCo instances of the slider, rolled out together block by block."""
 
@@ -65,14 +83,10 @@ class MujocoPlant:
         self.index = ModelIndex.of(self.model)
         self._substeps = int(substeps)
         self._ix, self._iv = _state_offsets(self.model, self.index)
-        data = mujoco.MjData(self.model)
-        data.qpos[self.index.qpos] = params.initial_position
-        mujoco.mj_forward(self.model, data)
-        state = np.empty(mujoco.mj_stateSize(self.model, _SPEC))
-        mujoco.mj_getState(self.model, data, state, _SPEC)
+        state = _initial_state(self.model, self.index, float(params.initial_position))
         self._state = np.tile(state, (batch_size, 1))
         self._threads = int(threads)
-        self._data = [mujoco.MjData(self.model) for _ in range(self._threads)]
+        self._data = _scratch(self.model, self._threads)
         self._runner = rollout.Rollout(nthread=self._threads if self._threads > 1 else 0)
 
     def close(self) -> None:
