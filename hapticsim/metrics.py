@@ -76,19 +76,23 @@ class Metrics:
         }
 
 
+def _last_outside(abs_e: np.ndarray, tol: float) -> np.ndarray:
+    """Index of each run's last point outside the band, -1 where none is."""
+    out = abs_e > tol
+    return np.where(out.any(axis=1), abs_e.shape[1] - 1 - np.argmax(out[:, ::-1], axis=1), -1)
+
+
 def _settling_held(abs_e: np.ndarray, tol: float, period: float) -> np.ndarray:
     n = abs_e.shape[1]
-    out = abs_e > tol
-    # Index of the last period outside the band; the error settles at the start of the next one.
-    last = np.where(out.any(axis=1), n - 1 - np.argmax(out[:, ::-1], axis=1), -1)
+    # The error settles at the start of the period after the last one outside the band.
+    last = _last_outside(abs_e, tol)
     ts = (last + 1) * period
     return np.where(last == n - 1, np.inf, ts)
 
 
 def _settling_points(abs_e: np.ndarray, tol: float, t: np.ndarray) -> np.ndarray:
     n = abs_e.shape[1]
-    out = abs_e > tol
-    last = np.where(out.any(axis=1), n - 1 - np.argmax(out[:, ::-1], axis=1), -1)
+    last = _last_outside(abs_e, tol)
     ts = np.full(abs_e.shape[0], np.inf)
     for i, j in enumerate(last):
         if j < 0:

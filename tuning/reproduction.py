@@ -94,7 +94,7 @@ def _misprints(seed, population, iterations, duration) -> dict:
                                                  and 300 <= TABLE5["mpso"].gains.stiffness <= 2000)}
 
 
-def _figures(tuned: dict, duration: float, smap) -> dict:
+def _figures(table5: dict, tuned: dict, duration: float, smap) -> dict:
     figs = {}
 
     def runs(params, pairs, engine="mujoco", **opts):
@@ -122,8 +122,7 @@ def _figures(tuned: dict, duration: float, smap) -> dict:
     own = [(r["method"], r["stiffness"], r["damping"]) for r in tuned["case2"]]
     figs["fig_tuned_case2_mujoco.png"] = plot_responses(
         runs(CASE2, own), title="The project's tuned gains on MuJoCo, case 2")
-    c1 = [(name, _evaluate(CASE1, r.gains.stiffness, r.gains.damping, duration)["mujoco"])
-          for name, r in TABLE5.items()]
+    c1 = [(name, table5["case1"][name]["mujoco"]) for name in TABLE5]
     figs["fig_bars_case1.png"] = plot_bars(
         [f"{n} paper" for n in TABLE5] + [f"{n} MuJoCo" for n, _ in c1],
         [r.settling_time for r in TABLE5.values()] + [m["settling_time"] for _, m in c1],
@@ -173,7 +172,7 @@ def reproduce(*, engine: str = "mujoco", seed: int = 0, population: int = 50,
         "table5": table5, "tuned": tuned, "maps": maps,
         "misprints": _misprints(seed, population, iterations, duration),
     }
-    return data, _figures(tuned, duration, case2_map)
+    return data, _figures(table5, tuned, duration, case2_map)
 
 
 def _ts(v):
