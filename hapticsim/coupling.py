@@ -95,35 +95,47 @@ class Coupling:
         self.stiffness, self.damping = as_gain_arrays(stiffness, damping)
         self.batch_size = self.stiffness.size
         self.delay_samples = params.delay_samples
-        self._u = np.zeros((self.batch_size, int(samples)))  # u_0 .. u_{N-1}
-        self._k, self._c = self.stiffness[:, None], self.damping[:, None]
-        self._c_over_t = self._c / params.period
+        # u_0 .. u_{N-1}, stored time-major: a block of samples is then one contiguous run over
+        # the batch, and the few elementwise operations per block iterate over B, not over the
+        # block's handful of samples (about 4x faster per operation for B = 50, d = 10).
+        self._ut = np.zeros((int(samples), self.batch_size))
+        self._k_row, self._c_row = self.stiffness, self.damping    # broadcast over a block's rows
+        self._c_over_t_row = self.damping / params.period
         self._seen = 0                                         # samples observed so far
         self._previous = None                                  # x_{k-1} of the next sample
 
     @property
     def commands(self) -> np.ndarray:
-        """u_0 .. u_{N-1} of every loop, shape (B, N) (zeros for samples not yet observed)."""
-        return self._u
+        """u_0 .. u_{N-1} of every loop, shape (B, N) (zeros for samples not yet observed).
+
+        A read-only-by-convention view of the time-major history (Fortran-ordered).
+        """
+        return self._ut.T
 
     def forces(self, start: int, count: int) -> np.ndarray:
         """F_f held over samples start .. start + count - 1: u_{k-d}, zero before u_0.
+
+        Returns an array of shape (B, count); :meth:`forces_rows` is the same, time-major.
 
         Raises
         ------
         ValueError
             If a needed command has not been computed yet (count > d ahead of the samples seen).
         """
+        return self.forces_rows(start, count).T
+
+    def forces_rows(self, start: int, count: int) -> np.ndarray:
+        """:meth:`forces` time-major, shape (count, B): what the engines' block loop uses."""
         first = start - self.delay_samples
         last = first + count            # exclusive
         if last > self._seen:
             raise ValueError(f"forces up to sample {start + count - 1} need u_{last - 1}, but only "
                              f"{self._seen} samples have been observed")
         if first >= 0:
-            return self._u[:, first:last]   # a view: those commands never change again
-        out = np.zeros((self.batch_size, count))
+            return self._ut[first:last]     # a view: those commands never change again
+        out = np.zeros((count, self.batch_size))
         if last > 0:
-            out[:, -first:] = self._u[:, :last]
+            out[-first:] = self._ut[:last]
         return out
 
     def observe(self, position, velocity=None) -> Sample:
@@ -135,39 +147,67 @@ class Coupling:
             The device positions x(t_k) of the next n samples, m.
         velocity : array_like, shape (B, n), optional
             True velocities at those instants, m/s; required when ``params.velocity == "true"``.
+
+        Notes
+        -----
+        A convenience over :meth:`observe_rows`, which holds the law; this one remembers the
+        last sample itself for the next block's backward difference.
+        """
+        x = np.asarray(position, dtype=float)
+        rows = np.empty((x.shape[1] + 1, self.batch_size))
+        rows[1:] = x.T
+        rows[0] = rows[1] if self._previous is None else self._previous
+        self._previous = rows[-1].copy()
+        x, u = self.observe_rows(rows, None if velocity is None
+                                 else np.asarray(velocity, dtype=float).T)
+        return Sample(position=x.T, command=u.T)
+
+    def observe_rows(self, positions: np.ndarray,
+                     velocities: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The law itself, time-major: commands of the next n samples from their positions.
+
+        Parameters
+        ----------
+        positions : ndarray, shape (n + 1, B)
+            Row 0 is the sample before the block (x_{k-1}; x_0 itself before the very first
+            sample), rows 1 .. n the block's positions x_k .. x_{k+n-1}, m. Keeping the previous
+            sample in the same array makes the backward difference one operation.
+        velocities : ndarray, shape (n, B), optional
+            True velocities at the block's samples, m/s; required when
+            ``params.velocity == "true"``.
+
+        Returns
+        -------
+        position, command : ndarray, shape (n, B)
+            The quantised positions and the commands (a view of the command history).
         """
         p = self.params
-        x = np.asarray(position, dtype=float)
-        n = x.shape[1]
+        xp = positions
         if p.quantization > 0:
-            x = p.quantization * np.round(x / p.quantization)
+            xp = p.quantization * np.round(xp / p.quantization)
+        x = xp[1:]
+        n = x.shape[0]
+        u = self._ut[self._seen:self._seen + n]
         if p.velocity == "true":
-            if velocity is None:
+            if velocities is None:
                 raise ValueError("velocity is required when params.velocity is 'true'")
-            damper = self._c * np.asarray(velocity, dtype=float)
+            damper = np.multiply(self._c_row, velocities)
         else:
             # c v_k = (c / T) (x_k - x_{k-1}), with x_{-1} = x_0 at the very first sample.
-            dx = np.empty_like(x)
-            np.subtract(x[:, 1:], x[:, :-1], out=dx[:, 1:])
-            if self._previous is None:
-                dx[:, 0] = 0.0
-            else:
-                np.subtract(x[:, 0], self._previous, out=dx[:, 0])
-            damper = np.multiply(self._c_over_t, dx, out=dx)
-        self._previous = x[:, -1]  # the engines hand over fresh arrays: a view is safe
+            damper = np.subtract(x, xp[:-1])
+            np.multiply(self._c_over_t_row, damper, out=damper)
 
         # Eq. (2) as a spring-damper acting on the device position (SPEC.md), computed straight
         # into the command history.
         stretch = x - p.wall_position if p.wall_position else x
-        u = self._u[:, self._seen:self._seen + n]
-        np.multiply(self._k, stretch, out=u)
+        np.multiply(self._k_row, stretch, out=u)
         u += damper
         if p.wall == "one-sided":
             u[...] = np.where(stretch > 0.0, np.maximum(u, 0.0), 0.0)
         if p.force_limit is not None:
             np.clip(u, -p.force_limit, p.force_limit, out=u)
         self._seen += n
-        return Sample(position=x, command=u)
+        return x, u
 
     def velocity_estimates(self, positions: np.ndarray) -> np.ndarray:
         """The backward-difference estimates v_k of a whole run of true positions (B, N)."""

@@ -42,20 +42,40 @@ def build_parser():
 
 
 def paired(fa, fb, rounds):
-    """Time fa and fb alternately ``rounds`` times: (best a, best b, median of a/b per round).
+    """(best a, best b, median of a/b per round) of fa and fb timed alternately."""
+    ta, tb = interleaved([fa, fb], rounds)
+    return ta.min(), tb.min(), float(np.median(ta / tb))
 
-    This machine's speed drifts by tens of percent within seconds; a ratio of two measurements
-    taken side by side, then the median over rounds, is what survives that drift.
+
+def interleaved(fns, rounds):
+    """Time each of ``fns`` once per round, in turn, for ``rounds`` rounds: a list per function.
+
+    The functions of one round run seconds apart at most, so their ratios see the same machine.
     """
-    fa(), fb()
-    ta, tb = [], []
+    for fn in fns:
+        fn()
+    times = [[] for _ in fns]
     for _ in range(rounds):
-        for fn, out in ((fa, ta), (fb, tb)):
+        for fn, out in zip(fns, times):
             t0 = time.perf_counter()
             fn()
             out.append(time.perf_counter() - t0)
-    ratios = np.array(ta) / np.array(tb)
-    return min(ta), min(tb), float(np.median(ratios))
+    return [np.array(t) for t in times]
+
+
+def raw_steps(nstep):
+    """A bare ``mj_step(m, d, nstep)`` loop in C on the slider model (run in a worker)."""
+    import mujoco
+
+    from hapticsim import Params
+    from hapticsim.engines.mujoco import cached_model
+
+    p = Params()
+    model = cached_model(p)
+    data = mujoco.MjData(model)
+    data.ctrl[:] = [p.force, 0.0]
+    mujoco.mj_step(model, data, nstep=int(nstep))
+    return 0
 
 
 def population(n, params=None, seed=0):
@@ -93,24 +113,23 @@ def discrete_vs_dlsim(params, gains, samples, repeats):
     def engine():
         simulate(params, gains, engine="discrete", duration=samples * params.period)
 
-    def engine_warm():
-        # A population costs ~1 ms: time it warm, as a tuning loop runs it back to back, not
-        # straight after the dlsim loop has flushed the caches. Best of 5, per round.
-        engine()
+    def best_of(fn, times):
+        # Both sides timed the same way: the best of a few back-to-back calls in each round,
+        # which drops the interruptions this VM suffers (they cost the 80 ms loop far more often
+        # than the sub-millisecond engine call), then the median of the per-round ratios.
         best = float("inf")
-        for _ in range(5):
+        for _ in range(times):
             t0 = time.perf_counter()
-            engine()
+            fn()
             best = min(best, time.perf_counter() - t0)
         return best
 
     ta, tb = [], []
     dlsim_loop(), engine()
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        dlsim_loop()
-        ta.append(time.perf_counter() - t0)
-        tb.append(engine_warm())
+        ta.append(best_of(dlsim_loop, 3))
+        engine()                   # warm again: the dlsim loop has just flushed the caches
+        tb.append(best_of(engine, 5))
     return min(ta), min(tb), float(np.median(np.array(ta) / np.array(tb)))
 
 
@@ -160,12 +179,20 @@ def main(argv=None):
     data = mujoco.MjData(model)
     data.ctrl[:] = [p.force, 0.0]
     obj = Objective(p, engine="mujoco", duration=duration)
-    raw_t, pop_t, r1 = paired(lambda: mujoco.mj_step(model, data, nstep=steps),
-                              lambda: obj(gains), rounds)
-    raw, c1 = raw_t / steps, pop_t / steps
+    # Two workers against one, and beside it the same comparison for the bare C loop: two
+    # workers each stepping half the samples. The second is what this machine's two cores give
+    # MuJoCo itself at that moment (on this VM it drifts between about 1.5x and 1.9x).
     with Processes(2) as ev:
-        t1, t2, s2 = paired(lambda: obj(gains), lambda: obj(gains, evaluator=ev), rounds)
-    c2 = t2 / steps
+        raw1, raw2, pop1, pop2 = interleaved(
+            [lambda: mujoco.mj_step(model, data, nstep=steps),
+             lambda: ev.map(raw_steps, [steps // 2, steps - steps // 2]),
+             lambda: obj(gains), lambda: obj(gains, evaluator=ev)], rounds)
+    r1 = float(np.median(raw1 / pop1))
+    raw, c1 = raw1.min() / steps, pop1.min() / steps
+    s2 = float(np.median(pop1 / pop2))
+    raw_s2 = float(np.median(raw1 / raw2))
+    eff2 = float(np.median((pop1 / pop2) / (raw1 / raw2)))
+    c2 = pop2.min() / steps
     t_dlsim, t_disc, dl_ratio = discrete_vs_dlsim(p, gains, 300, max(3, rounds // 2))
     wall, peak_mb, tune_steps = tune_run(out / "tune", quick)
     tune_raw = tune_steps * raw
@@ -197,6 +224,8 @@ def main(argv=None):
         "mujoco_population_us_per_sample_2workers": c2 * 1e6,
         "mujoco_ratio_1worker": 1.0 / r1,
         "mujoco_speedup_2workers": s2,
+        "raw_mj_step_speedup_2workers": raw_s2,
+        "mujoco_2worker_speedup_vs_raw": eff2,
         "dlsim_loop_ms": t_dlsim * 1e3,
         "discrete_population_ms": t_disc * 1e3,
         "discrete_vs_dlsim_speedup": dl_ratio,
@@ -231,6 +260,7 @@ def main(argv=None):
         ("MuJoCo population, 1 worker", f"{c1 * 1e6:.2f} us/sample", f"{1 / r1:.3f} x raw"),
         ("MuJoCo population, 2 workers", f"{c2 * 1e6:.2f} us/sample",
          f"{s2:.2f} x the 1-worker throughput"),
+        ("bare mj_step loop, 2 workers", "", f"{raw_s2:.2f} x 1 worker (what the cores give)"),
         ("dlsim loop, 50 candidates", f"{t_dlsim * 1e3:.1f} ms", "1 (baseline)"),
         ("discrete engine, 50 candidates", f"{t_disc * 1e3:.2f} ms",
          f"{dl_ratio:.0f} x faster"),

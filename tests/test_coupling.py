@@ -107,18 +107,18 @@ def test_bad_gain_arrays(k, c):
 
 @pytest.mark.parametrize("delay, calls_expected", [(0.01, 5), (0.0, 50), (0.003, 17)])
 def test_engines_share_the_coupling(monkeypatch, delay, calls_expected):
-    """Both sampled engines pass every sample through Coupling.observe: one law, no copy
-    (in blocks of d samples, or one at a time without delay)."""
+    """Both sampled engines pass every sample through Coupling.observe_rows, the law: one law,
+    no copy (in blocks of d samples, or one at a time without delay)."""
     from hapticsim import simulate
 
     seen = []
-    original = Coupling.observe
+    original = Coupling.observe_rows
 
-    def spy(self, position, velocity=None):
-        seen.append(np.shape(position)[1])
-        return original(self, position, velocity)
+    def spy(self, positions, velocities=None):
+        seen.append(np.shape(positions)[0] - 1)
+        return original(self, positions, velocities)
 
-    monkeypatch.setattr(Coupling, "observe", spy)
+    monkeypatch.setattr(Coupling, "observe_rows", spy)
     for engine in ("mujoco", "discrete"):
         seen.clear()
         simulate(Params(delay=delay), [(10.0, 0.5)], engine=engine, duration=0.05)

@@ -82,34 +82,43 @@ class DiscretePlant:
     def __init__(self, params: Params, batch_size: int):
         self._params = params
         self._coef = {}
-        self._x = np.full(batch_size, float(params.initial_position))
+        self._b = batch_size
+        self._cols = -(-batch_size // CHUNK) * CHUNK
+        self._y = {}                       # padded inputs per block length, time-major
+        self._xp = np.full((2, batch_size), float(params.initial_position))  # x_{k-1}, x_k
         self._v = np.zeros(batch_size)
-        rows = -(-batch_size // CHUNK) * CHUNK
-        self._y = {}                       # padded inputs per block length
-        self._rows = rows
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
-        return self._x.copy(), self._v.copy()
+        return self._xp.copy(), self._v[None].copy()
 
     def advance(self, forces: np.ndarray, drive: np.ndarray, active: np.ndarray):
-        b, n = forces.shape
+        # Time-major: the block's inputs are the rows of y (x_{-1}, x_0, v_0, w_0 .. w_{n-1}),
+        # one column per run, and one product gives the rows of s: x_{-1} (passed through for
+        # the backward difference), x_0 .. x_n, v_0 .. v_n.
+        n, b = forces.shape
         if n not in self._coef:
-            self._coef[n] = _block_coefficients(self._params, n)
-            self._y[n] = np.zeros((self._rows, n + 2))
+            c = _block_coefficients(self._params, n).T
+            coef = np.zeros((2 * n + 3, n + 3))
+            coef[0, 0] = 1.0
+            coef[1:, 1:] = c
+            self._coef[n] = coef
+            self._y[n] = np.zeros((n + 3, self._cols))
         coef, y = self._coef[n], self._y[n]
-        y[:b, 0], y[:b, 1] = self._x, self._v
-        np.subtract(drive, forces, out=y[:b, 2:])            # net held force of each period
-        if self._rows == CHUNK:
-            s = (y @ coef)[:b]
+        y[0:2, :b] = self._xp
+        y[2, :b] = self._v
+        np.subtract(drive[:, None], forces, out=y[3:, :b])     # net held force of each period
+        if self._cols == CHUNK:
+            s = coef @ y
         else:
-            s = np.concatenate([y[i:i + CHUNK] @ coef for i in range(0, self._rows, CHUNK)])[:b]
-        x, v = s[:, :n], s[:, n + 1:2 * n + 1]               # states at the start of each period
+            s = np.concatenate([coef @ y[:, i:i + CHUNK] for i in range(0, self._cols, CHUNK)],
+                               axis=1)
+        s = s[:, :b]
         if active is not None and not active.all():
             frozen = ~active
-            x[frozen], v[frozen] = self._x[frozen, None], self._v[frozen, None]
-            s[frozen, n], s[frozen, 2 * n + 1] = self._x[frozen], self._v[frozen]
-        self._x, self._v = s[:, n], s[:, 2 * n + 1]
-        return x, v
+            s[:n + 2, frozen] = self._xp[1, frozen]
+            s[n + 2:, frozen] = self._v[frozen]
+        self._xp, self._v = s[n:n + 2], s[2 * n + 2]
+        return s[:n + 1], s[n + 2:2 * n + 2]
 
 
 def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bounds,

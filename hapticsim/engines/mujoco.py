@@ -5,7 +5,7 @@ eq. (1) itself; the engine only writes the actuators: ``hand`` carries the user'
 ``coupling`` the held force F_f. Because F_f over [t_k, t_{k+1}) is u_{k-d}, the forces of the
 next d periods are known in advance: each block of d periods is one ``mujoco.rollout`` call for
 the whole batch (the GIL released, on ``threads`` threads), after which the controller callback
-(:meth:`hapticsim.coupling.Coupling.observe`) reads the sampled positions and velocities, by joint
+(:meth:`hapticsim.coupling.Coupling.observe_rows`) reads the sampled positions and velocities, by joint
 name, from the returned states and computes the next d commands. Without delay a block is one
 period.
 
@@ -85,6 +85,7 @@ class MujocoPlant:
         self._ix, self._iv = _state_offsets(self.model, self.index)
         state = _initial_state(self.model, self.index, float(params.initial_position))
         self._state = np.tile(state, (batch_size, 1))
+        self._previous = self._state[:, self._ix].copy()   # x_{-1} = x_0 (SPEC)
         self._threads = int(threads)
         self._data = _scratch(self.model, self._threads)
         self._runner = rollout.Rollout(nthread=self._threads if self._threads > 1 else 0)
@@ -93,18 +94,22 @@ class MujocoPlant:
         self._runner.close()
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
-        return self._state[:, self._ix].copy(), self._state[:, self._iv].copy()
+        xp = np.stack([self._previous, self._state[:, self._ix]])
+        return xp, self._state[None, :, self._iv].copy()
 
     def advance(self, forces: np.ndarray, drive: np.ndarray, active: np.ndarray):
-        b, m = forces.shape
+        m, b = forces.shape                                     # time-major, see run_sampled
         sub = self._substeps
-        x = np.repeat(self._state[:, self._ix, None], m, axis=1)
-        v = np.repeat(self._state[:, self._iv, None], m, axis=1)
+        xp = np.empty((m + 1, b))
+        v = np.empty((m, b))
+        xp[0] = self._previous
+        xp[1:] = self._state[:, self._ix]                    # runs not integrated stay put
+        v[:] = self._state[:, self._iv]
         rows = np.flatnonzero(active)
         if rows.size:
             ctrl = np.empty((rows.size, m * sub, self.model.nu))
             ctrl[:, :, self.index.hand] = np.repeat(drive, sub)[None, :]
-            ctrl[:, :, self.index.coupling] = np.repeat(forces[rows], sub, axis=1)  # gear -1
+            ctrl[:, :, self.index.coupling] = np.repeat(forces[:, rows].T, sub, axis=1)  # gear -1
             states = np.empty((rows.size, m * sub, self._state.shape[1]))
             # skip_checks: the shapes are built right here, and the checks cost ~10 %.
             self._runner.rollout([self.model] * rows.size, self._data,
@@ -112,10 +117,11 @@ class MujocoPlant:
                                  nstep=m * sub, skip_checks=True, state=states,
                                  sensordata=np.empty((rows.size, m * sub, self.model.nsensordata)))
             ends = states[:, sub - 1::sub]                  # the state after each period
-            x[rows, 1:] = ends[:, :-1, self._ix]
-            v[rows, 1:] = ends[:, :-1, self._iv]
+            xp[2:, rows] = ends[:, :-1, self._ix].T
+            v[1:, rows] = ends[:, :-1, self._iv].T
             self._state[rows] = ends[:, -1]
-        return x, v
+        self._previous = xp[m].copy()
+        return xp, v
 
 
 def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bounds,

@@ -8,11 +8,15 @@ whole block for the whole batch (one ``mujoco.rollout`` call, or one pass of the
 discretisation), and the controller then computes the block's d commands. That keeps the time in
 the integrator rather than in Python. Without delay the block is a single period.
 
-A plant has ``state() -> (x, v)`` (arrays of shape (B,)) and
-``advance(forces, drive, active) -> (X, V)``: with ``forces`` (B, m) the held coupling forces
+Arrays in the loop are time-major (a row per sample, a column per run), so that each operation
+on a block runs over the batch. A plant has ``state() -> (P, V)`` and
+``advance(forces, drive, active) -> (P, V)``: with ``forces`` (m, B) the held coupling forces
 F_f and ``drive`` (m,) the user's force (plus k_h x_w with a hand spring) of the next m periods,
-it integrates m x'' + b x' (+ k_h x) = drive - F_f over them for the runs flagged ``active``
-(the others stay where they are) and returns the states at the start of each period, (B, m).
+``advance`` integrates m x'' + b x' (+ k_h x) = drive - F_f over them for the runs flagged
+``active`` (the others stay where they are). Both return the positions P, (m + 1, B), whose row 0
+is the sample before them (the initial position before the first; the backward difference needs
+it) and rows 1 .. m the states at the start of each period, and the velocities V, (m, B);
+``state`` returns the current sample (m = 1) without moving.
 """
 
 from __future__ import annotations
@@ -32,7 +36,7 @@ MAX_BLOCK = 64
 
 
 class Plant(Protocol):
-    def state(self) -> tuple[np.ndarray, np.ndarray]: ...
+    def state(self) -> tuple[np.ndarray, np.ndarray]: ...  # (2, B), (1, B)
 
     def advance(self, forces: np.ndarray, drive: np.ndarray,
                 active: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
@@ -64,7 +68,7 @@ def run_sampled(engine: str, params: Params, stiffness, damping, plant: Plant, *
     coupling = Coupling(params, stiffness, damping, samples=n)
     b, d = coupling.batch_size, params.delay_samples
     block = max(1, min(d, MAX_BLOCK))
-    xs, vs = np.zeros((b, n)), np.zeros((b, n))
+    xs, vs = np.zeros((n, b)), np.zeros((n, b))      # time-major while the loop fills them
     true_velocity = params.velocity == "true"
     # A plant that must not run past the bounds (MuJoCo resets a state past 1e10) is checked
     # every block and stops integrating a run that left them; one that may (the exact model)
@@ -76,29 +80,31 @@ def run_sampled(engine: str, params: Params, stiffness, damping, plant: Plant, *
     user = params.user_force(t)                       # F_h(t_k), held over each period
     drive = user + params.hand_stiffness * params.wall_position
 
+    advance, observe, forces_of = plant.advance, coupling.observe_rows, coupling.forces_rows
+    checked = active if stop_diverged else None
     k = 0
     while k < n:
         m = min(block, n - k)
         if d == 0:                                    # u_k acts at once: observe, then step
-            x, v = plant.state()
-            x, v = x[:, None], v[:, None]
-            coupling.observe(x, v)
-            forces = coupling.forces(k, 1)
+            xp, v = plant.state()
+            observe(xp, v)
+            forces = forces_of(k, 1)
             if k + 1 < n:
-                plant.advance(forces, drive[k:k + 1], active if stop_diverged else None)
+                advance(forces, drive[k:k + 1], checked)
         else:                                         # the block's forces are already known
-            forces = coupling.forces(k, m)
-            x, v = plant.advance(forces, drive[k:k + m], active if stop_diverged else None)
-            coupling.observe(x, v)
-        xs[:, k:k + m] = x                            # the true position, not the quantised one
+            forces = forces_of(k, m)
+            xp, v = advance(forces, drive[k:k + m], checked)
+            observe(xp, v)
+        x = xp[1:]
+        xs[k:k + m] = x                               # the true position, not the quantised one
         if true_velocity:
-            vs[:, k:k + m] = v
+            vs[k:k + m] = v
         if stop_diverged:
             inside = np.abs(x) <= bounds.position     # NaN counts as outside
             inside &= np.abs(forces) <= bounds.force
-            gone = active & ~inside.all(axis=1)
+            gone = active & ~inside.all(axis=0)
             if gone.any():
-                bad = bounds.exceeded(x[gone], forces[gone])
+                bad = bounds.exceeded(x[:, gone].T, forces[:, gone].T)
                 diverged[gone] = k + np.argmax(bad, axis=1)
                 active &= ~gone
                 if not active.any():
@@ -108,15 +114,17 @@ def run_sampled(engine: str, params: Params, stiffness, damping, plant: Plant, *
         if progress is not None:
             progress(k, n)
 
-    if not true_velocity:
-        vs = coupling.velocity_estimates(xs)
-    force = np.zeros((b, n))  # a copy, not a view of the commands: the holds below edit it
-    force[:, :k] = coupling.forces(0, k)  # k < n when every run diverged before the end
-    if not stop_diverged:                 # one test over the whole run instead of per block
+    force = np.zeros((n, b))  # a copy, not a view of the commands: the holds below edit it
+    force[:k] = coupling.forces_rows(0, k)  # k < n when every run diverged before the end
+    if not stop_diverged:                   # one test over the whole run instead of per block
         bad = bounds.exceeded(xs, force)
-        hit = bad.any(axis=1)
-        diverged[hit] = np.argmax(bad[hit], axis=1)
-    signals = {"x": xs, "v": vs, "command": coupling.commands, "force": force}
+        hit = bad.any(axis=0)
+        diverged[hit] = np.argmax(bad[:, hit], axis=0)
+    if not true_velocity:
+        vs = coupling.velocity_estimates(xs.T).T
+    # Back to one row per run for the trajectory.
+    signals = {name: np.ascontiguousarray(value.T) for name, value in
+               (("x", xs), ("v", vs), ("command", coupling.commands.T), ("force", force))}
     for i in np.flatnonzero(diverged >= 0):           # hold diverged runs from where they left
         j = diverged[i]
         held = bounds.clip(*(signals[name][i, j] for name in ("x", "v", "command", "force")),
