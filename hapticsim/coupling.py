@@ -26,7 +26,8 @@ import numpy as np
 
 from .params import ParameterError, Params
 
-__all__ = ["Coupling", "Sample", "as_gain_arrays"]
+__all__ = ["Coupling", "Sample", "LinearLaw", "as_gain_arrays", "linear_law", "is_linear",
+           "velocity_estimates"]
 
 
 def as_gain_arrays(stiffness, damping) -> tuple[np.ndarray, np.ndarray]:
@@ -60,6 +61,70 @@ def as_gain_arrays(stiffness, damping) -> tuple[np.ndarray, np.ndarray]:
             if (arr < 0).any():
                 raise ParameterError(f"{name} must be >= 0, got {arr[arr < 0][0]!r}")
     return k.copy(), c.copy()
+
+
+class LinearLaw(NamedTuple):
+    """The law of a loop as u_k = position x_k + previous x_{k-1} + velocity v_k + offset.
+
+    Each field has the batch's shape. ``position`` and ``previous`` are in N/m, ``velocity`` in
+    N s/m (the coefficient of the true velocity), ``offset`` in N.
+    """
+
+    position: np.ndarray
+    previous: np.ndarray
+    velocity: np.ndarray
+    offset: np.ndarray
+
+
+def is_linear(params: Params) -> bool:
+    """True when the law is linear in the samples: no quantisation, no force limit, coupled wall."""
+    return params.quantization == 0 and params.force_limit is None and params.wall == "coupled"
+
+
+def linear_law(params: Params, stiffness, damping) -> LinearLaw:
+    """Eq. (2), u_k = k (x_k - x_w) + c v_k, as the coefficients of :class:`LinearLaw`.
+
+    With the backward difference v_k = (x_k - x_{k-1}) / T this is
+    (k + c/T) x_k - (c/T) x_{k-1} - k x_w; with the true velocity, k x_k + c v_k - k x_w.
+    The same law as :meth:`Coupling.observe_rows` (tested), in the form that the closed-loop
+    matrices of :mod:`hapticsim.stability` and the discrete engine need.
+
+    Raises
+    ------
+    ParameterError
+        If the law is not linear for ``params`` (see :func:`is_linear`).
+    """
+    if not is_linear(params):
+        raise ParameterError("the coupling law is linear only without quantisation, without a "
+                             "force limit and on the coupled wall")
+    return law_coefficients(params, stiffness, damping)
+
+
+def law_coefficients(params: Params, stiffness, damping) -> LinearLaw:
+    """:func:`linear_law` without the linearity check: the law's linear part (what the root
+    test of :mod:`hapticsim.stability` linearises about)."""
+    k = np.asarray(stiffness, dtype=float)
+    c = np.asarray(damping, dtype=float)
+    zero = np.zeros(np.broadcast_shapes(k.shape, c.shape))
+    offset = zero - k * params.wall_position
+    if params.velocity == "true":
+        return LinearLaw(position=zero + k, previous=zero.copy(), velocity=zero + c,
+                         offset=offset)
+    return LinearLaw(position=k + c / params.period, previous=zero - c / params.period,
+                     velocity=zero.copy(), offset=offset)
+
+
+def velocity_estimates(params: Params, positions: np.ndarray) -> np.ndarray:
+    """The backward-difference estimates v_k = (x_k - x_{k-1}) / T of whole runs (B, N) of true
+    positions, quantised first when ``params.quantization`` > 0; v_0 = 0."""
+    x = positions
+    if params.quantization > 0:
+        x = params.quantization * np.round(x / params.quantization)
+    v = np.empty(x.shape)
+    v[:, 0] = 0.0
+    np.subtract(x[:, 1:], x[:, :-1], out=v[:, 1:])
+    v /= params.period
+    return v
 
 
 class Sample(NamedTuple):
@@ -211,10 +276,4 @@ class Coupling:
 
     def velocity_estimates(self, positions: np.ndarray) -> np.ndarray:
         """The backward-difference estimates v_k of a whole run of true positions (B, N)."""
-        p = self.params
-        x = positions
-        if p.quantization > 0:
-            x = p.quantization * np.round(x / p.quantization)
-        v = np.zeros_like(x)
-        np.subtract(x[:, 1:], x[:, :-1], out=v[:, 1:])
-        return v / p.period
+        return velocity_estimates(self.params, positions)

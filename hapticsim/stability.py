@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .coupling import law_coefficients
 from .engines.discrete import plant_matrices
 from .params import ParameterError, Params
 
@@ -47,16 +48,15 @@ def closed_loop_matrix(params: Params, stiffness, damping) -> np.ndarray:
     State order: x_k, v_k, x_{k-1}, u_{k-1}, ..., u_{k-d}.
     """
     k, c = _gain_grids(stiffness, damping)
-    d, T = params.delay_samples, params.period
+    d = params.delay_samples
     ad, bd = plant_matrices(params)
     n = 3 + d
     a = np.zeros(k.shape + (n, n))
-    # The command u_k as a row over the state: u_k = gx . [x_k, v_k, x_{k-1}] (line excluded).
+    # The command u_k as a row over the state: u_k = gx . [x_k, v_k, x_{k-1}] (line excluded;
+    # the wall offset is a constant and does not change stability).
+    law = law_coefficients(params, k, c)
     gain = np.zeros(k.shape + (n,))
-    if params.velocity == "true":
-        gain[..., 0], gain[..., 1] = k, c
-    else:
-        gain[..., 0], gain[..., 2] = k + c / T, -c / T
+    gain[..., 0], gain[..., 1], gain[..., 2] = law.position, law.velocity, law.previous
     # The force held over [t_k, t_{k+1}): u_k itself when d = 0, otherwise u_{k-d}.
     force = gain if d == 0 else np.zeros(k.shape + (n,))
     if d > 0:

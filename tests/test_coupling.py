@@ -107,9 +107,13 @@ def test_bad_gain_arrays(k, c):
 
 @pytest.mark.parametrize("delay, calls_expected", [(0.01, 5), (0.0, 50), (0.003, 17)])
 def test_engines_share_the_coupling(monkeypatch, delay, calls_expected):
-    """Both sampled engines pass every sample through Coupling.observe_rows, the law: one law,
-    no copy (in blocks of d samples, or one at a time without delay)."""
+    """Both sampled engines' block loops pass every sample through Coupling.observe_rows, the
+    law: one law, no copy (in blocks of d samples, or one at a time without delay). The discrete
+    engine's closed-loop method uses the same law's coefficients (test_discrete.py) and does not
+    call it."""
     from hapticsim import simulate
+    from hapticsim.engines import discrete
+    from hapticsim.trajectory import Bounds
 
     seen = []
     original = Coupling.observe_rows
@@ -119,7 +123,14 @@ def test_engines_share_the_coupling(monkeypatch, delay, calls_expected):
         return original(self, positions, velocities)
 
     monkeypatch.setattr(Coupling, "observe_rows", spy)
-    for engine in ("mujoco", "discrete"):
+    p = Params(delay=delay)
+    runs = {"mujoco": lambda: simulate(p, [(10.0, 0.5)], engine="mujoco", duration=0.05),
+            "discrete": lambda: discrete.simulate(p, [10.0], [0.5], duration=0.05,
+                                                  bounds=Bounds.for_params(p), closed_loop=False)}
+    for run in runs.values():
         seen.clear()
-        simulate(Params(delay=delay), [(10.0, 0.5)], engine=engine, duration=0.05)
+        run()
         assert sum(seen) == 50 and len(seen) == calls_expected
+    seen.clear()
+    simulate(p, [(10.0, 0.5)], engine="discrete", duration=0.05)
+    assert seen == []

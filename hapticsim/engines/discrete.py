@@ -2,27 +2,37 @@
 
 Between samples the force is constant, so the plant m x'' + b x' = F of eq. (1) (with the
 uncertainty of eq. 4, and a hand's mass, damping and spring when one is modelled) advances exactly
-by its ZOH discretisation (Ad, Bd), computed by ``scipy.signal.cont2discrete``. The coupling law is
-the one of :mod:`hapticsim.coupling`, the same code the MuJoCo engine calls.
+by its ZOH discretisation (Ad, Bd), computed by ``scipy.signal.cont2discrete``.
 
-A block of m periods under known held forces w_0 .. w_{m-1} is one pass over the whole batch:
-s_i = Ad^i s_0 + sum_{l<i} Ad^(i-1-l) Bd w_l for i = 0 .. m, with the coefficients computed once.
-The pass is a matrix product over the batch in fixed-size chunks (see :data:`CHUNK`), so each
-run's numbers do not depend on how many runs share the batch: results are bit-identical across
-batch splits and worker counts (tested).
+Two methods, which agree to round-off (tested):
+
+- the block loop (any law): the loop of :mod:`hapticsim.engines.sampled` with the coupling of
+  :mod:`hapticsim.coupling`, the same code the MuJoCo engine calls. A block of m periods under
+  known held forces w_0 .. w_{m-1} is one pass over the whole batch:
+  s_i = Ad^i s_0 + sum_{l<i} Ad^(i-1-l) Bd w_l for i = 0 .. m, with the coefficients computed
+  once; the pass is a matrix product in fixed-size chunks (see :data:`CHUNK`);
+- the closed-loop recurrence (the default where it applies: a linear law, a step force, a delay
+  of at most :data:`LINEAR_MAX_DELAY` samples): the same loop written as the linear map it then is,
+  with the law's coefficients from :func:`hapticsim.coupling.linear_law`, advanced ~32 samples
+  per product instead of d (:func:`_simulate_linear`). It is 1.5x faster at d = 10 and 6x at
+  d = 0 for a population of 50 (measured by scripts/bench.py and by hand).
+
+Either way each run's numbers do not depend on how many runs share the batch: results are
+bit-identical across batch splits and worker counts (tested).
 """
 
 from __future__ import annotations
 
 import functools
+from typing import NamedTuple
 
 import numpy as np
 from scipy import signal
 
-from ..coupling import as_gain_arrays
-from ..params import Params
-from ..trajectory import Bounds, Trajectory
-from .sampled import run_sampled
+from ..coupling import as_gain_arrays, is_linear, linear_law
+from ..params import ParameterError, Params
+from ..trajectory import Bounds, Trajectory, sample_count
+from .sampled import finish, run_sampled
 
 __all__ = ["plant_matrices", "DiscretePlant", "simulate"]
 
@@ -73,6 +83,15 @@ def _block_coefficients(params: Params, n: int) -> np.ndarray:
 CHUNK = 64
 
 
+def _product_by_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a @ b computed in blocks of exactly :data:`CHUNK` rows of a (the last zero-padded), so
+    that each row's result does not depend on how many rows a has."""
+    rows = a.shape[0]
+    padded = np.zeros((-(-rows // CHUNK) * CHUNK, a.shape[1]))
+    padded[:rows] = a
+    return np.concatenate([padded[i:i + CHUNK] @ b for i in range(0, padded.shape[0], CHUNK)])[:rows]
+
+
 class DiscretePlant:
     """B copies of the device, advanced a block of periods at a time by (Ad, Bd)."""
 
@@ -121,10 +140,138 @@ class DiscretePlant:
         return s[:n + 1], s[n + 2:2 * n + 2]
 
 
+#: Largest delay (samples) that the closed-loop path takes; longer delays make its state (d + 4
+#: entries) too large to pay for itself, and the block loop, d periods a pass, is cheap there.
+LINEAR_MAX_DELAY = 16
+#: Samples the closed-loop path advances per product (rounded up to whole units).
+LINEAR_BLOCK = 32
+
+
+class _Unit(NamedTuple):
+    """One unit of the linear loop: d periods (one without delay), for each of B runs.
+
+    A unit starts from the row z = (x_{-1}, x_0, v_0, W_0 .. W_{d-1}, 1): the sample before it,
+    the state at its start, the forces held over its d periods (the previous unit's commands)
+    and a constant; without delay z = (x_{-1}, x_0, v_0, 1). ``z @ step`` is the next unit's row.
+    The unit's positions are ``z @ position`` and its velocities ``z @ velocity`` (shared by all
+    runs, (n, u)); its commands are the next row's W, or ``z @ command`` without delay.
+    """
+
+    step: np.ndarray                 # (B, n, n)
+    position: np.ndarray             # (n, u)
+    velocity: np.ndarray             # (n, u)
+    command: np.ndarray | None       # (B, n, 1) without delay, else None
+
+
+def _unit(params: Params, law) -> _Unit:
+    """The unit map of :class:`_Unit` from the plant's ZOH block and the law's coefficients."""
+    d = params.delay_samples
+    drive = params.force + params.hand_stiffness * params.wall_position
+    a, p, q, e = (np.asarray(f, dtype=float) for f in law)
+    b = a.shape[0]
+    if d == 0:
+        ad, bd = _plant(params)
+        cmd = np.stack([p, a, q, e], axis=1)                     # U_0 over (x_{-1}, x_0, v_0, 1)
+        held = -cmd
+        held[:, 3] += drive                                      # D - U_0, the period's force
+        step = np.zeros((b, 4, 4))
+        step[:, 1, 0] = 1.0                                      # x_{-1} <- x_0
+        for col in (1, 2):                                       # x_1, v_1 = Ad (x_0, v_0) + Bd F
+            step[:, 1, col], step[:, 2, col] = ad[col - 1]
+            step[:, :, col] += bd[col - 1] * held
+        step[:, 3, 3] = 1.0
+        eye = np.eye(4)
+        return _Unit(step, eye[:, 1:2], eye[:, 2:3], cmd[:, :, None])
+    # Positions x_0 .. x_d and velocities v_0 .. v_d as rows over z: the ZOH block of the plant
+    # under the net forces D - W_l, the same for every run.
+    c = _block_coefficients(params, d)                           # rows x_0, v_0, w_0 .. w_{d-1}
+    n = d + 4
+    g = np.zeros((n, 2 * (d + 1)))
+    g[1:3] = c[:2]
+    g[3:3 + d] = -c[2:]
+    g[n - 1] = drive * c[2:].sum(axis=0)
+    gx, gv = g[:, :d], g[:, d + 1:2 * d + 1]
+    # step = S_0 + a S_a + p S_p + q S_q + e S_e: the plant's part S_0, shared, and the law's
+    # coefficients times fixed matrices that put a X_i + p X_{i-1} + q V_i + e into column
+    # W_i (U_i with X_{-1} = x_{-1}). Built flat, one outer product per coefficient.
+    parts = np.zeros((5, n, n))
+    parts[0, :, 0] = g[:, d - 1]                                 # x_{-1} <- X_{d-1}
+    parts[0, :, 1] = g[:, d]                                     # x_0 <- x_d
+    parts[0, :, 2] = g[:, 2 * d + 1]                             # v_0 <- v_d
+    parts[0, n - 1, n - 1] = 1.0
+    parts[1, :, 3:3 + d] = gx
+    parts[2, 0, 3] = 1.0
+    parts[2, :, 4:3 + d] = gx[:, :-1]
+    parts[3, :, 3:3 + d] = gv
+    parts[4, n - 1, 3:3 + d] = 1.0
+    coef = np.stack([np.ones_like(a), a, p, q, e], axis=1)       # (B, 5)
+    step = _product_by_rows(coef, parts.reshape(5, n * n)).reshape(b, n, n)
+    return _Unit(step, gx, gv, None)
+
+
+def _simulate_linear(params: Params, stiffness: np.ndarray, damping: np.ndarray, *,
+                     duration: float, bounds: Bounds, progress=None) -> Trajectory:
+    """The loop as the linear recurrence it is when the law is linear and F_h constant.
+
+    A unit of d periods maps its starting row (x_{-1}, x_0, v_0, held forces, 1) to the next
+    linearly (:class:`_Unit`), so one product with [S, S^2, .., S^r] (per run, built by doubling)
+    advances the whole batch by r units, ~:data:`LINEAR_BLOCK` samples, where the block loop
+    advances d. The samples are read off the unit rows afterwards. Every product is per run (a
+    stacked matmul), so a run's numbers do not depend on the batch around it.
+    """
+    n = sample_count(duration, params.period)
+    b, d = stiffness.size, params.delay_samples
+    u = max(d, 1)
+    unit = _unit(params, linear_law(params, stiffness, damping))
+    ns = unit.step.shape[1]
+    units = -(-n // u)                                           # units to cover the horizon
+    powers = unit.step[:, None]                                  # (B, r, n, n): S^1 .. S^r
+    top = unit.step                                              # S^r
+    while powers.shape[1] * u < LINEAR_BLOCK and powers.shape[1] < units:
+        powers = np.concatenate([powers, powers @ top[:, None]], axis=1)
+        top = top @ top
+    r = powers.shape[1]
+    block = np.ascontiguousarray(powers.transpose(0, 2, 1, 3)).reshape(b, ns, r * ns)
+    rows = np.empty((b, -(-units // r) * r + 1, ns))             # the row of every unit start
+    rows[:, 0] = 0.0
+    rows[:, 0, 0] = rows[:, 0, 1] = params.initial_position      # x_{-1} = x_0 (SPEC)
+    rows[:, 0, ns - 1] = 1.0
+    for j in range(0, units, r):
+        rows[:, j + 1:j + 1 + r] = (rows[:, j:j + 1] @ block).reshape(b, r, ns)
+        if progress is not None:
+            progress(min((j + r) * u, n), n)
+    start = rows[:, :units]
+    xs = (start @ unit.position).reshape(b, units * u)[:, :n]
+    vs = (start @ unit.velocity).reshape(b, units * u)[:, :n] if params.velocity == "true" else None
+    if d == 0:
+        us = (start @ unit.command)[:, :n, 0]
+    else:
+        us = rows[:, 1:units + 1, 3:3 + d].reshape(b, units * u)[:, :n]
+    force = np.zeros((b, n))
+    force[:, d:] = us[:, :n - d]                                 # F_f = u_{k-d}
+    return finish("discrete", params, stiffness, damping, x=xs, v=vs, command=us, force=force,
+                  bounds=bounds)
+
+
 def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bounds,
-             progress=None) -> Trajectory:
-    """Simulate B gain pairs on the exact discrete model; see :func:`hapticsim.simulate`."""
-    plant = DiscretePlant(params, as_gain_arrays(stiffness, damping)[0].size)
+             progress=None, closed_loop: bool | None = None) -> Trajectory:
+    """Simulate B gain pairs on the exact discrete model; see :func:`hapticsim.simulate`.
+
+    ``closed_loop`` picks the method: True the linear recurrence of :func:`_simulate_linear`
+    (the law linear, a step force, d <= :data:`LINEAR_MAX_DELAY`), False the block loop with
+    :class:`hapticsim.coupling.Coupling`; None (default) the first where it applies. The two
+    agree to round-off (tested).
+    """
+    k, c = as_gain_arrays(stiffness, damping)
+    applies = (is_linear(params) and params.force_profile == "step"
+               and params.delay_samples <= LINEAR_MAX_DELAY)
+    if closed_loop and not applies:
+        raise ParameterError("the closed-loop method needs a linear law, a step force and a "
+                             f"delay of at most {LINEAR_MAX_DELAY} samples")
     with np.errstate(over="ignore", invalid="ignore"):  # a diverging run may overflow: held
-        return run_sampled("discrete", params, stiffness, damping, plant, duration=duration,
-                       bounds=bounds, progress=progress)
+        if applies and closed_loop is not False:
+            return _simulate_linear(params, k, c, duration=duration, bounds=bounds,
+                                    progress=progress)
+        plant = DiscretePlant(params, k.size)
+        return run_sampled("discrete", params, k, c, plant, duration=duration,
+                           bounds=bounds, progress=progress)

@@ -25,11 +25,11 @@ from typing import Protocol
 
 import numpy as np
 
-from ..coupling import Coupling
+from ..coupling import Coupling, velocity_estimates
 from ..params import Params
 from ..trajectory import Bounds, Trajectory, sample_count
 
-__all__ = ["Plant", "run_sampled", "MAX_BLOCK"]
+__all__ = ["Plant", "run_sampled", "finish", "MAX_BLOCK"]
 
 #: Longest block integrated in one call (bounds the work arrays for long delays).
 MAX_BLOCK = 64
@@ -116,24 +116,42 @@ def run_sampled(engine: str, params: Params, stiffness, damping, plant: Plant, *
 
     force = np.zeros((n, b))  # a copy, not a view of the commands: the holds below edit it
     force[:k] = coupling.forces_rows(0, k)  # k < n when every run diverged before the end
-    if not stop_diverged:                   # one test over the whole run instead of per block
-        bad = bounds.exceeded(xs, force)
-        hit = bad.any(axis=0)
-        diverged[hit] = np.argmax(bad[:, hit], axis=0)
     if not true_velocity:
-        vs = coupling.velocity_estimates(xs.T).T
-    # Back to one row per run for the trajectory.
-    signals = {name: np.ascontiguousarray(value.T) for name, value in
-               (("x", xs), ("v", vs), ("command", coupling.commands.T), ("force", force))}
+        vs = None
+    return finish(engine, params, coupling.stiffness, coupling.damping, x=xs.T,
+                  v=None if vs is None else vs.T, command=coupling.commands, force=force.T,
+                  bounds=bounds, diverged=None if not stop_diverged else diverged)
+
+
+def finish(engine: str, params: Params, stiffness: np.ndarray, damping: np.ndarray, *,
+           x: np.ndarray, v: np.ndarray | None, command: np.ndarray, force: np.ndarray,
+           bounds: Bounds, diverged: np.ndarray | None = None) -> Trajectory:
+    """The trajectory of a sampled run from its signals (each (B, N), any memory layout).
+
+    ``v`` None means the backward-difference estimates of ``x``. ``diverged`` holds the sample
+    at which each run left the bounds (-1 for none) when the engine has checked as it went;
+    None has it found here in one pass over the whole run. Diverged runs are then held at their
+    (clipped) values from that sample on.
+    """
+    n = x.shape[1]
+    if diverged is None:
+        bad = bounds.exceeded(x, force)
+        hit = bad.any(axis=1)
+        diverged = np.full(x.shape[0], -1, dtype=np.int64)
+        diverged[hit] = np.argmax(bad[hit], axis=1)
+    signals = {"x": np.ascontiguousarray(x),
+               "v": velocity_estimates(params, x) if v is None else np.ascontiguousarray(v),
+               "command": np.ascontiguousarray(command), "force": np.ascontiguousarray(force)}
     for i in np.flatnonzero(diverged >= 0):           # hold diverged runs from where they left
         j = diverged[i]
         held = bounds.clip(*(signals[name][i, j] for name in ("x", "v", "command", "force")),
                            period=params.period)
         for name, value in zip(("x", "v", "command", "force"), held):
             signals[name][i, j:] = value
+    t = np.arange(n) * params.period
     return Trajectory(
-        engine=engine, params=params, stiffness=coupling.stiffness, damping=coupling.damping,
+        engine=engine, params=params, stiffness=stiffness, damping=damping,
         t=t, x=signals["x"], v=signals["v"], command=signals["command"],
-        force=signals["force"], error=user - signals["force"], held=True,
+        force=signals["force"], error=params.user_force(t) - signals["force"], held=True,
         horizon=n * params.period, diverged_index=diverged,
     )
