@@ -186,7 +186,7 @@ def main(argv=None):
         raw1, raw2, pop1, pop2 = interleaved(
             [lambda: mujoco.mj_step(model, data, nstep=steps),
              lambda: ev.map(raw_steps, [steps // 2, steps - steps // 2]),
-             lambda: obj(gains), lambda: obj(gains, evaluator=ev)], rounds)
+             lambda: obj(gains), lambda: obj(gains, evaluator=ev)], 2 * rounds)
     r1 = float(np.median(raw1 / pop1))
     raw, c1 = raw1.min() / steps, pop1.min() / steps
     s2 = float(np.median(pop1 / pop2))
@@ -226,6 +226,10 @@ def main(argv=None):
         "mujoco_speedup_2workers": s2,
         "raw_mj_step_speedup_2workers": raw_s2,
         "mujoco_2worker_speedup_vs_raw": eff2,
+        # The same two speedups from the best time of each over all rounds (what the cores give
+        # when the host lets them), beside the medians of per-round ratios above.
+        "mujoco_speedup_2workers_best": float(pop1.min() / pop2.min()),
+        "raw_mj_step_speedup_2workers_best": float(raw1.min() / raw2.min()),
         "dlsim_loop_ms": t_dlsim * 1e3,
         "discrete_population_ms": t_disc * 1e3,
         "discrete_vs_dlsim_speedup": dl_ratio,
@@ -261,6 +265,8 @@ def main(argv=None):
         ("MuJoCo population, 2 workers", f"{c2 * 1e6:.2f} us/sample",
          f"{s2:.2f} x the 1-worker throughput"),
         ("bare mj_step loop, 2 workers", "", f"{raw_s2:.2f} x 1 worker (what the cores give)"),
+        ("  best times of all rounds", "", f"{pop1.min() / pop2.min():.2f} x project, "
+                                          f"{raw1.min() / raw2.min():.2f} x bare loop"),
         ("dlsim loop, 50 candidates", f"{t_dlsim * 1e3:.1f} ms", "1 (baseline)"),
         ("discrete engine, 50 candidates", f"{t_disc * 1e3:.2f} ms",
          f"{dl_ratio:.0f} x faster"),
