@@ -20,7 +20,7 @@ CASES = [
     pytest.param({"delay": 0.0, "uncertainty": 0.0}, id="td0"),
     pytest.param({"delay": 0.001}, id="td1ms"),
     pytest.param({"delay": 0.003}, id="td3ms"),
-    pytest.param({"delay": 0.016}, id="td16ms-largest"),
+    pytest.param({"delay": 0.008}, id="td8ms"),
     pytest.param({"velocity": "true", "delay": 0.002}, id="true-velocity"),
     pytest.param({"wall_position": 0.01, "initial_position": -0.02}, id="wall-offset"),
     pytest.param({"hand_mass": 0.2, "hand_damping": 1.0, "hand_stiffness": 50.0, "delay": 0.004},
@@ -78,7 +78,7 @@ def test_closed_loop_is_bit_identical_across_batches(kw):
 
 @pytest.mark.parametrize("kw", [{"wall": "one-sided"}, {"quantization": 1e-5},
                                 {"force_limit": 3.0}, {"force_profile": "ramp"},
-                                {"delay": 0.017}])
+                                {"delay": 0.011}])
 def test_closed_loop_refuses_what_is_not_linear(kw):
     params = Params(**kw)
     with pytest.raises(ParameterError, match="closed-loop"):

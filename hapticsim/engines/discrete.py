@@ -14,8 +14,8 @@ Two methods, which agree to round-off (tested):
 - the closed-loop recurrence (the default where it applies: a linear law, a step force, a delay
   of at most :data:`LINEAR_MAX_DELAY` samples): the same loop written as the linear map it then is,
   with the law's coefficients from :func:`hapticsim.coupling.linear_law`, advanced ~32 samples
-  per product instead of d (:func:`_simulate_linear`). It is 1.5x faster at d = 10 and 6x at
-  d = 0 for a population of 50 (measured by scripts/bench.py and by hand).
+  per product instead of d (:func:`_simulate_linear`); see :data:`LINEAR_MAX_DELAY` for the
+  measured gain.
 
 Either way each run's numbers do not depend on how many runs share the batch: results are
 bit-identical across batch splits and worker counts (tested).
@@ -140,9 +140,10 @@ class DiscretePlant:
         return s[:n + 1], s[n + 2:2 * n + 2]
 
 
-#: Largest delay (samples) that the closed-loop path takes; longer delays make its state (d + 4
-#: entries) too large to pay for itself, and the block loop, d periods a pass, is cheap there.
-LINEAR_MAX_DELAY = 16
+#: Largest delay (samples) that the closed-loop path takes. Its state has d + 4 entries, and the
+#: block loop advances d periods a pass: measured for 50 runs of 300 samples, the closed-loop
+#: path is 6x faster at d = 0, 1.5x at d = 10, and slower from d = 12 on.
+LINEAR_MAX_DELAY = 10
 #: Samples the closed-loop path advances per product (rounded up to whole units).
 LINEAR_BLOCK = 32
 
