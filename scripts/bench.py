@@ -3,7 +3,9 @@
 
 - raw MuJoCo: mj_step(m, d, nstep=N) in C on the slider model, per step;
 - the project's MuJoCo population evaluation (an objective over 50 candidates), per simulated
-  sample and candidate, against raw, with 1 worker and with 2 worker processes;
+  sample and candidate, against raw, with 1 worker and with 2 worker processes, and beside the
+  2-worker speedup the same speedup for the bare loop (two workers stepping half each): what the
+  machine's two cores give MuJoCo itself in the same rounds;
 - the exact discrete engine on a population against a per-candidate scipy.signal.dlsim loop of
   the same closed-loop system;
 - the default `tune.py --engine mujoco` wall time against (simulated steps x raw step cost /
@@ -210,7 +212,7 @@ def main(argv=None):
         m2 = cached_model(pp)
         d2 = mujoco.MjData(m2)
         _, t_cost, ratio = paired(lambda: mujoco.mj_step(m2, d2, nstep=n_steps),
-                                  lambda: o(g), 3 if quick else 5)
+                                  lambda: o(g), 3 if quick else 9)
         growth.append({"vary": label, "value": value, "us_per_sample": t_cost / n_steps * 1e6,
                        "ratio_to_raw": 1.0 / ratio})
 
