@@ -9,7 +9,8 @@ def test_quick_bench_writes_its_figures(run_script, tmp_path):
     assert rc == 0, err
     doc = json.loads((tmp_path / "b/bench.json").read_text())
     for key in ("mujoco_ratio_1worker", "mujoco_speedup_2workers", "discrete_vs_dlsim_speedup",
-                "tune_ratio", "peak_memory_mb", "raw_mj_step_us", "growth", "machine"):
+                "tune_ratio", "peak_memory_mb", "raw_mj_step_us", "growth", "machine",
+                "raw_mj_step_speedup_2workers", "mujoco_2worker_speedup_vs_raw"):
         assert key in doc
     assert all(doc[k] > 0 for k in ("mujoco_ratio_1worker", "mujoco_speedup_2workers",
                                     "discrete_vs_dlsim_speedup", "tune_ratio", "peak_memory_mb"))
