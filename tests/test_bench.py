@@ -13,7 +13,8 @@ def test_quick_bench_writes_its_figures(run_script, tmp_path):
                 "raw_mj_step_speedup_2workers", "mujoco_2worker_speedup_vs_raw"):
         assert key in doc
     assert all(doc[k] > 0 for k in ("mujoco_ratio_1worker", "mujoco_speedup_2workers",
-                                    "discrete_vs_dlsim_speedup", "tune_ratio", "peak_memory_mb"))
+                                    "discrete_vs_dlsim_speedup", "tune_ratio", "peak_memory_mb",
+                                    "raw_mj_step_speedup_2workers"))
     assert {g["vary"] for g in doc["growth"]} == {"population", "horizon_s", "delay_s"}
     assert (tmp_path / "b/bench.png").read_bytes()[:4] == b"\x89PNG"
     assert "x raw" in out
