@@ -1,8 +1,10 @@
 """The haptic interface controller: the sampled, delayed, held spring-damper coupling.
 
-This is the only implementation of the coupling law; every sampled engine (MuJoCo and the exact
-discrete model) calls it, so the engines differ only in how they integrate the plant between
-samples. The law follows SPEC.md ("The loop"):
+This is the only implementation of the coupling law: the sampled engines' block loops (MuJoCo
+and the exact discrete model) call :meth:`Coupling.observe_rows`, so they differ only in how they
+integrate the plant between samples, and where the law is linear its coefficients
+(:func:`linear_law`, tested against ``observe_rows``) give the closed-loop matrices of the root
+test and of the discrete engine's closed-loop method. The law follows SPEC.md ("The loop"):
 
 - at t_k = k T read x_k, quantised to the resolution q when q > 0;
 - velocity estimate v_k = (x_k - x_{k-1}) / T with x_{-1} = x_0 (or the ideal measured velocity);
@@ -14,8 +16,9 @@ samples. The law follows SPEC.md ("The loop"):
 
 Everything is batched over B gain pairs, and the controller takes samples in blocks: because the
 force over [t_k, t_{k+1}) is u_{k-d}, the next d held forces are known before the plant reaches
-them (:meth:`Coupling.forces`), so an engine can integrate d periods at a time and hand the d new
-samples to :meth:`Coupling.observe` afterwards. With d = 0 the block is one sample, observed first.
+them (:meth:`Coupling.forces_rows`), so an engine can integrate d periods at a time and hand the
+d new samples to :meth:`Coupling.observe_rows` afterwards. With d = 0 the block is one sample,
+observed first.
 """
 
 from __future__ import annotations
@@ -26,8 +29,8 @@ import numpy as np
 
 from .params import ParameterError, Params
 
-__all__ = ["Coupling", "Sample", "LinearLaw", "as_gain_arrays", "linear_law", "is_linear",
-           "velocity_estimates"]
+__all__ = ["Coupling", "Sample", "LinearLaw", "as_gain_arrays", "linear_law", "law_coefficients",
+           "is_linear", "velocity_estimates"]
 
 
 def as_gain_arrays(stiffness, damping) -> tuple[np.ndarray, np.ndarray]:
@@ -162,7 +165,7 @@ class Coupling:
         self.delay_samples = params.delay_samples
         # u_0 .. u_{N-1}, stored time-major: a block of samples is then one contiguous run over
         # the batch, and the few elementwise operations per block iterate over B, not over the
-        # block's handful of samples (about 4x faster per operation for B = 50, d = 10).
+        # block's handful of samples (about 2x faster per operation for B = 50, d = 10).
         self._ut = np.zeros((int(samples), self.batch_size))
         self._k_row, self._c_row = self.stiffness, self.damping    # broadcast over a block's rows
         self._c_over_t_row = self.damping / params.period

@@ -68,8 +68,9 @@ def run_sampled(engine: str, params: Params, stiffness, damping, plant: Plant, *
     coupling = Coupling(params, stiffness, damping, samples=n)
     b, d = coupling.batch_size, params.delay_samples
     block = max(1, min(d, MAX_BLOCK))
-    xs, vs = np.zeros((n, b)), np.zeros((n, b))      # time-major while the loop fills them
     true_velocity = params.velocity == "true"
+    xs = np.zeros((n, b))                             # time-major while the loop fills them
+    vs = np.zeros((n, b)) if true_velocity else None  # else the estimates, from xs at the end
     # A plant that must not run past the bounds (MuJoCo resets a state past 1e10) is checked
     # every block and stops integrating a run that left them; one that may (the exact model)
     # is checked once at the end, with the same result.
@@ -116,8 +117,6 @@ def run_sampled(engine: str, params: Params, stiffness, damping, plant: Plant, *
 
     force = np.zeros((n, b))  # a copy, not a view of the commands: the holds below edit it
     force[:k] = coupling.forces_rows(0, k)  # k < n when every run diverged before the end
-    if not true_velocity:
-        vs = None
     return finish(engine, params, coupling.stiffness, coupling.damping, x=xs.T,
                   v=None if vs is None else vs.T, command=coupling.commands, force=force.T,
                   bounds=bounds, diverged=None if not stop_diverged else diverged)
