@@ -57,22 +57,44 @@ class Serial:
 
 
 class Processes(Serial):
-    """A pool of local worker processes, one part of each batch per worker."""
+    """N local processes, one part of each batch per process: this one and N - 1 workers.
+
+    This process computes the first part itself while the workers compute the others, instead
+    of waiting idle, which saves one part's round trip (measured on 2 cores: 2 workers plus an
+    idle parent reached 0.98-0.99 of the bare mj_step loop's 2-process speedup, this one and one
+    worker 1.01-1.13, over 20 rounds each in three runs).
+    """
 
     def __init__(self, workers: int):
         if int(workers) != workers or workers < 1:
             raise ParameterError(f"workers must be a whole number >= 1, got {workers!r}")
         self.workers = int(workers)
-        self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_single_threaded)
+        self._pool = (ProcessPoolExecutor(max_workers=self.workers - 1,
+                                          initializer=_single_threaded)
+                      if self.workers > 1 else None)
+        self._threads = None
 
     def split(self, n: int) -> list[np.ndarray]:
         return _slices(n, self.workers)
 
     def map(self, fn, tasks):
-        return list(self._pool.map(fn, tasks))
+        tasks = list(tasks)
+        if not tasks:
+            return []
+        futures = [] if self._pool is None else [self._pool.submit(fn, t) for t in tasks[1:]]
+        rest = tasks[1:] if self._pool is None else []
+        if self._threads is None:             # found once: a fresh lookup costs ~0.5 ms a call
+            from threadpoolctl import ThreadpoolController
+
+            self._threads = ThreadpoolController()
+        with self._threads.limit(limits=1):   # one core's worth, as each worker
+            first = fn(tasks[0])
+            done = [fn(t) for t in rest]
+        return [first] + done + [f.result() for f in futures]
 
     def close(self):
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 class DaskEvaluator(Serial):
