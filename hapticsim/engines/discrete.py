@@ -144,7 +144,8 @@ class DiscretePlant:
 #: block loop advances d periods a pass: measured for 50 runs of 300 samples, the closed-loop
 #: path is 6x faster at d = 0, 1.5x at d = 10, and slower from d = 12 on.
 LINEAR_MAX_DELAY = 10
-#: Samples the closed-loop path advances per product at least (a power-of-two number of units).
+#: Samples per product of the closed-loop path: units are doubled until they cover this (or the
+#: whole horizon).
 LINEAR_BLOCK = 32
 
 
