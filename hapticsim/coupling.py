@@ -80,7 +80,8 @@ class LinearLaw(NamedTuple):
 
 
 def is_linear(params: Params) -> bool:
-    """True when the law is linear in the samples: no quantisation, no force limit, coupled wall."""
+    """True when the law is linear in the samples: no quantisation, no force limit, coupled
+    wall."""
     return params.quantization == 0 and params.force_limit is None and params.wall == "coupled"
 
 
@@ -197,8 +198,8 @@ class Coupling:
         first = start - self.delay_samples
         last = first + count            # exclusive
         if last > self._seen:
-            raise ValueError(f"forces up to sample {start + count - 1} need u_{last - 1}, but only "
-                             f"{self._seen} samples have been observed")
+            raise ValueError(f"forces up to sample {start + count - 1} need u_{last - 1}, "
+                             f"but only {self._seen} samples have been observed")
         if first >= 0:
             return self._ut[first:last]     # a view: those commands never change again
         out = np.zeros((count, self.batch_size))

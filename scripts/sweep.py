@@ -37,7 +37,8 @@ def build_parser():
     p.add_argument("--iterations", type=int, default=20, help="m-PSO iterations (%(default)s)")
     p.add_argument("--robust", action="store_true", help="also tune for the worst Delta")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=1, help="local processes: this one and N - 1 workers")
+    p.add_argument("--workers", type=int, default=1,
+                   help="local processes: this one and N - 1 workers")
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address")
     p.add_argument("--dask-local", type=int, metavar="N", help="start a Dask LocalCluster")
     p.add_argument("--csv", default="out/sweep/sweep.csv", help="rows per cell (%(default)s)")

@@ -57,7 +57,8 @@ def build_parser():
                         "(%(default)s)")
     p.add_argument("--duration", type=float, default=0.3,
                    help="horizon of each rollout, s (%(default)s)")
-    p.add_argument("--workers", type=int, default=1, help="local processes: this one and N - 1 workers (%(default)s)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="local processes: this one and N - 1 workers (%(default)s)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler of an existing cluster")
     p.add_argument("--dask-local", type=int, metavar="N",
                    help="start a Dask LocalCluster of N workers")

@@ -89,13 +89,15 @@ def _product_by_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     rows = a.shape[0]
     padded = np.zeros((-(-rows // CHUNK) * CHUNK, a.shape[1]))
     padded[:rows] = a
-    return np.concatenate([padded[i:i + CHUNK] @ b for i in range(0, padded.shape[0], CHUNK)])[:rows]
+    chunks = [padded[i:i + CHUNK] @ b for i in range(0, padded.shape[0], CHUNK)]
+    return np.concatenate(chunks)[:rows]
 
 
 class DiscretePlant:
     """B copies of the device, advanced a block of periods at a time by (Ad, Bd)."""
 
-    #: Runs past the divergence bounds are harmless here (held afterwards anyway).
+    #: Runs past the divergence bounds are harmless here (held afterwards anyway), so the loop
+    #: never asks this plant to freeze a run: ``advance`` integrates every run.
     stop_diverged = False
 
     def __init__(self, params: Params, batch_size: int):
@@ -132,10 +134,6 @@ class DiscretePlant:
             s = np.concatenate([coef @ y[:, i:i + CHUNK] for i in range(0, self._cols, CHUNK)],
                                axis=1)
         s = s[:, :b]
-        if active is not None and not active.all():
-            frozen = ~active
-            s[:n + 2, frozen] = self._xp[1, frozen]
-            s[n + 2:, frozen] = self._v[frozen]
         self._xp, self._v = s[n:n + 2], s[2 * n + 2]
         return s[:n + 1], s[n + 2:2 * n + 2]
 
@@ -244,7 +242,9 @@ def _simulate_linear(params: Params, stiffness: np.ndarray, damping: np.ndarray,
             progress(min((j + r) * u, n), n)
     start = rows[:, :units]
     xs = (start @ unit.position).reshape(b, units * u)[:, :n]
-    vs = (start @ unit.velocity).reshape(b, units * u)[:, :n] if params.velocity == "true" else None
+    vs = None
+    if params.velocity == "true":
+        vs = (start @ unit.velocity).reshape(b, units * u)[:, :n]
     if d == 0:
         us = (start @ unit.command)[:, :n, 0]
     else:

@@ -5,9 +5,9 @@ eq. (1) itself; the engine only writes the actuators: ``hand`` carries the user'
 ``coupling`` the held force F_f. Because F_f over [t_k, t_{k+1}) is u_{k-d}, the forces of the
 next d periods are known in advance: each block of d periods is one ``mujoco.rollout`` call for
 the whole batch (the GIL released, on ``threads`` threads), after which the controller callback
-(:meth:`hapticsim.coupling.Coupling.observe_rows`) reads the sampled positions and velocities, by joint
-name, from the returned states and computes the next d commands. Without delay a block is one
-period.
+(:meth:`hapticsim.coupling.Coupling.observe_rows`) reads the sampled positions and velocities, by
+joint name, from the returned states and computes the next d commands. Without delay a block is
+one period.
 
 Integrator choice (measured, see the README): within one period the force is constant and the
 plant's only time constant is m_D / b_D (0.45 s for Table 1), so RK4 at timestep T gives the exact
