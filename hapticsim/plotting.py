@@ -12,7 +12,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from .trajectory import Trajectory  # noqa: E402
 
-__all__ = ["plot_responses", "plot_convergence", "plot_bars", "plot_stability_map", "figure_png"]
+__all__ = ["plot_responses", "plot_convergence", "plot_bars", "plot_stability_map", "figure_png",
+           "plot_pareto", "plot_zwidth"]
 
 
 def figure_png(fig, *, dpi: int = 110) -> bytes:
@@ -76,7 +77,8 @@ def plot_convergence(histories: dict[str, list[dict]], *, ylabel: str = "best ob
     ax.set_ylabel(ylabel)
     ax.set_yscale("log")
     ax.grid(True, alpha=0.3, which="both")
-    ax.legend(fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
     return figure_png(fig)
 
 
@@ -129,7 +131,7 @@ def plot_stability_map(boundaries: list, *, field=None, analytic=None, empirical
         fig.colorbar(mesh, ax=ax, label="spectral radius (capped at 1.2)")
         ax.contour(k, c, rho, levels=[1.0], colors="white", linewidths=0.6)
     styles = {"condition5": ("eq. (5) Hulin", "--"), "condition6": ("eq. (6) Gil", "-."),
-              "passive": ("passivity", ":")}
+              "passive": ("passivity (exact, with delay)", ":")}
     for name, (cc, kk) in (analytic or {}).items():
         label, ls = styles.get(name, (name, "--"))
         ax.plot(kk, cc, ls, color="0.15", lw=1.2, label=label)
@@ -196,4 +198,62 @@ def plot_landscape(stiffness, damping, values, *, points=None, line=None,
     ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
     ax.set_title(title + "\nblank: not exactly stable (black line: the stability boundary)",
                  fontsize=10)
+    return figure_png(fig)
+
+
+def plot_pareto(front, *, marks: dict | None = None, title: str = "") -> bytes:
+    """PNG bytes of the stiffness-metric front (log-log), with labelled marks.
+
+    Parameters
+    ----------
+    front : hapticsim.tuning.pareto.ParetoFront
+    marks : dict, optional
+        ``{label: (k, metric, stable)}``: pairs to show beside the front (an unstable one is
+        drawn hollow, its label saying so).
+    """
+    fig, ax = plt.subplots(figsize=(7, 4.6))
+    ax.plot(front.stiffness, front.metric, "o-", color="C0", label="Pareto front (exactly stable)")
+    pas = np.asarray(front.passive, dtype=bool)
+    if pas.any():
+        ax.plot(front.stiffness[pas], front.metric[pas], "s", mfc="none", color="C2", ms=9,
+                label="passive")
+    for i, (label, (k, m, ok)) in enumerate((marks or {}).items()):
+        ax.plot([k], [m], "D" if ok else "x", color=f"C{i + 3}", ms=8,
+                mfc=None if ok else "none",
+                label=label + ("" if ok else " (UNSTABLE)"))
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("stiffness k, N/m")
+    ax.set_ylabel(front.metric_name.upper())
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title, fontsize=9)
+    return figure_png(fig)
+
+
+def plot_zwidth(periods, delays, stiffness: dict, *, title: str = "") -> bytes:
+    """PNG bytes of the largest stiffness against the delay, one curve per period and kind.
+
+    Parameters
+    ----------
+    periods, delays : sequence of float
+        s.
+    stiffness : dict
+        ``{label: array (len(periods), len(delays))}`` of N/m (NaN: none).
+    """
+    fig, ax = plt.subplots(figsize=(7, 4.6))
+    styles = ["-", "--", ":", "-."]
+    for j, (label, k) in enumerate(stiffness.items()):
+        k = np.asarray(k, dtype=float)
+        for i, T in enumerate(periods):
+            ax.plot(np.asarray(delays) * 1e3, k[i], styles[j % len(styles)], marker="o", ms=3,
+                    color=f"C{i}", label=f"T = {T * 1e3:g} ms, {label}")
+    ax.set_yscale("log")
+    ax.set_xlabel("delay td, ms")
+    ax.set_ylabel("largest stiffness, N/m")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    if title:
+        ax.set_title(title, fontsize=9)
     return figure_png(fig)

@@ -7,8 +7,9 @@ the delay line u_{k-1} .. u_{k-d}. Its closed-loop matrix A_cl has as eigenvalue
 characteristic polynomial of G(z) D(z) z^-d (plus a root at 0 for every state the law ignores);
 the loop is stable when the spectral radius is below 1.
 
-Beside it, the analytic conditions of eq. (5) (Hulin et al.), eq. (6) (Gil et al.) and
-Colgate-Schenkel passivity, written once in :func:`analytic_limits`.
+Beside it, the analytic conditions of eq. (5) (Hulin et al.) and eq. (6) (Gil et al.), written
+once in :func:`analytic_limits`, and the exact Colgate-Schenkel passivity test of the delayed wall
+(:mod:`hapticsim.passivity`).
 
 Everything is vectorised over gain arrays of any (broadcastable) shape, so a whole (k, c) grid is
 one call. Two ways to the same verdict:
@@ -160,15 +161,16 @@ def stable(params: Params, stiffness, damping) -> np.ndarray:
     return schur_stable(characteristic_polynomial(params, stiffness, damping))
 
 
-def stable_over_uncertainty(params: Params, stiffness, damping,
-                            deltas=CHECK_DELTAS) -> np.ndarray:
-    """True where the loop is exactly stable for every Delta in ``deltas``."""
+def stable_over_uncertainty(params: Params, stiffness, damping, deltas=CHECK_DELTAS, *,
+                            radius: float = STABLE_RADIUS) -> np.ndarray:
+    """True where the loop is exactly stable for every Delta in ``deltas`` (every root inside
+    ``radius``)."""
     k, c = _gain_grids(stiffness, damping)
     ad, bd = _plants(params, tuple(float(x) for x in deltas))
     law = law_coefficients(params, k[None], c[None])     # the law does not depend on Delta
     extra = (slice(None),) + (None,) * k.ndim
     coef = _polynomial(ad[extra], bd[extra], params.delay_samples, law)
-    return schur_stable(coef).all(axis=0)
+    return schur_stable(coef, radius=radius).all(axis=0)
 
 
 @functools.lru_cache(maxsize=64)
@@ -188,8 +190,15 @@ class Stability:
         Of the exact closed-loop matrix.
     exact_stable : ndarray of bool
         spectral_radius < 1.
-    condition5, condition6, passive : ndarray of bool
-        Eq. (5), eq. (6), Colgate-Schenkel passivity.
+    condition5, condition6 : ndarray of bool
+        Eq. (5), eq. (6).
+    passive : ndarray of bool
+        The exact Colgate-Schenkel test of the delayed wall at the scenario's Delta
+        (:func:`hapticsim.passivity.passive`).
+    passive_all_delta : ndarray of bool
+        The same for every Delta in [-1, 1] (at the smallest device damping).
+    required_damping : ndarray
+        The device damping passivity needs, N s/m (NaN where the test does not apply).
     stiffness_limit5 : ndarray
         (b + c) / (T/2 + td), N/m: the largest k that eq. (5) admits at each c.
     """
@@ -199,6 +208,8 @@ class Stability:
     condition5: np.ndarray
     condition6: np.ndarray
     passive: np.ndarray
+    passive_all_delta: np.ndarray
+    required_damping: np.ndarray
     stiffness_limit5: np.ndarray
 
     def row(self, i=0) -> dict:
@@ -212,6 +223,8 @@ class Stability:
             "condition5": bool(pick(self.condition5)),
             "condition6": bool(pick(self.condition6)),
             "passive": bool(pick(self.passive)),
+            "passive_all_delta": bool(pick(self.passive_all_delta)),
+            "required_damping": float(pick(self.required_damping)),
         }
 
 
@@ -236,34 +249,45 @@ def stability(params: Params, gains=None, *, stiffness=None, damping=None) -> St
         stiffness, damping = split_gains(gains)
     if stiffness is None or damping is None:
         raise ParameterError("give gains, or both stiffness and damping")
+    from .passivity import required_damping, worst_case_damping
+
     k, c = _gain_grids(stiffness, damping)
     rho = spectral_radius(params, k, c)
-    limits = analytic_limits(params, c)
-    return Stability(
-        spectral_radius=rho,
-        exact_stable=rho < STABLE_RADIUS,
-        condition5=k < limits["condition5"],
-        condition6=k < limits["condition6"],
-        passive=k < limits["passive"],
-        stiffness_limit5=limits["condition5"],
-    )
+    limits = analytic_limits(params, c, passivity=False)
+    need = required_damping(params, k, c)
+    with np.errstate(invalid="ignore"):
+        return Stability(
+            spectral_radius=rho,
+            exact_stable=rho < STABLE_RADIUS,
+            condition5=k < limits["condition5"],
+            condition6=k < limits["condition6"],
+            passive=params.effective_damping > need,
+            passive_all_delta=worst_case_damping(params) > need,
+            required_damping=need,
+            stiffness_limit5=limits["condition5"],
+        )
 
 
-def analytic_limits(params: Params, damping) -> dict[str, np.ndarray]:
-    """The largest stiffness each analytic condition admits at each damping c, N/m.
+def analytic_limits(params: Params, damping, *, passivity: bool = True
+                    ) -> dict[str, np.ndarray]:
+    """The largest stiffness each condition admits at each damping c, N/m.
 
     With b the device's actual damping b_D = b (1 + Omega Delta), T the period and td the delay:
 
     - ``condition5``, eq. (5), Hulin et al.: k < (b + c) / (T/2 + td);
     - ``condition6``, eq. (6), Gil et al.: b + c > k T / 2, i.e. k < 2 (b + c) / T;
-    - ``passive``, Colgate and Schenkel: b > k T / 2 + |c|, i.e. k < 2 (b - |c|) / T, which no
-      k >= 0 meets once |c| >= b.
+    - ``passive`` (when ``passivity``): the exact Colgate-Schenkel limit of the delayed wall,
+      :func:`hapticsim.passivity.passive_stiffness_limit` (2 (b - |c|) / T without delay), NaN
+      where no k >= 0 is passive.
 
-    The one place these conditions are written; the verdicts of :func:`stability` and the lines
+    The one place eqs. (5) and (6) are written; the verdicts of :func:`stability` and the lines
     of the stability map both come from here.
     """
     c = np.asarray(damping, dtype=float)
     b, T, td = params.effective_damping, params.period, params.delay
-    return {"condition5": (b + c) / (T / 2 + td),
-            "condition6": 2.0 * (b + c) / T,
-            "passive": 2.0 * (b - np.abs(c)) / T}
+    out = {"condition5": (b + c) / (T / 2 + td), "condition6": 2.0 * (b + c) / T}
+    if passivity:
+        from .passivity import passive_stiffness_limit
+
+        out["passive"] = passive_stiffness_limit(params, c)
+    return out

@@ -22,9 +22,11 @@ import numpy as np
 from .engines import simulate
 from .metrics import oscillation_growth
 from .params import Params
-from .stability import STABLE_RADIUS, analytic_limits, spectral_radius, stable
+from .stability import (STABLE_RADIUS, analytic_limits, characteristic_polynomial, schur_stable,
+                        spectral_radius)
 
-__all__ = ["Boundary", "StabilityMap", "trace_boundary", "analytic_boundaries",
+__all__ = ["Boundary", "StabilityMap", "trace_boundary", "top_of_feasible", "maximise_stiffness",
+           "analytic_boundaries",
            "empirical_stability", "condition_errors", "compute_map"]
 
 
@@ -52,28 +54,111 @@ class Boundary:
     damping_at_max: float
 
 
-def _boundary_k(params: Params, c: np.ndarray, *, rtol: float, scan: int = 48) -> np.ndarray:
-    """k*(c) for an array of c; NaN where even a vanishing stiffness is unstable."""
-    b, T = params.effective_damping, params.period
-    k_top = 4.0 * (b + c) / T + 10.0                      # beyond eq. (6): surely unstable
-    k_low = 1e-6 * k_top
-    ks = np.geomspace(k_low, k_top, scan, axis=-1)       # (n_c, scan)
-    st = stable(params, ks, c[:, None])
-    has = st[:, 0]
-    # First unstable point after the stable start brackets the boundary.
-    first_bad = np.argmax(~st, axis=1)
-    first_bad = np.where(st.all(axis=1), scan - 1, first_bad)
-    lo = ks[np.arange(c.size), np.maximum(first_bad - 1, 0)]
-    hi = ks[np.arange(c.size), first_bad]
-    while np.any((hi - lo) > rtol * hi):
+def top_of_feasible(feasible, damping, k_low, k_high, *, rtol: float, scan: int = 48
+                    ) -> np.ndarray:
+    """The largest feasible stiffness at each damping, N/m; NaN where none is found.
+
+    A geometric scan of ``scan`` stiffnesses from ``k_low`` to ``k_high`` (scalars or arrays
+    that broadcast with ``damping``) finds the highest feasible one; bisection between it and the
+    next scan point locates the top of that feasible run to ``rtol`` of its value (``k_high``
+    itself where the scan's last point is feasible).
+
+    Parameters
+    ----------
+    feasible : callable
+        ``feasible(k, c)`` -> bool array of the broadcast shape of two gain arrays.
+    damping : ndarray, shape (n,)
+    """
+    c = np.asarray(damping, dtype=float)
+    lo_k = np.broadcast_to(np.asarray(k_low, float), c.shape)
+    hi_k = np.broadcast_to(np.asarray(k_high, float), c.shape)
+    ks = np.geomspace(lo_k, hi_k, scan, axis=-1)          # (n, scan)
+    ok = np.asarray(feasible(ks, c[:, None]), dtype=bool)
+    has = ok.any(axis=1)
+    top = scan - 1 - np.argmax(ok[:, ::-1], axis=1)       # the last feasible scan point
+    rows = np.arange(c.size)
+    lo = ks[rows, top]
+    hi = np.where(top == scan - 1, lo, ks[rows, np.minimum(top + 1, scan - 1)])
+    open_ = has & (hi - lo > rtol * hi)
+    while np.any(open_):
         mid = 0.5 * (lo + hi)
-        ok = stable(params, mid, c)
-        lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+        good = np.zeros(c.shape, dtype=bool)
+        good[open_] = np.asarray(feasible(mid[open_], c[open_]), dtype=bool)
+        lo = np.where(open_ & good, mid, lo)
+        hi = np.where(open_ & ~good, mid, hi)
+        open_ = has & (hi - lo > rtol * hi)
     return np.where(has, lo, np.nan)
 
 
+def maximise_stiffness(feasible, damping, k_low, k_high, *, rtol: float, scan: int = 48,
+                       rounds: int = 3, fine: int = 21, grid_rtol: float | None = None
+                       ) -> tuple[np.ndarray, float, float, int]:
+    """The largest feasible stiffness over a damping grid, refined around its best point.
+
+    :func:`top_of_feasible` on the grid ``damping`` (``k_low`` and ``k_high`` may be functions of
+    the damping), then ``rounds`` times on ``fine`` points
+    between the best point's neighbours (at a tenth of ``rtol``). The one routine behind the
+    stability map's largest stable stiffness and the tuner's stiffest wall. ``grid_rtol``
+    (default ``rtol``) is the precision of the first grid, which only has to find the best
+    damping's neighbourhood when the map itself is not wanted.
+
+    Returns
+    -------
+    (k_grid, k_best, c_best, checks)
+        The top at each grid damping (NaN where none), the refined maximum and its damping, and
+        the number of (k, c) pairs ``feasible`` was asked about.
+    """
+    calls = [0]
+
+    def counted(k, c):
+        calls[0] += int(np.broadcast(k, c).size)
+        return feasible(k, c)
+
+    def at(bound, c):
+        return bound(c) if callable(bound) else bound
+
+    c = np.asarray(damping, dtype=float)
+    k = top_of_feasible(counted, c, at(k_low, c), at(k_high, c), rtol=grid_rtol or rtol,
+                        scan=scan)
+    if not np.isfinite(k).any():
+        return k, 0.0, float("nan"), calls[0]
+    i = int(np.nanargmax(k))
+    best_k, best_c = float(k[i]), float(c[i])
+    lo_c, hi_c = c[max(i - 1, 0)], c[min(i + 1, c.size - 1)]
+    for _ in range(rounds):
+        grid = np.linspace(lo_c, hi_c, fine)
+        kf = top_of_feasible(counted, grid, at(k_low, grid), at(k_high, grid), rtol=rtol * 0.1,
+                             scan=scan)
+        if not np.isfinite(kf).any():
+            break
+        j = int(np.nanargmax(kf))
+        if kf[j] >= best_k:
+            best_k, best_c = float(kf[j]), float(grid[j])
+        lo_c, hi_c = grid[max(j - 1, 0)], grid[min(j + 1, grid.size - 1)]
+    return k, best_k, best_c, calls[0]
+
+
+def _boundary_k(params: Params, c: np.ndarray, *, rtol: float, radius: float = STABLE_RADIUS,
+                scan: int = 48) -> np.ndarray:
+    """k*(c) for an array of c; NaN where even a vanishing stiffness is unstable."""
+    k_top = _k_top(params, c)
+    return top_of_feasible(_stable_within(params, radius), c, 1e-6 * k_top, k_top, rtol=rtol,
+                           scan=scan)
+
+
+def _k_top(params: Params, c):
+    """A stiffness beyond eq. (6) at each c: surely unstable."""
+    return 4.0 * (params.effective_damping + np.asarray(c)) / params.period + 10.0
+
+
+def _stable_within(params: Params, radius: float):
+    def feasible(k, c):
+        return schur_stable(characteristic_polynomial(params, k, c), radius=radius)
+    return feasible
+
+
 def trace_boundary(params: Params, *, damping_max: float | None = None, points: int = 160,
-                   rtol: float = 1e-4) -> Boundary:
+                   rtol: float = 1e-4, radius: float = STABLE_RADIUS) -> Boundary:
     """Trace k*(c) over c in [0, damping_max] and refine the largest stable stiffness.
 
     Parameters
@@ -86,31 +171,26 @@ def trace_boundary(params: Params, *, damping_max: float | None = None, points: 
         c grid size.
     rtol : float
         Relative precision of each k*(c) (1e-4: well inside the 1 % the maps need).
+    radius : float
+        Stable means every closed-loop root inside this radius (a stability margin below 1).
     """
     if damping_max is None:
         lo, hi = 0.0, 1.0
-        while _boundary_k(params, np.array([hi]), rtol=1e-2)[0] > 0:  # stable at some k
+        while _boundary_k(params, np.array([hi]), rtol=1e-2, radius=radius)[0] > 0:
             lo, hi = hi, 2 * hi
             if hi > 1e6:
                 break
         for _ in range(40):
             mid = 0.5 * (lo + hi)
-            good = np.isfinite(_boundary_k(params, np.array([mid]), rtol=1e-2)[0])
+            good = np.isfinite(_boundary_k(params, np.array([mid]), rtol=1e-2,
+                                           radius=radius)[0])
             lo, hi = (mid, hi) if good else (lo, mid)
         damping_max = 1.15 * hi
     c = np.linspace(0.0, damping_max, points)
-    k = _boundary_k(params, c, rtol=rtol)
-    if not np.isfinite(k).any():
-        return Boundary(params, c, k, 0.0, float("nan"))
-    i = int(np.nanargmax(k))
-    # Refine the maximum on a fine grid between the neighbours of the best grid point.
-    lo_c, hi_c = c[max(i - 1, 0)], c[min(i + 1, c.size - 1)]
-    for _ in range(3):
-        fine = np.linspace(lo_c, hi_c, 21)
-        kf = _boundary_k(params, fine, rtol=rtol * 0.1)
-        j = int(np.nanargmax(kf))
-        lo_c, hi_c = fine[max(j - 1, 0)], fine[min(j + 1, fine.size - 1)]
-    return Boundary(params, c, k, float(kf[j]), float(fine[j]))
+    k, best_k, best_c, _ = maximise_stiffness(
+        _stable_within(params, radius), c, lambda cc: 1e-6 * _k_top(params, cc),
+        lambda cc: _k_top(params, cc), rtol=rtol)
+    return Boundary(params, c, k, best_k, best_c)
 
 
 def analytic_boundaries(params: Params, damping) -> dict[str, np.ndarray]:

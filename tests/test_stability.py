@@ -60,9 +60,10 @@ def test_conditions_on_table5_gains(name, c5, c6, passive):
 
 
 @pytest.mark.parametrize("k, c, c5, c6, passive", [
-    # b = 0.022 (Delta = 0), T = 1 ms, td = 1 ms: T/2 + td = 0.0015 s.
-    (10.0, 0.0, True, True, True),      # 10 < 14.67; 0.022 > 0.005; 0.022 > 0.005
-    (20.0, 0.0, False, True, True),     # 20 > 14.67; 0.022 > 0.01;  0.022 > 0.01
+    # b = 0.022 (Delta = 0), T = 1 ms, td = 1 ms: T/2 + td = 0.0015 s. Passivity with d = 1
+    # delayed samples: a pure spring needs b > (2d + 1) k T / 2 = 3 k T / 2.
+    (10.0, 0.0, True, True, True),      # 10 < 14.67; 0.022 > 0.005; 0.022 > 0.015
+    (20.0, 0.0, False, True, False),    # 20 > 14.67; 0.022 > 0.01;  0.022 < 0.03
     (50.0, 0.0, False, False, False),   # 0.022 < 0.025
     (100.0, 0.2, True, True, False),    # 100 < 148; 0.222 > 0.05; 0.022 < 0.05 + 0.2
 ])

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from hapticsim import Params, stability
+from hapticsim.stability import STABLE_RADIUS, spectral_radius
 from hapticsim.paper import CASE1, CASE2
 from hapticsim.stability_map import (analytic_boundaries, compute_map, condition_errors,
                                      empirical_stability, trace_boundary)
@@ -22,14 +23,15 @@ def test_boundary_straddles_the_root_test(params):
     assert inside.all() and not outside.any()
 
 
-@pytest.mark.parametrize("params", CASES)
+@pytest.mark.parametrize("params", [pytest.param(CASE2, id="case2", marks=pytest.mark.slow),
+                                    *CASES[1:]])
 def test_largest_stable_stiffness_to_one_percent(params):
     b = trace_boundary(params)
     # Independent: brute force on a dense grid (a lower bound, within a cell of the truth).
     kk = np.linspace(0, 1.2 * b.max_stable_stiffness, 600)
     cc = np.linspace(0, b.damping[-1], 150)
     K, C = np.meshgrid(kk, cc)
-    st = stability(params, stiffness=K, damping=C).exact_stable
+    st = spectral_radius(params, K, C) < STABLE_RADIUS
     brute = K[st].max()
     assert brute <= b.max_stable_stiffness * (1 + 1e-6)
     assert b.max_stable_stiffness <= brute * 1.01
@@ -42,8 +44,13 @@ def test_analytic_boundaries_by_hand():
     an = analytic_boundaries(CASE2, [0.0, 1.0, 0.01])
     np.testing.assert_allclose(an["condition5"], [0.033 / 0.0105, 1.033 / 0.0105, 0.043 / 0.0105])
     np.testing.assert_allclose(an["condition6"], [66.0, 2066.0, 86.0])
-    np.testing.assert_allclose(an["passive"][[0, 2]], [66.0, 46.0])
+    # Passivity with d = 10 delayed samples: a pure spring needs k < 2 b / ((2d + 1) T).
+    np.testing.assert_allclose(an["passive"][0], 66.0 / 21, rtol=1e-8)
     assert np.isnan(an["passive"][1])
+    # Without delay, the closed form 2 (b - |c|) / T.
+    free = analytic_boundaries(CASE2.with_(delay=0.0), [0.0, 1.0, 0.01])
+    np.testing.assert_allclose(free["passive"][[0, 2]], [66.0, 46.0], rtol=1e-8)
+    assert np.isnan(free["passive"][1])
     # Consistent with the verdicts of stability(): just inside each line is admitted.
     for c in (0.0, 0.01):
         for name, k in an.items():

@@ -52,3 +52,19 @@ def test_script_rows_and_workers(run_cli, tmp_path):
 def test_script_bad_input(run_cli):
     rc, _, err = run_cli("sweep.py", "--delays", "0.0015", "--quiet")
     assert rc == 2 and "whole number of periods" in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("period", [0.0005, 0.001, 0.002])
+def test_zwidth_columns_against_closed_forms(period):
+    from hapticsim.tuning.sweep import stiffest_robust
+    from hapticsim.stability_map import trace_boundary
+
+    p = Params(period=period, delay=0.0, uncertainty=1.0)
+    # Passive for every Delta without delay: k < 2 (b (1 - Omega) - |c|) / T, largest at c = 0.
+    k, c = stiffest_robust(p, passive=True)
+    assert k == pytest.approx(2 * 0.022 * 0.5 / period, rel=1e-6)
+    # Stable for every Delta is no stiffer than stable at Delta = -1 alone (the softest,
+    # least damped device of the family) and stable there.
+    kr, cr = stiffest_robust(p)
+    soft = trace_boundary(p.with_(uncertainty=-1.0), rtol=1e-7).max_stable_stiffness
+    assert kr <= soft * (1 + 1e-6)

@@ -25,7 +25,7 @@ def test_mujoco_end_to_end(run_cli, tmp_path):
                         "variant", "verdict"} and doc["engine"] == "mujoco"
     names = [m["method"] for m in doc["methods"]]
     # The default study: the global reference first, then the paper's methods and its gains.
-    assert names == ["global", "ga", "mpso", "zn", "paper-zn", "paper-ga", "paper-mpso"]
+    assert names == ["global", "ga", "mpso", "zn", "stiffest", "paper-zn", "paper-ga", "paper-mpso"]
     ref = doc["methods"][0]
     for m in doc["methods"]:
         assert set(m) >= {"method", "stiffness", "damping", "objective", "gap", "verdict",
@@ -37,6 +37,13 @@ def test_mujoco_end_to_end(run_cli, tmp_path):
         assert m["verdict"] == ("stable" if m["stability"]["exact_stable"] else "UNSTABLE")
     by = {m["method"]: m for m in doc["methods"]}
     assert by["ga"]["nfev"] == 18 and by["mpso"]["nfev"] == 18
+    # Beside the ITAE optimum (a damper: metres of penetration), the stiffest robust wall.
+    st = by["stiffest"]
+    assert st["stable_all_delta"] and st["feasible"]
+    for m in doc["methods"]:
+        assert m["penetration"] == pytest.approx(5.0 / m["stiffness"], rel=1e-12)
+    assert by["global"]["penetration"] > 1.0 and st["penetration"] < 0.25
+    assert "F_h/k m" in out and "\nstiffest " in out
     # The global row is scored on MuJoCo after its search on the exact engine, and certified.
     assert ref["search_engine"] == "discrete" and ref["final_engine"] == "mujoco"
     assert ref["certificate"]["certified"] and ref["gap"] == 0.0

@@ -17,6 +17,11 @@ stability as a constraint instead (:mod:`hapticsim.tuning.problem`) and scores w
 Robust tuning scores each candidate over several Delta values (``robust="worst"`` takes the
 largest score, ``"mean"`` the average) and, as a constraint, asks for exact stability at every
 Delta of :data:`hapticsim.stability.CHECK_DELTAS` (:meth:`Objective.check_deltas`).
+
+``metric="stiffness"`` asks for the stiffest wall: the score is the wall's compliance 1 / k (m/N),
+so that minimising it maximises k and a row's gap, compliance over the best compliance less 1, is
+k_best / k - 1. It needs no rollout unless a constraint is read from one
+(:mod:`hapticsim.tuning.constraints`).
 """
 
 from __future__ import annotations
@@ -30,17 +35,26 @@ from hapticsim.metrics import METRIC_NAMES
 from hapticsim.params import ParameterError
 from hapticsim.stability import CHECK_DELTAS, stable_over_uncertainty
 
+from .constraints import NONE, Constraints
 from .evaluators import Serial
 
-__all__ = ["Objective", "ROBUST_MODES", "DEFAULT_DELTAS", "no_wall_score", "stable_over_delta"]
+__all__ = ["Objective", "OBJECTIVES", "ROBUST_MODES", "DEFAULT_DELTAS", "no_wall_score",
+           "stable_over_delta"]
 
 ROBUST_MODES = ("none", "worst", "mean")
+#: What a tuning can minimise: a transparency metric of the rollout, or the compliance 1 / k.
+OBJECTIVES = METRIC_NAMES + ("stiffness",)
+#: The no-wall "score" of the stiffness objective: the compliance of a 1 uN/m wall, m/N.
+_SOFTEST = 1e6
 #: Delta values a robust objective scores over.
 DEFAULT_DELTAS = (-1.0, -0.5, 0.0, 0.5, 1.0)
 
 
 def no_wall_score(params: Params, metric: str, duration: float) -> float:
-    """The metric of e = F_h held over [0, t_end]: the response with no wall at all."""
+    """The metric of e = F_h held over [0, t_end]: the response with no wall at all (for the
+    stiffness objective, the compliance of a 1 uN/m wall)."""
+    if metric == "stiffness":
+        return _SOFTEST
     n = int(np.ceil(duration / params.period - 1e-9))
     te, fh = n * params.period, abs(params.force)
     return {"iae": fh * te, "ise": fh ** 2 * te, "itae": fh * te ** 2 / 2,
@@ -57,7 +71,7 @@ def stable_over_delta(params: Params, gains: np.ndarray, deltas=CHECK_DELTAS) ->
 def _evaluate_chunk(task) -> np.ndarray:
     """Score one chunk of candidates (module level, so worker processes can run it)."""
     objective, gains = task
-    return objective.scores(gains)
+    return objective.responses(gains)
 
 
 @dataclass(frozen=True)
@@ -79,6 +93,9 @@ class Objective:
         Add the unstable-candidate penalty (coupled wall only).
     engine_options : dict
         Passed to :func:`hapticsim.simulate` (e.g. the tf delay model).
+    constraints : Constraints
+        What a feasible pair must meet besides exact stability
+        (:mod:`hapticsim.tuning.constraints`).
     """
 
     params: Params
@@ -89,11 +106,15 @@ class Objective:
     deltas: tuple = DEFAULT_DELTAS
     stability_penalty: bool = True
     engine_options: dict = field(default_factory=dict)
+    constraints: Constraints = NONE
 
     def __post_init__(self):
-        if self.metric not in METRIC_NAMES:
-            raise ParameterError(f"objective must be one of {', '.join(METRIC_NAMES)}; "
+        if self.metric not in OBJECTIVES:
+            raise ParameterError(f"objective must be one of {', '.join(OBJECTIVES)}; "
                                  f"got {self.metric!r}")
+        if not isinstance(self.constraints, Constraints):
+            raise ParameterError("constraints must be a hapticsim.tuning.constraints."
+                                 "Constraints")
         if self.robust not in ROBUST_MODES:
             raise ParameterError(f"robust must be one of {', '.join(ROBUST_MODES)}; "
                                  f"got {self.robust!r}")
@@ -123,35 +144,62 @@ class Objective:
         """The parameter sets of :meth:`check_deltas`."""
         return [self.params.with_(uncertainty=float(d)) for d in self.check_deltas()]
 
+    @property
+    def needs_rollouts(self) -> bool:
+        """True when scoring a pair simulates it (always, except the stiffness objective
+        without a constraint read from the rollout)."""
+        return self.metric != "stiffness" or self.constraints.needs_response
+
     def _score_one(self, params: Params, gains: np.ndarray) -> np.ndarray:
-        traj = simulate(params, gains, duration=self.duration, engine=self.engine,
-                        **self.engine_options)
-        score = getattr(compute_metrics(traj), self.metric).copy()
+        """(score, overshoot %, settling s) of each pair in one scenario, shape (n, 3)."""
+        out = np.full((gains.shape[0], 3), np.nan)
+        if self.needs_rollouts:
+            traj = simulate(params, gains, duration=self.duration, engine=self.engine,
+                            **self.engine_options)
+            m = compute_metrics(traj)
+            out[:, 1], out[:, 2] = m.overshoot, m.settling_time
+        if self.metric == "stiffness":
+            with np.errstate(divide="ignore"):
+                score = 1.0 / gains[:, 0]
+        else:
+            score = getattr(m, self.metric).copy()
         if self.stability_penalty and params.wall == "coupled":
             rho = stability(params, stiffness=gains[:, 0], damping=gains[:, 1]).spectral_radius
             worst = no_wall_score(params, self.metric, self.duration)
             unstable = rho >= 1.0 - 1e-9
             score = np.where(unstable, score + worst * (1.0 + 10.0 * (rho - 1.0)), score)
-        return score
+        out[:, 0] = score
+        return out
+
+    def responses(self, gains) -> np.ndarray:
+        """(score, overshoot %, settling time s) of the gain pairs ``gains`` (shape (n, 2)), in
+        this process, shape (n, 3): the score over the scenarios as ``robust`` says, the
+        overshoot and settling time the largest over them (NaN without rollouts)."""
+        gains = np.atleast_2d(np.asarray(gains, dtype=float))
+        per = np.array([self._score_one(p, gains) for p in self.scenarios()])
+        out = per.max(axis=0)
+        if self.robust == "mean":
+            out[:, 0] = per[:, :, 0].mean(axis=0)
+        return out
 
     def scores(self, gains) -> np.ndarray:
         """Scores of the gain pairs ``gains`` (shape (n, 2)), in this process."""
-        gains = np.atleast_2d(np.asarray(gains, dtype=float))
-        per = np.array([self._score_one(p, gains) for p in self.scenarios()])
-        if self.robust == "mean":
-            return per.mean(axis=0)
-        return per.max(axis=0)
+        return self.responses(gains)[:, 0]
 
-    def __call__(self, gains, *, evaluator=None) -> np.ndarray:
-        """Scores of ``gains`` through ``evaluator`` (serial by default)."""
+    def evaluate(self, gains, *, evaluator=None) -> np.ndarray:
+        """:meth:`responses` of ``gains`` through ``evaluator`` (serial by default)."""
         gains = np.atleast_2d(np.asarray(gains, dtype=float))
         evaluator = evaluator or Serial()
         parts = evaluator.split(gains.shape[0])
         scores = evaluator.map(_evaluate_chunk, [(self, gains[idx]) for idx in parts])
-        out = np.empty(gains.shape[0])
+        out = np.empty((gains.shape[0], 3))
         for idx, part in zip(parts, scores):
             out[idx] = part
         return out
+
+    def __call__(self, gains, *, evaluator=None) -> np.ndarray:
+        """Scores of ``gains`` through ``evaluator`` (serial by default)."""
+        return self.evaluate(gains, evaluator=evaluator)[:, 0]
 
     def bind(self, evaluator):
         """This objective as a one-argument function evaluated through ``evaluator``."""

@@ -7,8 +7,12 @@ must hold (the scenario's own, or every value of :data:`hapticsim.stability.CHEC
 robust objective), else the largest ``spectral radius - STABLE_RADIUS`` over the Delta values where
 it is not. The Schur-Cohn test decides; eigenvalues are computed only for the pairs that fail it.
 
-An infeasible pair is never simulated: its objective is +inf and Deb's rules rank it by its
-violation alone (:mod:`hapticsim.tuning.optimizer`).
+The objective's other constraints (:mod:`hapticsim.tuning.constraints`) add to the violation:
+those on the gains (stability margin, stiffness floor, passivity) before any rollout, those read
+from the rollout (overshoot, settling) after it. An infeasible pair is never preferred: its
+objective is +inf and Deb's rules rank it by its violation alone
+(:mod:`hapticsim.tuning.optimizer`); a pair that breaks a constraint on the gains is never
+simulated.
 
 :meth:`Problem.sample` draws feasible genes (rejection sampling on the square), a share of them on
 the lines where the coupling's zero k/c sits on a pole of the device, m s^2 + b s + k_h (the
@@ -33,30 +37,54 @@ __all__ = ["Problem", "feasible", "violation", "pole_ratios", "pole_designs"]
 SEED_SPREAD = 0.05
 
 
-def feasible(objective, gains) -> np.ndarray:
-    """True for each (k, c) row exactly stable at every Delta ``objective`` must hold."""
+def _radius(objective) -> float:
+    r = objective.constraints.max_spectral_radius
+    return STABLE_RADIUS if r is None else min(float(r), STABLE_RADIUS)
+
+
+def stable_enough(objective, gains) -> np.ndarray:
+    """True for each (k, c) row exactly stable at every Delta ``objective`` must hold (with
+    every root inside the objective's ``max_spectral_radius`` when it sets one)."""
     gains = np.atleast_2d(np.asarray(gains, dtype=float))
     return stable_over_uncertainty(objective.params, gains[:, 0], gains[:, 1],
-                                   objective.check_deltas())
+                                   objective.check_deltas(), radius=_radius(objective))
+
+
+def feasible(objective, gains) -> np.ndarray:
+    """True for each (k, c) row that :func:`stable_enough` admits and that meets the objective's
+    constraints on the gains (those read from a rollout are not checked here)."""
+    gains = np.atleast_2d(np.asarray(gains, dtype=float))
+    ok = stable_enough(objective, gains)
+    if objective.constraints.active and ok.any():
+        ok[ok] = objective.constraints.gain_violation(
+            objective.params, gains[ok], robust=objective.robust != "none") == 0
+    return ok
 
 
 def violation(objective, gains, *, graded: bool = True) -> np.ndarray:
-    """Stability violation of each (k, c) row for ``objective``: 0 where :func:`feasible`, else
-    the largest ``rho - STABLE_RADIUS`` over the Delta values where it is not (at least 1e-12);
-    1 instead when not ``graded`` (no eigenvalues computed)."""
+    """Violation of each (k, c) row for ``objective`` before any rollout: 0 where
+    :func:`feasible`; else the largest ``rho - radius`` over the Delta values where it is not
+    stable enough (at least 1e-12; 1 instead when not ``graded``: no eigenvalues computed) plus
+    the violations of the constraints on the gains."""
     gains = np.atleast_2d(np.asarray(gains, dtype=float))
-    bad = ~feasible(objective, gains)
+    radius = _radius(objective)
+    bad = ~stable_enough(objective, gains)
     out = bad.astype(float)
     if graded and bad.any():
         k, c = gains[bad, 0], gains[bad, 1]
         worst = np.zeros(k.size)
         for p in objective.check_scenarios():
-            rho = np.where(stable(p, k, c), 0.0, 1.0)
+            rho = np.where(stable(p, k, c) if radius == STABLE_RADIUS
+                           else stable_over_uncertainty(p, k, c, (p.uncertainty,),
+                                                        radius=radius), 0.0, 1.0)
             fail = rho > 0
             if fail.any():
-                rho[fail] = spectral_radius(p, k[fail], c[fail]) - STABLE_RADIUS
+                rho[fail] = spectral_radius(p, k[fail], c[fail]) - radius
             worst = np.maximum(worst, rho)
         out[bad] = np.maximum(worst, 1e-12)
+    if objective.constraints.active:
+        out += objective.constraints.gain_violation(objective.params, gains,
+                                                    robust=objective.robust != "none")
     return out
 
 
@@ -147,13 +175,22 @@ class Problem:
                          graded=self.graded)
 
     def evaluate(self, genes, *, evaluator=None) -> tuple[np.ndarray, np.ndarray]:
-        """(objective, violation) of each gene row; the objective is +inf where infeasible."""
+        """(objective, violation) of each gene row; the objective is +inf where infeasible
+        (a constraint read from the rollout adds its violation after the rollout)."""
         genes = np.atleast_2d(np.asarray(genes, dtype=float))
         v = self.violation(genes)
         f = np.full(genes.shape[0], np.inf)
         ok = v == 0
         if ok.any():
-            f[ok] = self.objective(self.encoding.decode(genes[ok]), evaluator=evaluator)
+            r = self.objective.evaluate(self.encoding.decode(genes[ok]), evaluator=evaluator)
+            score = r[:, 0]
+            cons = self.objective.constraints
+            if cons.needs_response:
+                late = cons.response_violation(r[:, 1], r[:, 2])
+                score = np.where(late > 0, np.inf, score)
+                v = v.copy()
+                v[ok] = late
+            f[ok] = score
         return f, v
 
     def bind(self, evaluator):

@@ -22,7 +22,8 @@ from hapticsim.paper import (CASE1, CASE2, DEFAULT_ITERATIONS, TABLE3_DAMPING_BO
                              TABLE3_STIFFNESS_BOUNDS, TABLE4,
                              TABLE5)
 from hapticsim.plotting import plot_bars, plot_landscape, plot_responses, plot_stability_map
-from hapticsim.stability_map import analytic_boundaries, compute_map, condition_errors
+from hapticsim.stability_map import (analytic_boundaries, compute_map, condition_errors,
+                                     trace_boundary)
 
 from .bounds import named_bounds, stable_region_exists
 from .objective import Objective, stable_over_delta
@@ -196,6 +197,50 @@ def _landscape(params: Params, block: dict, duration: float, n: int = 160) -> by
                           title="Case 1: ITAE over the wide box, and where each method ended")
 
 
+def _walls(engine: str, duration: float) -> tuple[dict, bytes]:
+    """What a wall designer gets for the Table 1 device: the stiffest walls stable (and
+    passive) for every Delta at the paper's delay and at 1 ms and 0, and case 2's Pareto front."""
+    from hapticsim.passivity import passive, passive_stiffness_limit
+    from hapticsim.plotting import plot_pareto
+
+    from .bounds import wide_bounds
+    from .pareto import pareto_front
+    from .sweep import stiffest_robust
+
+    out = {"stiffest": {}}
+    for td in (0.01, 0.001, 0.0):
+        p = CASE2.with_(delay=td)
+        nominal = trace_boundary(p, rtol=1e-7)
+        k, c = stiffest_robust(p)
+        kp, cp = stiffest_robust(p, passive=True)
+        out["stiffest"][f"{td * 1e3:g} ms"] = {
+            "nominal": nominal.max_stable_stiffness, "nominal_damping": nominal.damping_at_max,
+            "robust": k, "robust_damping": c,
+            "robust_passive": kp if kp else None, "robust_passive_damping": cp,
+            "passive_limit_at_c0": float(passive_stiffness_limit(p, 0.0, robust=True)),
+            "robust_is_passive": bool(passive(p, k, c, robust=True)) if c is not None
+            else None}
+    o = Objective(CASE2, engine=engine, duration=duration)
+    front = pareto_front(o, wide_bounds(o), points=12)
+    out["pareto"] = {"stiffness": front.stiffness.tolist(), "damping": front.damping.tolist(),
+                     "itae": front.metric.tolist(),
+                     "spectral_radius": front.spectral_radius.tolist(),
+                     "passive": front.passive.tolist()}
+    marks = {}
+    for name, row in TABLE5.items():
+        g = row.gains
+        itae = float(o(np.array([[g.stiffness, g.damping]]))[0])
+        marks[f"Table 5 {name}"] = (g.stiffness, itae, bool(
+            stable_over_delta(CASE2, np.array([[g.stiffness, g.damping]]),
+                              (CASE2.uncertainty,))[0]))
+    marks["ITAE optimum"] = (float(front.stiffness[0]), float(front.metric[0]), True)
+    marks["stiffest stable wall"] = (float(front.stiffness[-1]), float(front.metric[-1]), True)
+    png = plot_pareto(front, marks=marks,
+                      title=f"Case 2 ({engine}): stiffness against ITAE, every point exactly "
+                            f"stable")
+    return out, png
+
+
 def reproduce(*, engine: str = "mujoco", seed: int = 0, population: int = TABLE4["population"],
               iterations: dict | None = None, budget: int | None = None,
               duration: float = 0.3, empirical_points: int = 9, samples: int = 3000,
@@ -227,7 +272,10 @@ def reproduce(*, engine: str = "mujoco", seed: int = 0, population: int = TABLE4
         "table5": table5, "tuned": tuned, "maps": maps,
         "misprints": _misprints(seed, population, iterations, duration),
     }
-    return data, _figures(table5, tuned, duration, case2_map)
+    data["walls"], pareto_png = _walls(engine, duration)
+    figures = _figures(table5, tuned, duration, case2_map)
+    figures["fig_pareto_case2.png"] = pareto_png
+    return data, figures
 
 
 def _label(r: dict) -> str:
@@ -386,12 +434,53 @@ def render_markdown(data: dict, *, figures_dir: str = "figures") -> str:
       f"{_yn(t3['case1'])}; in case 2: {_yn(t3['case2'])}. The m-PSO gains lie inside that box: "
       f"{_yn(mis['mpso_gains_inside_table3_box'])}.")
     a("")
-    a("## 5. Conclusion")
+    _render_walls(data, a)
+    a("## 6. Conclusion")
     a("")
     for line in _conclusion(data):
         a(f"- {line}")
     a("")
     return "\n".join(L)
+
+
+def _render_walls(data: dict, a) -> None:
+    w = data["walls"]
+    a("## 5. What a wall designer gets from the Table 1 device")
+    a("")
+    a("The paper's ITAE optimum is a soft damper, not a wall: its steady penetration F_h / k is "
+      "metres. The designer's question is the stiffest wall the device renders stably at its "
+      "loop rate and delay, robust to the parametric uncertainty (m (1 + psi Delta), "
+      "b (1 + Omega Delta), psi = Omega = 0.5, every Delta in [-1, 1], root test at 41 values), "
+      "and what each N/m costs in transparency. T = 1 ms throughout; nominal is case 2's "
+      "Delta = 1.")
+    a("")
+    a("| td | stiffest stable wall, nominal (c) | stiffest stable for every Delta (c) | "
+      "steady penetration F_h/k | passive for every Delta? | stiffest passive for every "
+      "Delta (c) | passive limit at c = 0 |")
+    a("|---|---|---|---|---|---|---|")
+    for td, r in w["stiffest"].items():
+        kp = ("none" if r["robust_passive"] is None else
+              f"{r['robust_passive']:.4g} N/m ({r['robust_passive_damping']:.3g})")
+        a(f"| {td} | {r['nominal']:.5g} N/m ({r['nominal_damping']:.4g}) | "
+          f"{r['robust']:.5g} N/m ({r['robust_damping']:.4g}) | {5.0 / r['robust']:.3g} m | "
+          f"{_yn(r['robust_is_passive'])} | {kp} | {r['passive_limit_at_c0']:.4g} N/m |")
+    a("")
+    a("Passivity (the exact Colgate-Schenkel test of the delayed wall, hapticsim.passivity) is "
+      "far more conservative than stability: it needs |c| < b and, for a pure spring with d "
+      "delayed samples, k < 2 b / ((2d + 1) T). The stiffest stable walls are not passive.")
+    a("")
+    p = w["pareto"]
+    a(f"**Pareto front, case 2** ({len(p['stiffness'])} exactly stable, non-dominated points, "
+      f"an epsilon-constraint sweep of the global method; figure `fig_pareto_case2.png`):")
+    a("")
+    a("| k N/m | c N s/m | F_h/k m | ITAE | spectral radius | passive |")
+    a("|---|---|---|---|---|---|")
+    for k, c, m, r, ps in zip(p["stiffness"], p["damping"], p["itae"], p["spectral_radius"],
+                              p["passive"]):
+        a(f"| {k:.4g} | {c:.4g} | {5.0 / k:.3g} | {m:.4g} | {r:.6f} | {_yn(ps)} |")
+    a("")
+    a("![Pareto front](figures/fig_pareto_case2.png)")
+    a("")
 
 
 def _conclusion(data: dict) -> list[str]:

@@ -18,12 +18,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from hapticsim import ENGINES, compute_metrics, simulate, stability
+from hapticsim.stability import stable_over_uncertainty
 from hapticsim.paper import DEFAULT_ITERATIONS, TABLE4, TABLE5
 from hapticsim.params import ParameterError
 
 from .bounds import BOX_NAMES, named_bounds, stable_region_exists
 from .objective import Objective, no_wall_score, stable_over_delta
-from .problem import feasible
+from .problem import stable_enough
 from .result import OptimizeResult, as_bounds
 from .tuner import METHODS, VARIANTS, run_method
 
@@ -64,7 +65,9 @@ class Row:
 
     ``objective`` is the objective on the tuning engine (no penalty); ``gap`` is
     ``objective / reference - 1`` against the global row (None without one); ``feasible`` is
-    True when the pair is exactly stable at every Delta the objective must hold.
+    True when the pair is exactly stable at every Delta the objective must hold and meets the
+    objective's constraints (``violated`` names those it breaks); ``penetration`` is the steady
+    penetration F_h / k, m.
     """
 
     method: str
@@ -80,11 +83,14 @@ class Row:
     verdict: str = ""
     gap: float | None = None
     result: OptimizeResult | None = None
+    penetration: float = float("inf")
+    violated: tuple = ()
 
     def to_dict(self) -> dict:
         out = {"method": self.method, "stiffness": self.stiffness, "damping": self.damping,
                "paper_K": self.damping, "paper_B": self.stiffness,
                "objective": self.objective, "gap": self.gap, "verdict": self.verdict,
+               "penetration": self.penetration, "violated": list(self.violated),
                "feasible": self.feasible, "nfev": self.nfev, "metrics": self.metrics,
                "stability": self.stability, "stable_all_delta": self.stable_all_delta,
                "cross_check": self.cross_check}
@@ -104,6 +110,7 @@ class Study:
     stable_region_found: bool = True
     interrupted: bool = False
     variant: str = "improved"
+    why: str = ""
 
     @property
     def reference(self) -> Row | None:
@@ -126,12 +133,9 @@ class Study:
         r = self.recommended
         o = self.objective
         if r is None:
-            why = ("the box holds no exactly stable pair (root test on a grid over it"
-                   + (", at every Delta in [-1, 1]" if o.robust != "none" else "")
-                   + "): widen --stiffness-bounds and --damping-bounds, or use --bounds wide"
-                   if not self.stable_region_found else
-                   "the box holds stable pairs, but no method ended on one")
-            return f"no stable pair found: {why}"
+            why = self.why or "the box holds feasible pairs, but no method ended on one"
+            return (f"no {'feasible' if o.constraints.active else 'stable'} pair found: "
+                    f"{why}")
         s = r.stability
         held = ("stable for every Delta in [-1, 1]" if r.stable_all_delta else
                 "not stable for every Delta in [-1, 1] (--robust worst tunes for that)")
@@ -141,12 +145,17 @@ class Study:
             c = ref.result.extra["certificate"]
             cert = (f"; global optimum certified within {100 * c['gap_bound']:.2g}%"
                     if c["certified"] else "; global optimum not certified")
-        none = no_wall_score(o.params, o.metric, o.duration)
-        useless = "" if r.objective < none else " (no better than no wall at all)"
+        if o.metric == "stiffness":
+            score = f"the stiffest wall found, steady penetration F_h / k = {r.penetration:.4g} m"
+        else:
+            none = no_wall_score(o.params, o.metric, o.duration)
+            useless = "" if r.objective < none else " (no better than no wall at all)"
+            score = (f"{o.metric.upper()} {r.objective:.6g} against {none:.6g} with no wall"
+                     f"{useless}, steady penetration F_h / k = {r.penetration:.4g} m")
+        cons = (f"; meets {o.constraints.describe()}" if o.constraints.active else "")
         return (f"recommended: k = {r.stiffness:.6g} N/m, c = {r.damping:.6g} N s/m "
                 f"({r.method}): exactly stable (spectral radius {s['spectral_radius']:.6g}), "
-                f"{held}, {'passive' if s['passive'] else 'not passive'}; {o.metric.upper()} "
-                f"{r.objective:.6g} against {none:.6g} with no wall{useless}"
+                f"{held}, {'passive' if s['passive'] else 'not passive'}{cons}; {score}"
                 + ("" if r.gap is None else f", gap {100 * r.gap:+.2f}%") + cert)
 
 
@@ -166,13 +175,42 @@ def describe(objective: Objective, method: str, x, *, nfev=0, result=None) -> Ro
             cross[engine] = float(compute_metrics(other).itae[0])
     st = stability(p, gains).row(0)
     all_delta = bool(stable_over_delta(p, gains)[0])
-    score = replace(objective, stability_penalty=False).scores(gains)
+    resp = replace(objective, stability_penalty=False).responses(gains)[0]
+    broken = violated(objective, gains[0], resp)
+    stable_ok = bool(stable_enough(objective, gains)[0])
     return Row(method=method, stiffness=float(x[0]), damping=float(x[1]),
-               objective=float(score[0]), nfev=int(nfev), metrics=metrics,
+               objective=float(resp[0]), nfev=int(nfev), metrics=metrics,
                stability=st, stable_all_delta=all_delta, cross_check=cross,
-               feasible=bool(feasible(objective, gains)[0]),
+               feasible=stable_ok and not broken,
                verdict=verdict(st["exact_stable"], all_delta, objective.robust != "none"),
-               result=result)
+               result=result, penetration=penetration(p, x[0]), violated=broken)
+
+
+def penetration(params, stiffness: float) -> float:
+    """Steady penetration F_h / k of the wall, m (inf for k = 0)."""
+    return float(abs(params.force) / stiffness) if stiffness > 0 else float("inf")
+
+
+def violated(objective, x, response) -> tuple:
+    """Names of the constraints the gains ``x`` break (``response``: the objective's
+    (score, overshoot, settling) of them)."""
+    c = objective.constraints
+    gains = np.asarray(x, dtype=float)[None, :]
+    robust = objective.robust != "none"
+    out = []
+    if c.max_spectral_radius is not None and not stable_enough(objective, gains)[0] \
+            and stable_over_uncertainty(objective.params, gains[:, 0], gains[:, 1],
+                                        objective.check_deltas())[0]:
+        out.append("max_spectral_radius")
+    if c.min_stiffness > 0 and gains[0, 0] < c.min_stiffness:
+        out.append("min_stiffness")
+    if c.passive and c.gain_violation(objective.params, gains, robust=robust)[0] > 0:
+        out.append("passive")
+    if c.overshoot_violation(response[1]) > 0:
+        out.append("max_overshoot")
+    if c.settling_violation(response[2]) > 0:
+        out.append("max_settling")
+    return tuple(out)
 
 
 def _with_gaps(rows: list) -> list:
@@ -186,7 +224,7 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
               variant: str = "improved", population: int = TABLE4["population"],
               iterations: dict | None = None,
               budget: int | None = None, evaluator=None, progress=None, baselines: bool = True,
-              checkpoint=None, resume: dict | None = None) -> Study:
+              checkpoint=None, resume: dict | None = None, walls: bool = True) -> Study:
     """Tune with each of ``methods`` and describe every result and the paper's Table 5 pairs.
 
     Parameters
@@ -223,6 +261,10 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
         A state from ``checkpoint``: finished methods are kept, an interrupted GA or m-PSO goes
         on from its last iteration (rng included, so the result is bit-identical to a run that
         was never interrupted), and the others start that method again.
+    walls : bool
+        Add the row ``stiffest``: the stiffest wall of the box stable for every Delta in
+        [-1, 1] that meets the constraints (:func:`hapticsim.tuning.stiffest.stiffest_wall`),
+        beside the objective's own optimum.
     """
     for m in methods:
         if m not in METHODS:
@@ -231,15 +273,22 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
     b = named_bounds(bounds, objective) if isinstance(bounds, str) else as_bounds(bounds, _NAMES)
     if np.any(b.lower < 0):
         raise ParameterError("stiffness and damping bounds must be >= 0")
+    floor = objective.constraints.min_stiffness
+    search = b
+    if floor > b.lower[0]:
+        # The stiffness floor is a bound of the box: every method then searches only pairs
+        # that meet it, and the corner encoding reaches the floor itself from both sides.
+        search = (as_bounds([(floor, b.upper[0]), (b.lower[1], b.upper[1])], _NAMES)
+                  if floor < b.upper[0] else None)
     iterations = {**DEFAULT_ITERATIONS, **(iterations or {})}
     state = resume or {"rows": [], "next": 0, "optimizer": None}
     rows, interrupted = list(state["rows"]), False
     for i, method in enumerate(methods):
-        if i < state["next"]:
+        if i < state["next"] or search is None:
             continue
         save = (None if checkpoint is None else
                 (lambda opt, i=i: checkpoint({"rows": rows, "next": i, "optimizer": opt})))
-        res = run_method(method, objective, b, variant=variant,
+        res = run_method(method, objective, search, variant=variant,
                          rng=np.random.default_rng([seed, _STREAM.get(method, 0)]),
                          population=population, iterations=iterations, budget=budget,
                          evaluator=evaluator, progress=progress, checkpoint=save,
@@ -251,11 +300,44 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
             break
         if checkpoint is not None:
             checkpoint({"rows": rows, "next": i + 1, "optimizer": None})
+    if walls and not interrupted and not (objective.metric == "stiffness"
+                                          and objective.robust == "worst"):
+        rows += _stiffest_robust(objective, search, evaluator) if search is not None else []
     if baselines and not interrupted:
         for name, row in TABLE5.items():
             g = row.gains
             rows.append(describe(objective, f"paper-{name}", [g.stiffness, g.damping]))
+    if search is None:
+        why = (f"the stiffness floor {floor:.6g} N/m (--min-stiffness or --max-penetration) is "
+               f"above the box's largest stiffness {b.upper[0]:.6g} N/m"
+               + (" (the wide box ends just above the largest stable stiffness)"
+                  if bounds == "wide" else ""))
+    elif not stable_region_exists(objective, search):
+        cons = objective.constraints
+        why = ("the box holds no exactly stable pair"
+               + (f" that meets the constraints ({cons.describe()})" if cons.active else "")
+               + " (root test on a grid over it"
+               + (", at every Delta in [-1, 1]" if objective.robust != "none" else "")
+               + "): widen --stiffness-bounds and --damping-bounds, or use --bounds wide"
+               + (", or relax the constraints" if cons.active else ""))
+    else:
+        why = ""
     return Study(objective=objective, seed=seed, bounds=tuple(map(tuple, np.column_stack(
-        [b.lower, b.upper]).tolist())), rows=_with_gaps(rows),
-        stable_region_found=stable_region_exists(objective, b), interrupted=interrupted,
-        variant=variant)
+        [(search or b).lower, (search or b).upper]).tolist())), rows=_with_gaps(rows),
+        stable_region_found=not why, interrupted=interrupted, variant=variant, why=why)
+
+
+#: Name of the study's stiffest-robust-wall row.
+STIFFEST = "stiffest"
+
+
+def _stiffest_robust(objective: Objective, box, evaluator) -> list:
+    """The row of the stiffest wall in ``box`` stable for every Delta in [-1, 1] (and meeting
+    the constraints), described with ``objective``."""
+    from .stiffest import stiffest_wall
+
+    walls = replace(objective, metric="stiffness", robust="worst")
+    res = stiffest_wall(walls, box, evaluator=evaluator)
+    if not res.success:
+        return []
+    return [describe(objective, STIFFEST, res.x, nfev=res.nfev, result=res)]

@@ -6,6 +6,11 @@ damping where it occurs (:func:`hapticsim.stability_map.trace_boundary`), what e
 that damping, and the m-PSO gains minimising the objective (and, on request, the worst case over
 Delta), every population evaluated through the given evaluator (the improved m-PSO of
 :mod:`hapticsim.tuning.tuner`, in the cell's own ``wide`` box unless one is given).
+
+Beside them, the device's Z-width as a wall designer reads it: the stiffest wall stable for every
+Delta in [-1, 1] (:func:`hapticsim.tuning.stiffest.stiffest_wall`, root test at the 41 Delta
+values of :data:`hapticsim.stability.CHECK_DELTAS`), and, on request, the stiffest that is also
+passive for every Delta (the exact test with delay, :mod:`hapticsim.passivity`).
 """
 
 from __future__ import annotations
@@ -17,15 +22,19 @@ import numpy as np
 from hapticsim import Params, stability
 from hapticsim.stability_map import analytic_boundaries, trace_boundary
 
-from .bounds import named_bounds
+from .bounds import named_bounds, wide_bounds
+from .constraints import Constraints
+from .stiffest import stiffest_wall
 from .objective import Objective, stable_over_delta
 from .tuner import run_method
 
-__all__ = ["cells", "sweep_cell", "COLUMNS"]
+__all__ = ["cells", "sweep_cell", "stiffest_robust", "COLUMNS"]
 
 COLUMNS = ("delay", "period", "uncertainty", "max_stable_stiffness", "damping_at_max",
            "condition5_stiffness", "itae_stiffness", "itae_damping", "itae", "itae_stable",
-           "robust_stiffness", "robust_damping", "robust_objective", "robust_stable_all_delta")
+           "robust_stiffness", "robust_damping", "robust_objective", "robust_stable_all_delta",
+           "robust_max_stiffness", "robust_max_damping", "passive_max_stiffness",
+           "passive_max_damping")
 
 
 def cells(base: Params, delays, periods, deltas) -> list[Params]:
@@ -36,8 +45,10 @@ def cells(base: Params, delays, periods, deltas) -> list[Params]:
 
 def sweep_cell(params: Params, *, engine: str = "discrete", metric: str = "itae",
                duration: float = 0.3, population: int = 20, iterations: int = 20,
-               robust: bool = False, seed: int = 0, evaluator=None, bounds=None) -> dict:
-    """One row of the sweep (keys :data:`COLUMNS`; robust entries None unless ``robust``)."""
+               robust: bool = False, seed: int = 0, evaluator=None, bounds=None,
+               passive: bool = False) -> dict:
+    """One row of the sweep (keys :data:`COLUMNS`; robust tuning entries None unless
+    ``robust``, passive Z-width entries None unless ``passive``)."""
     b = trace_boundary(params.with_(wall="coupled", force_limit=None), points=80)
     k5 = float(analytic_boundaries(params, [b.damping_at_max])["condition5"][0])
     row = {"delay": params.delay, "period": params.period, "uncertainty": params.uncertainty,
@@ -61,4 +72,17 @@ def sweep_cell(params: Params, *, engine: str = "discrete", metric: str = "itae"
         row.update(robust_stiffness=float(rr.x[0]), robust_damping=float(rr.x[1]),
                    robust_objective=rr.fun,
                    robust_stable_all_delta=bool(stable_over_delta(params, rr.x[None, :])[0]))
+    row.update(zip(("robust_max_stiffness", "robust_max_damping"), stiffest_robust(params)))
+    row.update(zip(("passive_max_stiffness", "passive_max_damping"),
+                   stiffest_robust(params, passive=True) if passive else (None, None)))
     return row
+
+
+def stiffest_robust(params: Params, *, passive: bool = False) -> tuple:
+    """(k, c) of the stiffest wall stable (and, with ``passive``, passive) for every Delta in
+    [-1, 1], N/m and N s/m; (0, None) when there is none."""
+    walls = Objective(params.with_(wall="coupled", force_limit=None, quantization=0.0),
+                      engine="discrete", metric="stiffness", robust="worst",
+                      constraints=Constraints(passive=passive))
+    res = stiffest_wall(walls, wide_bounds(walls))
+    return (float(res.x[0]), float(res.x[1])) if res.success else (0.0, None)

@@ -43,6 +43,7 @@ from .optimizer import run
 from .problem import Problem
 from .pso import MPSO
 from .result import OptimizeResult
+from .stiffest import stiffest_wall
 from .zn import ziegler_nichols
 
 __all__ = ["METHODS", "VARIANTS", "SEEDED", "Status", "make_problem", "run_method"]
@@ -120,6 +121,9 @@ def _scalar(problem: Problem, evaluator):
     o = problem.objective
     big = _INFEASIBLE * no_wall_score(o.params, o.metric, o.duration)
 
+    if o.metric == "stiffness":
+        big = _INFEASIBLE / problem.encoding.k_floor
+
     def fn(genes):
         f, v = problem.evaluate(genes, evaluator=evaluator)
         return np.where(v == 0, f, big * (1.0 + v))
@@ -137,6 +141,8 @@ def _global(objective, bounds, *, evaluator, report):
     """The certified search (with the pole-cancelling designs as candidates), on the exact
     engine when tuning on MuJoCo (which it matches to 1e-10), then a Nelder-Mead on the tuning
     engine itself from the answer, which the reported score comes from."""
+    if objective.metric == "stiffness":
+        return stiffest_wall(objective, bounds, evaluator=evaluator)
     search_engine = "discrete" if objective.engine == "mujoco" else objective.engine
     search = replace(objective, engine=search_engine,
                      engine_options={} if search_engine != objective.engine

@@ -11,6 +11,8 @@ import io
 import sys
 import time
 
+import numpy as np
+
 from hapticsim.io import prepare_output, write_atomic
 from hapticsim.params import ParameterError
 from hapticsim.tuning.evaluators import make_evaluator
@@ -32,6 +34,12 @@ def add_arguments(p):
     p.add_argument("--population", type=int, default=20, help="m-PSO swarm (%(default)s)")
     p.add_argument("--iterations", type=int, default=20, help="m-PSO iterations (%(default)s)")
     p.add_argument("--robust", action="store_true", help="also tune for the worst Delta")
+    p.add_argument("--passive", action="store_true",
+                   help="also the stiffest wall that is passive for every Delta (exact test "
+                        "with delay)")
+    p.add_argument("--zwidth-png", default="out/sweep/zwidth.png",
+                   help="plot of the stiffest wall stable for every Delta against td, one "
+                        "curve per T (%(default)s)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=1,
                    help="local processes: this one and N - 1 workers")
@@ -69,6 +77,44 @@ def _plot(rows) -> bytes:
     return figure_png(fig)
 
 
+def _zwidth_grid(rows, key):
+    periods = sorted({r["period"] for r in rows})
+    delays = sorted({r["delay"] for r in rows})
+    k = np.full((len(periods), len(delays)), np.nan)
+    for r in rows:
+        if r[key] is not None:
+            k[periods.index(r["period"]), delays.index(r["delay"])] = r[key]
+    return periods, delays, k
+
+
+def zwidth_table(rows, passive: bool) -> str:
+    """The stiffest wall stable for every Delta (and passive, with ``passive``) as a T x td
+    table, N/m."""
+    out = []
+    keys = [("robust_max_stiffness", "stable for every Delta in [-1, 1]")]
+    if passive:
+        keys.append(("passive_max_stiffness", "stable and passive for every Delta in [-1, 1]"))
+    for key, what in keys:
+        periods, delays, k = _zwidth_grid(rows, key)
+        out.append(f"stiffest wall {what}, N/m (rows T, columns td):")
+        out.append(f"{'T ms':>8}" + "".join(f"{'td ' + format(d * 1e3, 'g') + ' ms':>13}"
+                                            for d in delays))
+        for i, T in enumerate(periods):
+            out.append(f"{T * 1e3:>8g}" + "".join(f"{v:>13.5g}" for v in k[i]))
+    return "\n".join(out)
+
+
+def _zwidth_plot(rows, passive: bool) -> bytes:
+    from hapticsim.plotting import plot_zwidth
+
+    periods, delays, k = _zwidth_grid(rows, "robust_max_stiffness")
+    curves = {"stable for every Delta": k}
+    if passive:
+        curves["passive for every Delta"] = _zwidth_grid(rows, "passive_max_stiffness")[2]
+    return plot_zwidth(periods, delays, curves,
+                       title="Z-width: the stiffest wall against loop rate and delay")
+
+
 def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
     base = _cli.params_from_args(args)
@@ -76,7 +122,8 @@ def run(args) -> int:
         raise ParameterError("--population must be >= 2 and --iterations >= 1")
     grid = cells(base, args.delays, args.periods, args.deltas)
     outputs = {"csv": prepare_output(args.csv, what="--csv"),
-               "png": prepare_output(args.png, what="--png")}
+               "png": prepare_output(args.png, what="--png"),
+               "zwidth": prepare_output(args.zwidth_png, what="--zwidth-png")}
     rows = []
     evaluator = make_evaluator(workers=args.workers, scheduler=args.scheduler,
                                dask_local=args.dask_local)
@@ -85,7 +132,8 @@ def run(args) -> int:
         for i, cell in enumerate(grid):
             rows.append(sweep_cell(cell, engine=args.engine, population=args.population,
                                    iterations=args.iterations, robust=args.robust,
-                                   seed=args.seed, evaluator=evaluator))
+                                   seed=args.seed, evaluator=evaluator,
+                                   passive=args.passive))
             r = rows[-1]
             if not args.quiet:
                 print(f"{_bar(i + 1, len(grid))} {time.monotonic() - t0:6.1f} s  td = "
@@ -106,6 +154,7 @@ def run(args) -> int:
     write_atomic(outputs["csv"], buf.getvalue())
     if rows:
         write_atomic(outputs["png"], _plot(rows))
+        write_atomic(outputs["zwidth"], _zwidth_plot(rows, args.passive))
     print(f"{'td s':>7} {'T s':>7} {'Delta':>6} {'k_max N/m':>10} {'c at max':>9} "
           f"{'eq.5 k':>9} {'ITAE k':>9} {'ITAE c':>8} {'stable':>7}")
     for r in rows:
@@ -113,7 +162,8 @@ def run(args) -> int:
               f"{r['max_stable_stiffness']:>10.4g} {r['damping_at_max']:>9.4g} "
               f"{r['condition5_stiffness']:>9.4g} {r['itae_stiffness']:>9.4g} "
               f"{r['itae_damping']:>8.4g} {str(r['itae_stable']):>7}")
-    print(f"wrote {outputs['csv']} and {outputs['png']}")
+    print(zwidth_table(rows, args.passive))
+    print(f"wrote {outputs['csv']}, {outputs['png']} and {outputs['zwidth']}")
     return 130 if len(rows) < len(grid) else 0
 
 

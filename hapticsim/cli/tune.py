@@ -19,15 +19,17 @@ from pathlib import Path
 from hapticsim import ENGINES
 from hapticsim.extras import require
 from hapticsim.io import prepare_output, write_atomic, write_json
-from hapticsim.metrics import METRIC_NAMES
 from hapticsim.paper import DEFAULT_ITERATIONS, TABLE4
 from hapticsim.params import ParameterError
 from hapticsim.tuning import checkpoint as checkpoints
 from hapticsim.tuning.bounds import named_bounds
 from hapticsim.tuning.evaluators import make_evaluator
-from hapticsim.tuning.objective import ROBUST_MODES, Objective
+from hapticsim.tuning.constraints import Constraints
+from hapticsim.tuning.objective import OBJECTIVES, ROBUST_MODES, Objective
 from hapticsim.tuning.result import as_bounds
-from hapticsim.tuning.study import BOX_NAMES, DEFAULT_METHODS, METHODS, VARIANTS, run_study
+from hapticsim.tuning.pareto import pareto_front
+from hapticsim.tuning.study import (BOX_NAMES, DEFAULT_METHODS, METHODS, STIFFEST, VARIANTS,
+                                   run_study)
 
 from . import _common as _cli
 
@@ -53,8 +55,28 @@ def add_arguments(p):
                    help="GA, m-PSO, DE and CMA-ES as the project runs them (log genes, start "
                         "inside the stable set, feasibility first) or as the paper prints them "
                         "(linear genes, uniform start, additive penalty) (%(default)s)")
-    p.add_argument("--objective", choices=METRIC_NAMES, default="itae",
-                   help="metric to minimise (%(default)s)")
+    p.add_argument("--objective", choices=OBJECTIVES, default="itae",
+                   help="metric of the force error to minimise, or stiffness: the stiffest "
+                        "feasible wall (%(default)s)")
+    g = p.add_argument_group("constraints (any objective, every method: feasibility first)")
+    g.add_argument("--min-stiffness", type=float, metavar="K",
+                   help="k >= K, N/m (a bound of the box)")
+    g.add_argument("--max-penetration", type=float, metavar="X",
+                   help="steady penetration F_h / k <= X, m (the same as --min-stiffness F_h/X)")
+    g.add_argument("--max-overshoot", type=float, metavar="P",
+                   help="peak overshoot of the force <= P, percent")
+    g.add_argument("--max-settling", type=float, metavar="S",
+                   help="2%% settling time of the force <= S, s")
+    g.add_argument("--passive", action="store_true",
+                   help="the wall passes the exact passivity test with delay (Colgate-Schenkel; "
+                        "for every Delta in [-1, 1] when robust)")
+    g.add_argument("--max-spectral-radius", type=float, metavar="R",
+                   help="every closed-loop root inside radius R < 1 (a stability margin)")
+    p.add_argument("--pareto", action="store_true",
+                   help="also the front of stiffness against the objective (an epsilon-"
+                        "constraint sweep of the global method): pareto.csv, pareto.png")
+    p.add_argument("--pareto-points", type=int, default=16, metavar="N",
+                   help="stiffness floors of the --pareto sweep (%(default)s)")
     p.add_argument("--seed", type=int, default=0, help="random seed (%(default)s)")
     p.add_argument("--population", type=int, default=TABLE4["population"],
                    help="population of every method (%(default)s, Table 4)")
@@ -124,8 +146,10 @@ def _gap(r):
 
 def table(study) -> str:
     others = [e for e in ENGINES if e != study.objective.engine]
-    name = study.objective.metric.upper()
-    head = (f"{'method':<11}{'k N/m':>10}{'c Ns/m':>9}{'K':>8}{'B':>9}{'t_s s':>8}{'M_p %':>10}"
+    name = ("1/k m/N" if study.objective.metric == "stiffness"
+            else study.objective.metric.upper())
+    head = (f"{'method':<11}{'k N/m':>10}{'c Ns/m':>9}{'K':>8}{'B':>9}{'F_h/k m':>9}"
+            f"{'t_s s':>8}{'M_p %':>10}"
             f"{name:>11}{'gap':>11}{'exact':>7}{'(5)':>6}{'(6)':>6}{'pass.':>6}{'allD':>6}"
             + "".join(f"{'ITAE ' + e:>14}" for e in others) + "  verdict")
     lines = [head, "-" * len(head)]
@@ -134,10 +158,12 @@ def table(study) -> str:
         m, s = r.metrics, r.stability
         lines.append(
             f"{r.method:<11}{r.stiffness:>10.5g}{r.damping:>9.4g}{r.damping:>8.4g}"
-            f"{r.stiffness:>9.5g}{_fmt(m['settling_time']):>8}{m['overshoot']:>10.4g}"
+            f"{r.stiffness:>9.5g}{r.penetration:>9.3g}{_fmt(m['settling_time']):>8}"
+            f"{m['overshoot']:>10.4g}"
             f"{r.objective:>11.4g}{_gap(r):>11}{yn[s['exact_stable']]:>7}{yn[s['condition5']]:>6}"
             f"{yn[s['condition6']]:>6}{yn[s['passive']]:>6}{yn[r.stable_all_delta]:>6}"
-            + "".join(f"{r.cross_check[e]:>14.4g}" for e in others) + f"  {r.verdict}")
+            + "".join(f"{r.cross_check[e]:>14.4g}" for e in others) + f"  {r.verdict}"
+            + (f"; breaks {', '.join(r.violated)}" if r.violated else ""))
     return "\n".join(lines)
 
 
@@ -194,6 +220,26 @@ _FREE_ON_RESUME = ("workers", "scheduler", "dask_local", "quiet", "resume",
                    "kill_after_iteration")
 
 
+def constraints_from_args(args, params) -> Constraints:
+    """The constraints the flags ask for (the stiffness floor the larger of --min-stiffness and
+    F_h / --max-penetration)."""
+    kw = dict(min_stiffness=0.0 if args.min_stiffness is None else args.min_stiffness,
+              max_overshoot=args.max_overshoot, max_settling=args.max_settling,
+              passive=args.passive, max_spectral_radius=args.max_spectral_radius)
+    names = {"min_stiffness": "--min-stiffness", "max_overshoot": "--max-overshoot",
+             "max_settling": "--max-settling", "max_spectral_radius": "--max-spectral-radius",
+             "max_penetration": "--max-penetration"}
+    try:
+        if args.max_penetration is not None:
+            return Constraints.from_penetration(args.max_penetration, params.force, **kw)
+        return Constraints(**kw)
+    except ParameterError as exc:
+        msg = str(exc)
+        for key, flag in names.items():
+            msg = msg.replace(key, flag)
+        raise ParameterError(msg) from None
+
+
 def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
     resume_state = None
@@ -206,8 +252,14 @@ def run(args) -> int:
     methods = list(METHODS) if "all" in methods else list(dict.fromkeys(methods))
     if "cmaes" in methods:
         require("cma", "cmaes", "CMA-ES")         # before any work is done or written
+    if args.pareto and args.objective == "stiffness":
+        raise ParameterError("--pareto needs a transparency metric as --objective (the front "
+                             "is stiffness against it), not stiffness")
+    if args.pareto_points < 2:
+        raise ParameterError(f"--pareto-points must be >= 2, got {args.pareto_points}")
     objective = Objective(params, engine=args.engine, metric=args.objective,
-                          duration=args.duration, robust=args.robust)
+                          duration=args.duration, robust=args.robust,
+                          constraints=constraints_from_args(args, params))
     flags = ("--stiffness-bounds", "--damping-bounds")
     given = [args.stiffness_bounds, args.damping_bounds]
     for pair, flag in zip(given, flags):
@@ -227,7 +279,8 @@ def run(args) -> int:
             raise ParameterError(f"{name} must be >= {2 if name == '--population' else 1}, "
                                  f"got {value}")
     out = Path(args.out)
-    for name in ("results.json", "history.csv", "responses.png", "convergence.png", "bars.png"):
+    for name in ("results.json", "history.csv", "responses.png", "convergence.png", "bars.png",
+                 "pareto.csv", "pareto.png"):
         prepare_output(out / name, what="--out")
     iterations = ({"mpso": args.iterations, "ga": args.iterations} if args.iterations else None)
     totals = {m: args.iterations or n for m, n in DEFAULT_ITERATIONS.items()}
@@ -250,21 +303,40 @@ def run(args) -> int:
                           iterations=iterations, budget=args.budget,
                           evaluator=evaluator, progress=Progress(args.quiet, totals),
                           checkpoint=checkpoint, resume=resume_state)
+        front = None
+        if args.pareto and not study.interrupted and study.stable_region_found:
+            front = pareto_front(objective, as_bounds([list(x) for x in study.bounds]),
+                                 points=args.pareto_points, evaluator=evaluator,
+                                 progress=None if args.quiet else _pareto_progress)
     finally:
         evaluator.close()
 
     print(f"scenario: m = {params.mass} kg, b = {params.device_damping} N s/m, T = "
           f"{params.period} s, td = {params.delay} s, Delta = {params.uncertainty}; engine "
           f"{args.engine}, objective {args.objective}, robust {args.robust}, seed {args.seed}")
-    print(f"bounds: k in [{bounds.lower[0]:.6g}, {bounds.upper[0]:.6g}] N/m, c in "
-          f"[{bounds.lower[1]:.6g}, {bounds.upper[1]:.6g}] N s/m ({args.bounds}"
-          f"{', overridden' if args.stiffness_bounds or args.damping_bounds else ''}); "
-          f"variant {args.variant}")
+    print(f"bounds: k in [{study.bounds[0][0]:.6g}, {study.bounds[0][1]:.6g}] N/m, c in "
+          f"[{study.bounds[1][0]:.6g}, {study.bounds[1][1]:.6g}] N s/m ({args.bounds}"
+          f"{', overridden' if args.stiffness_bounds or args.damping_bounds else ''}"
+          f"{', stiffness floor' if objective.constraints.min_stiffness else ''}); "
+          f"variant {args.variant}"
+          + (f"; constraints: {objective.constraints.describe()}"
+             if objective.constraints.active else ""))
     print(table(study))
-    print("K and B are the paper's names (K = c, B = k); gap: objective against the global row; "
-          "exact: root test of the sampled loop; allD: stable for every Delta in [-1, 1]")
+    print("K and B are the paper's names (K = c, B = k); F_h/k: steady penetration; gap: "
+          "objective against the global row; exact: root test of the sampled loop; pass.: exact "
+          "passivity test with delay; allD: stable for every Delta in [-1, 1]; stiffest: the "
+          "stiffest wall stable for every Delta")
+    if not any(r.method == STIFFEST for r in study.rows) and not study.interrupted \
+            and not (args.objective == "stiffness" and args.robust == "worst"):
+        print(f"{STIFFEST}: no wall stable for every Delta in [-1, 1] meets the constraints")
+    if front is not None:
+        print(pareto_table(front))
     write_outputs(out, study, params, args)
-    print(f"wrote {out}/results.json, history.csv, responses.png, convergence.png, bars.png")
+    wrote = "results.json, history.csv, responses.png, convergence.png, bars.png"
+    if front is not None:
+        write_pareto(out, front, study)
+        wrote += ", pareto.csv, pareto.png"
+    print(f"wrote {out}/{wrote}")
     if study.interrupted:
         print(f"interrupted: the results above are what was done; continue with "
               f"--resume {out}", file=sys.stderr)
@@ -272,6 +344,42 @@ def run(args) -> int:
     checkpoints.remove(out)
     print(study.verdict())
     return 0 if study.recommended is not None else EXIT_NO_STABLE_PAIR
+
+
+def _pareto_progress(i, n, k, metric):
+    print(f"[pareto] point {i}/{n}  k = {k:.5g} N/m  objective {metric:.6g}", file=sys.stderr,
+          flush=True)
+
+
+def pareto_table(front) -> str:
+    """The front as printed lines."""
+    name = front.metric_name.upper()
+    lines = [f"Pareto front (stiffness against {name}, exactly stable, non-dominated; "
+             f"{front.dropped} dominated sweep points dropped):",
+             f"{'k N/m':>10}{'c Ns/m':>10}{name:>12}{'rho':>10}{'passive':>9}"]
+    for k, c, m, r, p in zip(front.stiffness, front.damping, front.metric,
+                             front.spectral_radius, front.passive):
+        lines.append(f"{k:>10.5g}{c:>10.4g}{m:>12.5g}{r:>10.6f}{'yes' if p else 'no':>9}")
+    return "\n".join(lines)
+
+
+def write_pareto(out: Path, front, study) -> None:
+    """pareto.csv and pareto.png (the Table 5 pairs, the objective's optimum and the stiffest
+    wall marked)."""
+    from hapticsim.plotting import plot_pareto
+
+    write_atomic(out / "pareto.csv", front.csv())
+    marks = {}
+    for r in study.rows:
+        if r.method == "global" or r.method.startswith("paper-"):
+            label = ("optimum of " + front.metric_name.upper() if r.method == "global"
+                     else f"Table 5 {r.method[6:]}")
+            marks[label] = (r.stiffness, r.objective, r.feasible)
+    marks["stiffest stable wall"] = (float(front.stiffness[-1]), float(front.metric[-1]), True)
+    o = study.objective
+    write_atomic(out / "pareto.png", plot_pareto(
+        front, marks=marks, title=f"{o.engine}, robust {o.robust}: T = {o.params.period} s, "
+                                  f"td = {o.params.delay} s, Delta = {o.params.uncertainty}"))
 
 
 main = _cli.standalone(__name__, prog="tune.py")

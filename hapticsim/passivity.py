@@ -1,0 +1,167 @@
+"""Passivity of the sampled, delayed virtual wall: the Colgate-Schenkel test, evaluated exactly.
+
+Colgate and Schenkel ("Passivity of a class of sampled-data systems: application to haptic
+interfaces", J. Robotic Systems 14(1), 1997) show that a device of physical damping b, coupled
+through a zero-order hold of period T to a discrete virtual environment H(z) acting on the
+sampled position, is passive if and only if
+
+    b > (T / 2) max over 0 <= w <= pi/T of  Re{(1 - e^{-jwT}) H(e^{jwT})} / (1 - cos wT).
+
+Here the wall is the loop's coupling with the delay of d = td / T samples (docs/loop.md),
+H(z) = z^{-d} (k + c (1 - z^{-1}) / T). With theta = wT, 1 - e^{-j theta} =
+2 j sin(theta/2) e^{-j theta/2} and 1 - cos theta = 2 sin^2(theta/2), the quotient is
+
+    f(theta) = k D_d(theta) - (2 c / T) cos((d + 1) theta),
+    D_d(theta) = sin((d + 1/2) theta) / sin(theta / 2) = 1 + 2 sum_{n=1..d} cos(n theta),
+
+a trigonometric polynomial of degree d + 1 (D_d is the Dirichlet kernel, D_d(0) = 2d + 1). The
+device damping the wall needs is b_req = (T/2) max f: with d = 0, f = k - (2c/T) cos theta and
+b_req = kT/2 + |c|, the form usually quoted. The maximum is found exactly: f on a grid of
+:data:`POINTS_PER_DEGREE` points per unit of degree (so each lobe of f holds many points), then a
+golden-section search inside the brackets of the best few grid maxima, to round-off.
+
+f is linear in (k, c), so b_req is convex in k at fixed c and b_req(0, c) = |c|: the passive
+stiffnesses at fixed c form an interval [0, k_p(c)), empty once |c| >= b; k_p is found by
+bisection (:func:`passive_stiffness_limit`).
+
+The test is for a coupling on the sampled position (the backward-difference velocity); with the
+ideal measured velocity (``velocity="true"``) the wall is not an operator on the samples, and
+:func:`required_damping` is NaN (not applicable), so :func:`passive` is False.
+
+Passivity asks nothing of the mass, so for the uncertain device (b_D = b (1 + Omega Delta)) the
+wall is passive for every Delta in [-1, 1] when it is for the smallest damping,
+b (1 - Omega) (:func:`worst_case_damping`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .params import ParameterError, Params
+
+__all__ = ["colgate_quotient", "required_damping", "passive", "passive_stiffness_limit",
+           "worst_case_damping", "POINTS_PER_DEGREE"]
+
+#: Grid points per unit of f's degree over [0, pi] before the golden-section refinement.
+POINTS_PER_DEGREE = 32
+#: Grid maxima refined (the global maximum is among them).
+_REFINED = 3
+_GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
+
+
+def _gains(stiffness, damping):
+    k, c = np.broadcast_arrays(np.asarray(stiffness, float), np.asarray(damping, float))
+    if not (np.all(np.isfinite(k)) and np.all(np.isfinite(c))):
+        raise ParameterError("stiffness and damping must be finite")
+    return k, c
+
+
+def _kernel(theta: np.ndarray, d: int) -> np.ndarray:
+    """Dirichlet kernel D_d(theta) = 1 + 2 sum_{n<=d} cos(n theta)."""
+    s = np.sin(theta / 2.0)
+    small = np.abs(s) < 1e-6
+    safe = np.where(small, 1.0, s)
+    # Near theta = 0 (and 2 pi) the series, exact, replaces the 0/0 quotient.
+    series = 1.0 + 2.0 * sum(np.cos(n * theta) for n in range(1, d + 1)) if small.any() else 0.0
+    return np.where(small, series, np.sin((d + 0.5) * theta) / safe)
+
+
+def _quotient(theta, k, c, d: int, T: float):
+    return k * _kernel(theta, d) - (2.0 * c / T) * np.cos((d + 1) * theta)
+
+
+def colgate_quotient(params: Params, stiffness, damping, theta) -> np.ndarray:
+    """Re{(1 - e^{-j theta}) H(e^{j theta})} / (1 - cos theta) from the complex formula itself.
+
+    The reference the closed form is tested against; ``theta`` = wT in (0, pi] broadcasts
+    against the gains. 1 - e^{-j theta} is formed as -expm1(-j theta) and 1 - cos theta as
+    2 sin^2(theta / 2), which keep their digits near theta = 0.
+    """
+    k, c = _gains(stiffness, damping)
+    theta = np.asarray(theta, dtype=float)
+    T, d = params.period, params.delay_samples
+    back = -np.expm1(-1j * theta)                           # 1 - z^-1 on the unit circle
+    h = np.exp(-1j * d * theta) * (k + c * back / T)
+    return np.real(back * h) / (2.0 * np.sin(theta / 2.0) ** 2)
+
+
+def required_damping(params: Params, stiffness, damping) -> np.ndarray:
+    """The device damping the wall needs to be passive, (T/2) max f, N s/m (gains' shape).
+
+    NaN with the ideal measured velocity (the test does not apply).
+    """
+    k, c = _gains(stiffness, damping)
+    if params.velocity == "true":
+        return np.full(k.shape, np.nan)
+    d, T = params.delay_samples, params.period
+    n = POINTS_PER_DEGREE * (d + 1) + 1
+    theta = np.linspace(0.0, np.pi, n)
+    kk, cc = k[..., None], c[..., None]
+    # f = k A(theta) + c B(theta): the grid is an outer product.
+    f = kk * _kernel(theta, d) + cc * (-(2.0 / T) * np.cos((d + 1) * theta))   # (..., n)
+    # The best few local maxima of the grid (the ends count), each refined in its bracket.
+    pad = np.concatenate([f[..., :1] - 1.0, f, f[..., -1:] - 1.0], axis=-1)
+    peak = (pad[..., 1:-1] >= pad[..., :-2]) & (pad[..., 1:-1] >= pad[..., 2:])
+    ranked = np.argpartition(np.where(peak, -f, np.inf), _REFINED - 1,
+                             axis=-1)[..., :_REFINED]
+    h = theta[1] - theta[0]
+    lo = np.clip(theta[ranked] - h, 0.0, np.pi)
+    hi = np.clip(theta[ranked] + h, 0.0, np.pi)
+    best = np.take_along_axis(f, ranked, axis=-1)
+    a, b = lo, hi
+    x1, x2 = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
+    f1, f2 = _quotient(x1, kk, cc, d, T), _quotient(x2, kk, cc, d, T)
+    # f is even about 0 and pi and smooth, so at a maximum, ends included, its value errs by
+    # the square of the distance: 30 steps (a bracket of 5e-7 grid steps) leave ~1e-13.
+    for _ in range(30):
+        left = f1 > f2
+        a, b = np.where(left, a, x1), np.where(left, x2, b)
+        x1n, x2n = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
+        # One new point per step: the survivor is reused.
+        new = _quotient(np.where(left, x1n, x2n), kk, cc, d, T)
+        f1, f2 = np.where(left, new, f2), np.where(left, f1, new)
+        x1, x2 = np.where(left, x1n, x2), np.where(left, x1, x2n)
+    top = np.maximum(best, np.maximum(f1, f2)).max(axis=-1)
+    return 0.5 * T * top
+
+
+def worst_case_damping(params: Params) -> float:
+    """The smallest device damping over Delta in [-1, 1], b (1 - |Omega|), N s/m."""
+    return params.device_damping * (1.0 - abs(params.omega))
+
+
+def passive(params: Params, stiffness, damping, *, robust: bool = False) -> np.ndarray:
+    """True where the wall is passive: b_D > :func:`required_damping`.
+
+    Parameters
+    ----------
+    robust : bool
+        Passive for every Delta in [-1, 1] (the smallest damping, :func:`worst_case_damping`)
+        instead of at the scenario's Delta.
+    """
+    b = worst_case_damping(params) if robust else params.effective_damping
+    with np.errstate(invalid="ignore"):
+        return b > required_damping(params, stiffness, damping)
+
+
+def passive_stiffness_limit(params: Params, damping, *, robust: bool = False,
+                            rtol: float = 1e-10) -> np.ndarray:
+    """The largest passive stiffness k_p(c) at each damping c, N/m: the wall is passive for
+    0 <= k < k_p(c). NaN where no k >= 0 is (|c| >= b, or the test does not apply).
+
+    Bisection on the exact test: the passive set at fixed c is an interval from 0 (the module
+    docstring), and at theta = 0 the test asks k (2d + 1) < 2 (b + c) / T, which brackets it.
+    """
+    c = np.asarray(damping, dtype=float)
+    b = worst_case_damping(params) if robust else params.effective_damping
+    T, d = params.period, params.delay_samples
+    if params.velocity == "true":
+        return np.full(c.shape, np.nan)
+    lo = np.zeros(c.shape)
+    hi = np.maximum(2.0 * (b + np.abs(c)) / (T * (2 * d + 1)), 0.0) * (1 + 1e-9) + 1e-300
+    some = b > np.abs(c)
+    while np.any(some & (hi - lo > rtol * hi)):
+        mid = 0.5 * (lo + hi)
+        ok = b > required_damping(params, mid, c)
+        lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+    return np.where(some, lo, np.nan)

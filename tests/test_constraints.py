@@ -1,0 +1,117 @@
+"""Constrained tuning: every method against a brute-force constrained grid, the constraints'
+arithmetic, and the command line's constraint flags."""
+
+import json
+
+import numpy as np
+import pytest
+
+from hapticsim import Params
+from hapticsim.params import ParameterError
+from hapticsim.tuning.bounds import wide_bounds
+from hapticsim.tuning.constraints import Constraints
+from hapticsim.tuning.objective import Objective
+from hapticsim.tuning.problem import feasible
+from hapticsim.tuning.study import run_study
+
+CASE2 = Params()
+
+
+def _brute_constrained(o, box, n=160):
+    """The best objective of a grid over the box (log in k and c) among pairs that meet every
+    constraint, from the objective's own rollouts: (value, k, c)."""
+    k = np.geomspace(max(box.lower[0], 1e-3), box.upper[0], n)
+    c = np.geomspace(1e-3 * box.upper[1], box.upper[1], n)
+    K, C = np.meshgrid(k, c)
+    g = np.column_stack([K.ravel(), C.ravel()])
+    ok = feasible(o, g)
+    r = o.evaluate(g[ok])
+    good = o.constraints.response_violation(r[:, 1], r[:, 2]) == 0
+    i = np.argmin(np.where(good, r[:, 0], np.inf))
+    return r[i, 0], g[ok][i]
+
+
+@pytest.mark.parametrize("cons", [
+    Constraints(min_stiffness=10.0),
+    pytest.param(Constraints(max_overshoot=20.0), marks=pytest.mark.slow),
+    Constraints(min_stiffness=5.0, max_settling=0.15),
+    Constraints(max_spectral_radius=0.99),
+], ids=["min-k", "overshoot", "min-k+settling", "margin"])
+def test_constrained_optimum_against_a_brute_force_grid(cons):
+    o = Objective(CASE2, engine="discrete", constraints=cons)
+    study = run_study(o, ["ga", "mpso"], seed=0, baselines=False, walls=False)
+    box = wide_bounds(o)
+    if cons.min_stiffness:
+        box = type(box)(lower=np.array([cons.min_stiffness, 0.0]), upper=box.upper)
+    brute, at = _brute_constrained(o, box)
+    for row in study.rows:
+        assert row.feasible, row.method
+        assert not row.violated
+        # Every method meets the constraints and is no worse than the grid's best by more
+        # than 2 %; the grid holds nothing better than the global optimum (it is coarser).
+        assert row.objective <= brute * 1.02, row.method
+    ref = study.reference
+    assert ref.objective <= brute * (1 + 1e-6)
+    if cons.min_stiffness:
+        assert ref.stiffness >= cons.min_stiffness
+    if cons.max_overshoot is not None:
+        assert ref.metrics["overshoot"] <= cons.max_overshoot + 1e-9
+
+
+def test_the_floor_is_the_penetration():
+    c = Constraints.from_penetration(0.25, 5.0)
+    assert c.min_stiffness == pytest.approx(20.0)
+    assert Constraints.from_penetration(0.25, 5.0, min_stiffness=30.0).min_stiffness == 30.0
+
+
+@pytest.mark.parametrize("kw, word", [
+    ({"min_stiffness": -1.0}, "min_stiffness"), ({"max_overshoot": float("nan")}, "max_overshoot"),
+    ({"max_settling": 0.0}, "max_settling"), ({"max_spectral_radius": 1.5}, "max_spectral_radius"),
+])
+def test_bad_constraints_name_the_rule(kw, word):
+    with pytest.raises(ParameterError, match=word):
+        Constraints(**kw)
+
+
+def test_violations_grade_the_distance():
+    c = Constraints(min_stiffness=10.0, max_overshoot=20.0, max_settling=0.1)
+    g = c.gain_violation(CASE2, [[5.0, 0.5], [12.0, 0.5]], robust=False)
+    np.testing.assert_allclose(g, [0.5, 0.0])
+    np.testing.assert_allclose(c.response_violation([30.0, 10.0], [0.05, np.inf]), [0.5, 1e6])
+
+
+@pytest.mark.parametrize("flags, rule", [
+    (["--max-penetration", "0"], "--max-penetration"),
+    (["--min-stiffness", "-3"], "--min-stiffness"),
+    (["--max-spectral-radius", "2"], "--max-spectral-radius"),
+    (["--max-overshoot", "nan"], "--max-overshoot"),
+])
+def test_bad_constraint_flags_are_one_line(run_cli, tmp_path, flags, rule):
+    rc, out, err = run_cli("tune.py", "--engine", "discrete", "--quiet", "--out", "o", *flags)
+    assert rc == 2 and rule in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o" / "results.json").exists()
+
+
+def test_a_floor_above_the_box_is_no_feasible_pair(run_cli, tmp_path):
+    rc, out, err = run_cli("tune.py", "--engine", "discrete", "--quiet", "--out", "o",
+                           "--method", "mpso", "--min-stiffness", "500")
+    assert rc == 3
+    assert out.strip().splitlines()[-1].startswith("no feasible pair found: the stiffness floor")
+    doc = json.loads((tmp_path / "o" / "results.json").read_text())
+    assert doc["recommended"] is None
+
+
+def test_constrained_run_on_the_command_line(run_cli, tmp_path):
+    rc, out, err = run_cli("tune.py", "--engine", "discrete", "--quiet", "--out", "o",
+                           "--method", "mpso", "--max-penetration", "0.5",
+                           "--max-overshoot", "30", "--iterations", "10")
+    assert rc == 0
+    doc = json.loads((tmp_path / "o" / "results.json").read_text())
+    rec = doc["recommended"]
+    assert rec["stiffness"] >= 10.0 - 1e-9 and rec["metrics"]["overshoot"] <= 30 + 1e-9
+    assert rec["penetration"] <= 0.5 + 1e-12
+    zn = next(m for m in doc["methods"] if m["method"] == "zn") if any(
+        m["method"] == "zn" for m in doc["methods"]) else None
+    assert zn is None or zn["feasible"] == (not zn["violated"] and zn["verdict"] == "stable")
+    assert "meets k >= 10 N/m, M_p <= 30%" in out.strip().splitlines()[-1]

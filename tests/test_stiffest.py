@@ -1,0 +1,120 @@
+"""The stiffest feasible wall against the stability map and independent brute-force scans, with
+margins, passivity and robustness, and every method on the stiffness objective."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from hapticsim import Params
+from hapticsim.passivity import passive
+from hapticsim.stability import spectral_radius, stable_over_uncertainty
+from hapticsim.stability_map import trace_boundary
+from hapticsim.tuning.bounds import wide_bounds
+from hapticsim.tuning.constraints import Constraints
+from hapticsim.tuning.objective import Objective
+from hapticsim.tuning.stiffest import stiffest_wall
+from hapticsim.tuning.tuner import run_method
+
+SCENARIOS = {
+    "case2": Params(),
+    "case1": Params(delay=0.0, uncertainty=0.0),
+    "td1": Params(delay=0.001, uncertainty=0.0),
+    "heavy": Params(mass=0.05, device_damping=0.1, period=0.0005, delay=0.002,
+                    uncertainty=-0.5),
+}
+
+
+def _objective(p, **kw):
+    return Objective(p, engine="discrete", metric="stiffness", **kw)
+
+
+def _brute(p, box, ok, n=400, c_top=None):
+    """The largest k of an n x n grid (geometric in k, linear in c up to ``c_top``) where
+    ``ok``."""
+    k = np.geomspace(1e-4 * box.upper[0], box.upper[0], n)
+    c = np.linspace(box.lower[1], box.upper[1] if c_top is None else c_top, n)
+    K, C = np.meshgrid(k, c)
+    good = ok(K, C)
+    return K[good].max()
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_agrees_with_the_stability_map(name):
+    p = SCENARIOS[name]
+    o = _objective(p)
+    res = stiffest_wall(o, wide_bounds(o))
+    tb = trace_boundary(p, rtol=1e-7)
+    assert res.x[0] == pytest.approx(tb.max_stable_stiffness, rel=1e-5)
+    assert spectral_radius(p, *res.x) < 1
+
+
+@pytest.mark.parametrize("name, extra", [
+    ("td1", "margin"),
+    *(pytest.param(n, e, marks=pytest.mark.slow) for n, e in [("td1", "passive"),
+        ("td1", "robust"), ("case2", "margin"), ("case2", "robust"), ("case2", "passive"), ("heavy", "robust"), ("heavy", "margin"),
+        ("heavy", "passive")]),
+])
+def test_against_brute_force(name, extra):
+    p = SCENARIOS[name]
+    if extra == "robust":
+        o = _objective(p, robust="worst")
+
+        def ok(K, C):
+            return stable_over_uncertainty(p, K, C, np.linspace(-1, 1, 41))
+    elif extra == "margin":
+        o = _objective(p, constraints=Constraints(max_spectral_radius=0.99))
+
+        def ok(K, C):
+            return spectral_radius(p, K, C) < 0.99
+    else:
+        o = _objective(p, constraints=Constraints(passive=True))
+
+        def ok(K, C):
+            return (spectral_radius(p, K, C) < 1) & passive(p, K, C)
+    box = wide_bounds(o)
+    res = stiffest_wall(o, box)
+    # A passive wall has |c| < b: the grid covers that.
+    brute = _brute(p, box, ok, c_top=p.effective_damping if extra == "passive" else None)
+    # Nothing on the grid is stiffer, and the answer is no further below the grid's best than
+    # one grid step in k (1.9 %).
+    assert res.x[0] >= brute * (1 - 1e-9)
+    assert res.x[0] <= brute * (1 + 0.02)
+    assert ok(np.array([res.x[0]]), np.array([res.x[1]]))[0]
+    if extra == "robust":       # dense check by eigenvalues at 801 Delta values
+        assert all(spectral_radius(p.with_(uncertainty=d), *res.x) < 1
+                   for d in np.linspace(-1, 1, 801))
+
+
+def test_margin_agrees_with_the_map_at_that_radius():
+    p = SCENARIOS["case2"]
+    o = _objective(p, constraints=Constraints(max_spectral_radius=0.995))
+    res = stiffest_wall(o, wide_bounds(o))
+    tb = trace_boundary(p, rtol=1e-7, radius=0.995)
+    assert res.x[0] == pytest.approx(tb.max_stable_stiffness, rel=1e-5)
+    assert spectral_radius(p, *res.x) < 0.995
+
+
+@pytest.mark.parametrize("method", ["ga", "mpso", "de", "cmaes"])
+@pytest.mark.parametrize("robust", ["none", pytest.param("worst", marks=pytest.mark.slow)])
+def test_every_method_reaches_it(method, robust):
+    if method == "cmaes":
+        pytest.importorskip("cma")
+    o = _objective(SCENARIOS["case2"], robust=robust)
+    box = wide_bounds(o)
+    best = stiffest_wall(o, box).x[0]
+    res = run_method(method, o, box, rng=0)
+    assert res.x[0] <= best * (1 + 1e-6)       # the certificate's gap bound
+    assert res.x[0] >= 0.98 * best
+    assert stable_over_uncertainty(o.params, res.x[0], res.x[1], o.check_deltas())
+
+
+def test_response_constraints_on_the_stiffest_wall():
+    p = SCENARIOS["case2"]
+    o = _objective(p, constraints=Constraints(max_overshoot=40.0))
+    res = stiffest_wall(o, wide_bounds(o))
+    r = replace(o).evaluate(res.x[None, :])[0]
+    assert r[1] <= 40.0
+    # Just stiffer at the same damping breaks it or stability.
+    r2 = o.evaluate(np.array([[res.x[0] * 1.001, res.x[1]]]))[0]
+    assert r2[1] > 40.0 or spectral_radius(p, res.x[0] * 1.001, res.x[1]) >= 1

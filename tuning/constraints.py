@@ -1,0 +1,145 @@
+"""What a designer asks of a wall beyond its objective: constraints on any tuning.
+
+Every method handles them the same way, feasibility first (Deb's rules,
+:mod:`hapticsim.tuning.optimizer`): a pair that breaks one is never preferred to a pair that
+breaks none, whatever their objectives. Two kinds:
+
+- **checked without a rollout**: exact stability (at every Delta the objective must hold), a
+  stability margin (every closed-loop root inside ``max_spectral_radius``), a stiffness floor
+  (``min_stiffness``, or a steady penetration F_h / k of at most ``max_penetration``) and
+  passivity (the exact Colgate-Schenkel test of the delayed wall, :mod:`hapticsim.passivity`;
+  for a robust objective at the smallest device damping, so for every Delta in [-1, 1]);
+- **read from the rollout**: the peak overshoot M_p and the 2 % settling time t_s of the force
+  (:mod:`hapticsim.metrics`; the largest over the scored Delta values of a robust objective).
+
+A violation is a non-negative number, 0 where the pair meets the constraint: the relative
+shortfall or excess (for example (K - k) / K under a stiffness floor K), so that Deb's rules can
+rank two infeasible pairs by how far each is from feasible.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from hapticsim.params import ParameterError
+
+__all__ = ["Constraints", "NONE"]
+
+#: Violation given to a run that never settles under ``max_settling``.
+_NEVER = 1e6
+
+
+def _check(name, value, rule, ok):
+    if value is None:
+        return
+    if not (isinstance(value, (int, float)) and np.isfinite(value) and ok(value)):
+        raise ParameterError(f"{name} must be {rule}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """Constraints on a gain pair (all optional).
+
+    Parameters
+    ----------
+    min_stiffness : float
+        k >= this, N/m (0: none).
+    max_overshoot : float, optional
+        Peak overshoot of the force M_p <= this, percent.
+    max_settling : float, optional
+        2 % settling time of the force t_s <= this, s.
+    passive : bool
+        The wall must pass the exact passivity test.
+    max_spectral_radius : float, optional
+        Every closed-loop root inside this radius (a stability margin), in (0, 1].
+    """
+
+    min_stiffness: float = 0.0
+    max_overshoot: float | None = None
+    max_settling: float | None = None
+    passive: bool = False
+    max_spectral_radius: float | None = None
+
+    def __post_init__(self):
+        _check("min_stiffness (N/m)", self.min_stiffness, "finite and >= 0", lambda v: v >= 0)
+        _check("max_overshoot (%)", self.max_overshoot, "finite and >= 0", lambda v: v >= 0)
+        _check("max_settling (s)", self.max_settling, "finite and > 0", lambda v: v > 0)
+        _check("max_spectral_radius", self.max_spectral_radius, "in (0, 1]",
+               lambda v: 0 < v <= 1)
+
+    @classmethod
+    def from_penetration(cls, max_penetration: float, force: float, **kw) -> "Constraints":
+        """The stiffness floor |F_h| / X of a steady penetration of at most X (m)."""
+        _check("max_penetration (m)", max_penetration, "finite and > 0", lambda v: v > 0)
+        k = abs(force) / max_penetration
+        return cls(min_stiffness=max(k, kw.pop("min_stiffness", 0.0)), **kw)
+
+    @property
+    def needs_response(self) -> bool:
+        """True when a constraint is read from the rollout."""
+        return self.max_overshoot is not None or self.max_settling is not None
+
+    @property
+    def active(self) -> bool:
+        """True when any constraint is set (besides exact stability)."""
+        return self != NONE
+
+    def gain_violation(self, params, gains, *, robust: bool) -> np.ndarray:
+        """Violation of the stiffness floor and of passivity by each (k, c) row."""
+        from hapticsim.passivity import required_damping, worst_case_damping
+
+        gains = np.atleast_2d(np.asarray(gains, dtype=float))
+        k, c = gains[:, 0], gains[:, 1]
+        out = np.zeros(k.shape)
+        if self.min_stiffness > 0:
+            out += np.maximum(0.0, (self.min_stiffness - k) / self.min_stiffness)
+        if self.passive:
+            b = worst_case_damping(params) if robust else params.effective_damping
+            need = required_damping(params, k, c)
+            # Not applicable (NaN) counts as not passive.
+            excess = np.where(np.isfinite(need), (need - b) / max(b, 1e-300), 1.0)
+            out += np.where(excess >= 0, np.maximum(excess, 1e-12), 0.0)
+        return out
+
+    def overshoot_violation(self, overshoot) -> np.ndarray:
+        """Violation of the overshoot limit (percent) by each run."""
+        ov = np.asarray(overshoot, dtype=float)
+        if self.max_overshoot is None:
+            return np.zeros(ov.shape)
+        return np.maximum(0.0, (ov - self.max_overshoot) / max(self.max_overshoot, 1e-9))
+
+    def settling_violation(self, settling) -> np.ndarray:
+        """Violation of the settling limit (s) by each run (a run that never settles: 1e6)."""
+        ts = np.asarray(settling, dtype=float)
+        if self.max_settling is None:
+            return np.zeros(ts.shape)
+        late = np.where(np.isfinite(ts), (ts - self.max_settling) / self.max_settling, _NEVER)
+        return np.maximum(0.0, late)
+
+    def response_violation(self, overshoot, settling) -> np.ndarray:
+        """Violation of the overshoot (percent) and settling (s) limits by each run."""
+        return self.overshoot_violation(overshoot) + self.settling_violation(settling)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def describe(self) -> str:
+        """The constraints in words (empty when none)."""
+        parts = []
+        if self.min_stiffness > 0:
+            parts.append(f"k >= {self.min_stiffness:.6g} N/m")
+        if self.max_overshoot is not None:
+            parts.append(f"M_p <= {self.max_overshoot:g}%")
+        if self.max_settling is not None:
+            parts.append(f"t_s <= {self.max_settling:g} s")
+        if self.passive:
+            parts.append("passive")
+        if self.max_spectral_radius is not None:
+            parts.append(f"spectral radius <= {self.max_spectral_radius:g}")
+        return ", ".join(parts)
+
+
+#: No constraint beyond exact stability.
+NONE = Constraints()

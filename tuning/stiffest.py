@@ -1,0 +1,92 @@
+"""The stiffest feasible wall in a gain box: the global method of the stiffness objective.
+
+Maximising k subject to feasibility (exact stability at every Delta the objective must hold, and
+the objective's constraints, :mod:`hapticsim.tuning.constraints`) is a one-dimensional question at
+each damping: how far up in k does the feasible set reach? The answer is computed exactly as the
+stability map computes its largest stable stiffness, by the same routine
+(:func:`hapticsim.stability_map.maximise_stiffness`): on a grid of damping values over the box, a
+geometric scan of k finds the highest feasible stiffness, bisection locates the top of that
+feasible run to ``rtol``, and three finer grids around the best damping refine the maximum.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from hapticsim.stability_map import maximise_stiffness
+
+from .problem import feasible
+from .result import OptimizeResult
+
+__all__ = ["stiffest_wall", "POINTS", "RTOL"]
+
+#: Damping values of the first grid over the box.
+POINTS = 41
+#: Relative precision of the first grid (which only locates the best damping).
+GRID_RTOL = 1e-3
+#: Relative precision of the largest feasible stiffness at each damping.
+RTOL = 1e-7
+
+
+def stiffest_wall(objective, bounds, *, evaluator=None, points: int = POINTS,
+                  rtol: float = RTOL) -> OptimizeResult:
+    """The stiffest feasible (k, c) in ``bounds`` for ``objective`` (its metric "stiffness").
+
+    On ``engine="mujoco"`` the constraints read from a rollout are checked on the exact engine,
+    which matches MuJoCo to 1e-10; every other constraint does not depend on the engine.
+
+    Returns
+    -------
+    OptimizeResult
+        ``x`` the gains (N/m, N s/m), ``fun`` the compliance 1 / k (m/N), ``extra`` the
+        ``certificate``.
+    """
+    search = objective
+    if objective.engine == "mujoco":
+        search = replace(objective, engine="discrete", engine_options={})
+    rollouts = [0]
+
+    def ok(k, c):
+        k, c = np.broadcast_arrays(np.asarray(k, float), np.asarray(c, float))
+        gains = np.column_stack([k.ravel(), c.ravel()])
+        good = feasible(search, gains)
+        if search.constraints.needs_response and good.any():
+            r = search.evaluate(gains[good], evaluator=evaluator)
+            rollouts[0] += int(good.sum())
+            good[good] = search.constraints.response_violation(r[:, 1], r[:, 2]) == 0
+        return good.reshape(k.shape)
+
+    (k_lo, c_lo), (k_hi, c_hi) = bounds.lower, bounds.upper
+    damping = np.linspace(c_lo, c_hi, points)
+    k_low = max(float(k_lo), 1e-6 * float(k_hi))
+    _, best_k, best_c, checks = maximise_stiffness(ok, damping, k_low, float(k_hi), rtol=rtol,
+                                                   grid_rtol=GRID_RTOL, fine=11)
+    found = best_k > 0 and np.isfinite(best_c)
+    at_edge = found and best_k >= float(k_hi) * (1 - 1e-12)
+    cert = {
+        "method": (f"the largest feasible stiffness at each of {points} damping values over "
+                   f"the box (a geometric scan of 48 stiffnesses, then bisection to a relative "
+                   f"{GRID_RTOL:g}), refined on three finer damping grids of 11 around the best "
+                   f"(bisection to {rtol:g}); the stability map's routine"),
+        "grid": points, "tolerance": rtol, "stability_checks": int(checks),
+        "evaluations": int(rollouts[0]), "best": float(1.0 / best_k) if found else None,
+        "certified": bool(found), "gap_bound": float(10 * rtol) if found else None,
+        "at_stiffness_bound": bool(at_edge),
+        "assumption": ("the highest feasible stiffness at a damping is the top of the feasible "
+                       "run that holds the highest of 48 scan points, and the largest over "
+                       "damping lies next to the best grid value"),
+        "search_engine": search.engine,
+    }
+    x = np.array([best_k, best_c]) if found else np.full(2, np.nan)
+    msg = ("no feasible pair found" if not found else
+           "at the box's stiffness bound: widen it for a stiffer wall" if at_edge else
+           "certified")
+    return OptimizeResult(
+        x=x, fun=float(1.0 / best_k) if found else float("inf"), nfev=int(rollouts[0]),
+        nit=4, success=bool(found), message=msg, method="global",
+        history=[{"nit": 1, "nfev": int(rollouts[0]),
+                  "best": float(1.0 / best_k) if found else float("inf"),
+                  "mean": float("nan"), "x": x.tolist()}],
+        extra={"certificate": cert, "search_engine": search.engine})
