@@ -25,7 +25,7 @@ def tune(params=None, *, methods=("global", "ga", "mpso", "zn"), engine: str = "
          metric: str = "itae", robust: str = "none", duration: float = 0.3, bounds="wide",
          seed: int = 0, variant: str = "improved", population: int | None = None,
          iterations: dict | None = None, budget: int | None = None, workers: int = 1,
-         progress=None):
+         progress=None, constraints=None):
     """Tune the wall's stiffness and damping for ``params`` and describe every answer.
 
     Parameters
@@ -37,7 +37,9 @@ def tune(params=None, *, methods=("global", "ga", "mpso", "zn"), engine: str = "
         first, as every gap's reference.
     engine : {"mujoco", "discrete", "tf"}
         Engine the candidates are scored on.
-    metric : {"itae", "iae", "ise", "itse"}
+    metric : {"itae", "iae", "ise", "itse", "stiffness"}
+        What to minimise: a metric of the force error, or (``stiffness``) the compliance 1/k,
+        for the stiffest feasible wall.
     robust : {"none", "worst", "mean"}
         Score over Delta in {-1, -0.5, 0, 0.5, 1} (and require stability for every Delta).
     duration : float
@@ -57,6 +59,8 @@ def tune(params=None, *, methods=("global", "ga", "mpso", "zn"), engine: str = "
         Local processes evaluating each population (results are bit-identical).
     progress : callable, optional
         ``progress(method, status)`` after every iteration.
+    constraints : hapticsim.tuning.constraints.Constraints, optional
+        Stiffness floor, overshoot, settling, passivity, stability margin (feasibility first).
 
     Returns
     -------
@@ -85,7 +89,8 @@ def tune(params=None, *, methods=("global", "ga", "mpso", "zn"), engine: str = "
     from .study import run_study
 
     objective = Objective(Params() if params is None else params, engine=engine, metric=metric,
-                          duration=duration, robust=robust)
+                          duration=duration, robust=robust,
+                          **({} if constraints is None else {"constraints": constraints}))
     with make_evaluator(workers=workers) as evaluator:
         return run_study(objective, methods, bounds=bounds, seed=seed, variant=variant,
                          population=population or TABLE4["population"],
