@@ -28,9 +28,10 @@ def regenerated(tmp_path_factory):
 @pytest.mark.slow
 def test_files_written(regenerated):
     md = (regenerated / "paper_reproduction.md").read_text()
-    assert md.startswith("# Reproducing") and "## 5. Conclusion" in md
+    assert md.startswith("# Reproducing") and "## 6. Conclusion" in md
+    assert "## 5. What a wall designer gets" in md
     figs = sorted(p.name for p in (regenerated / "figures").glob("*.png"))
-    assert len(figs) == 8
+    assert len(figs) == 9 and "fig_pareto_case2.png" in figs
     for name in figs:                    # every figure the report links exists
         assert f"figures/{name}" in md
 
