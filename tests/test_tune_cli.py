@@ -135,7 +135,10 @@ def test_ctrl_c_keeps_what_is_done(tmp_path):
     proc = subprocess.Popen(
         [sys.executable, str(SCRIPTS / "tune.py"), "--engine", "mujoco", "--method", "mpso",
          "--method", "ga", "--population", "20", "--iterations", "400", "--out", "c"],
-        cwd=tmp_path, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        cwd=tmp_path, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+        # A child inherits an ignored SIGINT (from whatever in this test process set it), and
+        # Python then installs no KeyboardInterrupt handler: restore the default first.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         for line in proc.stderr:            # m-PSO is running (its 400 iterations take minutes)
             if line.startswith("[mpso] iteration"):
