@@ -155,10 +155,12 @@ def schur_stable(coefficients, *, radius: float = STABLE_RADIUS) -> np.ndarray:
     return ok
 
 
-def stable(params: Params, stiffness, damping) -> np.ndarray:
+def stable(params: Params, stiffness, damping, *, radius: float = STABLE_RADIUS
+           ) -> np.ndarray:
     """True where the coupled loop is exactly stable: the verdict of :func:`spectral_radius`
-    ``< STABLE_RADIUS``, computed by :func:`schur_stable` (broadcast shape of the gains)."""
-    return schur_stable(characteristic_polynomial(params, stiffness, damping))
+    ``< radius`` (default :data:`STABLE_RADIUS`), computed by :func:`schur_stable` (broadcast
+    shape of the gains)."""
+    return schur_stable(characteristic_polynomial(params, stiffness, damping), radius=radius)
 
 
 def stable_over_uncertainty(params: Params, stiffness, damping, deltas=CHECK_DELTAS, *,

@@ -15,6 +15,7 @@ show that an engine agrees with the analysis.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,8 +23,7 @@ import numpy as np
 from .engines import simulate
 from .metrics import oscillation_growth
 from .params import Params
-from .stability import (STABLE_RADIUS, analytic_limits, characteristic_polynomial, schur_stable,
-                        spectral_radius)
+from .stability import STABLE_RADIUS, analytic_limits, spectral_radius, stable
 
 __all__ = ["Boundary", "StabilityMap", "trace_boundary", "top_of_feasible", "maximise_stiffness",
            "analytic_boundaries",
@@ -142,19 +142,13 @@ def _boundary_k(params: Params, c: np.ndarray, *, rtol: float, radius: float = S
                 scan: int = 48) -> np.ndarray:
     """k*(c) for an array of c; NaN where even a vanishing stiffness is unstable."""
     k_top = _k_top(params, c)
-    return top_of_feasible(_stable_within(params, radius), c, 1e-6 * k_top, k_top, rtol=rtol,
-                           scan=scan)
+    return top_of_feasible(functools.partial(stable, params, radius=radius), c, 1e-6 * k_top,
+                           k_top, rtol=rtol, scan=scan)
 
 
 def _k_top(params: Params, c):
     """A stiffness beyond eq. (6) at each c: surely unstable."""
     return 4.0 * (params.effective_damping + np.asarray(c)) / params.period + 10.0
-
-
-def _stable_within(params: Params, radius: float):
-    def feasible(k, c):
-        return schur_stable(characteristic_polynomial(params, k, c), radius=radius)
-    return feasible
 
 
 def trace_boundary(params: Params, *, damping_max: float | None = None, points: int = 160,
@@ -188,7 +182,7 @@ def trace_boundary(params: Params, *, damping_max: float | None = None, points: 
         damping_max = 1.15 * hi
     c = np.linspace(0.0, damping_max, points)
     k, best_k, best_c, _ = maximise_stiffness(
-        _stable_within(params, radius), c, lambda cc: 1e-6 * _k_top(params, cc),
+        functools.partial(stable, params, radius=radius), c, lambda cc: 1e-6 * _k_top(params, cc),
         lambda cc: _k_top(params, cc), rtol=rtol)
     return Boundary(params, c, k, best_k, best_c)
 

@@ -18,14 +18,18 @@ def _tracked():
     return [ROOT / p for p in out.stdout.split()]
 
 
+#: What a clone does not have: the folder beside the repository and the specification in it
+#: (spelled in pieces, so that this file does not contain them either).
+_OUTSIDE = (".." + "/shared", "SPEC" + ".md")
+
+
 def test_nothing_points_outside_the_repository():
     bad = []
     for path in _tracked():
-        if (path.suffix in (".png", ".gif", ".npz") or not path.is_file()
-                or path == Path(__file__).resolve()):
+        if path.suffix in (".png", ".gif", ".npz") or not path.is_file():
             continue
         text = path.read_text(errors="ignore")
-        if "../shared" in text or "SPEC.md" in text:
+        if any(word in text for word in _OUTSIDE):
             bad.append(path.relative_to(ROOT))
     assert not bad, bad
 

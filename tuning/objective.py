@@ -26,7 +26,7 @@ k_best / k - 1. It needs no rollout unless a constraint is read from one
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -134,6 +134,13 @@ class Objective:
         if self.robust == "none":
             return [self.params]
         return [self.params.with_(uncertainty=float(d)) for d in self.deltas]
+
+    def on_search_engine(self) -> Objective:
+        """This objective on the engine the exact searches use: the exact discrete engine in
+        place of MuJoCo (which it matches to 1e-10), else itself."""
+        if self.engine != "mujoco":
+            return self
+        return replace(self, engine="discrete", engine_options={})
 
     def check_deltas(self) -> tuple:
         """The Delta values a feasible candidate must be exactly stable at: the scenario's, or

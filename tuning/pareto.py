@@ -19,6 +19,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from hapticsim.params import ParameterError
+from hapticsim.passivity import passive
 from hapticsim.stability import spectral_radius
 
 from .problem import feasible
@@ -98,18 +100,14 @@ def pareto_front(objective, bounds, *, points: int = 16, evaluator=None, progres
     progress : callable, optional
         ``progress(i, n, k, metric)`` after each point.
     """
-    from hapticsim.params import ParameterError
-
-    from .tuner import run_method
+    from .tuner import run_method  # the tuner imports this module's neighbours
 
     if objective.metric == "stiffness":
         raise ParameterError("the Pareto front needs a transparency metric as objective, "
                              "not stiffness")
     if int(points) < 2:
         raise ParameterError(f"pareto points must be >= 2, got {points!r}")
-    search = objective
-    if objective.engine == "mujoco":
-        search = replace(objective, engine="discrete", engine_options={})
+    search = objective.on_search_engine()
     bounds = as_bounds(bounds)
     top = stiffest_wall(replace(search, metric="stiffness"), bounds, evaluator=evaluator)
     if not top.success:
@@ -143,8 +141,6 @@ def pareto_front(objective, bounds, *, points: int = 16, evaluator=None, progres
     robust = objective.robust != "none"
     rho = np.max([spectral_radius(p, gains[:, 0], gains[:, 1])
                   for p in objective.check_scenarios()], axis=0)
-    from hapticsim.passivity import passive
-
     pas = passive(objective.params, gains[:, 0], gains[:, 1], robust=robust)
     keep = non_dominated(gains[:, 0], metric)
     order = np.argsort(gains[keep, 0])

@@ -74,9 +74,7 @@ def violation(objective, gains, *, graded: bool = True) -> np.ndarray:
         k, c = gains[bad, 0], gains[bad, 1]
         worst = np.zeros(k.size)
         for p in objective.check_scenarios():
-            rho = np.where(stable(p, k, c) if radius == STABLE_RADIUS
-                           else stable_over_uncertainty(p, k, c, (p.uncertainty,),
-                                                        radius=radius), 0.0, 1.0)
+            rho = np.where(stable(p, k, c, radius=radius), 0.0, 1.0)
             fail = rho > 0
             if fail.any():
                 rho[fail] = spectral_radius(p, k[fail], c[fail]) - radius

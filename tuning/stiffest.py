@@ -11,8 +11,6 @@ feasible run to ``rtol``, and three finer grids around the best damping refine t
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
 from hapticsim.stability_map import maximise_stiffness
@@ -43,9 +41,7 @@ def stiffest_wall(objective, bounds, *, evaluator=None, points: int = POINTS,
         ``x`` the gains (N/m, N s/m), ``fun`` the compliance 1 / k (m/N), ``extra`` the
         ``certificate``.
     """
-    search = objective
-    if objective.engine == "mujoco":
-        search = replace(objective, engine="discrete", engine_options={})
+    search = objective.on_search_engine()
     rollouts = [0]
 
     def ok(k, c):

@@ -22,7 +22,7 @@ import numpy as np
 from hapticsim import Params, stability
 from hapticsim.stability_map import analytic_boundaries, trace_boundary
 
-from .bounds import named_bounds, wide_bounds
+from .bounds import linear_part, named_bounds, wide_bounds
 from .constraints import Constraints
 from .stiffest import stiffest_wall
 from .objective import Objective, stable_over_delta
@@ -81,8 +81,7 @@ def sweep_cell(params: Params, *, engine: str = "discrete", metric: str = "itae"
 def stiffest_robust(params: Params, *, passive: bool = False) -> tuple:
     """(k, c) of the stiffest wall stable (and, with ``passive``, passive) for every Delta in
     [-1, 1], N/m and N s/m; (0, None) when there is none."""
-    walls = Objective(params.with_(wall="coupled", force_limit=None, quantization=0.0),
-                      engine="discrete", metric="stiffness", robust="worst",
+    walls = Objective(linear_part(params), engine="discrete", metric="stiffness", robust="worst",
                       constraints=Constraints(passive=passive))
     res = stiffest_wall(walls, wide_bounds(walls))
     return (float(res.x[0]), float(res.x[1])) if res.success else (0.0, None)

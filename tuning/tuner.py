@@ -143,10 +143,8 @@ def _global(objective, bounds, *, evaluator, report):
     engine itself from the answer, which the reported score comes from."""
     if objective.metric == "stiffness":
         return stiffest_wall(objective, bounds, evaluator=evaluator)
-    search_engine = "discrete" if objective.engine == "mujoco" else objective.engine
-    search = replace(objective, engine=search_engine,
-                     engine_options={} if search_engine != objective.engine
-                     else objective.engine_options)
+    search = objective.on_search_engine()
+    search_engine = search.engine
     problem = make_problem(search, bounds, graded=False)
     res, cert = global_search(problem, evaluator=evaluator, candidates=problem.designs(),
                               progress=report)
