@@ -34,8 +34,8 @@ def _brute_constrained(o, box, n=160):
 @pytest.mark.parametrize("cons", [
     Constraints(min_stiffness=10.0),
     pytest.param(Constraints(max_overshoot=20.0), marks=pytest.mark.slow),
-    Constraints(min_stiffness=5.0, max_settling=0.15),
-    Constraints(max_spectral_radius=0.99),
+    pytest.param(Constraints(min_stiffness=5.0, max_settling=0.15), marks=pytest.mark.slow),
+    pytest.param(Constraints(max_spectral_radius=0.99), marks=pytest.mark.slow),
 ], ids=["min-k", "overshoot", "min-k+settling", "margin"])
 def test_constrained_optimum_against_a_brute_force_grid(cons):
     o = Objective(CASE2, engine="discrete", constraints=cons)

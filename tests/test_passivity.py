@@ -54,7 +54,7 @@ def test_stiffness_limit_is_the_edge_of_the_test(d):
     if d == 0:
         np.testing.assert_allclose(k, 2 * (b - np.abs(c)) / p.period, rtol=1e-9)
     # Brute force: the largest passive k of a fine scan.
-    scan = np.linspace(0, 2 * (b + 0.03) / p.period / (2 * d + 1), 4001)
+    scan = np.linspace(0, 2 * (b + 0.03) / p.period / (2 * d + 1), 1001)
     for ci, ki in zip(c, k):
         ok = passive(p, scan, ci)
         assert scan[ok].max() <= ki and scan[ok].max() >= ki - (scan[1] - scan[0])

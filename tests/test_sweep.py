@@ -28,8 +28,11 @@ def _rows(path):
 def test_script_rows_and_workers(run_cli, tmp_path):
     common = ["--delays", "0.002", "0.01", "--population", "6", "--iterations", "3",
               "--robust", "--quiet"]
-    rc, out, err = run_cli("sweep.py", *common, "--csv", "a.csv", "--png", "a.png")
+    rc, out, err = run_cli("sweep.py", *common, "--csv", "a.csv", "--png", "a.png",
+                           "--zwidth-png", "z.png")
     assert rc == 0, err
+    assert "stiffest wall stable for every Delta in [-1, 1], N/m" in out
+    assert (tmp_path / "z.png").read_bytes()[:4] == b"\x89PNG"
     rows = _rows(tmp_path / "a.csv")
     assert list(rows[0]) == list(COLUMNS) and len(rows) == 2
     for r in rows:
@@ -40,11 +43,14 @@ def test_script_rows_and_workers(run_cli, tmp_path):
         c = float(r["damping_at_max"])
         assert float(r["condition5_stiffness"]) == pytest.approx(
             (0.033 + c) / (0.0005 + p.delay), rel=1e-12)
+        # The robust Z-width is no stiffer than the nominal one, and no passive column unasked.
+        assert 0 < float(r["robust_max_stiffness"]) <= float(r["max_stable_stiffness"])
+        assert r["passive_max_stiffness"] == ""
     # Longer delay, softer wall.
     assert float(rows[0]["max_stable_stiffness"]) > float(rows[1]["max_stable_stiffness"])
     assert (tmp_path / "a.png").read_bytes()[:4] == b"\x89PNG"
     rc, _, err = run_cli("sweep.py", *common, "--workers", "2", "--csv", "b.csv",
-                            "--png", "b.png")
+                         "--png", "b.png", "--zwidth-png", "zb.png")
     assert rc == 0, err
     assert _rows(tmp_path / "b.csv") == rows          # bit-identical through 2 workers
 

@@ -30,10 +30,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from hapticsim import Params, compute_metrics, simulate, stability
+from hapticsim import Params, compute_metrics, simulate
 from hapticsim.metrics import METRIC_NAMES
 from hapticsim.params import ParameterError
-from hapticsim.stability import CHECK_DELTAS, stable_over_uncertainty
+from hapticsim.stability import CHECK_DELTAS, spectral_radius, stable_over_uncertainty
 
 from .constraints import NONE, Constraints
 from .evaluators import Serial
@@ -171,7 +171,7 @@ class Objective:
         else:
             score = getattr(m, self.metric).copy()
         if self.stability_penalty and params.wall == "coupled":
-            rho = stability(params, stiffness=gains[:, 0], damping=gains[:, 1]).spectral_radius
+            rho = spectral_radius(params, gains[:, 0], gains[:, 1])
             worst = no_wall_score(params, self.metric, self.duration)
             unstable = rho >= 1.0 - 1e-9
             score = np.where(unstable, score + worst * (1.0 + 10.0 * (rho - 1.0)), score)

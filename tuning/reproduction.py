@@ -18,12 +18,28 @@ import numpy as np
 
 import hapticsim
 from hapticsim import Params, compute_metrics, simulate, stability
-from hapticsim.paper import (CASE1, CASE2, DEFAULT_ITERATIONS, TABLE3_DAMPING_BOUNDS,
-                             TABLE3_STIFFNESS_BOUNDS, TABLE4,
-                             TABLE5)
-from hapticsim.plotting import plot_bars, plot_landscape, plot_responses, plot_stability_map
-from hapticsim.stability_map import (analytic_boundaries, compute_map, condition_errors,
-                                     trace_boundary)
+from hapticsim.paper import (
+    CASE1,
+    CASE2,
+    DEFAULT_ITERATIONS,
+    TABLE3_DAMPING_BOUNDS,
+    TABLE3_STIFFNESS_BOUNDS,
+    TABLE4,
+    TABLE5,
+)
+from hapticsim.plotting import (
+    plot_bars,
+    plot_landscape,
+    plot_responses,
+    plot_stability_map,
+)
+from hapticsim.stability import stable
+from hapticsim.stability_map import (
+    analytic_boundaries,
+    compute_map,
+    condition_errors,
+    trace_boundary,
+)
 
 from .bounds import named_bounds, stable_region_exists
 from .objective import Objective, stable_over_delta
@@ -183,7 +199,7 @@ def _landscape(params: Params, block: dict, duration: float, n: int = 160) -> by
     k_hi, c_hi = block["bounds"]["stiffness"][1], block["bounds"]["damping"][1]
     K, C = np.meshgrid(np.geomspace(k_hi * 1e-4, k_hi, n), np.linspace(c_hi / n, c_hi, n))
     gains = np.column_stack([K.ravel(), C.ravel()])
-    ok = stability(params, stiffness=K.ravel(), damping=C.ravel()).exact_stable
+    ok = stable(params, K.ravel(), C.ravel())
     f = np.full(gains.shape[0], np.inf)
     f[ok] = Objective(params, engine="discrete", duration=duration,
                       stability_penalty=False).scores(gains[ok])

@@ -82,14 +82,15 @@ def raw_steps(nstep):
 def population(n, params=None, seed=0):
     """n gain pairs drawn from the stable region of ``params`` (default: the paper's case 2), so
     that no run stops early at a divergence and every sample costs a full MuJoCo step."""
-    from hapticsim import Params, stability
+    from hapticsim import Params
+    from hapticsim.stability import stable
 
     params = params or Params()
     rng = np.random.default_rng(seed)
     out = np.empty((0, 2))
     while out.shape[0] < n:
         g = np.column_stack([rng.uniform(0.0, 60.0, 4 * n), rng.uniform(0.3, 1.5, 4 * n)])
-        out = np.concatenate([out, g[stability(params, g).exact_stable]])
+        out = np.concatenate([out, g[stable(params, g[:, 0], g[:, 1])]])
     return out[:n]
 
 
