@@ -92,6 +92,17 @@ class Encoding:
         k = np.clip(c * 10.0 ** g[:, 1], self.k_floor, self.bounds.upper[0])
         return np.column_stack([k, c])
 
+    def clipped(self, genes) -> np.ndarray:
+        """True for each gene row whose stiffness :meth:`decode` moves onto a stiffness bound
+        (``corner`` only: the parts of the square beyond the bounds' diagonals)."""
+        u = np.atleast_2d(np.asarray(genes, dtype=float))
+        if self.kind == "linear":
+            return np.zeros(u.shape[0], dtype=bool)
+        r = self._ranges()
+        g = r[:, 0] + u * (r[:, 1] - r[:, 0])
+        log_k = g[:, 0] + g[:, 1]
+        return (log_k < np.log10(self.k_floor)) | (log_k > np.log10(self.bounds.upper[0]))
+
     def encode(self, gains) -> np.ndarray:
         """Genes of each (k, c) row (the inverse of :meth:`decode`; k, c > 0 for ``corner``)."""
         x = np.atleast_2d(np.asarray(gains, dtype=float))

@@ -232,14 +232,21 @@ class Problem:
                     break
             keep = max(0, n_seed - len(picked))
             picked += [spread[i] for i in np.sort(rng.permutation(len(spread))[:keep])]
-        spare = []
+        spare, edge = [], []
         for _ in range(tries):
             if len(picked) >= n:
                 break
             g = rng.random((max(4 * n, 64), 2))
             v = self.violation(g)
-            picked += list(g[v == 0][: n - len(picked)])
+            # Genes that decode onto a stiffness bound are many (whole triangles of the square
+            # map onto each bound) and all alike; they start the search only where too few
+            # others are feasible, so that a bound does not collect the first population.
+            on_edge = self.encoding.clipped(g)
+            picked += list(g[(v == 0) & ~on_edge][: n - len(picked)])
+            edge += list(g[(v == 0) & on_edge])
             spare += list(zip(v[v > 0], g[v > 0]))
+        if len(picked) < n:
+            picked += edge[: n - len(picked)]
         if len(picked) < n:
             spare.sort(key=lambda t: t[0])
             picked += [g for _, g in spare[: n - len(picked)]]
