@@ -115,3 +115,49 @@ def test_constrained_run_on_the_command_line(run_cli, tmp_path):
         m["method"] == "zn" for m in doc["methods"]) else None
     assert zn is None or zn["feasible"] == (not zn["violated"] and zn["verdict"] == "stable")
     assert "meets k >= 10 N/m, M_p <= 30%" in out.strip().splitlines()[-1]
+
+
+# Two devices (no other test's) where a stiffness floor at three times the free optimum's k
+# cuts the soft basin off and leaves the floor's own local optimum beside a narrow stiff basin
+# that is better.
+FLOORED = {
+    "heavy T 3 ms": Params(mass=0.194, device_damping=0.236, period=0.003, delay=0.003,
+                           uncertainty=-0.26, psi=0.28, omega=0.63),
+    "heavy T 0.5 ms": Params(mass=0.284, device_damping=0.284, period=0.0005, delay=0.0015,
+                             uncertainty=-0.13, psi=0.72, omega=0.26),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", FLOORED)
+@pytest.mark.parametrize("method", ["ga", "mpso"])
+def test_a_floor_does_not_trap_the_population(name, method):
+    from hapticsim.tuning.result import as_bounds
+    from hapticsim.tuning.tuner import run_method
+
+    o = Objective(FLOORED[name], engine="discrete")
+    box = wide_bounds(o)
+    floor = 3 * run_method("global", o, box).x[0]
+    oc = Objective(o.params, engine="discrete", constraints=Constraints(min_stiffness=floor))
+    fbox = as_bounds([(floor, box.upper[0]), (0.0, box.upper[1])])
+    ref = run_method("global", oc, fbox)
+    assert ref.extra["certificate"]["certified"] and ref.x[0] > 2 * floor   # off the floor
+    for seed in range(3):
+        res = run_method(method, oc, fbox, rng=seed)
+        assert res.x[0] >= floor and res.fun <= ref.fun * 1.02, (seed, res.x, res.fun / ref.fun)
+
+
+def test_first_population_avoids_the_clipped_triangles():
+    from hapticsim.tuning.result import as_bounds
+    from hapticsim.tuning.tuner import make_problem
+
+    o = Objective(CASE2, engine="discrete")
+    box = wide_bounds(o)
+    problem = make_problem(o, as_bounds([(5.0, box.upper[0]), (0.0, box.upper[1])]))
+    enc = problem.encoding
+    g = np.random.default_rng(0).random((4000, 2))
+    k = enc.decode(g)[:, 0]
+    on_bound = (k <= enc.k_floor) | (k >= box.upper[0])
+    assert (enc.clipped(g) == on_bound).all() and on_bound.mean() > 0.3
+    start = problem.sample(50, 0)
+    assert not enc.clipped(start).any()
