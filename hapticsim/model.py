@@ -19,10 +19,22 @@ from .params import ParameterError, Params
 
 mujoco_warnings.route()
 
-__all__ = ["SLIDER", "model_path", "load_spec", "load_model", "ModelIndex"]
+__all__ = ["SLIDER", "model_path", "load_spec", "load_model", "ModelIndex", "FRICTION_SOLREF",
+           "FRICTION_SOLIMP", "NOSLIP_ITERATIONS"]
 
 #: The 1-DOF slider against a wall.
 SLIDER = "haptic_slider.xml"
+
+#: Coulomb friction on MuJoCo (docs/loop.md, "Coulomb friction"): the joint's own dry friction
+#: (``frictionloss`` = f_c), a friction-loss constraint. Its soft model makes the friction force a
+#: viscous one below the velocity where b_ref |v| stops exceeding the needed deceleration, so the
+#: reference damping b_ref (the second entry, negative: a direct coefficient, 1/s) is set high and
+#: the impedance near 1, which leaves MuJoCo's friction saturated at f_c except at the smallest
+#: velocities; the noslip post-processor, which solves the friction rows without softness, then
+#: holds a stuck device exactly still (without it the device creeps under a force below f_c).
+FRICTION_SOLREF = (0.0, -1e6)
+FRICTION_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
+NOSLIP_ITERATIONS = 20
 
 _HANDLE, _JOINT, _WALL = "handle", "slider", "wall"
 _HAND_ACTUATOR, _COUPLING_ACTUATOR = "hand", "coupling"
@@ -41,7 +53,10 @@ def load_spec(params: Params, *, name: str = SLIDER, substeps: int = 1) -> mujoc
 
     Sets the handle's mass to m_D = m (1 + psi Delta) and the joint damping to
     b_D = b (1 + Omega Delta) (eqs. 1 and 4), plus the hand's mass, damping and spring when a hand
-    model is set, the timestep to T / substeps, and moves the drawn wall to x_w.
+    model is set, the timestep to T / substeps, and moves the drawn wall to x_w. With Coulomb
+    friction (``params.coulomb > 0``) it sets the joint's ``frictionloss`` to f_c with the
+    solver settings :data:`FRICTION_SOLREF`, :data:`FRICTION_SOLIMP` and
+    :data:`NOSLIP_ITERATIONS`, and enables the constraint stage the scene otherwise skips.
     """
     if int(substeps) != substeps or substeps < 1:
         raise ParameterError(f"substeps must be a whole number >= 1, got {substeps!r}")
@@ -56,6 +71,13 @@ def load_spec(params: Params, *, name: str = SLIDER, substeps: int = 1) -> mujoc
         stiffness[0] = params.hand_stiffness
         joint.stiffness = stiffness    # the hand's spring, rest at x = 0 (see hand_bias)
         joint.springref = 0.0
+    if params.has_friction:
+        joint.frictionloss = params.coulomb
+        joint.solref_friction = FRICTION_SOLREF
+        joint.solimp_friction = FRICTION_SOLIMP
+        spec.option.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+        spec.option.noslip_iterations = NOSLIP_ITERATIONS
+        spec.option.noslip_tolerance = 1e-12
     spec.option.timestep = params.period / substeps
     spec.body(_WALL).pos = [params.wall_position, 0.0, 0.0]
     return spec

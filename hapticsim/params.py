@@ -96,6 +96,11 @@ class Params:
         (updated every sample period).
     ramp_time : float
         Rise time of the ramp, s.
+    coulomb : float
+        Coulomb (dry) friction f_c of the device joint, N: m x'' + b x' + f_c sgn(x') = F_h - F_f,
+        and the device sticks while |F_h - F_f| <= f_c at rest; 0 for none. It makes the loop
+        nonlinear: the root test then describes only its linear part, and the rollouts' regime
+        (:mod:`hapticsim.regime`) is the verdict. Not scaled by the uncertainty Delta.
     hand_mass, hand_damping, hand_stiffness : float
         A simple hand impedance (kg, N s/m, N/m; 0 = no hand): the hand's mass and damping move
         with the handle, and the hand pushes with F_h + k_h (x_w - x), i.e. F_h when the handle
@@ -121,6 +126,7 @@ class Params:
     hand_mass: float = 0.0
     hand_damping: float = 0.0
     hand_stiffness: float = 0.0
+    coulomb: float = 0.0
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__  # frozen: normalise the validated values in place
@@ -138,8 +144,13 @@ class Params:
         set_(self, "wall_position", _finite("wall_position", self.wall_position))
         set_(self, "initial_position", _finite("initial_position", self.initial_position))
         set_(self, "ramp_time", _positive("ramp_time", self.ramp_time))
-        for name in ("hand_mass", "hand_damping", "hand_stiffness"):
+        for name in ("hand_mass", "hand_damping", "hand_stiffness", "coulomb"):
             set_(self, name, _nonnegative(name, getattr(self, name)))
+        if self.coulomb and self.hand_stiffness:
+            raise ParameterError(
+                "coulomb friction and hand_stiffness cannot be combined: the exact friction "
+                "model integrates m x'' + b x' + f_c sgn(x') = F without a spring; set "
+                "hand_stiffness to 0 or coulomb to 0")
         _choice("force_profile", self.force_profile, FORCE_PROFILES)
         _choice("velocity", self.velocity, VELOCITY_ESTIMATES)
         _choice("wall", self.wall, WALL_MODES)
@@ -192,6 +203,11 @@ class Params:
     @property
     def has_hand(self) -> bool:
         return (self.hand_mass, self.hand_damping, self.hand_stiffness) != (0.0, 0.0, 0.0)
+
+    @property
+    def has_friction(self) -> bool:
+        """True when Coulomb friction acts (the loop is then not linear)."""
+        return self.coulomb > 0.0
 
     def user_force(self, t):
         """F_h(t), N, of the force profile (the hand spring's part is in the plant)."""

@@ -105,9 +105,14 @@ def plot_bars(labels: list[str], settling: list, overshoot: list, *, horizon: fl
     return figure_png(fig)
 
 
+_REGIME_STYLE = {"settles": ("o", "white", "settles"),
+                 "limit-cycle": ("^", "orange", "limit cycle"),
+                 "diverges": ("x", "red", "diverges")}
+
+
 def plot_stability_map(boundaries: list, *, field=None, analytic=None, empirical=None,
                        points=None, log: bool = False, xlim=None, ylim=None,
-                       title: str = "") -> bytes:
+                       title: str = "", friction=None, engine: str = "MuJoCo") -> bytes:
     """PNG bytes of the stable (k, c) plane: x axis stiffness k (N/m), y axis damping c (N s/m).
 
     Parameters
@@ -119,9 +124,12 @@ def plot_stability_map(boundaries: list, *, field=None, analytic=None, empirical
     analytic : dict of name -> (damping, stiffness), optional
         Boundaries of the analytic conditions.
     empirical : (k, c, stable), optional
-        Classified simulation points: filled stable, hollow growing.
+        Classified simulation points: filled stable, hollow growing; or regime labels
+        (:data:`hapticsim.regime.REGIMES`), one marker each.
     points : list of (label, k, c), optional
         Labelled gain pairs.
+    friction : (damping, stiffness), optional
+        The largest stiffness whose rollout settles at each damping (with Coulomb friction).
     """
     fig, ax = plt.subplots(figsize=(8, 6))
     if field is not None:
@@ -137,10 +145,23 @@ def plot_stability_map(boundaries: list, *, field=None, analytic=None, empirical
         ax.plot(kk, cc, ls, color="0.15", lw=1.2, label=label)
     for label, cc, kk in boundaries:
         ax.plot(kk, cc, lw=2.0, label=f"exact boundary {label}")
+    if friction is not None:
+        fc, fk = friction
+        ax.plot(fk, fc, "-", color="magenta", lw=2.2, marker="s", ms=3,
+                label=f"{engine} with friction: largest settling k")
     if empirical is not None:
         ek, ec, est = (np.ravel(a) for a in empirical)
-        ax.scatter(ek[est], ec[est], s=22, c="white", edgecolors="k", label="MuJoCo: bounded")
-        ax.scatter(ek[~est], ec[~est], s=22, c="red", marker="x", label="MuJoCo: growing")
+        if est.dtype == bool:
+            ax.scatter(ek[est], ec[est], s=22, c="white", edgecolors="k",
+                       label=f"{engine}: bounded")
+            ax.scatter(ek[~est], ec[~est], s=22, c="red", marker="x", label=f"{engine}: growing")
+        else:
+            for name, (marker, colour, text) in _REGIME_STYLE.items():
+                sel = est == name
+                if sel.any():
+                    ax.scatter(ek[sel], ec[sel], s=24, c=colour, marker=marker,
+                               edgecolors="k" if marker != "x" else None,
+                               label=f"{engine}: {text}")
     for label, k, c in points or []:
         ax.plot(k, c, "o", ms=6, mfc="orange", mec="k")
         ax.annotate(label, (k, c), textcoords="offset points", xytext=(5, 4), fontsize=8)
@@ -254,6 +275,76 @@ def plot_zwidth(periods, delays, stiffness: dict, *, title: str = "") -> bytes:
     ax.set_ylabel("largest stiffness, N/m")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
+    if title:
+        ax.set_title(title, fontsize=9)
+    return figure_png(fig)
+
+
+def plot_beta_sigma(points, *, title: str = "") -> bytes:
+    """PNG bytes of classified pure-spring walls on the (beta, sigma) plane, a panel per delay.
+
+    Parameters
+    ----------
+    points : sequence of :class:`hapticsim.friction_study.GridPoint`
+        Each drawn at (beta, sigma) with its regime's marker.
+    """
+    delays = sorted({p.delay for p in points})
+    fig, axes = plt.subplots(1, len(delays), figsize=(5.2 * len(delays), 4.6), squeeze=False)
+    for ax, td in zip(axes[0], delays):
+        sel = [p for p in points if p.delay == td]
+        beta = np.array([p.beta for p in sel])
+        sigma = np.array([p.sigma for p in sel])
+        regime = np.array([p.regime for p in sel])
+        for name, (marker, colour, text) in _REGIME_STYLE.items():
+            s = regime == name
+            if s.any():
+                ax.scatter(beta[s], sigma[s], s=26, c=colour, marker=marker,
+                           edgecolors="k" if marker != "x" else None, label=text)
+        tau = sel[0].tau if sel else 0
+        lo_b, hi_b = beta.min() / 1.5, beta.max() * 1.5
+        lo_s, hi_s = sigma.min() / 1.5, sigma.max() * 1.5
+        ax.axvline(0.5, color="0.2", ls="--", lw=1.2, label="Abbott & Okamura: K = 2b/T")
+        ax.axhline(0.5, color="0.2", ls=":", lw=1.4, label="Abbott & Okamura: K = 2 f_c/q")
+        if tau:
+            ax.axvline(0.5 + tau, color="tab:blue", ls="-.", lw=1.2,
+                       label=f"b = K (T/2 + td): beta = {0.5 + tau:g}")
+        star = 0.5 + tau
+        for text, (x, y) in (("globally\nstable", (star * 3, 3)), ("limit\ncycles", (star * 3, 0.1)),
+                             ("locally\nstable", (star / 4, 3)), ("unstable", (star / 4, 0.1))):
+            if lo_b < x < hi_b and lo_s < y < hi_s:
+                ax.text(x, y, text, fontsize=8, ha="center", va="center", color="0.35")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlim(lo_b, hi_b)
+        ax.set_ylim(lo_s, hi_s)
+        ax.set_xlabel("beta = b / (K T)")
+        ax.set_ylabel("sigma = f_c / (K q)")
+        ax.set_title(f"td = {td * 1e3:g} ms (tau = {tau:g})", fontsize=9)
+        ax.grid(True, which="both", alpha=0.2)
+        ax.legend(fontsize=7, loc="lower right", framealpha=0.85)
+    if title:
+        fig.suptitle(title, fontsize=9)
+    return figure_png(fig)
+
+
+def plot_zwidth_friction(curves, *, title: str = "") -> bytes:
+    """PNG bytes of stable-stiffness boundaries k(c): the linear part's and those with friction.
+
+    Parameters
+    ----------
+    curves : list of (label, damping, stiffness)
+        The first is drawn as the linear reference, the others with markers.
+    """
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for i, (label, cc, kk) in enumerate(curves):
+        if i == 0:
+            ax.plot(kk, cc, color="k", lw=2.0, label=label)
+        else:
+            ax.plot(kk, cc, "-o", ms=3, lw=1.3, label=label)
+    ax.set_xlabel("virtual stiffness k (N/m)  [paper's B]")
+    ax.set_ylabel("virtual damping c (N s/m)  [paper's K]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
     if title:
         ax.set_title(title, fontsize=9)
     return figure_png(fig)

@@ -11,6 +11,12 @@ the same plane (:func:`hapticsim.stability.analytic_limits`).
 
 :func:`empirical_stability` classifies gain pairs from long simulated runs (growing or not), to
 show that an engine agrees with the analysis.
+
+With Coulomb friction the root test describes only the loop's linear part (friction can hold a
+linearly unstable wall still, and with quantisation or delay keep it in a limit cycle), so the
+stable region is drawn from rollouts instead: :func:`rollout_regimes` classifies grid points
+(:mod:`hapticsim.regime`) and :func:`settling_boundary` finds, for each damping, the largest
+stiffness whose rollout settles, by the same scan and bisection as the exact boundary.
 """
 
 from __future__ import annotations
@@ -23,11 +29,17 @@ import numpy as np
 from .engines import simulate
 from .metrics import oscillation_growth
 from .params import Params
+from .regime import classify
 from .stability import STABLE_RADIUS, analytic_limits, spectral_radius, stable
 
 __all__ = ["Boundary", "StabilityMap", "trace_boundary", "top_of_feasible", "maximise_stiffness",
            "analytic_boundaries",
-           "empirical_stability", "condition_errors", "compute_map"]
+           "empirical_stability", "condition_errors", "compute_map", "rollout_regimes",
+           "settling_boundary", "FrictionBoundary", "FRICTION_SPAN"]
+
+#: With Coulomb friction the rollout grid and the settling boundary's scan reach this many
+#: times the linear part's largest stable stiffness.
+FRICTION_SPAN = 3.0
 
 
 @dataclass(frozen=True)
@@ -221,10 +233,68 @@ def empirical_stability(params: Params, stiffness, damping, *, engine: str = "mu
                         samples: int = 3000) -> np.ndarray:
     """True where a long simulated run on ``engine`` does not grow (linear coupled loop)."""
     k, c = np.broadcast_arrays(np.asarray(stiffness, float), np.asarray(damping, float))
-    p = params.with_(wall="coupled", force_limit=None, quantization=0.0)
+    p = params.with_(wall="coupled", force_limit=None, quantization=0.0, coulomb=0.0)
     traj = simulate(p, np.column_stack([k.ravel(), c.ravel()]), engine=engine,
                     duration=samples * p.period)
     return (oscillation_growth(traj) < 1.0).reshape(k.shape)
+
+
+def rollout_regimes(params: Params, stiffness, damping, *, engine: str = "mujoco",
+                    samples: int = 3000) -> np.ndarray:
+    """The regime (:data:`hapticsim.regime.REGIMES`) of a run of ``samples`` periods at each
+    (k, c), with every nonlinearity of ``params`` kept; an array of the gains' shape."""
+    k, c = np.broadcast_arrays(np.asarray(stiffness, float), np.asarray(damping, float))
+    traj = simulate(params, np.column_stack([k.ravel(), c.ravel()]), engine=engine,
+                    duration=samples * params.period)
+    return classify(traj).label.reshape(k.shape)
+
+
+@dataclass(frozen=True)
+class FrictionBoundary:
+    """The stable region of a loop with Coulomb friction, from rollouts.
+
+    Attributes
+    ----------
+    damping : ndarray
+        c grid, N s/m.
+    stiffness : ndarray
+        The largest k whose rollout settles at each c, N/m (NaN where none does).
+    max_settling_stiffness : float
+        Its maximum, N/m, and ``damping_at_max`` where it is, N s/m.
+    linear_max_stiffness : float
+        The linear part's largest stable stiffness (root test), N/m.
+    rollouts : int
+        Rollouts it took.
+    """
+
+    damping: np.ndarray
+    stiffness: np.ndarray
+    max_settling_stiffness: float
+    damping_at_max: float
+    linear_max_stiffness: float
+    rollouts: int
+
+
+def settling_boundary(params: Params, damping, k_high: float, *, engine: str = "mujoco",
+                      samples: int = 3000, rtol: float = 0.02, scan: int = 12,
+                      linear_max: float = float("nan")) -> FrictionBoundary:
+    """For each damping of ``damping``, the largest stiffness up to ``k_high`` whose rollout
+    settles (:func:`top_of_feasible` with the rollout's regime as the test, to ``rtol``)."""
+    c = np.asarray(damping, dtype=float)
+    count = [0]
+
+    def settles(k, cc):
+        k, cc = np.broadcast_arrays(k, cc)
+        count[0] += k.size
+        return rollout_regimes(params, k, cc, engine=engine, samples=samples) == "settles"
+
+    k = top_of_feasible(settles, c, k_high * 1e-3, k_high, rtol=rtol, scan=scan)
+    ok = np.isfinite(k)
+    i = int(np.nanargmax(k)) if ok.any() else 0
+    return FrictionBoundary(damping=c, stiffness=k,
+                            max_settling_stiffness=float(k[i]) if ok.any() else 0.0,
+                            damping_at_max=float(c[i]) if ok.any() else float("nan"),
+                            linear_max_stiffness=float(linear_max), rollouts=count[0])
 
 
 @dataclass(frozen=True)
@@ -241,7 +311,10 @@ class StabilityMap:
     empirical : (K, C, stable) or None
         Simulation verdicts of the first parameter set on a coarse grid.
     empirical_agreement : (int, int) or None
-        (points where simulation and root test agree, points).
+        (points where simulation and root test agree, points); None with Coulomb friction,
+        where the root test does not apply and ``empirical`` holds regime labels instead.
+    friction : FrictionBoundary or None
+        The stable region from rollouts, with Coulomb friction.
     """
 
     boundaries: list
@@ -250,19 +323,28 @@ class StabilityMap:
     field: tuple
     empirical: tuple | None
     empirical_agreement: tuple | None
+    friction: FrictionBoundary | None = None
 
 
 def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
                 field_points: int = 120, empirical_points: int = 9, engine: str = "mujoco",
-                samples: int = 3000, log: bool = False, include=()) -> StabilityMap:
+                samples: int = 3000, log: bool = False, include=(),
+                friction_points: int = 10) -> StabilityMap:
     """Trace every boundary, and shade and probe the first parameter set.
 
     The box defaults to 1.3 times the largest stable stiffness and the widest stable damping
     among the parameter sets, widened to hold every (k, c) in ``include``. The empirical grid
     (``empirical_points`` per side; 0 skips the simulations) covers the first set's own stable
     region, 1.3 times its largest stable stiffness by its widest stable damping.
+
+    With Coulomb friction in the first set the boundaries are of the linear part, the grid and
+    the box reach :data:`FRICTION_SPAN` times its largest stable stiffness, the grid's points
+    carry regime labels, and :func:`settling_boundary` on ``friction_points`` dampings gives
+    the stable region from rollouts (``friction``).
     """
     boundaries = [trace_boundary(p) for p in params_list]
+    friction = params_list[0].has_friction
+    span = FRICTION_SPAN if friction else 1.3
     inc = np.array(list(include), dtype=float).reshape(-1, 2)
     if damping_range is None:
         top_c = max(float(b.damping[-1]) for b in boundaries)
@@ -270,23 +352,33 @@ def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
         damping_range = (0.0, top_c)
     if stiffness_range is None:
         top = max(b.max_stable_stiffness for b in boundaries) or 1.0
-        top_k = max(1.3 * top, 1.1 * inc[:, 0].max()) if inc.size else 1.3 * top
+        top_k = max(span * top, 1.1 * inc[:, 0].max()) if inc.size else span * top
         stiffness_range = (top * 1e-3 if log else 0.0, top_k)
     space = np.geomspace if log and stiffness_range[0] > 0 else np.linspace
     kk = space(*stiffness_range, field_points)
     cc = np.linspace(*damping_range, field_points)
     K, C = np.meshgrid(kk, cc)
     field = (K, C, spectral_radius(params_list[0], K, C))
-    empirical = agreement = None
+    empirical = agreement = fb = None
     first = boundaries[0]
     if empirical_points and first.max_stable_stiffness > 0:
-        k_top, c_top = 1.3 * first.max_stable_stiffness, float(first.damping[-1])
+        k_top, c_top = span * first.max_stable_stiffness, float(first.damping[-1])
         ek = np.linspace(k_top / empirical_points, k_top, empirical_points)
         ec = np.linspace(c_top / empirical_points, c_top, empirical_points)
         EK, EC = np.meshgrid(ek, ec)
-        est = empirical_stability(params_list[0], EK, EC, engine=engine, samples=samples)
-        exact = spectral_radius(params_list[0], EK, EC) < STABLE_RADIUS
-        empirical = (EK, EC, est)
-        agreement = (int((est == exact).sum()), int(est.size))
+        if friction:
+            labels = rollout_regimes(params_list[0], EK, EC, engine=engine, samples=samples)
+            empirical = (EK, EC, labels)
+        else:
+            est = empirical_stability(params_list[0], EK, EC, engine=engine, samples=samples)
+            exact = spectral_radius(params_list[0], EK, EC) < STABLE_RADIUS
+            empirical = (EK, EC, est)
+            agreement = (int((est == exact).sum()), int(est.size))
+    if friction and friction_points and first.max_stable_stiffness > 0:
+        c_top = float(first.damping[-1])
+        fc = np.linspace(c_top / friction_points, c_top, friction_points)
+        fb = settling_boundary(params_list[0], fc, span * first.max_stable_stiffness,
+                               engine=engine, samples=samples,
+                               linear_max=first.max_stable_stiffness)
     return StabilityMap(boundaries, tuple(stiffness_range), tuple(damping_range), field,
-                        empirical, agreement)
+                        empirical, agreement, fb)

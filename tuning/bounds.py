@@ -6,7 +6,9 @@ stiffness is stable (:func:`hapticsim.stability_map.trace_boundary`), both widen
 :data:`MARGIN`. For a robust objective the box holds the pairs stable at every scored Delta (the
 smallest extents over them), which contains the pairs stable for every Delta in [-1, 1]. The
 root test is of the loop's linear part (coupled wall, no saturation or quantisation), the loop a
-one-sided, saturated or quantised wall behaves as while in contact and small.
+one-sided, saturated or quantised wall behaves as while in contact and small. With Coulomb
+friction the stiffness extent is widened by :data:`FRICTION_WIDEN`: friction can hold walls the
+linear part cannot, and the rollouts decide there.
 """
 
 from __future__ import annotations
@@ -26,14 +28,17 @@ __all__ = ["BOX_NAMES", "MARGIN", "linear_part", "stable_extent", "wide_bounds",
 BOX_NAMES = ("wide", "table3")
 #: Factor on the stable region's extent in the ``wide`` box.
 MARGIN = 1.02
+#: Factor on the stiffness extent of the ``wide`` box with Coulomb friction, which can hold
+#: walls stiffer than the linear part's largest stable stiffness (the rollouts decide there).
+FRICTION_WIDEN = 3.0
 #: The box used when the stable region is empty (any box then holds no stable pair).
 FALLBACK_BOX = ((0.0, 1500.0), (0.0, 15.0))
 _NAMES = ("stiffness bounds", "damping bounds")
 
 
 def linear_part(params):
-    """The coupled, unsaturated, unquantised loop whose root test decides stability."""
-    return params.with_(wall="coupled", force_limit=None, quantization=0.0)
+    """The coupled, unsaturated, unquantised, frictionless loop whose root test decides stability."""
+    return params.with_(wall="coupled", force_limit=None, quantization=0.0, coulomb=0.0)
 
 
 def stable_extent(params) -> tuple[float, float]:
@@ -53,6 +58,8 @@ def wide_bounds(objective) -> SearchBounds:
     k_max, c_max = min(e[0] for e in ext), min(e[1] for e in ext)
     if not (k_max > 0 and c_max > 0):
         return as_bounds(FALLBACK_BOX, _NAMES)
+    if objective.params.has_friction:
+        k_max *= FRICTION_WIDEN
     return as_bounds([(0.0, MARGIN * k_max), (0.0, MARGIN * c_max)], _NAMES)
 
 

@@ -22,6 +22,11 @@ Delta of :data:`hapticsim.stability.CHECK_DELTAS` (:meth:`Objective.check_deltas
 so that minimising it maximises k and a row's gap, compliance over the best compliance less 1, is
 k_best / k - 1. It needs no rollout unless a constraint is read from one
 (:mod:`hapticsim.tuning.constraints`).
+
+With Coulomb friction (``params.coulomb > 0``) the root test describes only the loop's linear
+part, so the rollout decides: every pair is simulated, its regime read
+(:func:`hapticsim.regime.classify`), and a pair that does not settle is infeasible, graded by
+:func:`regime_violation`; there is no spectral-radius penalty then.
 """
 
 from __future__ import annotations
@@ -39,7 +44,10 @@ from .constraints import NONE, Constraints
 from .evaluators import Serial
 
 __all__ = ["Objective", "OBJECTIVES", "ROBUST_MODES", "DEFAULT_DELTAS", "no_wall_score",
-           "stable_over_delta"]
+           "stable_over_delta", "regime_violation", "RESPONSE_COLUMNS"]
+
+#: The columns of :meth:`Objective.responses`.
+RESPONSE_COLUMNS = ("score", "overshoot", "settling", "unsettled")
 
 ROBUST_MODES = ("none", "worst", "mean")
 #: What a tuning can minimise: a transparency metric of the rollout, or the compliance 1 / k.
@@ -48,6 +56,21 @@ OBJECTIVES = METRIC_NAMES + ("stiffness",)
 _SOFTEST = 1e6
 #: Delta values a robust objective scores over.
 DEFAULT_DELTAS = (-1.0, -0.5, 0.0, 0.5, 1.0)
+
+
+def regime_violation(regimes, penetration) -> np.ndarray:
+    """How far each run is from settling: 0 where it settles; a limit cycle's amplitude over the
+    steady penetration F_h / k (capped below 1, at least 1e-12); 1 + growth - 1 (capped at 2) for
+    a run that grows, 2 for one that left the bounds."""
+    label = regimes.label
+    out = np.zeros(label.shape)
+    cycle = label == "limit-cycle"
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.nan_to_num(regimes.amplitude / penetration, nan=0.5, posinf=0.5)
+    out[cycle] = np.clip(rel[cycle], 1e-12, 0.999)
+    grows = label == "diverges"
+    out[grows] = 1.0 + np.clip(np.nan_to_num(regimes.growth[grows] - 1.0, posinf=1.0), 1e-12, 1.0)
+    return out
 
 
 def no_wall_score(params: Params, metric: str, duration: float) -> float:
@@ -154,23 +177,31 @@ class Objective:
     @property
     def needs_rollouts(self) -> bool:
         """True when scoring a pair simulates it (always, except the stiffness objective
-        without a constraint read from the rollout)."""
-        return self.metric != "stiffness" or self.constraints.needs_response
+        without a constraint read from the rollout and without friction)."""
+        return (self.metric != "stiffness" or self.constraints.needs_response
+                or self.params.has_friction)
 
     def _score_one(self, params: Params, gains: np.ndarray) -> np.ndarray:
-        """(score, overshoot %, settling s) of each pair in one scenario, shape (n, 3)."""
-        out = np.full((gains.shape[0], 3), np.nan)
+        """(score, overshoot %, settling s, unsettled) of each pair in one scenario, shape
+        (n, 4); ``unsettled`` is :func:`regime_violation` with friction, else 0."""
+        out = np.full((gains.shape[0], 4), np.nan)
+        out[:, 3] = 0.0
         if self.needs_rollouts:
             traj = simulate(params, gains, duration=self.duration, engine=self.engine,
                             **self.engine_options)
             m = compute_metrics(traj)
             out[:, 1], out[:, 2] = m.overshoot, m.settling_time
+            if params.has_friction:
+                from hapticsim.regime import classify
+
+                with np.errstate(divide="ignore"):
+                    out[:, 3] = regime_violation(classify(traj), abs(params.force) / gains[:, 0])
         if self.metric == "stiffness":
             with np.errstate(divide="ignore"):
                 score = 1.0 / gains[:, 0]
         else:
             score = getattr(m, self.metric).copy()
-        if self.stability_penalty and params.wall == "coupled":
+        if self.stability_penalty and params.wall == "coupled" and not params.has_friction:
             rho = spectral_radius(params, gains[:, 0], gains[:, 1])
             worst = no_wall_score(params, self.metric, self.duration)
             unstable = rho >= 1.0 - 1e-9
@@ -179,9 +210,10 @@ class Objective:
         return out
 
     def responses(self, gains) -> np.ndarray:
-        """(score, overshoot %, settling time s) of the gain pairs ``gains`` (shape (n, 2)), in
-        this process, shape (n, 3): the score over the scenarios as ``robust`` says, the
-        overshoot and settling time the largest over them (NaN without rollouts)."""
+        """(score, overshoot %, settling time s, unsettled) of the gain pairs ``gains`` (shape
+        (n, 2)), in this process, shape (n, 4) (:data:`RESPONSE_COLUMNS`): the score over the
+        scenarios as ``robust`` says, the others the largest over them (NaN without
+        rollouts)."""
         gains = np.atleast_2d(np.asarray(gains, dtype=float))
         per = np.array([self._score_one(p, gains) for p in self.scenarios()])
         out = per.max(axis=0)
@@ -199,7 +231,7 @@ class Objective:
         evaluator = evaluator or Serial()
         parts = evaluator.split(gains.shape[0])
         scores = evaluator.map(_evaluate_chunk, [(self, gains[idx]) for idx in parts])
-        out = np.empty((gains.shape[0], 3))
+        out = np.empty((gains.shape[0], len(RESPONSE_COLUMNS)))
         for idx, part in zip(parts, scores):
             out[idx] = part
         return out

@@ -44,8 +44,12 @@ def _radius(objective) -> float:
 
 def stable_enough(objective, gains) -> np.ndarray:
     """True for each (k, c) row exactly stable at every Delta ``objective`` must hold (with
-    every root inside the objective's ``max_spectral_radius`` when it sets one)."""
+    every root inside the objective's ``max_spectral_radius`` when it sets one). With Coulomb
+    friction the root test does not apply (the rollout's regime decides, in
+    :meth:`Problem.evaluate`) and every row passes here."""
     gains = np.atleast_2d(np.asarray(gains, dtype=float))
+    if objective.params.has_friction:
+        return np.ones(gains.shape[0], dtype=bool)
     return stable_over_uncertainty(objective.params, gains[:, 0], gains[:, 1],
                                    objective.check_deltas(), radius=_radius(objective))
 
@@ -183,8 +187,10 @@ class Problem:
             r = self.objective.evaluate(self.encoding.decode(genes[ok]), evaluator=evaluator)
             score = r[:, 0]
             cons = self.objective.constraints
+            late = r[:, 3].copy()                       # a run with friction that does not settle
             if cons.needs_response:
-                late = cons.response_violation(r[:, 1], r[:, 2])
+                late += cons.response_violation(r[:, 1], r[:, 2])
+            if late.any():
                 score = np.where(late > 0, np.inf, score)
                 v = v.copy()
                 v[ok] = late

@@ -47,6 +47,8 @@ def _json_ready(obj):
         return float(obj) if np.isfinite(obj) else None
     if isinstance(obj, np.ndarray):
         return _json_ready(obj.tolist())
+    if isinstance(obj, np.bool_):
+        return bool(obj)
     return obj
 
 
@@ -85,6 +87,7 @@ class Row:
     result: OptimizeResult | None = None
     penetration: float = float("inf")
     violated: tuple = ()
+    regime: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         out = {"method": self.method, "stiffness": self.stiffness, "damping": self.damping,
@@ -93,7 +96,7 @@ class Row:
                "penetration": self.penetration, "violated": list(self.violated),
                "feasible": self.feasible, "nfev": self.nfev, "metrics": self.metrics,
                "stability": self.stability, "stable_all_delta": self.stable_all_delta,
-               "cross_check": self.cross_check}
+               "cross_check": self.cross_check, **self.regime}
         if self.result is not None:
             out.update(nit=self.result.nit, success=self.result.success,
                        message=self.result.message, method_objective=self.result.fun,
@@ -132,6 +135,14 @@ class Study:
         why."""
         r = self.recommended
         o = self.objective
+        if r is not None and o.params.has_friction:
+            none = no_wall_score(o.params, o.metric, o.duration)
+            score = ("the stiffest wall found" if o.metric == "stiffness" else
+                     f"{o.metric.upper()} {r.objective:.6g} against {none:.6g} with no wall")
+            return (f"recommended: k = {r.stiffness:.6g} N/m, c = {r.damping:.6g} N s/m "
+                    f"({r.method}): settles on {o.engine} with Coulomb friction f_c = "
+                    f"{o.params.coulomb:g} N ({FRICTION_NOTE}); {score}, steady penetration "
+                    f"F_h / k = {r.penetration:.4g} m")
         if r is None:
             why = self.why or "the box holds feasible pairs, but no method ended on one"
             return (f"no {'feasible' if o.constraints.active else 'stable'} pair found: "
@@ -159,8 +170,20 @@ class Study:
                 + ("" if r.gap is None else f", gap {100 * r.gap:+.2f}%") + cert)
 
 
+#: Why the linear checks do not decide with Coulomb friction (the tables and JSON say it).
+FRICTION_NOTE = ("root test, eqs. (5)-(6), passivity and the tf cross-check not applicable: "
+                 "Coulomb friction makes the loop nonlinear, and they describe its linear part "
+                 "only; the verdict is the rollout's regime")
+
+
 def describe(objective: Objective, method: str, x, *, nfev=0, result=None) -> Row:
-    """Objective, metrics, stability and cross-engine ITAE of the gains ``x = (k, c)``."""
+    """Objective, metrics, stability, regime and cross-engine ITAE of the gains ``x = (k, c)``.
+
+    With Coulomb friction the verdict is the rollout's regime, the stability entries describe
+    the linear part only (``stability["applies"]`` is False) and the tf cross-check is None.
+    """
+    from hapticsim.regime import classify
+
     p = objective.params
     x = np.asarray(x, dtype=float)
     gains = x[None, :]
@@ -168,22 +191,32 @@ def describe(objective: Objective, method: str, x, *, nfev=0, result=None) -> Ro
                     **objective.engine_options)
     metrics = compute_metrics(traj).row(0)
     metrics["diverged_at"] = traj.diverged_at(0)
+    regimes = classify(traj)
     cross = {}
     for engine in ENGINES:
-        if engine != objective.engine:
-            other = simulate(p, gains, duration=objective.duration, engine=engine)
-            cross[engine] = float(compute_metrics(other).itae[0])
+        if engine == objective.engine:
+            continue
+        if engine == "tf" and p.has_friction:
+            cross[engine] = None                    # the linear model has no friction
+            continue
+        other = simulate(p, gains, duration=objective.duration, engine=engine)
+        cross[engine] = float(compute_metrics(other).itae[0])
     st = stability(p, gains).row(0)
+    if p.has_friction:
+        st["applies"] = False
+        st["note"] = FRICTION_NOTE
     all_delta = bool(stable_over_delta(p, gains)[0])
     resp = replace(objective, stability_penalty=False).responses(gains)[0]
     broken = violated(objective, gains[0], resp)
-    stable_ok = bool(stable_enough(objective, gains)[0])
+    stable_ok = bool(stable_enough(objective, gains)[0]) and bool(resp[3] == 0)
+    word = (regimes.describe(0) if p.has_friction else
+            verdict(st["exact_stable"], all_delta, objective.robust != "none"))
     return Row(method=method, stiffness=float(x[0]), damping=float(x[1]),
                objective=float(resp[0]), nfev=int(nfev), metrics=metrics,
                stability=st, stable_all_delta=all_delta, cross_check=cross,
-               feasible=stable_ok and not broken,
-               verdict=verdict(st["exact_stable"], all_delta, objective.robust != "none"),
-               result=result, penetration=penetration(p, x[0]), violated=broken)
+               feasible=stable_ok and not broken, verdict=word,
+               result=result, penetration=penetration(p, x[0]), violated=broken,
+               regime=regimes.row(0))
 
 
 def penetration(params, stiffness: float) -> float:
@@ -269,7 +302,11 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
     for m in methods:
         if m not in METHODS:
             raise ParameterError(f"method must be one of {', '.join(METHODS)}; got {m!r}")
-    methods = ["global"] + [m for m in dict.fromkeys(methods) if m != "global"]
+    friction = objective.params.has_friction
+    # The certified global search bounds a smooth objective over the root test's stable set;
+    # with friction neither holds, so it does not run (its row is absent and gaps are None).
+    methods = ([] if friction else ["global"]) + [m for m in dict.fromkeys(methods)
+                                                   if m != "global"]
     b = named_bounds(bounds, objective) if isinstance(bounds, str) else as_bounds(bounds, _NAMES)
     if np.any(b.lower < 0):
         raise ParameterError("stiffness and damping bounds must be >= 0")
@@ -300,7 +337,7 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
             break
         if checkpoint is not None:
             checkpoint({"rows": rows, "next": i + 1, "optimizer": None})
-    if walls and not interrupted and not (objective.metric == "stiffness"
+    if walls and not interrupted and not friction and not (objective.metric == "stiffness"
                                           and objective.robust == "worst"):
         rows += _stiffest_robust(objective, search, evaluator) if search is not None else []
     if baselines and not interrupted:
@@ -312,7 +349,7 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
                f"above the box's largest stiffness {b.upper[0]:.6g} N/m"
                + (" (the wide box ends just above the largest stable stiffness)"
                   if bounds == "wide" else ""))
-    elif not stable_region_exists(objective, search):
+    elif not friction and not stable_region_exists(objective, search):
         cons = objective.constraints
         why = ("the box holds no exactly stable pair"
                + (f" that meets the constraints ({cons.describe()})" if cons.active else "")

@@ -6,7 +6,8 @@
 - ``hapticsim video``: off-screen video of the handle against the wall;
 - ``hapticsim sweep``: largest stable stiffness and tuned gains over delays, periods and Delta;
 - ``hapticsim bench``: the speed figures, each a ratio against a baseline of the same run;
-- ``hapticsim report``: the paper-reproduction report.
+- ``hapticsim report``: the paper-reproduction report;
+- ``hapticsim friction``: the friction report (Abbott & Okamura, Diolaiti et al.).
 
 ``hapticsim <command> --help`` describes each; the programs in ``scripts/`` run the same code.
 """
@@ -29,6 +30,7 @@ SUBCOMMANDS = {
     "sweep": "hapticsim.cli.sweep",
     "bench": "hapticsim.cli.bench",
     "report": "hapticsim.cli.report",
+    "friction": "hapticsim.cli.friction",
 }
 
 

@@ -4,6 +4,10 @@ Shows the exact boundary (root test) over the spectral radius, the boundaries of
 eq. (6) and passivity, MuJoCo rollouts on a coarse grid (bounded or growing), the Table 5 gain
 pairs and any tune.py results. Prints the largest stable stiffness, the damping where it occurs,
 and how far each analytic condition is from the exact boundary.
+
+With --coulomb F_C the root test no longer applies (friction makes the loop nonlinear): the
+stable region is drawn from rollouts, each grid point classified as settles, limit-cycle or
+diverges, with the largest settling stiffness at each damping beside the linear boundary.
 """
 
 from __future__ import annotations
@@ -30,6 +34,11 @@ def add_arguments(p):
                    help="N x N MuJoCo rollouts on a coarse grid; 0 for none (%(default)s)")
     p.add_argument("--samples", type=int, default=3000,
                    help="samples per empirical rollout (%(default)s)")
+    p.add_argument("--engine", choices=("mujoco", "discrete"), default="mujoco",
+                   help="engine of the rollouts (%(default)s; discrete is the exact reference)")
+    p.add_argument("--friction-points", type=int, default=10, metavar="N",
+                   help="with --coulomb: dampings at which the largest settling stiffness is "
+                        "searched by rollouts (%(default)s)")
     p.add_argument("--results", action="append", metavar="results.json",
                    help="tune.py results to mark on the map (repeatable)")
     p.add_argument("--no-paper-gains", action="store_true", help="leave out the Table 5 pairs")
@@ -48,6 +57,37 @@ def _nan_none(a):
     return [None if not np.isfinite(v) else float(v) for v in a]
 
 
+def _friction_summary(smap, args) -> dict:
+    """Print and return what the rollouts say of the loop with friction."""
+    doc = {"engine": args.engine, "samples": args.samples, "root_test_applies": False}
+    fb = smap.friction
+    if fb is not None:
+        gain = (fb.max_settling_stiffness / fb.linear_max_stiffness
+                if fb.linear_max_stiffness > 0 else float("nan"))
+        print(f"with friction: largest settling stiffness {fb.max_settling_stiffness:.5g} N/m at "
+              f"c = {fb.damping_at_max:.4g} N s/m ({fb.rollouts} rollouts), against "
+              f"{fb.linear_max_stiffness:.5g} N/m for the linear part: x{gain:.3g}")
+        doc.update(max_settling_stiffness=fb.max_settling_stiffness,
+                   damping_at_max=fb.damping_at_max,
+                   linear_max_stiffness=fb.linear_max_stiffness, stiffness_gain=gain,
+                   rollouts=fb.rollouts,
+                   boundary={"damping": fb.damping.tolist(),
+                             "stiffness": _nan_none(fb.stiffness)})
+    if smap.empirical is not None:
+        ek, ec, labels = (np.ravel(a) for a in smap.empirical)
+        counts = {name: int((labels == name).sum()) for name in ("settles", "limit-cycle",
+                                                                 "diverges")}
+        print(f"grid of {labels.size} rollouts: " + ", ".join(f"{n} {v}" for n, v in
+                                                               counts.items()))
+        cyc = labels == "limit-cycle"
+        if cyc.any():
+            print(f"  limit cycles at k = {ek[cyc].min():.4g} .. {ek[cyc].max():.4g} N/m, "
+                  f"c = {ec[cyc].min():.4g} .. {ec[cyc].max():.4g} N s/m")
+        doc["grid"] = {"stiffness": ek.tolist(), "damping": ec.tolist(),
+                       "regime": [str(v) for v in labels], "counts": counts}
+    return doc
+
+
 def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
     params_list = _cli.params_list_from_args(args)
@@ -55,15 +95,22 @@ def run(args) -> int:
                       ("--damping-range", args.damping_range)):
         if rng and not (np.all(np.isfinite(rng)) and 0 <= rng[0] < rng[1]):
             raise ParameterError(f"{flag} must satisfy 0 <= lower < upper, got {rng}")
-    if args.empirical < 0 or args.samples < 100:
-        raise ParameterError("--empirical must be >= 0 and --samples >= 100")
+    if args.empirical < 0 or args.samples < 100 or args.friction_points < 0:
+        raise ParameterError("--empirical and --friction-points must be >= 0 and --samples "
+                             ">= 100")
     outputs = {f: prepare_output(getattr(args, f), what=f"--{f}")
                for f in ("png", "csv", "json") if getattr(args, f)}
     points = _points(args)
     smap = compute_map(params_list, stiffness_range=args.stiffness_range,
                        damping_range=args.damping_range, empirical_points=args.empirical,
                        samples=args.samples, log=args.log,
-                       include=[(k, c) for _, k, c in points])
+                       include=[(k, c) for _, k, c in points], engine=args.engine,
+                       friction_points=args.friction_points)
+    first_params = params_list[0]
+    if first_params.has_friction:
+        print(f"Coulomb friction f_c = {first_params.coulomb:g} N: the boundaries below are of "
+              "the linear part (the root test does not apply with friction); the stable region "
+              f"is drawn from {args.engine} rollouts of {args.samples} samples")
 
     records = []
     for b in smap.boundaries:
@@ -89,6 +136,9 @@ def run(args) -> int:
         agree, total = smap.empirical_agreement
         print(f"MuJoCo rollouts ({args.samples} samples) agree with the root test at "
               f"{agree} of {total} grid points")
+    friction_doc = None
+    if first_params.has_friction:
+        friction_doc = _friction_summary(smap, args)
     first = smap.boundaries[0]
     pts_stab = []
     from hapticsim import stability
@@ -102,7 +152,7 @@ def run(args) -> int:
 
     if "json" in outputs:
         write_json(outputs["json"], {
-            "maps": records, "points": pts_stab,
+            "maps": records, "points": pts_stab, "friction": friction_doc,
             "empirical_agreement": (None if smap.empirical_agreement is None else
                                     dict(zip(("agree", "total"), smap.empirical_agreement)))})
     if "csv" in outputs:
@@ -126,6 +176,9 @@ def run(args) -> int:
             [(label(b.params), b.damping, b.stiffness) for b in smap.boundaries],
             field=smap.field, analytic={n: (c_line, an[n]) for n in an},
             empirical=smap.empirical, points=[(lbl, k, c) for lbl, k, c in points],
+            friction=(None if smap.friction is None else
+                      (smap.friction.damping, smap.friction.stiffness)),
+            engine="MuJoCo" if args.engine == "mujoco" else "exact model",
             log=args.log, xlim=smap.stiffness_range, ylim=smap.damping_range,
             title=f"shaded: spectral radius for {label(first.params)}, T = "
                   f"{first.params.period * 1e3:g} ms"))

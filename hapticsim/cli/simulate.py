@@ -48,31 +48,44 @@ def run(args) -> int:
     tf_options = {"delay_model": args.delay_model, "pade_order": args.pade_order,
                   "zoh_delay": args.zoh_delay}
 
-    runs, results = {}, {}
+    from hapticsim.regime import classify
+
+    runs, results, regimes = {}, {}, {}
     for engine in engines:
         options = tf_options if engine == "tf" else {}
         traj = simulate(params, gains, duration=args.duration, engine=engine, **options)
         runs[engine] = traj
+        regimes[engine] = classify(traj)
         results[engine] = {"metrics": compute_metrics(traj).row(0),
-                           "diverged_at": traj.diverged_at(0)}
+                           "diverged_at": traj.diverged_at(0), **regimes[engine].row(0)}
     stab = stability(params, gains).row(0)
+    if params.has_friction:
+        # The root test and the conditions are of the loop without friction: the rollout's
+        # regime is the verdict (docs/loop.md, "Coulomb friction").
+        stab["applies"] = False
+        stab["note"] = ("linear part only: Coulomb friction makes the loop nonlinear; the "
+                        "rollout's regime is the verdict")
 
     print(f"device m = {params.mass} kg (m_D = {params.effective_mass:.4g}), "
           f"b = {params.device_damping} N s/m (b_D = {params.effective_damping:.4g}), "
           f"T = {params.period} s, td = {params.delay} s (d = {params.delay_samples}), "
-          f"Delta = {params.uncertainty}, F_h = {params.force} N, wall {params.wall}")
+          f"Delta = {params.uncertainty}, F_h = {params.force} N, wall {params.wall}"
+          + (f", Coulomb friction f_c = {params.coulomb:g} N" if params.has_friction else ""))
     print(f"gains ({label}): k = {gains.stiffness:g} N/m, c = {gains.damping:g} N s/m "
           f"(paper K = {gains.damping:g}, B = {gains.stiffness:g})")
-    print(f"stability: exact {'stable' if stab['exact_stable'] else 'UNSTABLE'} "
+    lead = ("stability of the linear part (not applicable with Coulomb friction; the regime "
+            "column is the verdict): " if params.has_friction else "stability: ")
+    print(f"{lead}exact {'stable' if stab['exact_stable'] else 'UNSTABLE'} "
           f"(spectral radius {stab['spectral_radius']:.6f}); eq. (5) {stab['condition5']}, "
           f"eq. (6) {stab['condition6']}, passive {stab['passive']}")
     print(f"{'engine':<9} {'ITAE':>11} {'IAE':>11} {'t_s':>9} {'M_p %':>9} {'e_ss N':>10}"
-          "  diverged")
+          "  diverged  regime")
     for engine, res in results.items():
         m = res["metrics"]
         print(f"{engine:<9} {m['itae']:>11.5g} {m['iae']:>11.5g} "
               f"{_fmt(m['settling_time'], ' s'):>9} {m['overshoot']:>9.4g} "
-              f"{m['steady_state_error']:>10.3g}  {_fmt(res['diverged_at'], ' s')}")
+              f"{m['steady_state_error']:>10.3g}  {_fmt(res['diverged_at'], ' s'):<8}  "
+              f"{regimes[engine].describe(0)}")
 
     if "csv" in outputs:
         path = outputs["csv"]
@@ -89,6 +102,9 @@ def run(args) -> int:
             "duration": runs[first].horizon,
             "engine": first,
             "metrics": results[first]["metrics"],
+            "regime": results[first]["regime"],
+            "limit_cycle": {"amplitude": results[first]["amplitude"],
+                            "frequency": results[first]["frequency"]},
             "stability": stab,
             "diverged_at": results[first]["diverged_at"],
             "engines": results,

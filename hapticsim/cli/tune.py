@@ -153,17 +153,26 @@ def table(study) -> str:
             f"{name:>11}{'gap':>11}{'exact':>7}{'(5)':>6}{'(6)':>6}{'pass.':>6}{'allD':>6}"
             + "".join(f"{'ITAE ' + e:>14}" for e in others) + "  verdict")
     lines = [head, "-" * len(head)]
-    yn = {True: "yes", False: "no"}
+    friction = study.objective.params.has_friction
+    # With friction the linear checks describe only the loop's linear part: shown as n/a.
+    yn = ({True: "n/a", False: "n/a"} if friction else {True: "yes", False: "no"})
     for r in study.rows:
         m, s = r.metrics, r.stability
+        cross = "".join(f"{'n/a':>14}" if r.cross_check[e] is None else
+                        f"{r.cross_check[e]:>14.4g}" for e in others)
+        word = r.verdict if friction else f"{r.verdict}, {r.regime.get('regime', '?')}"
         lines.append(
             f"{r.method:<11}{r.stiffness:>10.5g}{r.damping:>9.4g}{r.damping:>8.4g}"
             f"{r.stiffness:>9.5g}{r.penetration:>9.3g}{_fmt(m['settling_time']):>8}"
             f"{m['overshoot']:>10.4g}"
             f"{r.objective:>11.4g}{_gap(r):>11}{yn[s['exact_stable']]:>7}{yn[s['condition5']]:>6}"
             f"{yn[s['condition6']]:>6}{yn[s['passive']]:>6}{yn[r.stable_all_delta]:>6}"
-            + "".join(f"{r.cross_check[e]:>14.4g}" for e in others) + f"  {r.verdict}"
+            + cross + f"  {word}"
             + (f"; breaks {', '.join(r.violated)}" if r.violated else ""))
+    if friction:
+        from hapticsim.tuning.study import FRICTION_NOTE
+
+        lines.append(f"n/a: {FRICTION_NOTE}")
     return "\n".join(lines)
 
 
@@ -198,6 +207,10 @@ def write_outputs(out: Path, study, params, args) -> None:
         "recommended": None if rec is None else rec.to_dict(),
         "verdict": study.verdict(),
     }
+    if params.has_friction:
+        from hapticsim.tuning.study import FRICTION_NOTE
+
+        doc["linear_checks"] = {"applies": False, "why": FRICTION_NOTE}
     write_json(out / "results.json", doc)
     write_atomic(out / "history.csv", history_csv(study))
     if not study.rows:
@@ -326,7 +339,11 @@ def run(args) -> int:
           "objective against the global row; exact: root test of the sampled loop; pass.: exact "
           "passivity test with delay; allD: stable for every Delta in [-1, 1]; stiffest: the "
           "stiffest wall stable for every Delta")
-    if not any(r.method == STIFFEST for r in study.rows) and not study.interrupted \
+    if params.has_friction:
+        print(f"global and {STIFFEST}: not run with Coulomb friction (both search the root "
+              "test's stable set, which does not apply; stability_map.py --coulomb draws the "
+              "stable region from rollouts)")
+    elif not any(r.method == STIFFEST for r in study.rows) and not study.interrupted \
             and not (args.objective == "stiffness" and args.robust == "worst"):
         print(f"{STIFFEST}: no wall stable for every Delta in [-1, 1] meets the constraints")
     if front is not None:

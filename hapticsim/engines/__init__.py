@@ -69,7 +69,7 @@ def split_gains(gains) -> tuple[np.ndarray, np.ndarray]:
 
 def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "mujoco",
              position_bound: float = 1e3, force_bound: float | None = None,
-             substeps: int = 1, threads: int = 1, delay_model: str = "taylor", pade_order: int = 3,
+             substeps: int | None = None, threads: int = 1, delay_model: str = "taylor", pade_order: int = 3,
              zoh_delay: bool = False, oversample: int = 10, progress=None) -> Trajectory:
     """Simulate the user's step force against the virtual wall for one or many gain pairs.
 
@@ -85,8 +85,9 @@ def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "muj
         Which model integrates the loop.
     position_bound, force_bound : float
         Divergence bounds on |x| (m) and |F_f| (N); ``force_bound`` defaults to 1000 |F_h|.
-    substeps : int
-        MuJoCo steps per sample period (``mujoco`` only; 1 is exact, see the engine).
+    substeps : int, optional
+        MuJoCo steps per sample period (``mujoco`` only): by default 1 (exact, see the engine),
+        or ``FRICTION_SUBSTEPS`` with Coulomb friction.
     threads : int
         Threads of ``mujoco.rollout`` (``mujoco`` only).
     delay_model : {"taylor", "lag", "pade", "none"}

@@ -32,6 +32,7 @@ from ..coupling import as_gain_arrays, is_linear, linear_law
 from ..params import ParameterError, Params
 from ..plant import zoh_plant
 from ..trajectory import Bounds, Trajectory, sample_count
+from .friction import FrictionPlant
 from .sampled import finish, run_sampled
 
 __all__ = ["DiscretePlant", "simulate"]
@@ -240,21 +241,26 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
              progress=None, closed_loop: bool | None = None) -> Trajectory:
     """Simulate B gain pairs on the exact discrete model; see :func:`hapticsim.simulate`.
 
+    With Coulomb friction (``params.coulomb > 0``) the plant is the event-driven integrator of
+    :mod:`hapticsim.engines.friction` in the block loop.
+
     ``closed_loop`` picks the method: True the linear recurrence of :func:`_simulate_linear`
     (the law linear, a step force, d <= :data:`LINEAR_MAX_DELAY`), False the block loop with
     :class:`hapticsim.coupling.Coupling`; None (default) the first where it applies. The two
     agree to round-off (tested).
     """
     k, c = as_gain_arrays(stiffness, damping)
-    applies = (is_linear(params) and params.force_profile == "step"
+    applies = (is_linear(params) and not params.has_friction and params.force_profile == "step"
                and params.delay_samples <= LINEAR_MAX_DELAY)
     if closed_loop and not applies:
-        raise ParameterError("the closed-loop method needs a linear law, a step force and a "
-                             f"delay of at most {LINEAR_MAX_DELAY} samples")
+        raise ParameterError("the closed-loop method needs a linear law, no Coulomb friction, a "
+                             f"step force and a delay of at most {LINEAR_MAX_DELAY} samples")
     with np.errstate(over="ignore", invalid="ignore"):  # a diverging run may overflow: held
         if applies and closed_loop is not False:
             return _simulate_linear(params, k, c, duration=duration, bounds=bounds,
                                     progress=progress)
-        plant = DiscretePlant(params, k.size)
+        # Coulomb friction: the event-driven integrator, exact at every stick and slip.
+        plant = (FrictionPlant(params, k.size) if params.has_friction
+                 else DiscretePlant(params, k.size))
         return run_sampled("discrete", params, k, c, plant, duration=duration,
                            bounds=bounds, progress=progress)

@@ -15,6 +15,12 @@ exact ZOH solution to round-off (relative error ~1e-11 against :mod:`hapticsim.e
 MuJoCo's first-order integrators (Euler, implicitfast) are cheaper per step (about a third) but
 their position error is O(h): 2e-5 at 1000 substeps per period. One RK4 step per sample is the
 cheapest setting that meets 1e-6.
+
+With Coulomb friction (``params.coulomb > 0``) the joint's own dry friction acts
+(:mod:`hapticsim.model`), and a stick or a slip can begin only at a MuJoCo step: the engine then
+takes :data:`FRICTION_SUBSTEPS` RK4 steps per period unless told otherwise. Against the
+event-driven reference of :mod:`hapticsim.engines.friction` free sliding agrees to round-off and a
+wall that sticks and slips to about 1e-3 of max |x| over 0.3 s (the README gives the measurements).
 """
 
 from __future__ import annotations
@@ -33,13 +39,16 @@ from ..params import ParameterError, Params
 from ..trajectory import Bounds, Trajectory
 from .sampled import run_sampled
 
-__all__ = ["MujocoPlant", "simulate", "cached_model"]
+__all__ = ["MujocoPlant", "simulate", "cached_model", "default_substeps", "FRICTION_SUBSTEPS"]
 
 mujoco_warnings.route()
 
 #: MuJoCo resets any state whose entries pass 1e10 (mjMAXVAL); divergence must be caught first.
 MAX_POSITION_BOUND = 1e5
 MAX_FORCE_BOUND = 1e9
+#: RK4 steps per sample period with Coulomb friction (the error of a stick or slip instant is
+#: below one step).
+FRICTION_SUBSTEPS = 10
 _SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
@@ -138,9 +147,17 @@ class MujocoPlant:
         return xp, v
 
 
+def default_substeps(params: Params) -> int:
+    """RK4 steps per period: 1 for the linear plant (exact), :data:`FRICTION_SUBSTEPS` with
+    Coulomb friction."""
+    return FRICTION_SUBSTEPS if params.has_friction else 1
+
+
 def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bounds,
-             substeps: int = 1, threads: int = 1, progress=None) -> Trajectory:
+             substeps: int | None = None, threads: int = 1, progress=None) -> Trajectory:
     """Simulate B gain pairs on MuJoCo; see :func:`hapticsim.simulate`.
+
+    ``substeps`` None takes :func:`default_substeps`.
 
     Raises
     ------
@@ -156,6 +173,7 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
         )
     if int(threads) != threads or threads < 1:
         raise ParameterError(f"threads must be a whole number >= 1, got {threads!r}")
+    substeps = default_substeps(params) if substeps is None else substeps
     plant = MujocoPlant(params, as_gain_arrays(stiffness, damping)[0].size, substeps=substeps,
                         threads=threads)
     try:

@@ -123,6 +123,9 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
     if params.force_profile != "step" or params.has_hand:
         raise ParameterError("the tf engine models the paper's step force without a hand; use "
                              "the mujoco or discrete engine for a ramp or a hand model")
+    if params.has_friction:
+        raise ParameterError("the tf engine is linear and has no Coulomb friction (coulomb must "
+                             "be 0 there); use the mujoco or discrete engine")
     k_all, c_all = as_gain_arrays(stiffness, damping)
     n = sample_count(duration, params.period)
     t = np.linspace(0.0, n * params.period, n * int(oversample) + 1)

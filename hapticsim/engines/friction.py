@@ -1,0 +1,133 @@
+"""The exact reference with Coulomb friction: an event-driven integrator of the held-force plant.
+
+Between two samples the applied force A = F_h - F_f is constant (docs/loop.md), and the device obeys
+
+    m x'' + b x' + f_c sgn(x') = A,    and sticks (x' = 0) while |A| <= f_c at rest,
+
+with m and b the device's m_D and b_D of eq. (4) plus a hand's mass and damping. On a stretch where
+the sliding direction s = sgn(x') is fixed the equation is linear with the constant force A - s f_c,
+so the state has a closed form, and so has the instant where the velocity reaches zero:
+
+    v(t) = v_inf + (v_0 - v_inf) e^{-t/tau},  tau = m/b,  v_inf = (A - s f_c)/b,
+    x(t) = x_0 + v_inf tau phi(t/tau) + v_0 tau (1 - e^{-t/tau}),  phi(u) = u - 1 + e^{-u},
+    v(t*) = 0 at t* = tau log(1 - v_0/v_inf) when v_inf is against the motion
+
+(with b = 0: v = v_0 + a t, a = (A - s f_c)/m). At a velocity zero the device sticks for the rest
+of the period if |A| <= f_c, else it slides on the other way; at rest it breaks away at the start
+of a period when |A| > f_c. Because A is constant within a period, a period holds at most one
+velocity zero (after a reversal the velocity runs monotonically towards v_inf, which has the new
+direction's sign), so each period is at most two closed-form stretches: there is no time step.
+Without friction the same formulas are the plant's zero-order-hold solution.
+
+:class:`FrictionPlant` is the plant the shared sampled loop (:mod:`hapticsim.engines.sampled`)
+drives, batched over the runs with masks; the ``discrete`` engine uses it whenever
+``params.coulomb > 0``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..params import Params
+
+__all__ = ["FrictionPlant", "held_segment", "phi"]
+
+#: Below this u = t/tau, phi(u) = u - 1 + e^{-u} is summed from its series (the closed form
+#: loses digits to cancellation there).
+_SERIES_BELOW = 1e-2
+
+
+def phi(u) -> np.ndarray:
+    """phi(u) = u - 1 + e^{-u} for u >= 0, accurate to round-off also for small u."""
+    u = np.atleast_1d(np.asarray(u, dtype=float))
+    out = u + np.expm1(-u)
+    small = u < _SERIES_BELOW
+    if small.any():
+        s = u[small]
+        out[small] = s * s * (0.5 - s * (1 / 6 - s * (1 / 24 - s * (1 / 120 - s / 720))))
+    return out
+
+
+def held_segment(mass: float, damping: float, x0, v0, net, t):
+    """Position and velocity after time ``t`` under the constant force ``net`` (N), friction
+    included in it: m x'' + b x' = net, from (x0, v0). Arrays broadcast; ``t`` >= 0, s."""
+    x0, v0, net, t = (np.asarray(a, dtype=float) for a in (x0, v0, net, t))
+    if damping > 0.0:
+        tau = mass / damping
+        u = t / tau
+        decay = -np.expm1(-u)                         # 1 - e^{-u}
+        v_inf = net / damping
+        x = x0 + v_inf * tau * phi(u) + v0 * tau * decay
+        v = v_inf + (v0 - v_inf) * (1.0 - decay)
+        return x, v
+    a = net / mass
+    return x0 + v0 * t + 0.5 * a * t * t, v0 + a * t
+
+
+def _time_to_rest(mass: float, damping: float, v0, net) -> np.ndarray:
+    """When the velocity, starting at v0 != 0 under ``net``, reaches zero; inf if never."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if damping > 0.0:
+            v_inf = net / damping
+            ratio = -v0 / v_inf                        # > 0 when v_inf opposes the motion
+            t = (mass / damping) * np.log1p(ratio)
+            return np.where((v0 * v_inf < 0.0) & np.isfinite(ratio), t, np.inf)
+        t = -v0 * mass / net
+        return np.where(v0 * net < 0.0, t, np.inf)
+
+
+class FrictionPlant:
+    """B copies of the device with Coulomb friction, advanced period by period by
+    :func:`held_segment` with the velocity zeros located exactly (see the module docstring)."""
+
+    stop_diverged = False
+
+    def __init__(self, params: Params, batch_size: int):
+        self._m = params.plant_mass
+        self._b = params.plant_damping
+        self._fc = params.coulomb
+        self._h = params.period
+        self._x = np.full(batch_size, float(params.initial_position))
+        self._previous = self._x.copy()
+        self._v = np.zeros(batch_size)
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.stack([self._previous, self._x]), self._v[None].copy()
+
+    def _period(self, applied: np.ndarray) -> None:
+        """Advance every run by one period under the held force ``applied`` (B,)."""
+        m, b, fc, h = self._m, self._b, self._fc, self._h
+        x, v = self._x, self._v
+        with np.errstate(over="ignore", invalid="ignore"):
+            # At rest: stay stuck while friction can hold the applied force, else break away.
+            rest = v == 0.0
+            s = np.where(rest, np.sign(applied), np.sign(v))
+            moving = ~rest | (np.abs(applied) > fc)
+            s = np.where(moving, s, 0.0)
+            net = applied - s * fc
+            t_stop = np.where(moving & ~rest, _time_to_rest(m, b, v, net), np.inf)
+            stops = t_stop < h
+            # Runs that do not reach zero velocity in this period: one stretch.
+            go = moving & ~stops
+            if go.any():
+                x[go], v[go] = held_segment(m, b, x[go], v[go], net[go], h)
+            if stops.any():
+                t1 = t_stop[stops]
+                x1, _ = held_segment(m, b, x[stops], v[stops], net[stops], t1)
+                a = applied[stops]
+                s2 = np.where(np.abs(a) > fc, np.sign(a), 0.0)   # stick, or slide the other way
+                x2, v2 = held_segment(m, b, x1, 0.0, a - s2 * fc, h - t1)
+                x[stops] = np.where(s2 != 0.0, x2, x1)
+                v[stops] = np.where(s2 != 0.0, v2, 0.0)
+
+    def advance(self, forces: np.ndarray, drive: np.ndarray, active: np.ndarray):
+        n, batch = forces.shape
+        xp = np.empty((n + 1, batch))
+        vs = np.empty((n, batch))
+        xp[0] = self._previous
+        for j in range(n):
+            xp[j + 1] = self._x
+            vs[j] = self._v
+            self._period(drive[j] - forces[j])
+        self._previous = xp[n].copy()
+        return xp, vs

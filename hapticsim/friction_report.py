@@ -1,0 +1,246 @@
+"""The friction report: MuJoCo's dry friction against the exact reference, the (beta, sigma)
+plane of Abbott & Okamura and Diolaiti et al., and the Z-width that friction buys.
+
+:func:`reproduce` computes every number and figure, :func:`render_markdown` writes them up; the
+text states only what the run measured (``hapticsim friction`` writes
+``reports/friction_reproduction.md``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .engines import simulate
+from .friction_study import REGIONS, run_grid
+from .params import Params
+from .stability_map import _boundary_k, settling_boundary, trace_boundary
+
+__all__ = ["MATCH_CASES", "GRID", "ZWIDTH_FRICTION", "match_engines", "reproduce",
+           "render_markdown"]
+
+#: Scenarios of the engine match: (label, params, [(k, c), ...]).
+MATCH_CASES = (
+    ("free sliding (no wall), f_c = 0.5 N", Params(coulomb=0.5, delay=0.0), [(0.0, 0.0)]),
+    ("breakaway: f_c = 4 N > F_h = 3 N", Params(coulomb=4.0, force=3.0), [(50.0, 0.3)]),
+    ("wall, td = 10 ms, Delta = 0, f_c = 0.5 N", Params(coulomb=0.5, uncertainty=0.0),
+     [(50.0, 0.3), (20.0, 0.5), (100.0, 0.8)]),
+    ("wall, case 2, f_c = 2 N", Params(coulomb=2.0), [(50.0, 0.3), (20.0, 0.5), (200.0, 1.0)]),
+    ("wall, td = 2 ms, f_c = 1 N, linearly unstable", Params(coulomb=1.0, delay=0.002,
+                                                             uncertainty=0.0), [(300.0, 0.3)]),
+    ("wall, td = 2 ms, q = 1 mm, f_c = 0.2 N", Params(coulomb=0.2, quantization=1e-3,
+                                                      delay=0.002), [(300.0, 0.5)]),
+)
+#: The (beta, sigma) grid: K (N/m), f_c (N), q (m), td (s), on the nominal Table 1 device.
+GRID = {"stiffness": tuple(np.geomspace(8.0, 400.0, 10)), "coulomb": (0.005, 0.02, 0.08),
+        "quantization": (1e-5, 1e-4, 1e-3), "delays": (0.0, 0.001)}
+#: Coulomb friction levels of the Z-width comparison, N.
+ZWIDTH_FRICTION = (0.1, 0.5, 1.0, 2.0)
+
+
+def match_engines(*, substeps=(1, None, 40), duration: float = 0.3) -> list[dict]:
+    """Largest |x_mujoco - x_exact| / max |x_exact| of each case of :data:`MATCH_CASES` at each
+    MuJoCo substep count (None: the engine's default), with the share of periods stuck."""
+    out = []
+    for label, p, gains in MATCH_CASES:
+        ref = simulate(p, gains, engine="discrete", duration=duration)
+        scale = np.maximum(np.abs(ref.x).max(axis=1), 1e-12)
+        row = {"case": label, "stuck_share": float((ref.x[:, 1:] == ref.x[:, :-1]).mean()),
+               "absolute_scale": bool(np.all(np.abs(ref.x).max(axis=1) == 0)), "errors": {}}
+        for sub in substeps:
+            tr = simulate(p, gains, engine="mujoco", duration=duration, substeps=sub)
+            err = np.abs(tr.x - ref.x).max(axis=1)
+            rel = err if row["absolute_scale"] else err / scale
+            row["errors"]["default" if sub is None else str(sub)] = float(rel.max())
+        out.append(row)
+    return out
+
+
+def _zwidth(engine: str, samples: int, points: int) -> tuple[list[dict], list]:
+    """Largest settling stiffness with friction against the linear part's, case 2 at Delta = 0
+    with td = 2 ms (a device whose linear Z-width is wide enough to compare)."""
+    base = Params(uncertainty=0.0, delay=0.002)
+    lin = trace_boundary(base)
+    c = np.linspace(float(lin.damping[-1]) / points, float(lin.damping[-1]), points)
+    k_lin = _boundary_k(base, c, rtol=1e-6)
+    rows, curves = [], [("linear part (root test)", lin.damping, lin.stiffness)]
+    for fc in ZWIDTH_FRICTION:
+        fb = settling_boundary(base.with_(coulomb=fc), c, 4.0 * lin.max_stable_stiffness,
+                               engine=engine, samples=samples,
+                               linear_max=lin.max_stable_stiffness)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ratio = fb.stiffness / k_lin
+        both = np.isfinite(ratio)
+        rows.append({"coulomb": fc, "max_settling_stiffness": fb.max_settling_stiffness,
+                     "damping": c.tolist(), "settling_stiffness": fb.stiffness.tolist(),
+                     "linear_stiffness": k_lin.tolist(),
+                     "ratio_median": float(np.median(ratio[both])) if both.any() else None,
+                     "ratio_max": float(ratio[both].max()) if both.any() else None,
+                     "damping_at_ratio_max": (float(c[both][np.argmax(ratio[both])])
+                                              if both.any() else None),
+                     "damping_at_max": fb.damping_at_max,
+                     "linear_max_stiffness": lin.max_stable_stiffness,
+                     "gain": fb.max_settling_stiffness / lin.max_stable_stiffness,
+                     "rollouts": fb.rollouts})
+        curves.append((f"f_c = {fc:g} N ({engine} rollouts)", fb.damping, fb.stiffness))
+    return rows, curves
+
+
+def reproduce(*, engine: str = "mujoco", duration: float = 1.0, samples: int = 1500,
+              points: int = 8, progress=None) -> tuple[dict, dict]:
+    """Every number and figure of the report: (data, {file name: PNG bytes})."""
+    from .plotting import plot_beta_sigma, plot_zwidth_friction
+
+    say = progress or (lambda text: None)
+    say("engine match")
+    match = match_engines()
+    say("(beta, sigma) grid")
+    grid = run_grid(Params(uncertainty=0.0), GRID["stiffness"], GRID["coulomb"],
+                    GRID["quantization"], GRID["delays"], engine=engine, duration=duration)
+    say("Z-width with friction")
+    zrows, curves = _zwidth(engine, samples, points)
+    data = {"engine": engine, "duration": duration, "samples": samples, "match": match,
+            "grid": {"axes": {k: list(v) for k, v in GRID.items()},
+                     "points": [p.to_dict() for p in grid.points], "table": grid.table(),
+                     "consistent": grid.consistent(), "passive_settle": grid.passive_settle(),
+                     "nonpassive_settle": grid.nonpassive_settle()},
+            "zwidth": zrows}
+    figures = {"fig_beta_sigma.png": plot_beta_sigma(
+        grid.points, title=f"pure-spring walls on {engine}, Table 1 device (Delta = 0), "
+                           f"F_h step, {duration:g} s rollouts"),
+               "fig_zwidth_friction.png": plot_zwidth_friction(
+        curves, title="largest settling stiffness: case 2 device, Delta = 0, td = 2 ms")}
+    return data, figures
+
+
+def _pct(a: int, b: int) -> str:
+    return f"{a} of {b}" + (f" ({100 * a / b:.0f} %)" if b else "")
+
+
+def render_markdown(data: dict) -> str:
+    """The report's text from :func:`reproduce`'s data."""
+    g = data["grid"]
+    pts = g["points"]
+    lines = [
+        "# Coulomb friction and quantisation: Abbott & Okamura and Diolaiti et al. on "
+        f"{data['engine']}",
+        "",
+        "Generated by `hapticsim friction` (`scripts/friction_study.py`); every number below "
+        "comes from that run. The loop is docs/loop.md's, with Coulomb friction f_c on the "
+        "device joint (MuJoCo's own `frictionloss`) and the exact event-driven reference of the "
+        "`discrete` engine beside it.",
+        "",
+        "## 1. MuJoCo's dry friction against the exact reference",
+        "",
+        "Largest |x_MuJoCo - x_exact| over 0.3 s, as a fraction of max |x_exact| (absolute, in m, "
+        "where the reference never moves), by RK4 steps per period:",
+        "",
+        "| case | share of periods stuck | " + " | ".join(
+            f"{k} steps" if k != "default" else "default (10)" for k in
+            data["match"][0]["errors"]) + " |",
+        "|---|---|" + "---|" * len(data["match"][0]["errors"]),
+    ]
+    for row in data["match"]:
+        lines.append(f"| {row['case']} | {row['stuck_share']:.2f} | " + " | ".join(
+            f"{v:.1e}" for v in row["errors"].values()) + " |")
+    lines += [
+        "",
+        "Free sliding is exact at any step (the friction force is saturated at f_c, a constant "
+        "force that RK4 integrates exactly); a stick or a slip can begin only at a MuJoCo step, "
+        "so with a wall the error falls with the step. The noslip post-processor is what holds "
+        "a stuck device still (the breakaway case).",
+        "",
+        "## 2. Pure-spring walls on the (beta, sigma) plane",
+        "",
+        f"{len(pts)} rollouts of {data['duration']:g} s on {data['engine']}: K over "
+        f"{min(g['axes']['stiffness']):.3g} .. {max(g['axes']['stiffness']):.3g} N/m "
+        f"({len(g['axes']['stiffness'])} values), f_c in {g['axes']['coulomb']} N, q in "
+        f"{g['axes']['quantization']} m, td in {g['axes']['delays']} s; c = 0, the Table 1 "
+        "device at Delta = 0 (b = 0.022 N s/m, T = 1 ms, so 2b/T = 44 N/m), the coupled wall, "
+        "the user's 5 N step. beta = b/(K T), sigma = f_c/(K q), tau = td/T. Regions are "
+        "Diolaiti et al.'s read as quadrants of beta* = 1/2 + tau and sigma* = 1/2 "
+        "(hapticsim.friction_study).",
+        "",
+        "![(beta, sigma) plane](figures/fig_beta_sigma.png)",
+        "",
+        "| region | settles | limit-cycle | diverges |",
+        "|---|---|---|---|",
+    ]
+    for region in REGIONS:
+        t = g["table"][region]
+        lines.append(f"| {region} | {t['settles']} | {t['limit-cycle']} | {t['diverges']} |")
+    ps, pn = g["passive_settle"], g["nonpassive_settle"]
+    ao0 = [p for p in pts if p["passive"] and p["tau"] == 0]
+    ao0_settle = sum(p["regime"] == "settles" for p in ao0)
+    ao1 = [p for p in pts if p["passive"] and p["tau"] > 0]
+    ao1_settle = sum(p["regime"] == "settles" for p in ao1)
+    ok, total = g["consistent"]
+
+    def count(pred):
+        return sum(1 for p in pts if pred(p))
+
+    visc = [p for p in pts if p["tau"] == 0 and p["beta"] < 0.5]
+    visc_div = sum(p["regime"] == "diverges" for p in visc)
+    delayed = [p for p in pts if p["tau"] > 0 and 0.5 < p["beta"] <= 0.5 + p["tau"]]
+    delayed_div = sum(p["regime"] == "diverges" for p in delayed)
+    lc_quad = [p for p in pts if p["region"] == "limit cycles"]
+    lc_seen = sum(p["regime"] == "limit-cycle" for p in lc_quad)
+    loc = [p for p in pts if p["region"] == "locally stable"]
+    loc_settle = sum(p["regime"] == "settles" for p in loc)
+    lines += [
+        "",
+        "What holds on this device, and what does not:",
+        "",
+        f"- **Abbott & Okamura's passivity condition, without delay**: of the walls that meet "
+        f"K <= 2b/T and K <= 2 f_c/q at td = 0, {_pct(ao0_settle, len(ao0))} settle. With "
+        f"td = 1 ms, which their condition does not model, {_pct(ao1_settle, len(ao1))} of the "
+        f"walls that meet it settle (all delays: {_pct(*ps)}).",
+        f"- **Stable without passivity (Diolaiti et al.)**: of the walls that break it, "
+        f"{_pct(*pn)} still settle"
+        + (f"; {count(lambda p: not p['passive'] and p['regime'] == 'settles' and p['sigma'] < 0.5)}"
+           " of those break K <= 2 f_c/q, the quantisation condition, while meeting the viscous "
+           "one" if pn[0] else "") + ".",
+        f"- **The viscous line decides**: without delay, {_pct(visc_div, len(visc))} of the "
+        "walls with beta < 1/2 diverge from the 5 N step, whatever f_c and q.",
+        f"- **Delay moves it to beta = 1/2 + tau**: with td = 1 ms, {_pct(delayed_div, len(delayed))}"
+        " of the walls between beta = 1/2 and 3/2 (passive by Abbott & Okamura's line, which has "
+        "no delay) diverge.",
+        f"- **The limit-cycle quadrant** (beta > beta*, sigma < 1/2): {_pct(lc_seen, len(lc_quad))} "
+        "of its walls keep a limit cycle over the horizon; the others settle, their energy taken "
+        "by the viscous damping b, so quantisation alone did not make this device buzz from a "
+        "step.",
+        f"- **The locally stable quadrant** (beta < beta*, sigma > 1/2): {_pct(loc_settle, len(loc))}"
+        " settle from the 5 N step; the rest grow from it. A locally stable loop settles only "
+        "from small motions, and the step is a large one.",
+        f"- In all, {_pct(ok, total)} rollouts show a regime their quadrant allows "
+        "(globally stable: settles; limit cycles: a limit cycle or settling; unstable: not "
+        "settling; locally stable: any).",
+        "",
+        "## 3. Empirical Z-width with friction",
+        "",
+        "The root test describes only the loop without friction, so the stable region with "
+        "friction is drawn from rollouts: at each of a grid of dampings the largest stiffness "
+        f"whose {data['samples']}-sample rollout settles (scan and bisection, "
+        "hapticsim.stability_map.settling_boundary). Case 2 device at Delta = 0 with "
+        "td = 2 ms:",
+        "",
+        "![Z-width with friction](figures/fig_zwidth_friction.png)",
+        "",
+        "| f_c (N) | largest settling k (N/m) | at c (N s/m) | linear part's largest (N/m) | "
+        "ratio | settling k / linear k at each c: median, largest (at c) | rollouts |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in data["zwidth"]:
+        per_c = ("-" if r["ratio_median"] is None else
+                 f"{r['ratio_median']:.3g}, {r['ratio_max']:.3g} "
+                 f"(c = {r['damping_at_ratio_max']:.3g})")
+        lines.append(f"| {r['coulomb']:g} | {r['max_settling_stiffness']:.4g} | "
+                     f"{r['damping_at_max']:.3g} | {r['linear_max_stiffness']:.4g} | "
+                     f"{r['gain']:.3g} | {per_c} | {r['rollouts']} |")
+    lines += [
+        "",
+        "A settling stiffness above the linear boundary is one the root test calls unstable: "
+        "friction stops the growing oscillation, the device sticks, and the wall holds with the "
+        "static error friction allows (|F_h - F_f| <= f_c).",
+        "",
+    ]
+    return "\n".join(lines)

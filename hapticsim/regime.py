@@ -1,0 +1,139 @@
+"""What a run does in the end: it settles, it keeps oscillating (a limit cycle), or it diverges.
+
+The root test answers this for the linear loop. Coulomb friction, quantisation, saturation and the
+one-sided wall make the loop nonlinear, and then only a rollout can say: friction can stop a
+linearly unstable wall (the device sticks), quantisation can keep a linearly stable one buzzing,
+and friction with quantisation or delay gives the stick-slip limit cycles of Diolaiti et al.
+(docs/loop.md, "Regimes"). :func:`classify` reads the regime off the position over the last half
+of the horizon, cut into two equal windows W1 and W2, with A_i = (max x - min x) / 2 over W_i:
+
+- ``diverges``: the run left the divergence bounds, or its oscillation still grows
+  (A2 > (1 + ``tolerance``) A1);
+- ``settles``: it came to rest (A2 at most ``rest`` times the run's largest |x - x_0|, e.g. a
+  device stuck by friction) or converges (A2 < (1 - ``tolerance``) A1);
+- ``limit-cycle``: anything else, a bounded oscillation that neither grows nor decays, reported
+  with its amplitude A2 (m) and its frequency (Hz, from the crossings of the window's mid-line).
+
+The windows must hold a few periods of the slowest oscillation for the call to be right, so the
+horizon should be several times the loop's slowest period (the CLI defaults are 0.2 s and more).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .params import ParameterError
+from .trajectory import Trajectory
+
+__all__ = ["REGIMES", "Regimes", "classify"]
+
+REGIMES = ("settles", "limit-cycle", "diverges")
+
+
+@dataclass(frozen=True)
+class Regimes:
+    """The regime of each of B runs.
+
+    Attributes
+    ----------
+    label : ndarray of str, shape (B,)
+        One of :data:`REGIMES`.
+    amplitude : ndarray, shape (B,)
+        Half the peak-to-peak position over the last window, m (0 for a run at rest; inf for a
+        diverged run).
+    frequency : ndarray, shape (B,)
+        Oscillation frequency over the last window, Hz; NaN where there is none to measure.
+    growth : ndarray, shape (B,)
+        A2 / A1, the amplitude ratio of the last window to the one before (inf when diverged,
+        0 at rest).
+    """
+
+    label: np.ndarray
+    amplitude: np.ndarray
+    frequency: np.ndarray
+    growth: np.ndarray
+
+    def row(self, i: int = 0) -> dict:
+        """Run ``i`` as a JSON-ready dict: regime, amplitude (m) and frequency (Hz) of a limit
+        cycle (None otherwise)."""
+        cycle = self.label[i] == "limit-cycle"
+        f = float(self.frequency[i])
+        return {"regime": str(self.label[i]),
+                "amplitude": float(self.amplitude[i]) if cycle else None,
+                "frequency": f if cycle and np.isfinite(f) else None}
+
+    def describe(self, i: int = 0) -> str:
+        """Run ``i`` in words, e.g. ``limit-cycle (0.12 mm at 43 Hz)``."""
+        if self.label[i] != "limit-cycle":
+            return str(self.label[i])
+        f = self.frequency[i]
+        at = f" at {f:.3g} Hz" if np.isfinite(f) else ""
+        return f"limit-cycle ({self.amplitude[i] * 1e3:.3g} mm{at})"
+
+
+def _frequency(x: np.ndarray, dt: float) -> float:
+    """Frequency (Hz) of the oscillation in ``x`` from its crossings of the mid-line, with a
+    hysteresis of a quarter of the half-range so that noise near the line counts once."""
+    mid = 0.5 * (x.max() + x.min())
+    band = 0.25 * 0.5 * (x.max() - x.min())
+    side, times = 0, []
+    for i, value in enumerate(x):
+        s = 1 if value > mid + band else (-1 if value < mid - band else 0)
+        if s and s != side:
+            if side:
+                times.append(i)
+            side = s
+    if len(times) < 2:
+        return float("nan")
+    return (len(times) - 1) / (2.0 * (times[-1] - times[0]) * dt)
+
+
+def classify(traj: Trajectory, *, tolerance: float = 0.02, rest: float = 1e-7) -> Regimes:
+    """The regime of every run of ``traj`` (see the module docstring).
+
+    Parameters
+    ----------
+    traj : Trajectory
+        From any engine; read at its sample instants.
+    tolerance : float
+        Relative change of amplitude between the two windows below which an oscillation counts
+        as persistent, in (0, 1).
+    rest : float
+        Amplitude, as a fraction of the run's largest excursion |x - x_0|, below which the
+        device counts as at rest, in [0, 1).
+
+    Raises
+    ------
+    ParameterError
+        If a tolerance is out of range or the run has fewer than 8 samples.
+    """
+    if not 0.0 < tolerance < 1.0:
+        raise ParameterError(f"tolerance must lie in (0, 1), got {tolerance!r}")
+    if not 0.0 <= rest < 1.0:
+        raise ParameterError(f"rest must lie in [0, 1), got {rest!r}")
+    tr = traj.at_samples()
+    x = tr.x
+    n = x.shape[1]
+    if n < 8:
+        raise ParameterError(f"a regime needs at least 8 samples, got {n}")
+    w = n // 4
+    w1, w2 = x[:, n - 2 * w:n - w], x[:, n - w:]
+    a1 = 0.5 * (w1.max(axis=1) - w1.min(axis=1))
+    a2 = 0.5 * (w2.max(axis=1) - w2.min(axis=1))
+    scale = np.abs(x - x[:, :1]).max(axis=1)
+    at_rest = a2 <= rest * scale
+    with np.errstate(divide="ignore", invalid="ignore"):
+        growth = np.where(at_rest, 0.0, a2 / a1)
+    diverged = tr.diverged | (~at_rest & (a2 > (1.0 + tolerance) * a1))
+    settles = ~diverged & (at_rest | (a2 < (1.0 - tolerance) * a1))
+    label = np.where(diverged, "diverges", np.where(settles, "settles", "limit-cycle"))
+    amplitude = np.where(tr.diverged, np.inf, np.where(at_rest, 0.0, a2))
+    growth = np.where(tr.diverged, np.inf, growth)
+    dt = float(tr.t[1] - tr.t[0])
+    frequency = np.full(x.shape[0], np.nan)
+    for i in np.flatnonzero(label == "limit-cycle"):
+        frequency[i] = _frequency(w2[i], dt)
+    return Regimes(label=label.astype(object), amplitude=amplitude, frequency=frequency,
+                   growth=growth)
