@@ -12,7 +12,8 @@ import numpy as np
 
 from .trajectory import Trajectory
 
-__all__ = ["OutputError", "prepare_output", "write_atomic", "write_json", "trajectory_csv"]
+__all__ = ["OutputError", "prepare_output", "write_atomic", "write_json", "json_ready",
+           "trajectory_csv"]
 
 
 class OutputError(OSError):
@@ -70,6 +71,26 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def json_ready(obj):
+    """``obj`` with every non-finite float (NaN, infinity) replaced by None, JSON having
+    neither; dicts, lists, tuples and numpy scalars and arrays are walked."""
+    import numpy as np
+
+    if isinstance(obj, dict):
+        return {k: json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_ready(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_ready(obj.tolist())
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
 
 
 def write_json(path, obj) -> None:

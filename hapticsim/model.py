@@ -19,21 +19,24 @@ from .params import ParameterError, Params
 
 mujoco_warnings.route()
 
-__all__ = ["SLIDER", "model_path", "load_spec", "load_model", "ModelIndex", "FRICTION_SOLREF",
-           "FRICTION_SOLIMP", "NOSLIP_ITERATIONS"]
+__all__ = ["SLIDER", "model_path", "load_spec", "load_model", "ModelIndex",
+           "FRICTION_DAMPING_STEPS", "FRICTION_SOLIMP", "NOSLIP_ITERATIONS"]
 
 #: The 1-DOF slider against a wall.
 SLIDER = "haptic_slider.xml"
 
 #: Coulomb friction on MuJoCo (docs/loop.md, "Coulomb friction"): the joint's own dry friction
-#: (``frictionloss`` = f_c), a friction-loss constraint. Its soft model makes the friction force a
-#: viscous one below the velocity where b_ref |v| stops exceeding the needed deceleration, so the
-#: reference damping b_ref (the second entry, negative: a direct coefficient, 1/s) is set high and
-#: the impedance near 1, which leaves MuJoCo's friction saturated at f_c except at the smallest
-#: velocities; the noslip post-processor, which solves the friction rows without softness, then
-#: holds a stuck device exactly still (without it the device creeps under a force below f_c).
-FRICTION_SOLREF = (0.0, -1e6)
-FRICTION_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
+#: (``frictionloss`` = f_c), a friction-loss constraint. MuJoCo's soft constraint makes the
+#: friction force viscous, b_ref |v| m, below the velocity where that reaches f_c, and in sliding
+#: it is exactly f_c. The reference damping b_ref is set from the timestep h as
+#: FRICTION_DAMPING_STEPS / h (a direct coefficient: MuJoCo's negative ``solref``; the stiffness
+#: entry has no effect on a friction row): as large as RK4 integrates without chatter
+#: (|b_ref h| below RK4's real stability bound 2.78; past ~2.7 the stages alternate the friction's
+#: sign and a stuck device creeps), so that the viscous band is as narrow as the step allows. The
+#: noslip post-processor, which solves the friction rows without softness, holds a device stuck
+#: below breakaway exactly still.
+FRICTION_DAMPING_STEPS = 2.4
+FRICTION_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
 NOSLIP_ITERATIONS = 20
 
 _HANDLE, _JOINT, _WALL = "handle", "slider", "wall"
@@ -55,7 +58,7 @@ def load_spec(params: Params, *, name: str = SLIDER, substeps: int = 1) -> mujoc
     b_D = b (1 + Omega Delta) (eqs. 1 and 4), plus the hand's mass, damping and spring when a hand
     model is set, the timestep to T / substeps, and moves the drawn wall to x_w. With Coulomb
     friction (``params.coulomb > 0``) it sets the joint's ``frictionloss`` to f_c with the
-    solver settings :data:`FRICTION_SOLREF`, :data:`FRICTION_SOLIMP` and
+    solver settings :data:`FRICTION_DAMPING_STEPS`, :data:`FRICTION_SOLIMP` and
     :data:`NOSLIP_ITERATIONS`, and enables the constraint stage the scene otherwise skips.
     """
     if int(substeps) != substeps or substeps < 1:
@@ -73,7 +76,7 @@ def load_spec(params: Params, *, name: str = SLIDER, substeps: int = 1) -> mujoc
         joint.springref = 0.0
     if params.has_friction:
         joint.frictionloss = params.coulomb
-        joint.solref_friction = FRICTION_SOLREF
+        joint.solref_friction = (-1.0, -FRICTION_DAMPING_STEPS * substeps / params.period)
         joint.solimp_friction = FRICTION_SOLIMP
         spec.option.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
         spec.option.noslip_iterations = NOSLIP_ITERATIONS

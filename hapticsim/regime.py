@@ -5,14 +5,19 @@ one-sided wall make the loop nonlinear, and then only a rollout can say: frictio
 linearly unstable wall (the device sticks), quantisation can keep a linearly stable one buzzing,
 and friction with quantisation or delay gives the stick-slip limit cycles of Diolaiti et al.
 (docs/loop.md, "Regimes"). :func:`classify` reads the regime off the position over the last half
-of the horizon, cut into two equal windows W1 and W2, with A_i = (max x - min x) / 2 over W_i:
+of the horizon, cut into four equal windows W1 .. W4, with A_i = (max x - min x) / 2 over W_i:
 
-- ``diverges``: the run left the divergence bounds, or its oscillation still grows
-  (A2 > (1 + ``tolerance``) A1);
-- ``settles``: it came to rest (A2 at most ``rest`` times the run's largest |x - x_0|, e.g. a
-  device stuck by friction) or converges (A2 < (1 - ``tolerance``) A1);
-- ``limit-cycle``: anything else, a bounded oscillation that neither grows nor decays, reported
-  with its amplitude A2 (m) and its frequency (Hz, from the crossings of the window's mid-line).
+- ``diverges``: the run left the divergence bounds, or its oscillation grows steadily (A_i never
+  falls from one window to the next, and A4 > (1 + ``tolerance``) A1);
+- ``settles``: it came to rest (A4 at most ``rest`` times the run's largest |x - x_0|, e.g. a
+  device stuck by friction) or converges steadily (A_i never rises, and
+  A4 < (1 - ``tolerance``) A1);
+- ``limit-cycle``: anything else, a bounded oscillation that neither grows nor decays steadily
+  (a periodic cycle, or the irregular buzz of a coarse quantiser), reported with its amplitude
+  A4 (m) and its frequency (Hz, from the crossings of the last window's mid-line).
+
+A steady trend is what tells a linear mode (its amplitude changes by the same factor every
+window) from a nonlinear oscillation, whose amplitude may wander from window to window.
 
 The windows must hold a few periods of the slowest oscillation for the call to be right, so the
 horizon should be several times the loop's slowest period (the CLI defaults are 0.2 s and more).
@@ -42,12 +47,12 @@ class Regimes:
         One of :data:`REGIMES`.
     amplitude : ndarray, shape (B,)
         Half the peak-to-peak position over the last window, m (0 for a run at rest; inf for a
-        diverged run).
+        run that left the bounds).
     frequency : ndarray, shape (B,)
         Oscillation frequency over the last window, Hz; NaN where there is none to measure.
     growth : ndarray, shape (B,)
-        A2 / A1, the amplitude ratio of the last window to the one before (inf when diverged,
-        0 at rest).
+        A4 / A1, the amplitude ratio of the last window to the first of the four (inf when the
+        run left the bounds, 0 at rest).
     """
 
     label: np.ndarray
@@ -107,7 +112,7 @@ def classify(traj: Trajectory, *, tolerance: float = 0.02, rest: float = 1e-7) -
     Raises
     ------
     ParameterError
-        If a tolerance is out of range or the run has fewer than 8 samples.
+        If a tolerance is out of range or the run has fewer than 16 samples.
     """
     if not 0.0 < tolerance < 1.0:
         raise ParameterError(f"tolerance must lie in (0, 1), got {tolerance!r}")
@@ -116,18 +121,22 @@ def classify(traj: Trajectory, *, tolerance: float = 0.02, rest: float = 1e-7) -
     tr = traj.at_samples()
     x = tr.x
     n = x.shape[1]
-    if n < 8:
-        raise ParameterError(f"a regime needs at least 8 samples, got {n}")
-    w = n // 4
-    w1, w2 = x[:, n - 2 * w:n - w], x[:, n - w:]
-    a1 = 0.5 * (w1.max(axis=1) - w1.min(axis=1))
-    a2 = 0.5 * (w2.max(axis=1) - w2.min(axis=1))
+    if n < 16:
+        raise ParameterError(f"a regime needs at least 16 samples, got {n}")
+    w = n // 8
+    windows = x[:, n - 4 * w:].reshape(x.shape[0], 4, w)
+    amp = 0.5 * (windows.max(axis=2) - windows.min(axis=2))          # (B, 4)
+    a1, a2 = amp[:, 0], amp[:, -1]
+    w2 = windows[:, -1]
+    step = np.diff(amp, axis=1)
     scale = np.abs(x - x[:, :1]).max(axis=1)
     at_rest = a2 <= rest * scale
     with np.errstate(divide="ignore", invalid="ignore"):
         growth = np.where(at_rest, 0.0, a2 / a1)
-    diverged = tr.diverged | (~at_rest & (a2 > (1.0 + tolerance) * a1))
-    settles = ~diverged & (at_rest | (a2 < (1.0 - tolerance) * a1))
+    grows = (step >= 0).all(axis=1) & (a2 > (1.0 + tolerance) * a1)
+    decays = (step <= 0).all(axis=1) & (a2 < (1.0 - tolerance) * a1)
+    diverged = tr.diverged | (~at_rest & grows)
+    settles = ~diverged & (at_rest | decays)
     label = np.where(diverged, "diverges", np.where(settles, "settles", "limit-cycle"))
     amplitude = np.where(tr.diverged, np.inf, np.where(at_rest, 0.0, a2))
     growth = np.where(tr.diverged, np.inf, growth)

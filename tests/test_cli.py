@@ -51,6 +51,9 @@ BAD = {
         (["--engine", "tf", "--delay-model", "pade", "--pade-order", "0"], "pade_order"),
         (["--stiffness", "nan", "--damping", "1"], "stiffness must be finite"),
         (["--json", "/proc/nope/x.json"], "--json"),
+        (["--coulomb", "-1"], "coulomb must be >= 0"),
+        (["--coulomb", "0.5", "--engine", "tf"], "tf engine is linear"),
+        (["--coulomb", "0.5", "--hand-stiffness", "10"], "hand_stiffness"),
     ],
     "tune": [
         (["--stiffness-bounds", "100", "10"], "lower < upper"),
@@ -59,12 +62,14 @@ BAD = {
         (["--duration", "1e9", "--engine", "discrete"], "GiB limit"),
         (["--robust", "worst", "--psi", "1.5"], "psi < 1"),
         (["--resume", "nowhere"], "no checkpoint"),
+        (["--coulomb", "nan"], "coulomb must be finite"),
     ],
     "map": [
         (["--stiffness-range", "50", "5"], "--stiffness-range"),
         (["--delay", "0.0015"], "whole number of periods"),
         (["--empirical", "30", "--samples", "10000000"], "GiB limit"),
         (["--png", "/proc/nope/m.png"], "--png"),
+        (["--coulomb", "0.5", "--friction-points", "-1"], "--friction-points"),
     ],
     "video": [
         (["--size", "7x7"], "--size"),
@@ -80,6 +85,10 @@ BAD = {
     "bench": [(["--out", "/proc/nope"], "--out")],
     "report": [
         (["--population", "1"], "--population"),
+        (["--out", "/proc/nope"], "--out"),
+    ],
+    "friction": [
+        (["--samples", "10"], "--samples"),
         (["--out", "/proc/nope"], "--out"),
     ],
 }
@@ -118,6 +127,7 @@ def test_bad_input_from_the_installed_command(tmp_path):
     assert not any(tmp_path.iterdir())
 
 
+@pytest.mark.slow
 def test_scripts_are_the_same_entry_points(run_script, tmp_path):
     rc, script_help, _ = run_script("tune.py", "--help")
     _, command_help, _ = hapticsim_cmd("tune", "--help", cwd=tmp_path)

@@ -78,3 +78,26 @@ def test_bit_identical_across_worker_counts(engine):
 def test_bad_options(kw, word):
     with pytest.raises(ParameterError, match=word):
         Objective(Params(), **kw)
+
+
+def test_friction_makes_the_rollout_the_constraint():
+    from hapticsim.tuning.encoding import Encoding
+    from hapticsim.tuning.problem import Problem, stable_enough
+    from hapticsim.tuning.result import as_bounds
+
+    p = Params(delay=0.002, uncertainty=0.0, coulomb=1.0)
+    obj = Objective(p, engine="discrete", duration=0.5)
+    # (300, 0.3): linearly unstable, settles by friction; (3000, 0.3): diverges regardless;
+    # (20, 0.5): linearly stable and settles.
+    gains = np.array([[300.0, 0.3], [3000.0, 0.3], [20.0, 0.5]])
+    assert stable_enough(obj, gains).all()           # the root test does not decide
+    r = obj.responses(gains)
+    assert r.shape == (3, 4)
+    assert r[0, 3] == 0 and r[2, 3] == 0 and r[1, 3] >= 1.0
+    enc = Encoding(as_bounds([(0.0, 4000.0), (0.0, 2.0)], ("k", "c")))
+    f, v = Problem(obj, enc).evaluate(enc.encode(gains))
+    assert np.isfinite(f[[0, 2]]).all() and f[1] == np.inf
+    assert v[0] == v[2] == 0 and v[1] >= 1.0
+    # No spectral-radius penalty with friction: the score is the rollout's ITAE.
+    itae = compute_metrics(simulate(p, gains, engine="discrete", duration=0.5)).itae
+    np.testing.assert_array_equal(r[:, 0], itae)

@@ -86,3 +86,31 @@ def test_unwritable_folder(run_cli, tmp_path):
         path = ro / "r.json"
     rc, _, err = run_cli("simulate.py", "--json", path, "--engine", "discrete")
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "--json" in err
+
+
+def test_coulomb_friction_regime_in_table_and_json(run_cli, tmp_path):
+    # Linearly unstable (td = 2 ms), held by 1 N of friction: the root test's verdict is marked
+    # as the linear part's, and the rollouts' regime is the verdict.
+    rc, out, err = run_cli("simulate.py", "--stiffness", 300, "--damping", 0.3, "--delay", 0.002,
+                           "--uncertainty", 0, "--coulomb", 1.0, "--engine", "mujoco",
+                           "--engine", "discrete", "--duration", 0.5, "--json", "f.json")
+    assert rc == 0, err
+    assert "not applicable with Coulomb friction" in out and "regime" in out
+    doc = json.loads((tmp_path / "f.json").read_text())
+    assert doc["params"]["coulomb"] == 1.0
+    assert doc["regime"] == "settles" and doc["stability"]["exact_stable"] is False
+    assert doc["stability"]["applies"] is False and "linear part" in doc["stability"]["note"]
+    assert {e: r["regime"] for e, r in doc["engines"].items()} == {"mujoco": "settles",
+                                                                     "discrete": "settles"}
+
+
+def test_limit_cycle_reported_with_amplitude_and_frequency(run_cli, tmp_path):
+    rc, out, err = run_cli("simulate.py", "--stiffness", 200, "--damping", 0.3, "--delay", 0,
+                           "--uncertainty", 0, "--coulomb", 0.05, "--quantization", 3e-3,
+                           "--engine", "discrete", "--duration", 1.0, "--json", "c.json")
+    assert rc == 0, err
+    doc = json.loads((tmp_path / "c.json").read_text())
+    assert doc["regime"] == "limit-cycle"
+    lc = doc["limit_cycle"]
+    assert 0 < lc["amplitude"] < 3e-3 and 10 < lc["frequency"] < 500
+    assert "limit-cycle (" in out and " Hz)" in out

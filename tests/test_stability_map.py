@@ -105,3 +105,24 @@ def test_script(run_cli, tmp_path):
 def test_script_bad_input(run_cli, args, word):
     rc, _, err = run_cli("stability_map.py", "--empirical", "0", *args)
     assert rc == 2 and len(err.strip().splitlines()) == 1 and word in err
+
+
+def test_map_with_coulomb_friction_from_rollouts(run_cli, tmp_path):
+    rc, out, err = run_cli("stability_map.py", "--delay", "0.002", "--uncertainty", "0",
+                           "--coulomb", "2", "--engine", "discrete", "--empirical", "4",
+                           "--samples", "600", "--friction-points", "4", "--json", "m.json",
+                           "--png", "m.png")
+    assert rc == 0, err
+    assert "root test does not apply" in out and "largest settling stiffness" in out
+    doc = json.loads((tmp_path / "m.json").read_text())
+    fr = doc["friction"]
+    assert fr["root_test_applies"] is False and len(fr["grid"]["regime"]) == 16
+    assert set(fr["grid"]["regime"]) <= {"settles", "limit-cycle", "diverges"}
+    # 2 N of friction on this device holds walls the linear part cannot at low damping.
+    ks = np.array([np.nan if v is None else v for v in fr["boundary"]["stiffness"]])
+    c = np.array(fr["boundary"]["damping"])
+    p = Params(delay=0.002, uncertainty=0.0)
+    over = [k > 0 and not stability(p, stiffness=k, damping=cc).exact_stable
+            for k, cc in zip(ks, c) if np.isfinite(k)]
+    assert any(over)
+    assert (tmp_path / "m.png").read_bytes()[:4] == b"\x89PNG"

@@ -251,3 +251,33 @@ def test_dask_local_cluster_tuning(run_cli, tmp_path):
     a = json.loads((tmp_path / "serial/results.json").read_text())
     b = json.loads((tmp_path / "dask/results.json").read_text())
     assert a["methods"] == b["methods"]
+
+
+def test_tuning_with_coulomb_friction_through_mujoco(run_cli, tmp_path):
+    from hapticsim import Params, simulate
+    from hapticsim.regime import classify
+
+    rc, out, err = run_cli("tune.py", "--engine", "mujoco", "--coulomb", "0.5", "--method", "ga",
+                           "--method", "mpso", "--population", "6", "--iterations", "2",
+                           "--duration", "0.2", "--quiet", "--out", "o")
+    assert rc == 0, err
+    doc = json.loads((tmp_path / "o/results.json").read_text())
+    names = [m["method"] for m in doc["methods"]]
+    # No certified global search or stiffest robust wall: both need the root test.
+    assert names == ["ga", "mpso", "paper-zn", "paper-ga", "paper-mpso"]
+    assert doc["linear_checks"]["applies"] is False
+    for m in doc["methods"]:
+        assert m["cross_check"]["tf"] is None and m["stability"]["applies"] is False
+        assert m["regime"] in ("settles", "limit-cycle", "diverges")
+        assert m["feasible"] == (m["regime"] == "settles")
+        assert m["gap"] is None
+    assert "n/a" in out and "not applicable" in out
+    rec = doc["recommended"]
+    assert rec["regime"] == "settles"
+    last = out.strip().splitlines()[-1]
+    assert "settles on mujoco with Coulomb friction f_c = 0.5 N" in last
+    # The recommended pair settles on the exact reference as well.
+    p = Params(coulomb=0.5)
+    tr = simulate(p, [(rec["stiffness"], rec["damping"])], engine="discrete", duration=0.2)
+    assert classify(tr).label[0] == "settles"
+    assert rec["cross_check"]["discrete"] == pytest.approx(rec["metrics"]["itae"], rel=0.05)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from hapticsim.io import prepare_output, write_atomic, write_json
+from hapticsim.io import json_ready, prepare_output, write_atomic, write_json
 from hapticsim.params import ParameterError
 
 from . import _common as _cli
@@ -49,6 +49,7 @@ def run(args) -> int:
                               points=args.points, progress=say)
     for name, png in figures.items():
         write_atomic(out / "figures" / name, png)
+    data = json_ready(data)
     write_json(out / "friction_reproduction.json", data)
     write_atomic(out / "friction_reproduction.md", render_markdown(data))
     ok, total = data["grid"]["consistent"]

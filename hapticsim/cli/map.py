@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hapticsim.io import prepare_output, write_atomic, write_json
+from hapticsim.io import json_ready, prepare_output, write_atomic, write_json
 from hapticsim.paper import TABLE5
 from hapticsim.params import ParameterError
 from hapticsim.stability_map import analytic_boundaries, compute_map, condition_errors
@@ -152,7 +152,7 @@ def run(args) -> int:
 
     if "json" in outputs:
         write_json(outputs["json"], {
-            "maps": records, "points": pts_stab, "friction": friction_doc,
+            "maps": records, "points": pts_stab, "friction": json_ready(friction_doc),
             "empirical_agreement": (None if smap.empirical_agreement is None else
                                     dict(zip(("agree", "total"), smap.empirical_agreement)))})
     if "csv" in outputs:

@@ -50,8 +50,10 @@ def phi(u) -> np.ndarray:
 
 def held_segment(mass: float, damping: float, x0, v0, net, t):
     """Position and velocity after time ``t`` under the constant force ``net`` (N), friction
-    included in it: m x'' + b x' = net, from (x0, v0). Arrays broadcast; ``t`` >= 0, s."""
-    x0, v0, net, t = (np.asarray(a, dtype=float) for a in (x0, v0, net, t))
+    included in it: m x'' + b x' = net, from (x0, v0). Arrays broadcast (to at least 1-D);
+    ``t`` >= 0, s."""
+    x0, v0, net, t = np.broadcast_arrays(*(np.atleast_1d(np.asarray(a, dtype=float))
+                                           for a in (x0, v0, net, t)))
     if damping > 0.0:
         tau = mass / damping
         u = t / tau

@@ -20,7 +20,8 @@ With Coulomb friction (``params.coulomb > 0``) the joint's own dry friction acts
 (:mod:`hapticsim.model`), and a stick or a slip can begin only at a MuJoCo step: the engine then
 takes :data:`FRICTION_SUBSTEPS` RK4 steps per period unless told otherwise. Against the
 event-driven reference of :mod:`hapticsim.engines.friction` free sliding agrees to round-off and a
-wall that sticks and slips to about 1e-3 of max |x| over 0.3 s (the README gives the measurements).
+wall that sticks and slips to below 1e-2 of max |x| over 0.3 s (the README and the friction report
+give the measurements).
 """
 
 from __future__ import annotations

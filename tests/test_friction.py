@@ -1,0 +1,190 @@
+"""The event-driven friction reference and MuJoCo's dry friction.
+
+References independent of the code under test: the closed-form free slide, the rule that a
+device held below breakaway never moves, and a sample-by-sample loop written here with its own
+law and ``scipy.integrate.solve_ivp`` (event location on v = 0) for the plant.
+"""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from hapticsim import Params, simulate
+from hapticsim.engines.friction import held_segment, phi
+from hapticsim.params import ParameterError
+from hapticsim.plant import zoh_plant
+from hapticsim.regime import classify
+
+
+def free_slide(p: Params, t):
+    """x(t) of m x'' + b x' = F_h - f_c from rest (F_h > f_c), closed form."""
+    m, b, a = p.plant_mass, p.plant_damping, p.force - p.coulomb
+    if b == 0:
+        return 0.5 * a / m * t ** 2
+    tau = m / b
+    return a / b * (t - tau * (1.0 - np.exp(-t / tau)))
+
+
+DEVICES = [
+    pytest.param(Params(coulomb=0.5, delay=0.0), id="table1-case2"),
+    pytest.param(Params(coulomb=2.0, mass=0.3, device_damping=1.5, uncertainty=0.0,
+                        force=3.0, delay=0.0), id="heavy-damped"),
+    pytest.param(Params(coulomb=0.01, mass=0.05, device_damping=0.0, uncertainty=-0.5,
+                        force=1.0, period=0.002, delay=0.0), id="undamped-slow-loop"),
+    pytest.param(Params(coulomb=1.0, hand_mass=0.2, hand_damping=0.3, delay=0.0),
+                 id="with-hand"),
+]
+
+
+@pytest.mark.parametrize("p", DEVICES)
+def test_free_slide_matches_closed_form(p):
+    tr = simulate(p, [(0.0, 0.0)], engine="discrete", duration=0.3)
+    ref = free_slide(p, tr.t)
+    assert np.max(np.abs(tr.x[0] - ref)) <= 1e-12 * np.max(np.abs(ref))
+
+
+@pytest.mark.parametrize("p", DEVICES)
+def test_mujoco_free_slide_within_1e6(p):
+    tr = simulate(p, [(0.0, 0.0)], engine="mujoco", duration=0.3)
+    ref = free_slide(p, tr.t)
+    assert np.max(np.abs(tr.x[0] - ref)) <= 1e-6 * np.max(np.abs(ref))
+
+
+@pytest.mark.parametrize("engine", ["discrete", "mujoco"])
+@pytest.mark.parametrize("fc, fh", [(5.0, 5.0), (4.0, 3.0), (0.2, 0.01)])
+def test_breakaway_no_motion_at_all(engine, fc, fh):
+    # f_c >= F_h: the user's push never breaks the device loose, and with the device still the
+    # wall's force stays 0, so nothing ever moves.
+    p = Params(coulomb=fc, force=fh)
+    tr = simulate(p, [(50.0, 0.3), (0.0, 0.0)], engine=engine, duration=0.3)
+    assert np.all(tr.x == 0.0)
+    assert np.all(tr.force == 0.0)
+
+
+def test_held_segment_is_the_zoh_plant_without_friction():
+    p = Params(delay=0.0)
+    ad, bd = zoh_plant(p)
+    x0, v0, f = 0.01, -0.3, 2.5
+    x, v = held_segment(p.plant_mass, p.plant_damping, x0, v0, f, p.period)
+    expect = ad @ [x0, v0] + bd * f
+    np.testing.assert_allclose([x[0], v[0]], expect, rtol=1e-13, atol=1e-16)
+
+
+def test_phi_series_and_closed_form_meet():
+    u = np.array([1e-12, 1e-6, 0.0099999, 0.0100001, 0.5, 3.0])
+    # Reference: phi(u) = sum_{n>=2} (-u)^n / n!, summed until the terms stop mattering.
+    ref = np.zeros_like(u)
+    for i, x in enumerate(u):
+        term, n, total = x * x / 2.0, 2, 0.0
+        while abs(term) > 1e-20 * abs(total) or n < 4:
+            total += term
+            n += 1
+            term *= -x / n
+        ref[i] = total
+    np.testing.assert_allclose(phi(u), ref, rtol=1e-13)
+
+
+def _reference_loop(p: Params, k: float, c: float, n: int) -> np.ndarray:
+    """The sampled loop sample by sample, with its own law (quantised reads, backward
+    difference, delay d) and solve_ivp with a v = 0 event for the plant with friction."""
+    m, b, fc, T, d = p.plant_mass, p.plant_damping, p.coulomb, p.period, p.delay_samples
+    q = p.quantization
+    read = (lambda x: q * np.round(x / q)) if q > 0 else (lambda x: x)
+    x, v = p.initial_position, 0.0
+    xs, us = np.zeros(n), np.zeros(n)
+    prev = read(x)
+    for i in range(n):
+        xs[i] = x
+        xq = read(x)
+        us[i] = k * (xq - p.wall_position) + c * (xq - prev) / T
+        prev = xq
+        applied = p.force - (us[i - d] if i >= d else 0.0)
+        t, end = 0.0, T
+        while t < end:
+            if v == 0.0 and abs(applied) <= fc:
+                break                                      # stuck for the rest of the period
+            s = np.sign(v) if v != 0.0 else np.sign(applied)
+
+            def rhs(_, y, s=s):
+                return [y[1], (applied - s * fc - b * y[1]) / m]
+
+            def stop(_, y, s=s):
+                return y[1]
+
+            stop.terminal, stop.direction = True, -s
+            sol = solve_ivp(rhs, (t, end), [x, v], events=stop, rtol=1e-12, atol=1e-15,
+                            method="DOP853")
+            x, v = sol.y[0, -1], sol.y[1, -1]
+            if sol.status == 1:                            # velocity reached zero
+                t, v = sol.t_events[0][0], 0.0
+                x = sol.y_events[0][0][0]
+            else:
+                t = end
+    return xs
+
+
+STICKING = [
+    pytest.param(Params(coulomb=0.5, uncertainty=0.0), 20.0, 0.5, id="td10-stick"),
+    pytest.param(Params(coulomb=2.0), 50.0, 0.3, id="case2-stickslip"),
+    pytest.param(Params(coulomb=1.0, delay=0.002, uncertainty=0.0), 300.0, 0.3,
+                 id="linearly-unstable-held"),
+    pytest.param(Params(coulomb=0.3, delay=0.0, mass=0.1, device_damping=0.5, period=0.002,
+                        force=2.0, wall_position=0.01), 400.0, 2.0, id="other-device"),
+]
+
+
+@pytest.mark.parametrize("p, k, c", STICKING)
+def test_event_driven_against_independent_loop(p, k, c):
+    n = 300
+    tr = simulate(p, [(k, c)], engine="discrete", duration=n * p.period)
+    ref = _reference_loop(p, k, c, n)
+    # solve_ivp's tolerances set the floor; a stick decision that flipped would be ~1e-2.
+    assert np.max(np.abs(tr.x[0] - ref)) <= 1e-7 * np.max(np.abs(ref))
+    assert (np.diff(ref) == 0).sum() >= 10          # every case sticks for some periods
+
+
+@pytest.mark.parametrize("p, k, c", STICKING)
+def test_mujoco_with_a_wall_within_1e2_over_0p3s(p, k, c):
+    ref = simulate(p, [(k, c)], engine="discrete", duration=0.3)
+    tr = simulate(p, [(k, c)], engine="mujoco", duration=0.3)
+    assert np.max(np.abs(tr.x - ref.x)) <= 1e-2 * np.max(np.abs(ref.x))
+
+
+def test_quantisation_with_friction_against_independent_loop():
+    # A 3 mm encoder with a little friction: a stick-slip limit cycle around the wall.
+    p = Params(coulomb=0.05, quantization=3e-3, delay=0.0, uncertainty=0.0)
+    n = 200
+    tr = simulate(p, [(200.0, 0.3)], engine="discrete", duration=n * p.period)
+    ref = _reference_loop(p, 200.0, 0.3, n)
+    assert np.max(np.abs(tr.x[0] - ref)) <= 1e-7 * np.max(np.abs(ref))
+    mj = simulate(p, [(200.0, 0.3)], engine="mujoco", duration=1.0)
+    full = simulate(p, [(200.0, 0.3)], engine="discrete", duration=1.0)
+    assert np.max(np.abs(mj.x[:, :300] - full.x[:, :300])) <= 1e-2 * np.max(np.abs(full.x))
+    assert classify(mj).label[0] == classify(full).label[0] == "limit-cycle"
+
+
+def test_a_stuck_device_holds_exactly_still_on_mujoco():
+    # Linearly unstable, held by friction: the reference ends stuck, and so does MuJoCo.
+    p = Params(coulomb=1.0, delay=0.002, uncertainty=0.0)
+    for engine in ("discrete", "mujoco"):
+        tr = simulate(p, [(300.0, 0.3)], engine=engine, duration=0.5)
+        tail = tr.x[0, -100:]
+        assert np.all(tail == tail[0]), engine
+
+
+def test_friction_rejects_what_it_cannot_model():
+    with pytest.raises(ParameterError, match="coulomb must be >= 0"):
+        Params(coulomb=-0.1)
+    with pytest.raises(ParameterError, match="hand_stiffness"):
+        Params(coulomb=0.1, hand_stiffness=10.0)
+    with pytest.raises(ParameterError, match="tf engine.*Coulomb"):
+        simulate(Params(coulomb=0.1), [(10.0, 0.1)], engine="tf")
+
+
+def test_batch_split_bit_identical():
+    p = Params(coulomb=0.7, quantization=1e-4)
+    gains = np.column_stack([np.linspace(10, 200, 7), np.linspace(0.1, 1.0, 7)])
+    whole = simulate(p, gains, engine="discrete", duration=0.2)
+    for i in (0, 3, 6):
+        one = simulate(p, gains[i:i + 1], engine="discrete", duration=0.2)
+        assert np.array_equal(one.x[0], whole.x[i])
