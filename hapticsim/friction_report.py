@@ -13,7 +13,7 @@ import numpy as np
 from .engines import simulate
 from .friction_study import REGIONS, run_grid
 from .params import Params
-from .stability_map import _boundary_k, settling_boundary, trace_boundary
+from .stability_map import boundary_stiffness, settling_boundary, trace_boundary
 
 __all__ = ["MATCH_CASES", "GRID", "ZWIDTH_FRICTION", "match_engines", "reproduce",
            "render_markdown"]
@@ -61,7 +61,7 @@ def _zwidth(engine: str, samples: int, points: int) -> tuple[list[dict], list]:
     base = Params(uncertainty=0.0, delay=0.002)
     lin = trace_boundary(base)
     c = np.linspace(float(lin.damping[-1]) / points, float(lin.damping[-1]), points)
-    k_lin = _boundary_k(base, c, rtol=1e-6)
+    k_lin = boundary_stiffness(base, c)
     rows, curves = [], [("linear part (root test)", lin.damping, lin.stiffness)]
     for fc in ZWIDTH_FRICTION:
         fb = settling_boundary(base.with_(coulomb=fc), c, 4.0 * lin.max_stable_stiffness,
@@ -112,6 +112,10 @@ def reproduce(*, engine: str = "mujoco", duration: float = 1.0, samples: int = 1
     return data, figures
 
 
+def _nonpassive_settles(p: dict) -> bool:
+    return not p["passive"] and p["regime"] == "settles"
+
+
 def _pct(a: int, b: int) -> str:
     return f"{a} of {b}" + (f" ({100 * a / b:.0f} %)" if b else "")
 
@@ -146,8 +150,10 @@ def render_markdown(data: dict) -> str:
         "",
         "Free sliding is exact at any step (the friction force is saturated at f_c, a constant "
         "force that RK4 integrates exactly); a stick or a slip can begin only at a MuJoCo step, "
-        "so with a wall the error falls with the step. The noslip post-processor is what holds "
-        "a stuck device still (the breakaway case).",
+        "so with a wall the error falls with the step. With quantisation it need not: a reading "
+        "that lands on the other side of a quantum changes the command by k q, so agreement to "
+        "the last step is a matter of where the rounding falls. The noslip post-processor is "
+        "what holds a stuck device still (the breakaway case).",
         "",
         "## 2. Pure-spring walls on the (beta, sigma) plane",
         "",
@@ -158,7 +164,9 @@ def render_markdown(data: dict) -> str:
         "device at Delta = 0 (b = 0.022 N s/m, T = 1 ms, so 2b/T = 44 N/m), the coupled wall, "
         "the user's 5 N step. beta = b/(K T), sigma = f_c/(K q), tau = td/T. Regions are "
         "Diolaiti et al.'s read as quadrants of beta* = 1/2 + tau and sigma* = 1/2 "
-        "(hapticsim.friction_study).",
+        "(hapticsim.friction_study): their published boundaries between the regions are curves "
+        "from a describing-function analysis, and the quadrants are the straight-line reading "
+        "of them compared with here.",
         "",
         "![(beta, sigma) plane](figures/fig_beta_sigma.png)",
         "",
@@ -195,10 +203,13 @@ def render_markdown(data: dict) -> str:
         f"td = 1 ms, which their condition does not model, {_pct(ao1_settle, len(ao1))} of the "
         f"walls that meet it settle (all delays: {_pct(*ps)}).",
         f"- **Stable without passivity (Diolaiti et al.)**: of the walls that break it, "
-        f"{_pct(*pn)} still settle"
-        + (f"; {count(lambda p: not p['passive'] and p['regime'] == 'settles' and p['sigma'] < 0.5)}"
-           " of those break K <= 2 f_c/q, the quantisation condition, while meeting the viscous "
-           "one" if pn[0] else "") + ".",
+        f"{_pct(*pn)} still settle: "
+        f"{count(lambda p: _nonpassive_settles(p) and p['beta'] < 0.5 and p['sigma'] >= 0.5)} "
+        "break only K <= 2b/T (friction holding walls stiffer than the viscous limit), "
+        f"{count(lambda p: _nonpassive_settles(p) and p['beta'] >= 0.5 and p['sigma'] < 0.5)} "
+        "only the quantisation condition K <= 2 f_c/q, and "
+        f"{count(lambda p: _nonpassive_settles(p) and p['beta'] < 0.5 and p['sigma'] < 0.5)} "
+        "both.",
         f"- **The viscous line decides**: without delay, {_pct(visc_div, len(visc))} of the "
         "walls with beta < 1/2 diverge from the 5 N step, whatever f_c and q.",
         f"- **Delay moves it to beta = 1/2 + tau**: with td = 1 ms, {_pct(delayed_div, len(delayed))}"

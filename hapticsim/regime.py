@@ -5,21 +5,24 @@ one-sided wall make the loop nonlinear, and then only a rollout can say: frictio
 linearly unstable wall (the device sticks), quantisation can keep a linearly stable one buzzing,
 and friction with quantisation or delay gives the stick-slip limit cycles of Diolaiti et al.
 (docs/loop.md, "Regimes"). :func:`classify` reads the regime off the position over the last half
-of the horizon, cut into four equal windows W1 .. W4, with A_i = (max x - min x) / 2 over W_i:
+of the horizon, cut into equal windows W1 .. Wm, with A_i = (max x - min x) / 2 over W_i. A window
+must span an oscillation's period for A_i not to depend on its phase: it is 1.25 periods long
+(the period read from the crossings of the last half's mid-line), at least an eighth and at most
+a quarter of the horizon, so m is 4 for fast oscillations and 2 for slow ones:
 
 - ``diverges``: the run left the divergence bounds, or its oscillation grows steadily (A_i never
-  falls from one window to the next, and A4 > (1 + ``tolerance``) A1);
-- ``settles``: it came to rest (A4 at most ``rest`` times the run's largest |x - x_0|, e.g. a
+  falls from one window to the next, and Am > (1 + ``tolerance``) A1);
+- ``settles``: it came to rest (Am at most ``rest`` times the run's largest |x - x_0|, e.g. a
   device stuck by friction) or converges steadily (A_i never rises, and
-  A4 < (1 - ``tolerance``) A1);
+  Am < (1 - ``tolerance``) A1);
 - ``limit-cycle``: anything else, a bounded oscillation that neither grows nor decays steadily
   (a periodic cycle, or the irregular buzz of a coarse quantiser), reported with its amplitude
-  A4 (m) and its frequency (Hz, from the crossings of the last window's mid-line).
+  Am (m) and its frequency (Hz, from the crossings of the last half's mid-line).
 
 A steady trend is what tells a linear mode (its amplitude changes by the same factor every
 window) from a nonlinear oscillation, whose amplitude may wander from window to window.
 
-The windows must hold a few periods of the slowest oscillation for the call to be right, so the
+The last half must hold a few periods of the slowest oscillation for the call to be right, so the
 horizon should be several times the loop's slowest period (the CLI defaults are 0.2 s and more).
 """
 
@@ -51,8 +54,8 @@ class Regimes:
     frequency : ndarray, shape (B,)
         Oscillation frequency over the last window, Hz; NaN where there is none to measure.
     growth : ndarray, shape (B,)
-        A4 / A1, the amplitude ratio of the last window to the first of the four (inf when the
-        run left the bounds, 0 at rest).
+        Am / A1, the amplitude ratio of the last window to the first (inf when the run left the
+        bounds, 0 at rest).
     """
 
     label: np.ndarray
@@ -78,21 +81,22 @@ class Regimes:
         return f"limit-cycle ({self.amplitude[i] * 1e3:.3g} mm{at})"
 
 
-def _frequency(x: np.ndarray, dt: float) -> float:
-    """Frequency (Hz) of the oscillation in ``x`` from its crossings of the mid-line, with a
-    hysteresis of a quarter of the half-range so that noise near the line counts once."""
+def _period(x: np.ndarray) -> float:
+    """Period of the oscillation in ``x``, in samples, from its crossings of the mid-line (with
+    a hysteresis of a quarter of the half-range, so that noise near the line counts once); inf
+    with fewer than two crossings."""
     mid = 0.5 * (x.max() + x.min())
     band = 0.25 * 0.5 * (x.max() - x.min())
-    side, times = 0, []
-    for i, value in enumerate(x):
-        s = 1 if value > mid + band else (-1 if value < mid - band else 0)
-        if s and s != side:
-            if side:
-                times.append(i)
-            side = s
-    if len(times) < 2:
-        return float("nan")
-    return (len(times) - 1) / (2.0 * (times[-1] - times[0]) * dt)
+    upper, lower = x > mid + band, x < mid - band
+    side = np.where(upper, 1, np.where(lower, -1, 0))
+    idx = np.flatnonzero(side)
+    if idx.size < 2:
+        return float("inf")
+    s = side[idx]
+    times = idx[1:][s[1:] != s[:-1]]            # where the side changes, past the hysteresis
+    if times.size < 2:
+        return float("inf")
+    return 2.0 * (times[-1] - times[0]) / (times.size - 1)
 
 
 def classify(traj: Trajectory, *, tolerance: float = 0.02, rest: float = 1e-7) -> Regimes:
@@ -103,8 +107,8 @@ def classify(traj: Trajectory, *, tolerance: float = 0.02, rest: float = 1e-7) -
     traj : Trajectory
         From any engine; read at its sample instants.
     tolerance : float
-        Relative change of amplitude between the two windows below which an oscillation counts
-        as persistent, in (0, 1).
+        Relative change of amplitude between the first and the last window below which an
+        oscillation counts as persistent, in (0, 1).
     rest : float
         Amplitude, as a fraction of the run's largest excursion |x - x_0|, below which the
         device counts as at rest, in [0, 1).
@@ -123,11 +127,18 @@ def classify(traj: Trajectory, *, tolerance: float = 0.02, rest: float = 1e-7) -
     n = x.shape[1]
     if n < 16:
         raise ParameterError(f"a regime needs at least 16 samples, got {n}")
-    w = n // 8
-    windows = x[:, n - 4 * w:].reshape(x.shape[0], 4, w)
-    amp = 0.5 * (windows.max(axis=2) - windows.min(axis=2))          # (B, 4)
+    half = x[:, n - n // 2:]
+    periods = np.array([_period(row) for row in half])
+    b = x.shape[0]
+    amp = np.empty((b, 4))
+    for i in range(b):
+        w = int(np.clip(np.ceil(1.25 * periods[i]) if np.isfinite(periods[i]) else n,
+                        n // 8, n // 4))
+        m = (n // 2) // w
+        win = x[i, n - m * w:].reshape(m, w)
+        amp[i, :m] = 0.5 * (win.max(axis=1) - win.min(axis=1))
+        amp[i, m:] = amp[i, m - 1]                    # pad: repeated values change no trend
     a1, a2 = amp[:, 0], amp[:, -1]
-    w2 = windows[:, -1]
     step = np.diff(amp, axis=1)
     scale = np.abs(x - x[:, :1]).max(axis=1)
     at_rest = a2 <= rest * scale
@@ -141,8 +152,8 @@ def classify(traj: Trajectory, *, tolerance: float = 0.02, rest: float = 1e-7) -
     amplitude = np.where(tr.diverged, np.inf, np.where(at_rest, 0.0, a2))
     growth = np.where(tr.diverged, np.inf, growth)
     dt = float(tr.t[1] - tr.t[0])
-    frequency = np.full(x.shape[0], np.nan)
-    for i in np.flatnonzero(label == "limit-cycle"):
-        frequency[i] = _frequency(w2[i], dt)
+    with np.errstate(divide="ignore"):
+        frequency = np.where((label == "limit-cycle") & np.isfinite(periods),
+                             1.0 / (periods * dt), np.nan)
     return Regimes(label=label.astype(object), amplitude=amplitude, frequency=frequency,
                    growth=growth)

@@ -35,7 +35,7 @@ from .stability import STABLE_RADIUS, analytic_limits, spectral_radius, stable
 __all__ = ["Boundary", "StabilityMap", "trace_boundary", "top_of_feasible", "maximise_stiffness",
            "analytic_boundaries",
            "empirical_stability", "condition_errors", "compute_map", "rollout_regimes",
-           "settling_boundary", "FrictionBoundary", "FRICTION_SPAN"]
+           "settling_boundary", "FrictionBoundary", "FRICTION_SPAN", "boundary_stiffness"]
 
 #: With Coulomb friction the rollout grid and the settling boundary's scan reach this many
 #: times the linear part's largest stable stiffness.
@@ -158,6 +158,12 @@ def _boundary_k(params: Params, c: np.ndarray, *, rtol: float, radius: float = S
                            k_top, rtol=rtol, scan=scan)
 
 
+def boundary_stiffness(params: Params, damping, *, rtol: float = 1e-6) -> np.ndarray:
+    """k*(c), N/m: the largest exactly stable stiffness at each damping of ``damping`` (NaN
+    where even a vanishing stiffness is unstable), located to ``rtol``."""
+    return _boundary_k(params, np.asarray(damping, dtype=float), rtol=rtol)
+
+
 def _k_top(params: Params, c):
     """A stiffness beyond eq. (6) at each c: surely unstable."""
     return 4.0 * (params.effective_damping + np.asarray(c)) / params.period + 10.0
@@ -230,13 +236,17 @@ def condition_errors(boundary: Boundary) -> dict[str, dict]:
 
 
 def empirical_stability(params: Params, stiffness, damping, *, engine: str = "mujoco",
-                        samples: int = 3000) -> np.ndarray:
-    """True where a long simulated run on ``engine`` does not grow (linear coupled loop)."""
+                        samples: int = 3000, regimes: bool = False):
+    """True where a long simulated run on ``engine`` does not grow (linear coupled loop); with
+    ``regimes``, also the runs' regime labels (:func:`hapticsim.regime.classify`), as a pair."""
     k, c = np.broadcast_arrays(np.asarray(stiffness, float), np.asarray(damping, float))
     p = params.with_(wall="coupled", force_limit=None, quantization=0.0, coulomb=0.0)
     traj = simulate(p, np.column_stack([k.ravel(), c.ravel()]), engine=engine,
                     duration=samples * p.period)
-    return (oscillation_growth(traj) < 1.0).reshape(k.shape)
+    bounded = (oscillation_growth(traj) < 1.0).reshape(k.shape)
+    if regimes:
+        return bounded, classify(traj).label.reshape(k.shape)
+    return bounded
 
 
 def rollout_regimes(params: Params, stiffness, damping, *, engine: str = "mujoco",
@@ -315,6 +325,8 @@ class StabilityMap:
         where the root test does not apply and ``empirical`` holds regime labels instead.
     friction : FrictionBoundary or None
         The stable region from rollouts, with Coulomb friction.
+    regimes : ndarray or None
+        The regime label of every empirical grid point (with or without friction).
     """
 
     boundaries: list
@@ -324,6 +336,7 @@ class StabilityMap:
     empirical: tuple | None
     empirical_agreement: tuple | None
     friction: FrictionBoundary | None = None
+    regimes: np.ndarray | None = None
 
 
 def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
@@ -359,7 +372,7 @@ def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
     cc = np.linspace(*damping_range, field_points)
     K, C = np.meshgrid(kk, cc)
     field = (K, C, spectral_radius(params_list[0], K, C))
-    empirical = agreement = fb = None
+    empirical = agreement = fb = labels = None
     first = boundaries[0]
     if empirical_points and first.max_stable_stiffness > 0:
         k_top, c_top = span * first.max_stable_stiffness, float(first.damping[-1])
@@ -370,7 +383,8 @@ def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
             labels = rollout_regimes(params_list[0], EK, EC, engine=engine, samples=samples)
             empirical = (EK, EC, labels)
         else:
-            est = empirical_stability(params_list[0], EK, EC, engine=engine, samples=samples)
+            est, labels = empirical_stability(params_list[0], EK, EC, engine=engine,
+                                              samples=samples, regimes=True)
             exact = spectral_radius(params_list[0], EK, EC) < STABLE_RADIUS
             empirical = (EK, EC, est)
             agreement = (int((est == exact).sum()), int(est.size))
@@ -381,4 +395,4 @@ def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
                                engine=engine, samples=samples,
                                linear_max=first.max_stable_stiffness)
     return StabilityMap(boundaries, tuple(stiffness_range), tuple(damping_range), field,
-                        empirical, agreement, fb)
+                        empirical, agreement, fb, labels)

@@ -120,6 +120,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, monkeypatch, 
     assert not written, written
 
 
+@pytest.mark.slow
 def test_bad_input_from_the_installed_command(tmp_path):
     """The same contract through the console script a user runs."""
     rc, _, err = hapticsim_cmd("tune", "--delay", "0.0015", "--out", "o", cwd=tmp_path)

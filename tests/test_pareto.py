@@ -21,7 +21,7 @@ def test_non_dominated_by_hand():
 
 @pytest.mark.parametrize("params, robust", [
     pytest.param(Params(), "none", marks=pytest.mark.slow),
-    (Params(delay=0.002, uncertainty=0.0), "none"),
+    pytest.param(Params(delay=0.002, uncertainty=0.0), "none", marks=pytest.mark.slow),
     pytest.param(Params(), "worst", marks=pytest.mark.slow),
 ])
 def test_front_is_stable_non_dominated_and_unbeaten(params, robust):

@@ -79,6 +79,7 @@ def test_script_default_comparison(run_cli, tmp_path):
     assert got.shape[0] == 2 and got.shape[2] == 4 * 96
 
 
+@pytest.mark.slow
 def test_no_backend_is_a_clear_error(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
     env["HAPTICSIM_GL_CANDIDATES"] = "nogl1,nogl2"

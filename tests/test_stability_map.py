@@ -6,8 +6,8 @@ import pytest
 from hapticsim import Params, stability
 from hapticsim.stability import STABLE_RADIUS, spectral_radius
 from hapticsim.paper import CASE1, CASE2
-from hapticsim.stability_map import (analytic_boundaries, compute_map, condition_errors,
-                                     empirical_stability, trace_boundary)
+from hapticsim.stability_map import (analytic_boundaries, boundary_stiffness, compute_map,
+                                     condition_errors, empirical_stability, trace_boundary)
 
 CASES = [pytest.param(CASE2, id="case2"), pytest.param(CASE1, id="case1"),
          pytest.param(Params(delay=0.002, uncertainty=-1.0), id="td2ms-delta-1")]
@@ -83,6 +83,21 @@ def test_compute_map_includes_points_and_checks_engine():
     assert m.stiffness_range[1] >= 1000 and m.damping_range[1] >= 12
     agree, total = m.empirical_agreement
     assert total == 16 and agree >= 14     # points next to the boundary may grow too slowly
+    # Every grid point also carries its regime; away from the boundary it is the root test's.
+    ek, ec, _ = m.empirical
+    rho = spectral_radius(CASE2, ek, ec)
+    far = (rho < 0.998) | (rho > 1.002)        # the grid spans rho 0.98 .. 1.03 here
+    expect = np.where(rho < 1.0, "settles", "diverges")
+    assert far.sum() >= 12 and np.array_equal(m.regimes[far], expect[far])
+
+
+@pytest.mark.parametrize("params", [CASE2, Params(delay=0.002, uncertainty=0.0)])
+def test_boundary_stiffness_is_the_traced_boundary(params):
+    b = trace_boundary(params)
+    k = boundary_stiffness(params, [b.damping_at_max])
+    assert k[0] == pytest.approx(b.max_stable_stiffness, rel=1e-5)
+    assert spectral_radius(params, 0.999 * k, [b.damping_at_max])[0] < STABLE_RADIUS
+    assert spectral_radius(params, 1.001 * k, [b.damping_at_max])[0] > STABLE_RADIUS
 
 
 def test_script(run_cli, tmp_path):

@@ -25,9 +25,12 @@ def _rows(path):
         return list(csv.DictReader(fh))
 
 
-def test_script_rows_and_workers(run_cli, tmp_path):
-    common = ["--delays", "0.002", "0.01", "--population", "6", "--iterations", "3",
-              "--robust", "--quiet"]
+SWEEP = ["--delays", "0.002", "0.01", "--population", "6", "--iterations", "3", "--robust",
+         "--quiet"]
+
+
+def test_script_rows(run_cli, tmp_path):
+    common = SWEEP
     rc, out, err = run_cli("sweep.py", *common, "--csv", "a.csv", "--png", "a.png",
                            "--zwidth-png", "z.png")
     assert rc == 0, err
@@ -46,13 +49,31 @@ def test_script_rows_and_workers(run_cli, tmp_path):
         # The robust Z-width is no stiffer than the nominal one, and no passive column unasked.
         assert 0 < float(r["robust_max_stiffness"]) <= float(r["max_stable_stiffness"])
         assert r["passive_max_stiffness"] == ""
+        # The tuned pair's regime from its rollout agrees with the root test's verdict.
+        assert r["itae_regime"] == ("settles" if r["itae_stable"] == "True" else "diverges")
     # Longer delay, softer wall.
     assert float(rows[0]["max_stable_stiffness"]) > float(rows[1]["max_stable_stiffness"])
     assert (tmp_path / "a.png").read_bytes()[:4] == b"\x89PNG"
-    rc, _, err = run_cli("sweep.py", *common, "--workers", "2", "--csv", "b.csv",
-                         "--png", "b.png", "--zwidth-png", "zb.png")
+
+
+@pytest.mark.slow
+def test_script_bit_identical_through_workers(run_cli, tmp_path):
+    files = [("a.csv", "a.png", "z.png", "1"), ("b.csv", "b.png", "zb.png", "2")]
+    for csv_, png, zpng, workers in files:
+        rc, _, err = run_cli("sweep.py", *SWEEP, "--workers", workers, "--csv", csv_,
+                             "--png", png, "--zwidth-png", zpng)
+        assert rc == 0, err
+    assert _rows(tmp_path / "b.csv") == _rows(tmp_path / "a.csv")
+
+
+def test_sweep_with_friction_marks_the_linear_columns(run_cli, tmp_path):
+    rc, out, err = run_cli("sweep.py", "--delays", "0.002", "--population", "4", "--iterations",
+                           "2", "--coulomb", "0.5", "--quiet", "--csv", "f.csv", "--png", "f.png",
+                           "--zwidth-png", "fz.png")
     assert rc == 0, err
-    assert _rows(tmp_path / "b.csv") == rows          # bit-identical through 2 workers
+    assert "'stable' is not applicable" in out and " n/a " in out
+    rows = _rows(tmp_path / "f.csv")
+    assert rows[0]["itae_regime"] in ("settles", "limit-cycle", "diverges")
 
 
 def test_script_bad_input(run_cli):

@@ -131,6 +131,7 @@ def test_bad_input_one_line_exit_2(run_cli, tmp_path, args, words):
     assert not (tmp_path / "bad" / "results.json").exists()
 
 
+@pytest.mark.slow
 def test_ctrl_c_keeps_what_is_done(tmp_path):
     proc = subprocess.Popen(
         [sys.executable, str(SCRIPTS / "tune.py"), "--engine", "mujoco", "--method", "mpso",

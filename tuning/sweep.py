@@ -11,6 +11,10 @@ Beside them, the device's Z-width as a wall designer reads it: the stiffest wall
 Delta in [-1, 1] (:func:`hapticsim.tuning.stiffest.stiffest_wall`, root test at the 41 Delta
 values of :data:`hapticsim.stability.CHECK_DELTAS`), and, on request, the stiffest that is also
 passive for every Delta (the exact test with delay, :mod:`hapticsim.passivity`).
+
+With Coulomb friction the boundary, eq. (5) and the stiffest walls are of the linear part (the
+root test does not see friction); the tuned pair's regime on the engine (``itae_regime``) is then
+its verdict.
 """
 
 from __future__ import annotations
@@ -19,7 +23,8 @@ import itertools
 
 import numpy as np
 
-from hapticsim import Params, stability
+from hapticsim import Params, simulate, stability
+from hapticsim.regime import classify
 from hapticsim.stability_map import analytic_boundaries, trace_boundary
 
 from .bounds import linear_part, named_bounds, wide_bounds
@@ -34,7 +39,7 @@ COLUMNS = ("delay", "period", "uncertainty", "max_stable_stiffness", "damping_at
            "condition5_stiffness", "itae_stiffness", "itae_damping", "itae", "itae_stable",
            "robust_stiffness", "robust_damping", "robust_objective", "robust_stable_all_delta",
            "robust_max_stiffness", "robust_max_damping", "passive_max_stiffness",
-           "passive_max_damping")
+           "passive_max_damping", "itae_regime")
 
 
 def cells(base: Params, delays, periods, deltas) -> list[Params]:
@@ -62,6 +67,10 @@ def sweep_cell(params: Params, *, engine: str = "discrete", metric: str = "itae"
     row.update(itae_stiffness=float(res.x[0]), itae_damping=float(res.x[1]), itae=res.fun,
                itae_stable=bool(stability(params, stiffness=res.x[0],
                                           damping=res.x[1]).exact_stable))
+    # The tuned pair's regime on the engine: with friction this, not itae_stable (the root
+    # test of the linear part), is the verdict.
+    traj = simulate(params, res.x[None, :], duration=duration, engine=engine)
+    row["itae_regime"] = str(classify(traj).label[0])
     row.update(robust_stiffness=None, robust_damping=None, robust_objective=None,
                robust_stable_all_delta=None)
     if robust:

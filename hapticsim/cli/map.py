@@ -132,10 +132,18 @@ def run(args) -> int:
             rng = ("" if e["min_percent"] is None else
                    f"; over the c grid {e['min_percent']:+.1f} % to {e['max_percent']:+.1f} %")
             print(f"  {label:<10} at that c: {where}{rng}")
+    empirical_doc = None
     if smap.empirical_agreement:
         agree, total = smap.empirical_agreement
         print(f"MuJoCo rollouts ({args.samples} samples) agree with the root test at "
               f"{agree} of {total} grid points")
+        ek, ec, bounded = (np.ravel(a) for a in smap.empirical)
+        labels = np.ravel(smap.regimes)
+        counts = {n: int((labels == n).sum()) for n in ("settles", "limit-cycle", "diverges")}
+        print("  regimes: " + ", ".join(f"{n} {v}" for n, v in counts.items()))
+        empirical_doc = {"stiffness": ek.tolist(), "damping": ec.tolist(),
+                         "bounded": bounded.tolist(), "regime": [str(v) for v in labels],
+                         "counts": counts}
     friction_doc = None
     if first_params.has_friction:
         friction_doc = _friction_summary(smap, args)
@@ -153,6 +161,7 @@ def run(args) -> int:
     if "json" in outputs:
         write_json(outputs["json"], {
             "maps": records, "points": pts_stab, "friction": json_ready(friction_doc),
+            "empirical": empirical_doc,
             "empirical_agreement": (None if smap.empirical_agreement is None else
                                     dict(zip(("agree", "total"), smap.empirical_agreement)))})
     if "csv" in outputs:

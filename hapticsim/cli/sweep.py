@@ -156,12 +156,17 @@ def run(args) -> int:
         write_atomic(outputs["png"], _plot(rows))
         write_atomic(outputs["zwidth"], _zwidth_plot(rows, args.passive))
     print(f"{'td s':>7} {'T s':>7} {'Delta':>6} {'k_max N/m':>10} {'c at max':>9} "
-          f"{'eq.5 k':>9} {'ITAE k':>9} {'ITAE c':>8} {'stable':>7}")
+          f"{'eq.5 k':>9} {'ITAE k':>9} {'ITAE c':>8} {'stable':>7}  regime")
     for r in rows:
         print(f"{r['delay']:>7g} {r['period']:>7g} {r['uncertainty']:>6g} "
               f"{r['max_stable_stiffness']:>10.4g} {r['damping_at_max']:>9.4g} "
               f"{r['condition5_stiffness']:>9.4g} {r['itae_stiffness']:>9.4g} "
-              f"{r['itae_damping']:>8.4g} {str(r['itae_stable']):>7}")
+              f"{r['itae_damping']:>8.4g} "
+              f"{'n/a' if base.has_friction else str(r['itae_stable']):>7}  {r['itae_regime']}")
+    if base.has_friction:
+        print(f"Coulomb friction f_c = {base.coulomb:g} N: k_max, eq. 5 and the Z-width columns "
+              "are of the linear part (the root test does not see friction), and 'stable' is "
+              "not applicable; the regime column, from the tuned pair's rollout, is the verdict")
     print(zwidth_table(rows, args.passive))
     print(f"wrote {outputs['csv']}, {outputs['png']} and {outputs['zwidth']}")
     return 130 if len(rows) < len(grid) else 0
