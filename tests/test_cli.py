@@ -63,6 +63,7 @@ BAD = {
         (["--robust", "worst", "--psi", "1.5"], "psi < 1"),
         (["--resume", "nowhere"], "no checkpoint"),
         (["--coulomb", "nan"], "coulomb must be finite"),
+        (["--coulomb", "0.5", "--pareto"], "--pareto searches the root test's stable set"),
     ],
     "map": [
         (["--stiffness-range", "50", "5"], "--stiffness-range"),

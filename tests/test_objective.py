@@ -101,3 +101,20 @@ def test_friction_makes_the_rollout_the_constraint():
     # No spectral-radius penalty with friction: the score is the rollout's ITAE.
     itae = compute_metrics(simulate(p, gains, engine="discrete", duration=0.5)).itae
     np.testing.assert_array_equal(r[:, 0], itae)
+
+
+@pytest.mark.parametrize("call", ["global", "stiffest", "pareto"])
+def test_root_test_searches_refuse_friction(call):
+    from hapticsim.tuning.pareto import pareto_front
+    from hapticsim.tuning.result import as_bounds
+    from hapticsim.tuning.stiffest import stiffest_wall
+    from hapticsim.tuning.tuner import run_method
+
+    obj = Objective(Params(coulomb=0.5), engine="discrete")
+    box = as_bounds([(0.0, 100.0), (0.0, 2.0)])
+    run = {"global": lambda: run_method("global", obj, box),
+           "stiffest": lambda: stiffest_wall(Objective(Params(coulomb=0.5), metric="stiffness"),
+                                             box),
+           "pareto": lambda: pareto_front(obj, box)}[call]
+    with pytest.raises(ParameterError, match="does not apply with Coulomb friction"):
+        run()

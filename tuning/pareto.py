@@ -23,7 +23,7 @@ from hapticsim.params import ParameterError
 from hapticsim.passivity import passive
 from hapticsim.stability import spectral_radius
 
-from .problem import feasible
+from .problem import feasible, refuse_friction
 from .result import as_bounds
 from .stiffest import stiffest_wall
 
@@ -107,6 +107,7 @@ def pareto_front(objective, bounds, *, points: int = 16, evaluator=None, progres
                              "not stiffness")
     if int(points) < 2:
         raise ParameterError(f"pareto points must be >= 2, got {points!r}")
+    refuse_friction(objective, "the Pareto front")
     search = objective.on_search_engine()
     bounds = as_bounds(bounds)
     top = stiffest_wall(replace(search, metric="stiffness"), bounds, evaluator=evaluator)

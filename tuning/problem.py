@@ -27,11 +27,25 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from hapticsim.params import ParameterError
 from hapticsim.stability import STABLE_RADIUS, spectral_radius, stable, stable_over_uncertainty
 
 from .encoding import Encoding
 
-__all__ = ["Problem", "feasible", "violation", "pole_ratios", "pole_designs"]
+__all__ = ["Problem", "feasible", "violation", "pole_ratios", "pole_designs", "FRICTION_REFUSAL",
+           "refuse_friction"]
+
+#: The error of a search that needs the root test's stable set, asked for with friction.
+FRICTION_REFUSAL = ("{what} searches the root test's stable set, which does not apply with "
+                    "Coulomb friction (coulomb > 0): use GA or m-PSO, which score rollouts, or "
+                    "stability_map.py --coulomb for the stable region")
+
+
+def refuse_friction(objective, what: str) -> None:
+    """Raise :class:`ParameterError` with :data:`FRICTION_REFUSAL` when ``objective`` has
+    Coulomb friction."""
+    if objective.params.has_friction:
+        raise ParameterError(FRICTION_REFUSAL.format(what=what))
 
 #: Relative spread of the seeds' corner frequencies about each pole.
 SEED_SPREAD = 0.05

@@ -15,7 +15,7 @@ import numpy as np
 
 from hapticsim.stability_map import maximise_stiffness
 
-from .problem import feasible
+from .problem import feasible, refuse_friction
 from .result import OptimizeResult
 
 __all__ = ["stiffest_wall", "POINTS", "RTOL"]
@@ -40,7 +40,13 @@ def stiffest_wall(objective, bounds, *, evaluator=None, points: int = POINTS,
     OptimizeResult
         ``x`` the gains (N/m, N s/m), ``fun`` the compliance 1 / k (m/N), ``extra`` the
         ``certificate``.
+
+    Raises
+    ------
+    ParameterError
+        With Coulomb friction, where the root test's stable set it searches does not apply.
     """
+    refuse_friction(objective, "the stiffest-wall search")
     search = objective.on_search_engine()
     rollouts = [0]
 

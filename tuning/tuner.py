@@ -40,7 +40,7 @@ from .ga import GA
 from .global_search import global_search, polish
 from .objective import no_wall_score
 from .optimizer import run
-from .problem import Problem
+from .problem import Problem, refuse_friction
 from .pso import MPSO
 from .result import OptimizeResult
 from .stiffest import stiffest_wall
@@ -201,6 +201,8 @@ def run_method(method: str, objective, bounds, *, variant: str = "improved", rng
     """
     if method not in METHODS:
         raise ParameterError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
+    if method == "global":
+        refuse_friction(objective, "the global method")
     iterations = {**DEFAULT_ITERATIONS, **(iterations or {})}
     budget = budget or population * iterations["mpso"]
     rng = np.random.default_rng(rng)

@@ -26,6 +26,7 @@ from hapticsim.tuning.bounds import named_bounds
 from hapticsim.tuning.evaluators import make_evaluator
 from hapticsim.tuning.constraints import Constraints
 from hapticsim.tuning.objective import OBJECTIVES, ROBUST_MODES, Objective
+from hapticsim.tuning.problem import FRICTION_REFUSAL
 from hapticsim.tuning.result import as_bounds
 from hapticsim.tuning.pareto import pareto_front
 from hapticsim.tuning.study import (BOX_NAMES, DEFAULT_METHODS, METHODS, STIFFEST, VARIANTS,
@@ -270,6 +271,8 @@ def run(args) -> int:
                              "is stiffness against it), not stiffness")
     if args.pareto_points < 2:
         raise ParameterError(f"--pareto-points must be >= 2, got {args.pareto_points}")
+    if args.pareto and params.has_friction:
+        raise ParameterError(FRICTION_REFUSAL.format(what="--pareto"))
     objective = Objective(params, engine=args.engine, metric=args.objective,
                           duration=args.duration, robust=args.robust,
                           constraints=constraints_from_args(args, params))
