@@ -55,3 +55,13 @@ def test_nothing_stable_means_nothing_recommended():
     assert not study.stable_region_found
     assert all(r.gap is None and r.verdict == "UNSTABLE" for r in study.rows)
     assert study.verdict().startswith("no stable pair found: the box holds no exactly stable")
+
+
+def test_friction_study_without_a_settling_pair_says_so():
+    # Every pair of this box diverges even with friction (k far above what 0.05 N can hold).
+    obj = Objective(Params(delay=0.01, coulomb=0.05), engine="discrete", duration=0.2)
+    st = run_study(obj, ["mpso"], bounds=[(5000.0, 6000.0), (0.0, 0.01)], population=4,
+                   iterations={"mpso": 2}, baselines=False)
+    assert st.recommended is None
+    assert [r.method for r in st.rows] == ["mpso"] and st.rows[0].regime["regime"] == "diverges"
+    assert st.verdict().startswith("no pair found that settles on discrete with Coulomb")

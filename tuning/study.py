@@ -143,6 +143,11 @@ class Study:
                     f"({r.method}): settles on {o.engine} with Coulomb friction f_c = "
                     f"{o.params.coulomb:g} N ({FRICTION_NOTE}); {score}, steady penetration "
                     f"F_h / k = {r.penetration:.4g} m")
+        if r is None and o.params.has_friction:
+            return (f"no pair found that settles on {o.engine} with Coulomb friction f_c = "
+                    f"{o.params.coulomb:g} N (every row's rollout keeps oscillating or diverges; "
+                    "widen --stiffness-bounds and --damping-bounds, or raise --population and "
+                    "--iterations)")
         if r is None:
             why = self.why or "the box holds feasible pairs, but no method ended on one"
             return (f"no {'feasible' if o.constraints.active else 'stable'} pair found: "
