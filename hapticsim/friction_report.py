@@ -212,14 +212,17 @@ def render_markdown(data: dict) -> str:
         "both.",
         f"- **The viscous line decides**: without delay, {_pct(visc_div, len(visc))} of the "
         "walls with beta < 1/2 diverge from the 5 N step, whatever f_c and q.",
-        f"- **Delay moves it to beta = 1/2 + tau**: with td = 1 ms, {_pct(delayed_div, len(delayed))}"
+        "- **Delay moves it to beta = 1/2 + tau**: with td = 1 ms, "
+        f"{_pct(delayed_div, len(delayed))}"
         " of the walls between beta = 1/2 and 3/2 (passive by Abbott & Okamura's line, which has "
         "no delay) diverge.",
-        f"- **The limit-cycle quadrant** (beta > beta*, sigma < 1/2): {_pct(lc_seen, len(lc_quad))} "
+        "- **The limit-cycle quadrant** (beta > beta*, sigma < 1/2): "
+        f"{_pct(lc_seen, len(lc_quad))} "
         "of its walls keep a limit cycle over the horizon; the others settle, their energy taken "
         "by the viscous damping b, so quantisation alone did not make this device buzz from a "
         "step.",
-        f"- **The locally stable quadrant** (beta < beta*, sigma > 1/2): {_pct(loc_settle, len(loc))}"
+        "- **The locally stable quadrant** (beta < beta*, sigma > 1/2): "
+        f"{_pct(loc_settle, len(loc))}"
         " settle from the 5 N step; the rest grow from it. A locally stable loop settles only "
         "from small motions, and the step is a large one.",
         f"- In all, {_pct(ok, total)} rollouts show a regime their quadrant allows "

@@ -309,8 +309,9 @@ def plot_beta_sigma(points, *, title: str = "") -> bytes:
             ax.axvline(0.5 + tau, color="tab:blue", ls="-.", lw=1.2,
                        label=f"b = K (T/2 + td): beta = {0.5 + tau:g}")
         star = 0.5 + tau
-        for text, (x, y) in (("globally\nstable", (star * 3, 3)), ("limit\ncycles", (star * 3, 0.1)),
-                             ("locally\nstable", (star / 4, 3)), ("unstable", (star / 4, 0.1))):
+        labels = (("globally\nstable", (star * 3, 3)), ("limit\ncycles", (star * 3, 0.1)),
+                  ("locally\nstable", (star / 4, 3)), ("unstable", (star / 4, 0.1)))
+        for text, (x, y) in labels:
             if lo_b < x < hi_b and lo_s < y < hi_s:
                 ax.text(x, y, text, fontsize=8, ha="center", va="center", color="0.35")
         ax.set_xscale("log")

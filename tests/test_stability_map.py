@@ -132,6 +132,9 @@ def test_map_with_coulomb_friction_from_rollouts(run_cli, tmp_path):
     doc = json.loads((tmp_path / "m.json").read_text())
     fr = doc["friction"]
     assert fr["root_test_applies"] is False and len(fr["grid"]["regime"]) == 16
+    # The Table 5 pairs carry their rollout's regime beside the linear part's root test.
+    assert [pt["regime"] in ("settles", "limit-cycle", "diverges") for pt in doc["points"]] \
+        == [True] * 3 and "linear part" in out
     assert set(fr["grid"]["regime"]) <= {"settles", "limit-cycle", "diverges"}
     # 2 N of friction on this device holds walls the linear part cannot at low damping.
     ks = np.array([np.nan if v is None else v for v in fr["boundary"]["stiffness"]])

@@ -37,7 +37,8 @@ _NAMES = ("stiffness bounds", "damping bounds")
 
 
 def linear_part(params):
-    """The coupled, unsaturated, unquantised, frictionless loop whose root test decides stability."""
+    """The coupled, unsaturated, unquantised, frictionless loop whose root test decides
+    stability."""
     return params.with_(wall="coupled", force_limit=None, quantization=0.0, coulomb=0.0)
 
 

@@ -151,12 +151,24 @@ def run(args) -> int:
     pts_stab = []
     from hapticsim import stability
 
-    for label, k, c in points:
+    regimes = None
+    if points and first_params.has_friction:
+        # With friction a pair's verdict is its rollout's regime; the root test's is shown as
+        # the linear part's.
+        from hapticsim.stability_map import rollout_regimes
+
+        regimes = rollout_regimes(first_params, [k for _, k, _ in points],
+                                  [c for _, _, c in points], engine=args.engine,
+                                  samples=args.samples)
+    for i, (label, k, c) in enumerate(points):
         row = stability(first.params, stiffness=k, damping=c).row()
+        word = (f"{'stable' if row['exact_stable'] else 'UNSTABLE'} "
+                f"(rho {row['spectral_radius']:.4f})")
+        if regimes is not None:
+            row["regime"] = str(regimes[i])
+            word = f"{regimes[i]} on {args.engine}; linear part {word}"
         pts_stab.append({"label": label, "stiffness": k, "damping": c, **row})
-        print(f"  {label:<12} k = {k:<8.5g} c = {c:<7.4g} "
-              f"{'stable' if row['exact_stable'] else 'UNSTABLE'} "
-              f"(rho {row['spectral_radius']:.4f})")
+        print(f"  {label:<12} k = {k:<8.5g} c = {c:<7.4g} {word}")
 
     if "json" in outputs:
         write_json(outputs["json"], {

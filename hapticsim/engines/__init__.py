@@ -69,7 +69,8 @@ def split_gains(gains) -> tuple[np.ndarray, np.ndarray]:
 
 def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "mujoco",
              position_bound: float = 1e3, force_bound: float | None = None,
-             substeps: int | None = None, threads: int = 1, delay_model: str = "taylor", pade_order: int = 3,
+             substeps: int | None = None, threads: int = 1, delay_model: str = "taylor",
+             pade_order: int = 3,
              zoh_delay: bool = False, oversample: int = 10, progress=None) -> Trajectory:
     """Simulate the user's step force against the virtual wall for one or many gain pairs.
 
