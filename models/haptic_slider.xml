@@ -11,6 +11,11 @@
   computes and applies through the actuator "coupling" (gear -1: a positive command pushes the
   handle out of the wall). The user's force F_h enters through the actuator "hand".
 
+  The model follows hapticsim's device convention (docs/loop.md, "Bring your own device"): the site
+  "end_effector" is the handle's face, the <custom> numerics give the wall plane (the point x_w = 0
+  and the normal +x, into the wall), "coupling" is the motor of the only joint and "hand" pushes
+  the handle along the normal; so passing this file as a device model runs the same loop.
+
   Gravity is off: the slide is horizontal and the paper's model has no gravity term.
   Integrator RK4 at timestep T (set from the parameter set): within one sample period the input is
   constant and the plant's only time constant is m/b ~ 0.45 s, so one RK4 step per period matches
@@ -23,6 +28,11 @@
          cost of each RK4 stage by about a quarter without changing the dynamics. -->
     <flag contact="disable" constraint="disable"/>
   </option>
+
+  <custom>
+    <numeric name="wall_point" data="0 0 0"/>
+    <numeric name="wall_normal" data="1 0 0"/>
+  </custom>
 
   <visual>
     <!-- One small shadow map (the key light's) keeps software (llvmpipe) off-screen renders at
@@ -61,6 +71,7 @@
              frictionloss="0"/>
       <!-- Mass m of Table 1; the inertia only matters for drawing (the joint is a slide). -->
       <inertial pos="0 0 0" mass="0.01" diaginertia="1e-6 1e-6 1e-6"/>
+      <site name="end_effector" pos="0 0 0" size="0.002"/>
       <!-- The handle's face is at the body origin, so x is the face's penetration of the wall. -->
       <geom name="handle_geom" type="box" pos="-0.012 0 0" size="0.012 0.012 0.012"
             material="handle_mat" contype="0" conaffinity="0" mass="0"/>

@@ -17,6 +17,11 @@ def add_arguments(p):
     p.add_argument("--engine", action="append", choices=ENGINES,
                    help="engine; repeat for several (default mujoco)")
     p.add_argument("--duration", type=float, default=0.2, help="horizon, s (%(default)s)")
+    p.add_argument("--model", metavar="PATH",
+                   help="a device MJCF that follows the device convention (docs/loop.md): mujoco "
+                        "simulates it against its Cartesian wall, discrete and tf its "
+                        "linearisation along the wall normal; --mass and --device-damping are "
+                        "then the model's own")
     _cli.add_gain_args(p)
     _cli.add_scenario_args(p)
     t = p.add_argument_group("tf engine")
@@ -50,15 +55,32 @@ def run(args) -> int:
 
     from hapticsim.regime import classify
 
+    device_doc, checked = None, params
+    if args.model:
+        from hapticsim.device import effective_dynamics, linearised, load_device
+
+        device = load_device(args.model, params)
+        m_eff, b_eff, _ = effective_dynamics(device)
+        checked = linearised(params, device)      # the root test's loop: the linearisation
+        device_doc = {"model": str(args.model), "site": "end_effector",
+                      "wall_point": device.wall_point.tolist(),
+                      "wall_normal": device.wall_normal.tolist(),
+                      "contact_configuration": device.q0.tolist(),
+                      "effective_mass": m_eff, "effective_damping": b_eff}
     runs, results, regimes = {}, {}, {}
     for engine in engines:
         options = tf_options if engine == "tf" else {}
+        if args.model:
+            options = {**options, "model": args.model}
         traj = simulate(params, gains, duration=args.duration, engine=engine, **options)
         runs[engine] = traj
         regimes[engine] = classify(traj)
         results[engine] = {"metrics": compute_metrics(traj).row(0),
                            "diverged_at": traj.diverged_at(0), **regimes[engine].row(0)}
-    stab = stability(params, gains).row(0)
+    stab = stability(checked, gains).row(0)
+    if device_doc is not None:
+        stab["note"] = ("linearised prediction: the 1-DOF loop with the device's effective mass "
+                        "and damping along the wall normal at its contact configuration")
     if params.has_friction:
         # The root test and the conditions are of the loop without friction: the rollout's
         # regime is the verdict (docs/loop.md, "Coulomb friction").
@@ -66,11 +88,18 @@ def run(args) -> int:
         stab["note"] = ("linear part only: Coulomb friction makes the loop nonlinear; the "
                         "rollout's regime is the verdict")
 
-    print(f"device m = {params.mass} kg (m_D = {params.effective_mass:.4g}), "
-          f"b = {params.device_damping} N s/m (b_D = {params.effective_damping:.4g}), "
-          f"T = {params.period} s, td = {params.delay} s (d = {params.delay_samples}), "
+    what = ("device from --model" if device_doc is not None else
+            f"device m = {params.mass} kg (m_D = {params.effective_mass:.4g}), "
+            f"b = {params.device_damping} N s/m (b_D = {params.effective_damping:.4g})")
+    print(f"{what}, T = {params.period} s, td = {params.delay} s (d = {params.delay_samples}), "
           f"Delta = {params.uncertainty}, F_h = {params.force} N, wall {params.wall}"
           + (f", Coulomb friction f_c = {params.coulomb:g} N" if params.has_friction else ""))
+    if device_doc is not None:
+        print(f"device {device_doc['model']}: end effector at configuration "
+              f"{[round(q, 6) for q in device_doc['contact_configuration']]}, wall normal "
+              f"{device_doc['wall_normal']}; along it m_eff = {device_doc['effective_mass']:.6g} "
+              f"kg, b_eff = {device_doc['effective_damping']:.6g} N s/m (the root test below is "
+              "of that linearisation)")
     print(f"gains ({label}): k = {gains.stiffness:g} N/m, c = {gains.damping:g} N s/m "
           f"(paper K = {gains.damping:g}, B = {gains.stiffness:g})")
     lead = ("stability of the linear part (not applicable with Coulomb friction; the regime "
@@ -108,6 +137,7 @@ def run(args) -> int:
             "stability": stab,
             "diverged_at": results[first]["diverged_at"],
             "engines": results,
+            "device": device_doc,
             "tf_options": tf_options,
         })
     if "plot" in outputs:

@@ -71,7 +71,8 @@ def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "muj
              position_bound: float = 1e3, force_bound: float | None = None,
              substeps: int | None = None, threads: int = 1, delay_model: str = "taylor",
              pade_order: int = 3,
-             zoh_delay: bool = False, oversample: int = 10, progress=None) -> Trajectory:
+             zoh_delay: bool = False, oversample: int = 10, progress=None,
+             model=None) -> Trajectory:
     """Simulate the user's step force against the virtual wall for one or many gain pairs.
 
     Parameters
@@ -101,6 +102,11 @@ def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "muj
         Grid points per sample period (``tf`` only).
     progress : callable, optional
         ``progress(done, total)`` as the simulation advances.
+    model : str or path, optional
+        A device MJCF file that follows :mod:`hapticsim.device`'s convention: the ``mujoco``
+        engine simulates that device against its Cartesian wall; ``discrete`` and ``tf``
+        simulate its linearisation along the wall normal (:func:`hapticsim.device.linearised`),
+        which the returned trajectory's ``params`` carry.
 
     Returns
     -------
@@ -120,11 +126,21 @@ def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "muj
     check_memory(n * (int(oversample) if engine == "tf" else 1), k.size,
                  what=f"duration {duration:g} s ({n} periods of {params.period:g} s)")
     bounds = Bounds.for_params(params, position=position_bound, force=force_bound)
+    device = None
+    if model is not None:
+        from ..device import linearised, load_device
+
+        from .mujoco import default_substeps
+        sub = default_substeps(params) if substeps is None else substeps
+        device = load_device(model, params, substeps=sub if engine == "mujoco" else 1)
+        if engine != "mujoco":
+            params = linearised(params, device)
     if engine == "mujoco":
         from . import mujoco
 
         return mujoco.simulate(params, k, c, duration=duration, bounds=bounds,
-                               substeps=substeps, threads=threads, progress=progress)
+                               substeps=substeps, threads=threads, progress=progress,
+                               device=device)
     if engine == "discrete":
         return discrete.simulate(params, k, c, duration=duration, bounds=bounds,
                                  progress=progress)

@@ -148,6 +148,117 @@ class MujocoPlant:
         return xp, v
 
 
+class DevicePlant:
+    """B MuJoCo instances of a user's device (:mod:`hapticsim.device`) against a Cartesian wall.
+
+    The loop's coordinate is the penetration x = n . (p_ee - p_wall) of the end-effector site.
+    At each sample k the controller's force u_k along the normal becomes the joint torques
+    -j(q_k)^T u_k (j = n^T J, the Jacobian read at that sample), delayed and held with the force
+    (the torques over [t_k, t_{k+1}) are those of u_{k-d}), and reach the joints through the
+    device's motors (ctrl = torque / gear; the motors' own limits saturate them). The user's
+    force F_h drives the ``hand`` actuator. With only slide joints the Jacobian is constant and x
+    is affine in q, read without kinematics.
+    """
+
+    def __init__(self, params: Params, batch_size: int, device, *, substeps: int = 1,
+                 threads: int = 1):
+        self.device = device
+        self.model = model = device.model
+        self._substeps = int(substeps)
+        self._d = params.delay_samples
+        data = mujoco.MjData(model)
+        data.qpos[:] = device.q0
+        mujoco.mj_forward(model, data)
+        state = np.empty(mujoco.mj_stateSize(model, _SPEC))
+        mujoco.mj_getState(model, data, state, _SPEC)
+        self._state = np.tile(state, (batch_size, 1))
+        self._iq = _qpos_offset(model)
+        self._nq, self._nv = model.nq, model.nv
+        self._kin = mujoco.MjData(model)
+        self._j0 = device.normal_jacobian(self._kin, device.q0)
+        self._x0 = float(device.penetration(data.site_xpos[device.site]))
+        self._jac = [np.tile(self._j0, (batch_size, 1))]     # j at each sample seen
+        x = np.full(batch_size, self._x0)
+        self._x, self._v = x, np.zeros(batch_size)
+        self._previous = x.copy()
+        self._threads = int(threads)
+        self._data = _scratch(model, self._threads)
+        self._runner = rollout.Rollout(nthread=self._threads if self._threads > 1 else 0)
+
+    def close(self) -> None:
+        self._runner.close()
+
+    def _read(self, states: np.ndarray):
+        """(x, v along the normal, j) of full-physics states (n, B, size)."""
+        q = states[..., self._iq:self._iq + self._nq]
+        qd = states[..., self._iq + self._nq:self._iq + self._nq + self._nv]
+        if self.device.constant_jacobian:
+            j = np.broadcast_to(self._j0, q.shape[:-1] + (self._nv,))
+            x = self._x0 + (q - self.device.q0) @ self._j0
+        else:
+            j = np.empty(q.shape[:-1] + (self._nv,))
+            x = np.empty(q.shape[:-1])
+            kin, dev = self._kin, self.device
+            for idx in np.ndindex(*q.shape[:-1]):
+                j[idx] = dev.normal_jacobian(kin, q[idx])
+                x[idx] = dev.penetration(kin.site_xpos[dev.site])
+        return x, np.einsum("...i,...i->...", j, qd), j
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.stack([self._previous, self._x]), self._v[None].copy()
+
+    def advance(self, forces: np.ndarray, drive: np.ndarray, active: np.ndarray):
+        m, b = forces.shape
+        sub, dev = self._substeps, self.device
+        k = len(self._jac) - 1                     # the sample at the start of this block
+        xp = np.empty((m + 1, b))
+        v = np.empty((m, b))
+        xp[0], xp[1:], v[:] = self._previous, self._x, self._v
+        rows = np.flatnonzero(active)
+        jac_rows = []
+        if rows.size:
+            # Period k + r holds u_{k+r-d}, turned into torques with j of sample k + r - d.
+            torques = np.zeros((m, b, self._nv))
+            for r in range(m):
+                src = k + r - self._d
+                if src >= 0:
+                    torques[r] = -forces[r][:, None] * self._jac[src]
+            ctrl = np.zeros((rows.size, m * sub, self.model.nu))
+            ctrl[:, :, dev.motors] = np.repeat(
+                dev.controls_for(torques[:, rows]).transpose(1, 0, 2), sub, axis=1)
+            ctrl[:, :, dev.hand] = np.repeat(drive, sub)[None, :]
+            states = np.empty((rows.size, m * sub, self._state.shape[1]))
+            self._runner.rollout([self.model] * rows.size, self._data,
+                                 np.ascontiguousarray(self._state[rows]), ctrl,
+                                 nstep=m * sub, skip_checks=True, state=states,
+                                 sensordata=np.empty((rows.size, m * sub,
+                                                      self.model.nsensordata)))
+            ends = states[:, sub - 1::sub].transpose(1, 0, 2)      # (m, rows, size)
+            x, vel, jac = self._read(ends)
+            xp[2:, rows] = x[:-1]
+            v[1:, rows] = vel[:-1]
+            self._state[rows] = ends[-1]
+            self._x[rows], self._v[rows] = x[-1], vel[-1]
+            jac_rows = jac
+        # The Jacobian of each new sample (runs that stopped keep their last one).
+        for r in range(m):
+            j = self._jac[-1].copy()
+            if rows.size:
+                j[rows] = jac_rows[r]
+            self._jac.append(j)
+        self._previous = xp[m].copy()
+        return xp, v
+
+
+def _qpos_offset(model: mujoco.MjModel) -> int:
+    """Where qpos starts in a full-physics state vector."""
+    data = mujoco.MjData(model)
+    data.qpos[:] = np.arange(1, model.nq + 1) * 1234.5
+    state = np.empty(mujoco.mj_stateSize(model, _SPEC))
+    mujoco.mj_getState(model, data, state, _SPEC)
+    return int(np.flatnonzero(state == 1234.5)[0])
+
+
 def default_substeps(params: Params) -> int:
     """RK4 steps per period: 1 for the linear plant (exact), :data:`FRICTION_SUBSTEPS` with
     Coulomb friction."""
@@ -155,10 +266,13 @@ def default_substeps(params: Params) -> int:
 
 
 def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bounds,
-             substeps: int | None = None, threads: int = 1, progress=None) -> Trajectory:
+             substeps: int | None = None, threads: int = 1, progress=None,
+             device=None) -> Trajectory:
     """Simulate B gain pairs on MuJoCo; see :func:`hapticsim.simulate`.
 
-    ``substeps`` None takes :func:`default_substeps`.
+    ``substeps`` None takes :func:`default_substeps`. ``device`` (a
+    :class:`hapticsim.device.Device`) runs the user's device against its Cartesian wall
+    (:class:`DevicePlant`) in place of the shipped slider.
 
     Raises
     ------
@@ -175,8 +289,11 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
     if int(threads) != threads or threads < 1:
         raise ParameterError(f"threads must be a whole number >= 1, got {threads!r}")
     substeps = default_substeps(params) if substeps is None else substeps
-    plant = MujocoPlant(params, as_gain_arrays(stiffness, damping)[0].size, substeps=substeps,
-                        threads=threads)
+    batch = as_gain_arrays(stiffness, damping)[0].size
+    if device is not None:
+        plant = DevicePlant(params, batch, device, substeps=substeps, threads=threads)
+    else:
+        plant = MujocoPlant(params, batch, substeps=substeps, threads=threads)
     try:
         return run_sampled("mujoco", params, stiffness, damping, plant, duration=duration,
                            bounds=bounds, progress=progress)
