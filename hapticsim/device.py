@@ -39,8 +39,8 @@ from .params import ParameterError, Params
 
 mujoco_warnings.route()
 
-__all__ = ["Device", "load_device", "effective_dynamics", "linearised", "END_EFFECTOR",
-           "HAND", "CONTACT_KEY"]
+__all__ = ["Device", "load_device", "effective_dynamics", "linearised", "describe_device",
+           "END_EFFECTOR", "HAND", "CONTACT_KEY"]
 
 END_EFFECTOR, HAND, CONTACT_KEY = "end_effector", "hand", "contact"
 _ADDED_HAND, _ADDED_REF = "hapticsim_hand", "hapticsim_wall_frame"
@@ -254,9 +254,25 @@ def effective_dynamics(device: Device, qpos=None) -> tuple[float, float, np.ndar
     return m_eff, b_eff, j
 
 
-def linearised(params: Params, device: Device) -> Params:
-    """The 1-DOF loop that linearises ``device`` at its start configuration: ``params`` with the
-    effective mass and damping along the normal as m and b (and Delta = 0, the uncertainty being
-    already in the device)."""
-    m_eff, b_eff, _ = effective_dynamics(device)
-    return params.with_(mass=m_eff, device_damping=b_eff, uncertainty=0.0)
+def linearised(params: Params, model) -> Params:
+    """The 1-DOF loop that linearises the device ``model`` (a path or a :class:`Device`) at its
+    start configuration: ``params`` with the nominal device's effective mass and damping along
+    the wall normal as m and b. Delta, psi and Omega are kept: eq. (4) on the whole device scales
+    m_eff by (1 + psi Delta) and b_eff by (1 + Omega Delta) exactly (M and D scale, j does not),
+    so the 1-DOF loop at any Delta is the device's linearisation at that Delta. Idempotent, and
+    for the shipped slider it returns ``params`` itself (m = 0.01 kg, b = 0.022 N s/m)."""
+    path = model.path if isinstance(model, Device) else model
+    m_eff, b_eff, _ = effective_dynamics(load_device(path, params.with_(uncertainty=0.0)))
+    return params.with_(mass=m_eff, device_damping=b_eff)
+
+
+def describe_device(model, params: Params) -> dict:
+    """The device block of the commands' JSON: the model, the ``end_effector`` site, the wall
+    plane, the contact configuration (joint positions) and m_eff (kg), b_eff (N s/m) along the
+    normal there, with ``params``' Delta."""
+    dev = load_device(model, params)
+    m_eff, b_eff, _ = effective_dynamics(dev)
+    return {"model": str(model), "site": END_EFFECTOR, "wall_point": dev.wall_point.tolist(),
+            "wall_normal": dev.wall_normal.tolist(),
+            "contact_configuration": dev.q0.tolist(), "effective_mass": m_eff,
+            "effective_damping": b_eff}

@@ -236,13 +236,14 @@ def condition_errors(boundary: Boundary) -> dict[str, dict]:
 
 
 def empirical_stability(params: Params, stiffness, damping, *, engine: str = "mujoco",
-                        samples: int = 3000, regimes: bool = False):
+                        samples: int = 3000, regimes: bool = False, model=None):
     """True where a long simulated run on ``engine`` does not grow (linear coupled loop); with
-    ``regimes``, also the runs' regime labels (:func:`hapticsim.regime.classify`), as a pair."""
+    ``regimes``, also the runs' regime labels (:func:`hapticsim.regime.classify`), as a pair.
+    ``model``: a device MJCF (:mod:`hapticsim.device`) to simulate in place of the slider."""
     k, c = np.broadcast_arrays(np.asarray(stiffness, float), np.asarray(damping, float))
     p = params.with_(wall="coupled", force_limit=None, quantization=0.0, coulomb=0.0)
     traj = simulate(p, np.column_stack([k.ravel(), c.ravel()]), engine=engine,
-                    duration=samples * p.period)
+                    duration=samples * p.period, model=model)
     bounded = (oscillation_growth(traj) < 1.0).reshape(k.shape)
     if regimes:
         return bounded, classify(traj).label.reshape(k.shape)
@@ -250,12 +251,12 @@ def empirical_stability(params: Params, stiffness, damping, *, engine: str = "mu
 
 
 def rollout_regimes(params: Params, stiffness, damping, *, engine: str = "mujoco",
-                    samples: int = 3000) -> np.ndarray:
+                    samples: int = 3000, model=None) -> np.ndarray:
     """The regime (:data:`hapticsim.regime.REGIMES`) of a run of ``samples`` periods at each
     (k, c), with every nonlinearity of ``params`` kept; an array of the gains' shape."""
     k, c = np.broadcast_arrays(np.asarray(stiffness, float), np.asarray(damping, float))
     traj = simulate(params, np.column_stack([k.ravel(), c.ravel()]), engine=engine,
-                    duration=samples * params.period)
+                    duration=samples * params.period, model=model)
     return classify(traj).label.reshape(k.shape)
 
 
@@ -342,7 +343,7 @@ class StabilityMap:
 def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
                 field_points: int = 120, empirical_points: int = 9, engine: str = "mujoco",
                 samples: int = 3000, log: bool = False, include=(),
-                friction_points: int = 10) -> StabilityMap:
+                friction_points: int = 10, model=None) -> StabilityMap:
     """Trace every boundary, and shade and probe the first parameter set.
 
     The box defaults to 1.3 times the largest stable stiffness and the widest stable damping
@@ -354,6 +355,9 @@ def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
     the box reach :data:`FRICTION_SPAN` times its largest stable stiffness, the grid's points
     carry regime labels, and :func:`settling_boundary` on ``friction_points`` dampings gives
     the stable region from rollouts (``friction``).
+
+    ``model``: a device MJCF whose rollouts the empirical grid is (the parameter sets are then
+    its linearisation, :func:`hapticsim.device.linearised`).
     """
     boundaries = [trace_boundary(p) for p in params_list]
     friction = params_list[0].has_friction
@@ -384,7 +388,7 @@ def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
             empirical = (EK, EC, labels)
         else:
             est, labels = empirical_stability(params_list[0], EK, EC, engine=engine,
-                                              samples=samples, regimes=True)
+                                              samples=samples, regimes=True, model=model)
             exact = spectral_radius(params_list[0], EK, EC) < STABLE_RADIUS
             empirical = (EK, EC, est)
             agreement = (int((est == exact).sum()), int(est.size))

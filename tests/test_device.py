@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hapticsim import Params, simulate, stability
+from hapticsim import Params, compute_metrics, simulate, stability
 from hapticsim.device import effective_dynamics, linearised, load_device
 from hapticsim.model import model_path
 from hapticsim.params import ParameterError
@@ -72,7 +72,7 @@ def test_linearised_prediction_against_rollouts_for_small_motions():
     # A 0.1 N push moves the end effector millimetres: the arm is linear there, and the 1-DOF
     # root test with m_eff and b_eff predicts every rollout away from the boundary.
     p = Params(uncertainty=0.0, force=0.1, delay=0.002)
-    lp = linearised(p, load_device(ARM, p))
+    lp = linearised(p, ARM)
     k = np.geomspace(5.0, 3000.0, 10)
     c = np.geomspace(0.02, 3.0, 6)
     K, C = (a.ravel() for a in np.meshgrid(k, c))
@@ -161,3 +161,43 @@ def test_simulate_cli_reports_the_device(run_cli, tmp_path):
     assert "linearised prediction" in doc["stability"]["note"] and doc["regime"] == "settles"
     rc, _, err = run_cli("simulate.py", "--model", tmp_path / "missing.xml")
     assert rc == 2 and "no such file" in err and len(err.strip().splitlines()) == 1
+
+
+def test_linearised_is_the_slider_itself_and_idempotent():
+    for p in (Params(), Params(uncertainty=-0.3, delay=0.002)):
+        assert linearised(p, model_path()) == p
+    p = Params(uncertainty=1.0, psi=0.5, omega=0.2, force=0.1)
+    lp = linearised(p, ARM)
+    assert linearised(lp, ARM) == lp
+    # eq. (4) on the 1-DOF linearisation is the device's own scaling at that Delta.
+    m_eff, b_eff, _ = effective_dynamics(load_device(ARM, p))
+    assert lp.effective_mass == pytest.approx(m_eff, rel=1e-12)
+    assert lp.effective_damping == pytest.approx(b_eff, rel=1e-12)
+
+
+@pytest.mark.slow
+def test_tune_map_and_sweep_take_the_model(run_cli, tmp_path):
+    common = ["--model", ARM, "--force", "0.1", "--uncertainty", "0", "--delay", "0.002"]
+    rc, out, err = run_cli("tune.py", *common, "--engine", "mujoco", "--method", "mpso",
+                           "--population", "6", "--iterations", "2", "--quiet", "--out", "t")
+    assert rc == 0, err
+    doc = json.loads((tmp_path / "t/results.json").read_text())
+    ref_m, _ = closed_form((0.3, 1.2), [0.6, 0.8, 0.0])
+    assert doc["device"]["effective_mass"] == pytest.approx(ref_m, rel=1e-10)
+    assert doc["params"]["mass"] == pytest.approx(ref_m, rel=1e-10)   # the linearisation
+    rec = doc["recommended"]
+    # The recommended pair's MuJoCo ITAE is the device's own.
+    p = Params(uncertainty=0.0, force=0.1, delay=0.002)
+    tr = simulate(p, [(rec["stiffness"], rec["damping"])], engine="mujoco", duration=0.3,
+                  model=ARM)
+    assert rec["metrics"]["itae"] == pytest.approx(compute_metrics(tr).itae[0], rel=1e-12)
+    assert "linearisation along the wall normal" in out
+    rc, out, err = run_cli("stability_map.py", *common, "--empirical", "3", "--samples", "1500",
+                           "--json", "m.json")
+    assert rc == 0, err
+    m = json.loads((tmp_path / "m.json").read_text())
+    assert m["device"]["wall_normal"] == [0.6, 0.8, 0.0] and m["empirical_agreement"]["total"] == 9
+    rc, out, err = run_cli("sweep.py", *common, "--deltas", "0", "--delays", "0.002",
+                           "--population", "4", "--iterations", "2", "--quiet", "--csv", "s.csv",
+                           "--png", "s.png", "--zwidth-png", "z.png")
+    assert rc == 0, err

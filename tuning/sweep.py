@@ -51,15 +51,18 @@ def cells(base: Params, delays, periods, deltas) -> list[Params]:
 def sweep_cell(params: Params, *, engine: str = "discrete", metric: str = "itae",
                duration: float = 0.3, population: int = 20, iterations: int = 20,
                robust: bool = False, seed: int = 0, evaluator=None, bounds=None,
-               passive: bool = False) -> dict:
+               passive: bool = False, model=None) -> dict:
     """One row of the sweep (keys :data:`COLUMNS`; robust tuning entries None unless
-    ``robust``, passive Z-width entries None unless ``passive``)."""
+    ``robust``, passive Z-width entries None unless ``passive``). With ``model`` (a device
+    MJCF), ``params`` is its linearisation and the tuning's rollouts simulate the device."""
+    options = {"model": model} if model else {}
     b = trace_boundary(params.with_(wall="coupled", force_limit=None), points=80)
     k5 = float(analytic_boundaries(params, [b.damping_at_max])["condition5"][0])
     row = {"delay": params.delay, "period": params.period, "uncertainty": params.uncertainty,
            "max_stable_stiffness": b.max_stable_stiffness, "damping_at_max": b.damping_at_max,
            "condition5_stiffness": k5}
-    obj = Objective(params, engine=engine, metric=metric, duration=duration)
+    obj = Objective(params, engine=engine, metric=metric, duration=duration,
+                    engine_options=options)
     box = bounds or named_bounds("wide", obj)
     res = run_method("mpso", obj, box, rng=np.random.default_rng([seed, 2]),
                      population=population, iterations={"mpso": iterations},
@@ -69,12 +72,13 @@ def sweep_cell(params: Params, *, engine: str = "discrete", metric: str = "itae"
                                           damping=res.x[1]).exact_stable))
     # The tuned pair's regime on the engine: with friction this, not itae_stable (the root
     # test of the linear part), is the verdict.
-    traj = simulate(params, res.x[None, :], duration=duration, engine=engine)
+    traj = simulate(params, res.x[None, :], duration=duration, engine=engine, **options)
     row["itae_regime"] = str(classify(traj).label[0])
     row.update(robust_stiffness=None, robust_damping=None, robust_objective=None,
                robust_stable_all_delta=None)
     if robust:
-        robj = Objective(params, engine=engine, metric=metric, duration=duration, robust="worst")
+        robj = Objective(params, engine=engine, metric=metric, duration=duration, robust="worst",
+                         engine_options=options)
         rr = run_method("mpso", robj, bounds or named_bounds("wide", robj),
                         rng=np.random.default_rng([seed, 5]), population=population,
                         iterations={"mpso": iterations}, evaluator=evaluator)

@@ -82,6 +82,35 @@ def add_scenario_args(parser: argparse.ArgumentParser, *, repeatable: tuple = ()
                         "(%(default)s)")
 
 
+def add_model_arg(parser: argparse.ArgumentParser) -> None:
+    """``--model PATH``: a device MJCF that follows hapticsim.device's convention."""
+    parser.add_argument(
+        "--model", metavar="PATH",
+        help="a device MJCF that follows the device convention (docs/loop.md, 'Bring your own "
+             "device'): MuJoCo rollouts simulate it against its Cartesian wall; the root test, "
+             "the conditions and the discrete and tf engines use its linearisation along the "
+             "wall normal (--mass and --device-damping are then the model's own)")
+
+
+def model_params(args, params: Params) -> tuple[Params, str | None]:
+    """(the loop the analysis sees, the model path): with ``--model``, ``params`` with the
+    device's effective mass and damping along the wall normal (hapticsim.device.linearised)."""
+    model = getattr(args, "model", None)
+    if not model:
+        return params, None
+    from hapticsim.device import linearised
+
+    return linearised(params, model), str(model)
+
+
+def print_device(doc: dict) -> None:
+    """One line on the device of ``--model``."""
+    print(f"device {doc['model']}: end effector at configuration "
+          f"{[round(q, 6) for q in doc['contact_configuration']]}, wall normal "
+          f"{doc['wall_normal']}; along it m_eff = {doc['effective_mass']:.6g} kg, b_eff = "
+          f"{doc['effective_damping']:.6g} N s/m (the root test is of that linearisation)")
+
+
 def params_from_args(args) -> Params:
     return Params(
         mass=args.mass, device_damping=args.device_damping, period=args.period,

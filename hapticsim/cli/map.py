@@ -25,6 +25,7 @@ from . import _common as _cli
 def add_arguments(p):
     """The subcommand's flags."""
     _cli.add_scenario_args(p, repeatable=("delay", "uncertainty"))
+    _cli.add_model_arg(p)
     p.add_argument("--stiffness-range", type=float, nargs=2, metavar=("LO", "HI"),
                    help="plotted k range, N/m (default: 1.3 x the largest stable k)")
     p.add_argument("--damping-range", type=float, nargs=2, metavar=("LO", "HI"),
@@ -91,6 +92,14 @@ def _friction_summary(smap, args) -> dict:
 def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
     params_list = _cli.params_list_from_args(args)
+    model = None
+    if args.model:
+        params_list = [_cli.model_params(args, p)[0] for p in params_list]
+        model = str(args.model)
+        if any(p.has_friction for p in params_list):
+            raise ParameterError("--coulomb cannot be used with --model: friction lives on the "
+                                 "model's joints (frictionloss)")
+    device_doc = None
     for flag, rng in (("--stiffness-range", args.stiffness_range),
                       ("--damping-range", args.damping_range)):
         if rng and not (np.all(np.isfinite(rng)) and 0 <= rng[0] < rng[1]):
@@ -100,12 +109,17 @@ def run(args) -> int:
                              ">= 100")
     outputs = {f: prepare_output(getattr(args, f), what=f"--{f}")
                for f in ("png", "csv", "json") if getattr(args, f)}
+    if model:
+        from hapticsim.device import describe_device
+
+        device_doc = describe_device(model, params_list[0])
+        _cli.print_device(device_doc)
     points = _points(args)
     smap = compute_map(params_list, stiffness_range=args.stiffness_range,
                        damping_range=args.damping_range, empirical_points=args.empirical,
                        samples=args.samples, log=args.log,
                        include=[(k, c) for _, k, c in points], engine=args.engine,
-                       friction_points=args.friction_points)
+                       friction_points=args.friction_points, model=model)
     first_params = params_list[0]
     if first_params.has_friction:
         print(f"Coulomb friction f_c = {first_params.coulomb:g} N: the boundaries below are of "
@@ -172,6 +186,7 @@ def run(args) -> int:
 
     if "json" in outputs:
         write_json(outputs["json"], {
+            "device": device_doc,
             "maps": records, "points": pts_stab, "friction": json_ready(friction_doc),
             "empirical": empirical_doc,
             "empirical_agreement": (None if smap.empirical_agreement is None else

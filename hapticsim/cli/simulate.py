@@ -17,11 +17,7 @@ def add_arguments(p):
     p.add_argument("--engine", action="append", choices=ENGINES,
                    help="engine; repeat for several (default mujoco)")
     p.add_argument("--duration", type=float, default=0.2, help="horizon, s (%(default)s)")
-    p.add_argument("--model", metavar="PATH",
-                   help="a device MJCF that follows the device convention (docs/loop.md): mujoco "
-                        "simulates it against its Cartesian wall, discrete and tf its "
-                        "linearisation along the wall normal; --mass and --device-damping are "
-                        "then the model's own")
+    _cli.add_model_arg(p)
     _cli.add_gain_args(p)
     _cli.add_scenario_args(p)
     t = p.add_argument_group("tf engine")
@@ -55,18 +51,12 @@ def run(args) -> int:
 
     from hapticsim.regime import classify
 
-    device_doc, checked = None, params
-    if args.model:
-        from hapticsim.device import effective_dynamics, linearised, load_device
+    checked, model = _cli.model_params(args, params)    # the root test's loop
+    device_doc = None
+    if model:
+        from hapticsim.device import describe_device
 
-        device = load_device(args.model, params)
-        m_eff, b_eff, _ = effective_dynamics(device)
-        checked = linearised(params, device)      # the root test's loop: the linearisation
-        device_doc = {"model": str(args.model), "site": "end_effector",
-                      "wall_point": device.wall_point.tolist(),
-                      "wall_normal": device.wall_normal.tolist(),
-                      "contact_configuration": device.q0.tolist(),
-                      "effective_mass": m_eff, "effective_damping": b_eff}
+        device_doc = describe_device(model, params)
     runs, results, regimes = {}, {}, {}
     for engine in engines:
         options = tf_options if engine == "tf" else {}
@@ -95,11 +85,7 @@ def run(args) -> int:
           f"Delta = {params.uncertainty}, F_h = {params.force} N, wall {params.wall}"
           + (f", Coulomb friction f_c = {params.coulomb:g} N" if params.has_friction else ""))
     if device_doc is not None:
-        print(f"device {device_doc['model']}: end effector at configuration "
-              f"{[round(q, 6) for q in device_doc['contact_configuration']]}, wall normal "
-              f"{device_doc['wall_normal']}; along it m_eff = {device_doc['effective_mass']:.6g} "
-              f"kg, b_eff = {device_doc['effective_damping']:.6g} N s/m (the root test below is "
-              "of that linearisation)")
+        _cli.print_device(device_doc)
     print(f"gains ({label}): k = {gains.stiffness:g} N/m, c = {gains.damping:g} N s/m "
           f"(paper K = {gains.damping:g}, B = {gains.stiffness:g})")
     lead = ("stability of the linear part (not applicable with Coulomb friction; the regime "

@@ -49,6 +49,7 @@ def add_arguments(p):
     p.add_argument("--png", default="out/sweep/sweep.png", help="plot (%(default)s)")
     p.add_argument("--quiet", action="store_true")
     _cli.add_scenario_args(p)
+    _cli.add_model_arg(p)
 
 
 def _bar(done, total, width=30):
@@ -117,7 +118,7 @@ def _zwidth_plot(rows, passive: bool) -> bytes:
 
 def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
-    base = _cli.params_from_args(args)
+    base, model = _cli.model_params(args, _cli.params_from_args(args))
     if args.population < 2 or args.iterations < 1:
         raise ParameterError("--population must be >= 2 and --iterations >= 1")
     grid = cells(base, args.delays, args.periods, args.deltas)
@@ -133,7 +134,7 @@ def run(args) -> int:
             rows.append(sweep_cell(cell, engine=args.engine, population=args.population,
                                    iterations=args.iterations, robust=args.robust,
                                    seed=args.seed, evaluator=evaluator,
-                                   passive=args.passive))
+                                   passive=args.passive, model=model))
             r = rows[-1]
             if not args.quiet:
                 print(f"{_bar(i + 1, len(grid))} {time.monotonic() - t0:6.1f} s  td = "

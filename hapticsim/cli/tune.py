@@ -114,6 +114,7 @@ def add_arguments(p):
     p.add_argument("--kill-after-iteration", type=int, metavar="N", help=argparse.SUPPRESS)
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     _cli.add_scenario_args(p)
+    _cli.add_model_arg(p)
 
 
 class Progress:
@@ -212,12 +213,22 @@ def write_outputs(out: Path, study, params, args) -> None:
         from hapticsim.tuning.study import FRICTION_NOTE
 
         doc["linear_checks"] = {"applies": False, "why": FRICTION_NOTE}
+    model = study.objective.engine_options.get("model")
+    if model:
+        from hapticsim.device import describe_device
+
+        doc["device"] = describe_device(model, params)
+        doc["device"]["note"] = ("the root test, eqs. (5)-(6), passivity, the global search's "
+                                 "certificate and the discrete and tf cross-checks are of the "
+                                 "linearisation along the wall normal; the MuJoCo rows simulate "
+                                 "the device")
     write_json(out / "results.json", doc)
     write_atomic(out / "history.csv", history_csv(study))
     if not study.rows:
         return
     runs = {r.method: simulate(params, [[r.stiffness, r.damping]], engine=study.objective.engine,
-                               duration=study.objective.duration) for r in study.rows}
+                               duration=study.objective.duration,
+                               **study.objective.engine_options) for r in study.rows}
     write_atomic(out / "responses.png", plot_responses(
         runs, title=f"{study.objective.engine}: T = {params.period} s, td = {params.delay} s, "
                     f"Delta = {params.uncertainty}"))
@@ -273,9 +284,14 @@ def run(args) -> int:
         raise ParameterError(f"--pareto-points must be >= 2, got {args.pareto_points}")
     if args.pareto and params.has_friction:
         raise ParameterError(FRICTION_REFUSAL.format(what="--pareto"))
+    params, model = _cli.model_params(args, params)
+    if model and params.has_friction:
+        raise ParameterError("--coulomb cannot be used with --model: friction lives on the "
+                             "model's joints (frictionloss)")
     objective = Objective(params, engine=args.engine, metric=args.objective,
                           duration=args.duration, robust=args.robust,
-                          constraints=constraints_from_args(args, params))
+                          constraints=constraints_from_args(args, params),
+                          engine_options={"model": model} if model else {})
     flags = ("--stiffness-bounds", "--damping-bounds")
     given = [args.stiffness_bounds, args.damping_bounds]
     for pair, flag in zip(given, flags):
@@ -327,7 +343,12 @@ def run(args) -> int:
     finally:
         evaluator.close()
 
-    print(f"scenario: m = {params.mass} kg, b = {params.device_damping} N s/m, T = "
+    if model:
+        from hapticsim.device import describe_device
+
+        _cli.print_device(describe_device(model, params))
+    print(f"scenario: m = {params.mass} kg, b = {params.device_damping} N s/m"
+          f"{' (the device linearised, at Delta = 0)' if model else ''}, T = "
           f"{params.period} s, td = {params.delay} s, Delta = {params.uncertainty}; engine "
           f"{args.engine}, objective {args.objective}, robust {args.robust}, seed {args.seed}")
     print(f"bounds: k in [{study.bounds[0][0]:.6g}, {study.bounds[0][1]:.6g}] N/m, c in "
@@ -342,6 +363,10 @@ def run(args) -> int:
           "objective against the global row; exact: root test of the sampled loop; pass.: exact "
           "passivity test with delay; allD: stable for every Delta in [-1, 1]; stiffest: the "
           "stiffest wall stable for every Delta")
+    if model:
+        print(f"--model {model}: the root test, eqs. (5)-(6), passivity, the global search's "
+              "certificate and the ITAE discrete / tf columns are of the device's linearisation "
+              "along the wall normal; the mujoco objective simulates the device")
     if params.has_friction:
         print(f"global and {STIFFEST}: not run with Coulomb friction (both search the root "
               "test's stable set, which does not apply; stability_map.py --coulomb draws the "

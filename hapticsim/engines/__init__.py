@@ -132,9 +132,10 @@ def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "muj
 
         from .mujoco import default_substeps
         sub = default_substeps(params) if substeps is None else substeps
-        device = load_device(model, params, substeps=sub if engine == "mujoco" else 1)
-        if engine != "mujoco":
-            params = linearised(params, device)
+        if engine == "mujoco":
+            device = load_device(model, params, substeps=sub)
+        else:
+            params = linearised(params, model)
     if engine == "mujoco":
         from . import mujoco
 
