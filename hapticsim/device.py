@@ -7,10 +7,11 @@ Any MJCF model that follows this convention can be simulated against a Cartesian
 - the wall plane in world coordinates, as two ``<numeric>`` entries of ``<custom>``:
   ``wall_point`` (3 numbers, m) and ``wall_normal`` (3 numbers, pointing into the wall; normalised
   here), so that the penetration is x = n . (p_ee - p_wall);
-- hinge or slide joints only, each driven by exactly one motor (an actuator with a joint
-  transmission, a fixed gain and no bias): torque = gear x ctrl, the motor's ``ctrlrange`` or
-  ``forcerange`` its torque limit; the device's damping, rotor inertia (``armature``) and friction
-  on the joints, its inertia in the bodies;
+- hinge or slide joints only, and as many motors as joints (actuators with a fixed gain 1 and no
+  bias, on a joint or on a fixed tendon, e.g. a motor that drives an absolute angle through a
+  parallelogram), driving them independently: generalized force = moment^T ctrl, the motors'
+  ``ctrlrange`` or ``forcerange`` their torque limits; the device's damping, rotor inertia
+  (``armature``) and friction on the joints or tendons, its inertia in the bodies;
 - optionally an actuator named ``hand`` carrying the user's force F_h (ctrl = F_h, newtons), which
   must push the end effector along the wall normal (checked); without one, a site actuator at the
   end effector along the normal is added;
@@ -22,7 +23,7 @@ term). The shipped slider (``models/haptic_slider.xml``) follows the convention.
 Along the normal at a configuration q the device is, to first order, a mass and a damper:
 m_eff = 1 / (j M^-1 j^T) and b_eff = m_eff^2 j M^-1 D M^-1 j^T, with j = n^T J the end effector's
 Jacobian along n, M the joint-space inertia (armature included) and D the joint damping
-(:func:`effective_dynamics`). Those give the linearised 1-DOF prediction (:func:`linearised`).
+(joints' and tendons', :func:`effective_dynamics`). Those give the linearised 1-DOF prediction (:func:`linearised`).
 """
 
 from __future__ import annotations
@@ -86,6 +87,11 @@ class Device:
         The start configuration (keyframe ``contact``, else qpos0).
     constant_jacobian : bool
         True when every joint slides: the end effector's Jacobian then does not depend on q.
+    moment : ndarray, shape (nv, nv)
+        Row i: the generalized force of motor i per unit ctrl (gear times its joint or fixed
+        tendon's coefficients); constant.
+    joint_motors : bool
+        True when every motor drives one joint (``moment`` is then diagonal, the gears).
     """
 
     path: str
@@ -98,6 +104,8 @@ class Device:
     hand: int
     q0: np.ndarray
     constant_jacobian: bool
+    moment: np.ndarray
+    joint_motors: bool
 
     def penetration(self, site_position: np.ndarray) -> np.ndarray:
         """x = n . (p - p_wall) of site positions (..., 3), m."""
@@ -113,8 +121,38 @@ class Device:
         return self.wall_normal @ jacp
 
     def controls_for(self, torques: np.ndarray) -> np.ndarray:
-        """Motor controls (..., n_motors) that apply joint torques (..., nv)."""
-        return torques / self.gears
+        """Motor controls (..., n_motors) that apply the generalized forces (..., nv):
+        ctrl = torque / gear for joint motors, else the solution of moment^T ctrl = torque."""
+        if self.joint_motors:
+            return torques / self.gears
+        return np.linalg.solve(self.moment.T, torques[..., None])[..., 0]
+
+
+def _moment_matrix(model: mujoco.MjModel, motors) -> np.ndarray:
+    """Generalized force of each motor per unit ctrl, (n_motors, nv), read from MuJoCo's own
+    actuation (joint and fixed-tendon transmissions are constant)."""
+    data = mujoco.MjData(model)
+    out = np.zeros((len(motors), model.nv))
+    probe = 1e-6          # inside any ctrlrange, so that MuJoCo's clamping leaves it alone
+    for i, a in enumerate(motors):
+        data.ctrl[:] = 0.0
+        data.ctrl[a] = probe
+        mujoco.mj_forward(model, data)
+        out[i] = data.qfrc_actuator / probe
+    return out
+
+
+def _damping_matrix(model: mujoco.MjModel, qpos) -> np.ndarray:
+    """D, (nv, nv): the linear passive damping, joints' and tendons' alike (-dqfrc_damper/dqvel)."""
+    data = mujoco.MjData(model)
+    d = np.zeros((model.nv, model.nv))
+    for j in range(model.nv):
+        data.qpos[:] = qpos
+        data.qvel[:] = 0.0
+        data.qvel[j] = 1.0
+        mujoco.mj_forward(model, data)
+        d[:, j] = -data.qfrc_damper
+    return d
 
 
 def _apply_uncertainty(model: mujoco.MjModel, params: Params) -> None:
@@ -125,7 +163,9 @@ def _apply_uncertainty(model: mujoco.MjModel, params: Params) -> None:
     model.body_mass[:] = model.body_mass * fm
     model.body_inertia[:] = model.body_inertia * fm
     model.dof_armature[:] = model.dof_armature * fm
+    model.tendon_armature[:] = model.tendon_armature * fm
     model.dof_damping[:] = model.dof_damping * fb
+    model.tendon_damping[:] = model.tendon_damping * fb
     mujoco.mj_setConst(model, mujoco.MjData(model))
 
 
@@ -178,31 +218,44 @@ def _load(path: str, params: Params, substeps: int) -> Device:
         if model.jnt_type[j] not in _HINGE_SLIDE:
             _fail(path, f"joint '{model.joint(j).name}' is not a hinge or slide joint")
     hand = model.actuator(HAND if HAND in names else _ADDED_HAND).id
-    motors = np.full(model.nv, -1)
-    for a in range(model.nu):
-        if a == hand:
-            continue
+    motors = [a for a in range(model.nu) if a != hand]
+    for a in motors:
         name = model.actuator(a).name or f"#{a}"
-        if (model.actuator_trntype[a] != int(mujoco.mjtTrn.mjTRN_JOINT)
+        trn = model.actuator_trntype[a]
+        fixed_tendon = (trn == int(mujoco.mjtTrn.mjTRN_TENDON)
+                        and model.tendon_num[model.actuator_trnid[a, 0]] > 0
+                        and model.wrap_type[model.tendon_adr[model.actuator_trnid[a, 0]]]
+                        == int(mujoco.mjtWrap.mjWRAP_JOINT))
+        if (not (trn == int(mujoco.mjtTrn.mjTRN_JOINT) or fixed_tendon)
                 or model.actuator_gaintype[a] != int(mujoco.mjtGain.mjGAIN_FIXED)
                 or model.actuator_biastype[a] != int(mujoco.mjtBias.mjBIAS_NONE)
                 or model.actuator_gainprm[a, 0] != 1.0):
-            _fail(path, f"actuator '{name}' is not a motor on a joint (joint transmission, "
-                        "fixed gain 1, no bias)")
-        dof = model.jnt_dofadr[model.actuator_trnid[a, 0]]
-        if motors[dof] >= 0:
-            _fail(path, f"joint '{model.joint(model.actuator_trnid[a, 0]).name}' has two motors")
-        motors[dof] = a
-    if (motors < 0).any():
-        j = int(np.flatnonzero(motors < 0)[0])
-        _fail(path, f"joint '{model.joint(model.dof_jntid[j]).name}' has no motor")
+            _fail(path, f"actuator '{name}' is not a motor on a joint or a fixed tendon (fixed "
+                        "gain 1, no bias)")
+    if len(motors) != model.nv:
+        _fail(path, f"{len(motors)} motors for {model.nv} joints: each joint needs one")
+    joint_motors = all(model.actuator_trntype[a] == int(mujoco.mjtTrn.mjTRN_JOINT)
+                       for a in motors)
+    if joint_motors:
+        dofs = [model.jnt_dofadr[model.actuator_trnid[a, 0]] for a in motors]
+        if len(set(dofs)) != len(dofs):
+            dup = next(d for d in dofs if dofs.count(d) > 1)
+            _fail(path, f"joint '{model.joint(model.dof_jntid[dup]).name}' has two motors")
+        motors = [a for _, a in sorted(zip(dofs, motors))]       # in dof order
+    moment = _moment_matrix(model, motors)
+    if not np.all(np.isfinite(moment)) or abs(np.linalg.det(moment)) < 1e-12 * max(
+            1.0, np.abs(moment).max()) ** model.nv:
+        _fail(path, "the motors do not drive every joint independently (their moment matrix "
+                    "is singular)")
     _apply_uncertainty(model, params)
     key = model.key(CONTACT_KEY).id if CONTACT_KEY in [model.key(i).name
                                                        for i in range(model.nkey)] else None
     q0 = model.key_qpos[key].copy() if key is not None else model.qpos0.copy()
+    motors = np.asarray(motors)
     dev = Device(path=str(path), model=model, wall_point=point, wall_normal=normal,
                  site=model.site(END_EFFECTOR).id, motors=motors,
                  gears=model.actuator_gear[motors, 0].copy(), hand=int(hand), q0=q0,
+                 moment=moment, joint_motors=joint_motors,
                  constant_jacobian=bool(np.all(model.jnt_type
                                                == int(mujoco.mjtJoint.mjJNT_SLIDE))))
     # The hand must push along the normal: its generalized force for ctrl = 1 is j^T.
@@ -250,7 +303,10 @@ def effective_dynamics(device: Device, qpos=None) -> tuple[float, float, np.ndar
         raise ParameterError(f"--model {device.path}: the end effector cannot move along "
                              f"wall_normal at this configuration (singular)")
     m_eff = 1.0 / inv
-    b_eff = m_eff ** 2 * float(w @ (model.dof_damping * w))
+    if device.joint_motors and not model.ntendon:
+        b_eff = m_eff ** 2 * float(w @ (model.dof_damping * w))
+    else:
+        b_eff = m_eff ** 2 * float(w @ _damping_matrix(model, q) @ w)
     return m_eff, b_eff, j
 
 

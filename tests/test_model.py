@@ -45,9 +45,13 @@ def test_wall_makes_no_contact_force():
     assert np.all(model.geom_contype == 0) and np.all(model.geom_conaffinity == 0)
 
 
-def test_every_element_named():
-    tree = ET.parse(model_path())
-    unnamed = [el.tag for el in tree.iter() if el.tag not in UNNAMED and "name" not in el.attrib]
+@pytest.mark.parametrize("name", ["haptic_slider.xml", "phantom_premium.xml"])
+def test_every_element_named(name):
+    tree = ET.parse(model_path(name))
+    # A fixed tendon's <joint joint="..."/> entries are references to named joints.
+    members = {id(el) for fixed in tree.iter("fixed") for el in fixed}
+    unnamed = [el.tag for el in tree.iter() if el.tag not in UNNAMED | {"tendon", "keyframe"}
+               and "name" not in el.attrib and id(el) not in members]
     assert unnamed == []
     tags = {el.tag for el in tree.iter()}
     assert {"camera", "light", "joint", "motor"} <= tags
