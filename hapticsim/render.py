@@ -129,13 +129,15 @@ def _overlay(img: np.ndarray, lines: list[str], force_fraction: float) -> np.nda
 
 def render_panels(panels: list[Panel], *, fps: int = 30, slowmo: float = 20.0,
                   size: tuple[int, int] = (320, 240), camera: str = "side",
-                  duration: float | None = None, overlay: bool = True, progress=None
-                  ) -> list[np.ndarray]:
+                  duration: float | None = None, overlay: bool = True, progress=None,
+                  model=None) -> list[np.ndarray]:
     """Frames (H x W*n x 3 uint8) of every panel side by side, ``slowmo`` times slower than real.
 
     Each frame shows the handle where the MuJoCo trajectory had it at that instant (the sample
     at or before it); the readout gives simulated time, the wall force F_f and the penetration
-    x - x_w, and the bar the force as a fraction of the panel's ``force_scale``.
+    x - x_w, and the bar the force as a fraction of the panel's ``force_scale``. With ``model``
+    (a device MJCF, :mod:`hapticsim.device`) the device is drawn in the joint positions its
+    trajectories carry.
     """
     import mujoco
 
@@ -144,8 +146,16 @@ def render_panels(panels: list[Panel], *, fps: int = 30, slowmo: float = 20.0,
     width, height = size
     first = panels[0].trajectory
     params = first.params
-    model = load_model(params)
-    idx = ModelIndex.of(model)
+    if model is not None:
+        from .device import load_device
+
+        if any(p.trajectory.qpos is None for p in panels):
+            raise ParameterError("a device video needs MuJoCo trajectories of that device")
+        model = load_device(model, params).model
+        idx = None
+    else:
+        model = load_model(params)
+        idx = ModelIndex.of(model)
     data = mujoco.MjData(model)
     renderer = _renderer(model, width, height)
     sim_end = first.horizon if duration is None else min(duration, first.horizon)
@@ -158,7 +168,10 @@ def render_panels(panels: list[Panel], *, fps: int = 30, slowmo: float = 20.0,
             for panel in panels:
                 tr = panel.trajectory
                 k = min(int(np.floor(t / tr.params.period + 1e-9)), tr.t.size - 1)
-                data.qpos[idx.qpos] = tr.x[0, k]
+                if idx is None:
+                    data.qpos[:] = tr.qpos[0, k]
+                else:
+                    data.qpos[idx.qpos] = tr.x[0, k]
                 mujoco.mj_forward(model, data)
                 renderer.update_scene(data, camera=camera)
                 img = renderer.render()

@@ -124,6 +124,8 @@ class Trajectory:
         t_end, s: N T for held signals, t[-1] otherwise.
     diverged_index : ndarray of int, shape (B,)
         Index of the sample at which each run diverged, -1 for none.
+    qpos : ndarray, shape (B, N, nq), optional
+        The joint positions at the samples, for a device model run on MuJoCo (None otherwise).
     """
 
     engine: str
@@ -139,6 +141,7 @@ class Trajectory:
     held: bool
     horizon: float
     diverged_index: np.ndarray
+    qpos: np.ndarray | None = None
 
     @property
     def batch_size(self) -> int:
@@ -162,6 +165,7 @@ class Trajectory:
             damping=self.damping[sl], t=self.t, x=self.x[sl], v=self.v[sl],
             command=self.command[sl], force=self.force[sl], error=self.error[sl],
             held=self.held, horizon=self.horizon, diverged_index=self.diverged_index[sl],
+            qpos=None if self.qpos is None else self.qpos[sl],
         )
 
     def at_samples(self) -> "Trajectory":

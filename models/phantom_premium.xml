@@ -56,7 +56,8 @@
     <light name="key_light" pos="0.3 0.6 0.5" dir="-0.4 -0.8 -0.5" diffuse="0.8 0.8 0.8"/>
     <geom name="table" type="box" pos="0 0.024883815598577575 0.0651" size="0.08 0.01 0.08"
           material="wall_mat" contype="0" conaffinity="0"/>
-    <camera name="side" pos="0.55 0.12 0.0" xyaxes="0 0 -1 0 1 0" fovy="45"/>
+    <camera name="side" pos="0.6 0.1 -0.07" xyaxes="0 0 -1 0 1 0" fovy="45"/>
+    <camera name="top" pos="0 0.7 -0.07" xyaxes="1 0 0 0 0 -1" fovy="45"/>
 
     <!-- The shoulder pivot [C]: at (0, l2, -l1) = (0, 0.170, -0.215). -->
     <body name="base" pos="0 0.170 -0.215">

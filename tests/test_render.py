@@ -99,3 +99,50 @@ def test_no_backend_is_a_clear_error(tmp_path):
 def test_bad_input(run_cli, args, word):
     rc, _, err = run_cli("render_video.py", *args)
     assert rc == 2 and len(err.strip().splitlines()) == 1 and word in err
+
+
+def test_a_device_model_is_drawn_in_its_simulated_configuration():
+    # The PHANToM pushed into its table: the arm's blue pixels move as the joints do, and the
+    # last frame is the arm at the run's last joint positions.
+    import mujoco
+
+    from hapticsim import Params, simulate
+    from hapticsim.device import load_device
+    from hapticsim.model import model_path
+    from hapticsim.render import Panel, render_panels
+
+    phantom = model_path("phantom_premium.xml")
+    p = Params(delay=0.001, uncertainty=0.0, force=3.0)
+    traj = simulate(p, [(100.0, 0.2)], engine="mujoco", duration=0.06, model=phantom)
+    assert traj.qpos.shape == (1, 60, 3)
+    frames = render_panels([Panel("phantom", traj, 10.0)], fps=30, slowmo=20, size=(160, 120),
+                           overlay=False, model=phantom)
+    assert len(frames) == 36
+    arm = [np.argwhere(handle_centroid_mask(f)).mean(axis=0) for f in (frames[0], frames[-1])]
+    assert np.linalg.norm(arm[1] - arm[0]) > 1.0            # pixels: the arm moved down
+    # The configuration drawn last is the trajectory's (the tip lies on the run's x).
+    dev = load_device(phantom, p)
+    data = mujoco.MjData(dev.model)
+    data.qpos[:] = traj.qpos[0, -1]
+    mujoco.mj_forward(dev.model, data)
+    assert dev.penetration(data.site_xpos[dev.site]) == pytest.approx(traj.x[0, -1], abs=1e-12)
+
+
+def handle_centroid_mask(frame):
+    """The arm's blue pixels (material rgba 0.2 0.45 0.8)."""
+    r, g, b = (frame[..., i].astype(int) for i in range(3))
+    return (b > 120) & (r < 100) & (b - r > 70)
+
+
+@pytest.mark.slow
+def test_video_of_a_device_model_from_a_fresh_interpreter(run_script, tmp_path):
+    # A fresh process: loading the device must not import MuJoCo before the GL backend is set.
+    from hapticsim.model import model_path
+
+    rc, out, err = run_script("render_video.py", "--model", model_path("phantom_premium.xml"),
+                              "--force", "0.5", "--gains", "300", "0.5", "--duration", "0.02",
+                              "--fps", "10", "--slowmo", "10", "--size", "96x64",
+                              "--out", "p.gif")
+    assert rc == 0, err
+    got = iio.imread(tmp_path / "p.gif", index=None)
+    assert got.shape[0] == 2 and got.shape[2] == 96

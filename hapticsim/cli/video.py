@@ -55,6 +55,7 @@ def add_arguments(p):
     g.add_argument("--results", action="append", metavar="results.json",
                    help="the tuned pairs of a tune.py run (repeatable)")
     _cli.add_scenario_args(p, defaults=SCENE)
+    _cli.add_model_arg(p)
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -93,6 +94,10 @@ def _tuned_pair(params):
 
 def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
+    if args.model and args.initial_position == SCENE["initial_position"]:
+        # A device starts at its keyframe 'contact', on the wall (the slider's approach run does
+        # not apply to it).
+        args.initial_position = 0.0
     params = _cli.params_from_args(args)
     size = _size(args.size)
     if args.fps < 1 or not args.slowmo > 0 or not args.duration > 0:
@@ -108,6 +113,7 @@ def run(args) -> int:
     from hapticsim.render import select_gl_backend
 
     backend = select_gl_backend()  # before anything imports mujoco
+    params, model = _cli.model_params(args, params)   # (loading a device imports mujoco)
     from hapticsim import Gains, simulate, stability
     from hapticsim.engines import MEMORY_LIMIT
     from hapticsim.render import Panel, render_panels, write_video
@@ -125,7 +131,8 @@ def run(args) -> int:
     panels = []
     for label, k, c in pairs:
         Gains(k, c)  # validates
-        traj = simulate(params, [[k, c]], engine="mujoco", duration=args.duration)
+        traj = simulate(params, [[k, c]], engine="mujoco", duration=args.duration,
+                        model=model)
         linear = stability(params.with_(wall="coupled", force_limit=None), stiffness=k,
                            damping=c).row()
         verdict = "stable" if linear["exact_stable"] else "unstable"
@@ -140,12 +147,12 @@ def run(args) -> int:
 
     if args.layout == "side-by-side":
         frames = render_panels(panels, fps=args.fps, slowmo=args.slowmo, size=size,
-                               camera=args.camera, progress=progress)
+                               camera=args.camera, progress=progress, model=model)
     else:
         frames = []
         for panel in panels:
             frames += render_panels([panel], fps=args.fps, slowmo=args.slowmo, size=size,
-                                    camera=args.camera, progress=progress)
+                                    camera=args.camera, progress=progress, model=model)
     write_video(out, frames, fps=args.fps)
     h, w = frames[0].shape[:2]
     print(f"wrote {out}: {len(frames)} frames of {w}x{h} at {args.fps} fps "

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import functools
 import threading
+from dataclasses import replace
 
 import mujoco
 import numpy as np
@@ -178,6 +179,7 @@ class DevicePlant:
         self._j0 = device.normal_jacobian(self._kin, device.q0)
         self._x0 = float(device.penetration(data.site_xpos[device.site]))
         self._jac = [np.tile(self._j0, (batch_size, 1))]     # j at each sample seen
+        self._q = [np.tile(device.q0, (batch_size, 1))]      # qpos at each sample seen
         x = np.full(batch_size, self._x0)
         self._x, self._v = x, np.zeros(batch_size)
         self._previous = x.copy()
@@ -187,6 +189,13 @@ class DevicePlant:
 
     def close(self) -> None:
         self._runner.close()
+
+    def qpos_history(self, n: int) -> np.ndarray:
+        """Joint positions at the first ``n`` samples, (B, n, nq)."""
+        q = np.stack(self._q[:n], axis=1)
+        if q.shape[1] < n:                       # every run stopped early: hold the last
+            q = np.concatenate([q, np.repeat(q[:, -1:], n - q.shape[1], axis=1)], axis=1)
+        return q
 
     def _read(self, states: np.ndarray):
         """(x, v along the normal, j) of full-physics states (n, B, size)."""
@@ -240,12 +249,14 @@ class DevicePlant:
             self._state[rows] = ends[-1]
             self._x[rows], self._v[rows] = x[-1], vel[-1]
             jac_rows = jac
-        # The Jacobian of each new sample (runs that stopped keep their last one).
+        # The Jacobian and joint positions of each new sample (runs that stopped keep theirs).
         for r in range(m):
-            j = self._jac[-1].copy()
+            j, q = self._jac[-1].copy(), self._q[-1].copy()
             if rows.size:
                 j[rows] = jac_rows[r]
+                q[rows] = ends[r][:, self._iq:self._iq + self._nq]
             self._jac.append(j)
+            self._q.append(q)
         self._previous = xp[m].copy()
         return xp, v
 
@@ -295,7 +306,10 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
     else:
         plant = MujocoPlant(params, batch, substeps=substeps, threads=threads)
     try:
-        return run_sampled("mujoco", params, stiffness, damping, plant, duration=duration,
+        traj = run_sampled("mujoco", params, stiffness, damping, plant, duration=duration,
                            bounds=bounds, progress=progress)
+        if device is not None:
+            traj = replace(traj, qpos=plant.qpos_history(traj.t.size))
+        return traj
     finally:
         plant.close()
