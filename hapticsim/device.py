@@ -28,8 +28,9 @@ Jacobian along n, M the joint-space inertia (armature included) and D the joint 
 
 from __future__ import annotations
 
+import copy
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import mujoco
@@ -41,6 +42,7 @@ from .params import ParameterError, Params
 mujoco_warnings.route()
 
 __all__ = ["Device", "load_device", "effective_dynamics", "linearised", "describe_device",
+           "at_contact",
            "END_EFFECTOR", "HAND", "CONTACT_KEY"]
 
 END_EFFECTOR, HAND, CONTACT_KEY = "end_effector", "hand", "contact"
@@ -258,16 +260,21 @@ def _load(path: str, params: Params, substeps: int) -> Device:
                  moment=moment, joint_motors=joint_motors,
                  constant_jacobian=bool(np.all(model.jnt_type
                                                == int(mujoco.mjtJoint.mjJNT_SLIDE))))
-    # The hand must push along the normal: its generalized force for ctrl = 1 is j^T.
-    data = mujoco.MjData(model)
-    data.qpos[:] = q0
-    data.ctrl[:] = 0.0
-    data.ctrl[hand] = 1.0
-    mujoco.mj_forward(model, data)
-    j_n = dev.normal_jacobian(mujoco.MjData(model), q0)
-    if not np.allclose(data.qfrc_actuator, j_n, rtol=1e-9, atol=1e-12 * max(1.0, abs(j_n).max())):
-        _fail(path, f"actuator '{HAND}' does not push the end effector along wall_normal")
+    _check_hand(dev)
     return dev
+
+
+def _check_hand(dev: Device) -> None:
+    """The hand must push along the normal: its generalized force for ctrl = 1 is j^T."""
+    model = dev.model
+    data = mujoco.MjData(model)
+    data.qpos[:] = dev.q0
+    data.ctrl[:] = 0.0
+    data.ctrl[dev.hand] = 1.0
+    mujoco.mj_forward(model, data)
+    j_n = dev.normal_jacobian(mujoco.MjData(model), dev.q0)
+    if not np.allclose(data.qfrc_actuator, j_n, rtol=1e-9, atol=1e-12 * max(1.0, abs(j_n).max())):
+        _fail(dev.path, f"actuator '{HAND}' does not push the end effector along wall_normal")
 
 
 def load_device(path, params: Params, *, substeps: int = 1) -> Device:
@@ -317,9 +324,52 @@ def linearised(params: Params, model) -> Params:
     m_eff by (1 + psi Delta) and b_eff by (1 + Omega Delta) exactly (M and D scale, j does not),
     so the 1-DOF loop at any Delta is the device's linearisation at that Delta. Idempotent, and
     for the shipped slider it returns ``params`` itself (m = 0.01 kg, b = 0.022 N s/m)."""
-    path = model.path if isinstance(model, Device) else model
-    m_eff, b_eff, _ = effective_dynamics(load_device(path, params.with_(uncertainty=0.0)))
+    nominal = _nominal(model, params)
+    m_eff, b_eff, _ = effective_dynamics(nominal)
     return params.with_(mass=m_eff, device_damping=b_eff)
+
+
+def _nominal(model, params: Params) -> Device:
+    """The device at Delta = 0, in ``model``'s contact configuration and wall when ``model`` is a
+    :class:`Device` (a variant made by :func:`at_contact`)."""
+    if not isinstance(model, Device):
+        return load_device(model, params.with_(uncertainty=0.0))
+    base = load_device(model.path, params.with_(uncertainty=0.0))
+    return replace(base, q0=model.q0, wall_point=model.wall_point, wall_normal=model.wall_normal)
+
+
+def at_contact(device: Device, qpos, normal) -> Device:
+    """``device`` starting at configuration ``qpos`` against the wall through its end effector
+    there with the normal ``normal`` (normalised).
+
+    Raises
+    ------
+    ParameterError
+        If ``qpos`` has the wrong size or ``normal`` is zero or not finite.
+    """
+    q = np.asarray(qpos, dtype=float)
+    n = np.asarray(normal, dtype=float)
+    if q.shape != (device.model.nq,) or not np.all(np.isfinite(q)):
+        raise ParameterError(f"a contact configuration must be {device.model.nq} finite joint "
+                             f"positions, got {qpos!r}")
+    if n.shape != (3,) or not np.all(np.isfinite(n)) or not np.linalg.norm(n) > 0:
+        raise ParameterError(f"a wall normal must be 3 finite numbers, not all 0; got {normal!r}")
+    n = n / np.linalg.norm(n)
+    model = device.model
+    if model.actuator(device.hand).name == _ADDED_HAND:
+        # The user's push follows the new normal: turn the added hand's reference frame.
+        model = copy.copy(model)
+        ref = model.site(_ADDED_REF).id
+        quat = np.zeros(4)
+        mujoco.mju_quatZ2Vec(quat, n)
+        model.site_quat[ref] = quat
+    data = mujoco.MjData(model)
+    data.qpos[:] = q
+    mujoco.mj_kinematics(model, data)
+    placed = replace(device, model=model, q0=q.copy(),
+                     wall_point=data.site_xpos[device.site].copy(), wall_normal=n)
+    _check_hand(placed)
+    return placed
 
 
 def describe_device(model, params: Params) -> dict:

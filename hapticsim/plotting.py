@@ -349,3 +349,27 @@ def plot_zwidth_friction(curves, *, title: str = "") -> bytes:
     if title:
         ax.set_title(title, fontsize=9)
     return figure_png(fig)
+
+
+def plot_workspace(labels, max_stiffness, tuned_stiffness, effective_mass, *, robust=None,
+                   title: str = "") -> bytes:
+    """PNG bytes of a workspace study: per point the largest stable stiffness and the tuned
+    stiffness (N/m, log axis), and the effective mass along the normal (g)."""
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
+    x = np.arange(len(labels))
+    a1.bar(x - 0.2, max_stiffness, 0.4, label="largest stable k (linearised)")
+    a1.bar(x + 0.2, tuned_stiffness, 0.4, label="ITAE-optimal k")
+    if robust is not None:
+        a1.axhline(robust, color="k", ls="--", lw=1, label="robust k (every point)")
+    a1.set_yscale("log")
+    a1.set_ylabel("stiffness (N/m)")
+    a2.bar(x, np.asarray(effective_mass) * 1e3, 0.5, color="tab:green")
+    a2.set_ylabel("effective mass along the normal (g)")
+    for ax in (a1, a2):
+        ax.set_xticks(x)
+        ax.set_xticklabels(labels, fontsize=7, rotation=20)
+        ax.grid(True, axis="y", alpha=0.3)
+    a1.legend(fontsize=7)
+    if title:
+        fig.suptitle(title, fontsize=9)
+    return figure_png(fig)

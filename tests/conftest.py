@@ -23,7 +23,8 @@ SCRIPTS = ROOT / "scripts"
 #: scripts/<name> -> the hapticsim.cli module it runs.
 SCRIPT_MODULES = {"simulate.py": "simulate", "tune.py": "tune", "stability_map.py": "map",
                   "render_video.py": "video", "sweep.py": "sweep", "bench.py": "bench",
-                  "reproduce_paper.py": "report", "friction_study.py": "friction"}
+                  "reproduce_paper.py": "report", "friction_study.py": "friction",
+                  "workspace.py": "workspace"}
 
 
 @pytest.fixture

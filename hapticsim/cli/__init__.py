@@ -7,7 +7,8 @@
 - ``hapticsim sweep``: largest stable stiffness and tuned gains over delays, periods and Delta;
 - ``hapticsim bench``: the speed figures, each a ratio against a baseline of the same run;
 - ``hapticsim report``: the paper-reproduction report;
-- ``hapticsim friction``: the friction report (Abbott & Okamura, Diolaiti et al.).
+- ``hapticsim friction``: the friction report (Abbott & Okamura, Diolaiti et al.);
+- ``hapticsim workspace``: a device's wall across its workspace (``--model``).
 
 ``hapticsim <command> --help`` describes each; the programs in ``scripts/`` run the same code.
 """
@@ -31,6 +32,7 @@ SUBCOMMANDS = {
     "bench": "hapticsim.cli.bench",
     "report": "hapticsim.cli.report",
     "friction": "hapticsim.cli.friction",
+    "workspace": "hapticsim.cli.workspace",
 }
 
 

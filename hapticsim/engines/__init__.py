@@ -102,8 +102,9 @@ def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "muj
         Grid points per sample period (``tf`` only).
     progress : callable, optional
         ``progress(done, total)`` as the simulation advances.
-    model : str or path, optional
-        A device MJCF file that follows :mod:`hapticsim.device`'s convention: the ``mujoco``
+    model : str, path or hapticsim.device.Device, optional
+        A device MJCF file that follows :mod:`hapticsim.device`'s convention (or a loaded
+        device, compiled with this ``params`` and timestep): the ``mujoco``
         engine simulates that device against its Cartesian wall; ``discrete`` and ``tf``
         simulate its linearisation along the wall normal (:func:`hapticsim.device.linearised`),
         which the returned trajectory's ``params`` carry.
@@ -128,12 +129,14 @@ def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "muj
     bounds = Bounds.for_params(params, position=position_bound, force=force_bound)
     device = None
     if model is not None:
-        from ..device import linearised, load_device
+        from ..device import Device, linearised, load_device
 
         from .mujoco import default_substeps
         sub = default_substeps(params) if substeps is None else substeps
         if engine == "mujoco":
-            device = load_device(model, params, substeps=sub)
+            # A Device (e.g. one placed by hapticsim.device.at_contact) is taken as it is.
+            device = model if isinstance(model, Device) else load_device(model, params,
+                                                                         substeps=sub)
         else:
             params = linearised(params, model)
     if engine == "mujoco":

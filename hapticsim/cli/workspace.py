@@ -1,0 +1,109 @@
+"""What a device's Cartesian wall can be across its workspace: per contact point and wall normal.
+
+For each point (a contact configuration and a wall normal, the wall through the end effector
+there): the effective mass and damping along the normal, the largest stable stiffness of that
+linearisation, the ITAE-optimal gains among walls that hold F_h within --max-penetration, and
+those gains simulated on MuJoCo with the device; then the robust gains for every point (worst ITAE
+over them), checked on MuJoCo at each. Prints a table and writes JSON, CSV and a plot.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+
+import numpy as np
+
+from hapticsim.io import json_ready, prepare_output, write_atomic, write_json
+from hapticsim.params import ParameterError
+
+from . import _common as _cli
+
+
+def add_arguments(p):
+    """The subcommand's flags."""
+    p.add_argument("--model", metavar="PATH", required=True,
+                   help="the device MJCF (the device convention of docs/loop.md)")
+    p.add_argument("--point", action="append", metavar="Q1,..:NX,NY,NZ",
+                   help="a contact configuration (joint positions) and a wall normal, "
+                        "repeatable (default: the model's contact configuration with its wall "
+                        "normal and with the two other world axes)")
+    p.add_argument("--max-penetration", type=float, default=0.005,
+                   help="the tuned walls hold F_h within this, m (%(default)s)")
+    p.add_argument("--duration", type=float, default=0.3, help="horizon, s (%(default)s)")
+    p.add_argument("--json", metavar="FILE", default="out/workspace/workspace.json")
+    p.add_argument("--csv", metavar="FILE", default="out/workspace/workspace.csv")
+    p.add_argument("--png", metavar="FILE", default="out/workspace/workspace.png")
+    _cli.add_scenario_args(p, defaults={"uncertainty": 0.0, "delay": 0.001, "force": 1.0})
+
+
+def _parse_point(text: str, nq: int):
+    try:
+        q, n = text.split(":")
+        q = [float(v) for v in q.split(",")]
+        n = [float(v) for v in n.split(",")]
+    except ValueError:
+        raise ParameterError(f"--point must be Q1,..,Q{nq}:NX,NY,NZ; got {text!r}") from None
+    if len(q) != nq or len(n) != 3:
+        raise ParameterError(f"--point must give {nq} joint positions and 3 normal components; "
+                             f"got {text!r}")
+    return q, n
+
+
+def run(args) -> int:
+    """Run the subcommand on parsed flags; returns the exit status."""
+    from hapticsim.device import load_device
+    from hapticsim.workspace import study_workspace
+
+    params = _cli.params_from_args(args)
+    dev = load_device(args.model, params)
+    if args.point:
+        points = [_parse_point(t, dev.model.nq) for t in args.point]
+    else:
+        n0 = dev.wall_normal
+        axes = [np.eye(3)[i] for i in range(3) if abs(abs(n0[i]) - 1.0) > 1e-12]
+        points = [(dev.q0, n0)] + [(dev.q0, 0.0 - a) for a in axes[:2]]
+    outputs = {f: prepare_output(getattr(args, f), what=f"--{f}") for f in ("json", "csv", "png")}
+    study = study_workspace(args.model, params, points, duration=args.duration,
+                            max_penetration=args.max_penetration)
+    head = (f"{'point':>5} {'configuration':>24} {'normal':>18} {'m_eff g':>8} {'b_eff':>7} "
+            f"{'k_max N/m':>10} {'k ITAE':>9} {'c ITAE':>7} {'ITAE lin':>10} {'ITAE mujoco':>12}"
+            "  regime")
+    print(head)
+    rows = []
+    for i, pt in enumerate(study.points):
+        q = ",".join(f"{v:.3g}" for v in pt.qpos)
+        n = ",".join(f"{v:.3g}" for v in pt.normal)
+        print(f"{i + 1:>5} {q:>24} {n:>18} {pt.effective_mass * 1e3:>8.4g} "
+              f"{pt.effective_damping:>7.3g} {pt.max_stable_stiffness:>10.5g} "
+              f"{pt.itae_gains[0]:>9.5g} {pt.itae_gains[1]:>7.4g} {pt.itae:>10.4g} "
+              f"{pt.mujoco_itae:>12.4g}  {pt.mujoco_regime}")
+        rows.append([i + 1, q, n, pt.effective_mass, pt.effective_damping,
+                     pt.max_stable_stiffness, pt.damping_at_max, *pt.itae_gains, pt.itae,
+                     pt.mujoco_itae, pt.mujoco_regime])
+    k, c = study.robust_gains
+    print(f"robust gains for every point: k = {k:.5g} N/m, c = {c:.4g} N s/m, worst linearised "
+          f"ITAE {study.robust_itae:.4g}; on MuJoCo: " + ", ".join(
+              f"point {i + 1} {itae:.4g} {reg}" for i, (itae, reg) in
+              enumerate(study.robust_mujoco)))
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["point", "configuration", "normal", "effective_mass", "effective_damping",
+                "max_stable_stiffness", "damping_at_max", "itae_stiffness", "itae_damping",
+                "itae_linearised", "itae_mujoco", "regime_mujoco"])
+    w.writerows(rows)
+    write_atomic(outputs["csv"], buf.getvalue())
+    write_json(outputs["json"], json_ready({**study.to_dict(), "params": params.to_dict(),
+                                            "max_penetration": args.max_penetration}))
+    from hapticsim.plotting import plot_workspace
+
+    write_atomic(outputs["png"], plot_workspace(
+        [f"{i + 1}" for i in range(len(study.points))],
+        [p.max_stable_stiffness for p in study.points], [p.itae_gains[0] for p in study.points],
+        [p.effective_mass for p in study.points], robust=k,
+        title=f"{args.model}: T = {params.period} s, td = {params.delay} s"))
+    print(f"wrote {outputs['json']}, {outputs['csv']} and {outputs['png']}")
+    return 0
+
+
+main = _cli.standalone(__name__, prog="workspace.py")
