@@ -108,3 +108,23 @@ def test_linearised_prediction_on_the_phantom():
                   model=PHANTOM)
     expect = np.where(rho[keep] < 1.0, "settles", "diverges")
     assert keep.sum() >= 10 and np.array_equal(classify(tr).label, expect)
+
+
+def test_motor_torque_limits_saturate_the_wall(tmp_path):
+    # The same stiff wall with motors 100 x weaker: their ctrlrange clamps the torques (about
+    # 0.014 N m at the joints against the ~0.08 N m the wall needs), the wall gives way further,
+    # and never more torque than the limit reaches the joints.
+    weak = tmp_path / "weak.xml"
+    weak.write_text(open(PHANTOM).read().replace('ctrlrange="-0.129 0.129"',
+                                                 'ctrlrange="-0.00129 0.00129"'))
+    p = Params(uncertainty=0.0, force=0.3, delay=0.001)
+    strong = simulate(p, [(1500.0, 10.0)], engine="mujoco", duration=0.3, model=PHANTOM)
+    limited = simulate(p, [(1500.0, 10.0)], engine="mujoco", duration=0.3, model=weak)
+    assert limited.x[0].max() > 3.0 * strong.x[0].max()
+    dev = load_device(weak, p)
+    data = mujoco.MjData(dev.model)
+    for k in (50, 150, 299):
+        data.qpos[:] = limited.qpos[0, k]
+        data.ctrl[dev.motors] = 1.0                    # ask for more than the limit
+        mujoco.mj_forward(dev.model, data)
+        assert np.all(np.abs(data.actuator_force[dev.motors]) <= 0.00129 * (1 + 1e-12))
