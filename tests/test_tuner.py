@@ -48,11 +48,11 @@ def setup(name):
     return obj, bounds, run_method("global", obj, bounds)
 
 
-def _within(name, method):
+def _within(name, method, seeds=5):
     obj, bounds, ref = setup(name)
     assert ref.extra["certificate"]["certified"]
     gaps = []
-    for seed in range(5):
+    for seed in range(seeds):
         res = run_method(method, obj, bounds, rng=np.random.default_rng([seed, 7]))
         assert feasible(obj, res.x[None, :])[0]          # every answer exactly stable
         gaps.append(res.fun / ref.fun - 1)
@@ -62,7 +62,17 @@ def _within(name, method):
 @pytest.mark.parametrize("method", ["ga", "mpso"])
 @pytest.mark.parametrize("name", FAST)
 def test_within_two_percent_of_the_global_optimum(name, method):
-    _within(name, method)
+    _within(name, method, seeds=3)          # seeds 3 and 4 in the slow tier below
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["ga", "mpso"])
+@pytest.mark.parametrize("name", FAST)
+def test_within_two_percent_more_seeds(name, method):
+    obj, bounds, ref = setup(name)
+    for seed in (3, 4):
+        res = run_method(method, obj, bounds, rng=np.random.default_rng([seed, 7]))
+        assert feasible(obj, res.x[None, :])[0] and res.fun / ref.fun - 1 <= 0.02
 
 
 @pytest.mark.slow
