@@ -30,7 +30,7 @@ import numpy as np
 from .params import ParameterError, Params
 
 __all__ = ["Coupling", "Sample", "LinearLaw", "as_gain_arrays", "linear_law", "law_coefficients",
-           "is_linear", "velocity_estimates"]
+           "is_linear", "velocity_estimates", "quantised"]
 
 
 def as_gain_arrays(stiffness, damping) -> tuple[np.ndarray, np.ndarray]:
@@ -82,8 +82,9 @@ class LinearLaw(NamedTuple):
 
 def is_linear(params: Params) -> bool:
     """True when the law is linear in the samples: no quantisation, no force limit, coupled
-    wall."""
-    return params.quantization == 0 and params.force_limit is None and params.wall == "coupled"
+    wall, no passivity control."""
+    return (params.quantization == 0 and params.force_limit is None and params.wall == "coupled"
+            and params.passivity_control == "none")
 
 
 def linear_law(params: Params, stiffness, damping) -> LinearLaw:
@@ -117,6 +118,13 @@ def law_coefficients(params: Params, stiffness, damping) -> LinearLaw:
                          offset=offset)
     return LinearLaw(position=k + c / params.period, previous=zero - c / params.period,
                      velocity=zero.copy(), offset=offset)
+
+
+def quantised(params: Params, positions):
+    """Positions as the encoder reads them: rounded to the resolution q when q > 0."""
+    if params.quantization > 0:
+        return params.quantization * np.round(positions / params.quantization)
+    return positions
 
 
 def velocity_estimates(params: Params, positions: np.ndarray) -> np.ndarray:

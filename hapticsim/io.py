@@ -99,12 +99,18 @@ def write_json(path, obj) -> None:
 
 
 def trajectory_csv(traj: Trajectory, i: int = 0) -> str:
-    """Run ``i`` as CSV text with columns t, x, v, force, error.
+    """Run ``i`` as CSV text with columns t, x, v, force, error (and energy, correction with
+    passivity control: the observed energy or reservoir, J, and the TDPA damper, N s/m, or the
+    force the energy bound took away, N).
 
     For the sampled engines each row is a sample instant t_k and ``force`` is F_f held over
     [t_k, t_k + T); for the tf engine the rows are its grid points.
     """
     buf = io.StringIO()
-    cols = np.column_stack([traj.t, traj.x[i], traj.v[i], traj.force[i], traj.error[i]])
-    np.savetxt(buf, cols, delimiter=",", header="t,x,v,force,error", comments="", fmt="%.17g")
+    cols = [traj.t, traj.x[i], traj.v[i], traj.force[i], traj.error[i]]
+    head = "t,x,v,force,error"
+    if traj.energy is not None:        # passivity control: its energy and its correction
+        cols += [traj.energy[i], traj.pc_damping[i]]
+        head += ",energy,correction"
+    np.savetxt(buf, np.column_stack(cols), delimiter=",", header=head, comments="", fmt="%.17g")
     return buf.getvalue()

@@ -13,11 +13,13 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 __all__ = ["ParameterError", "Params", "Gains", "VELOCITY_ESTIMATES", "WALL_MODES",
-           "FORCE_PROFILES"]
+           "FORCE_PROFILES", "PASSIVITY_CONTROLS"]
 
 VELOCITY_ESTIMATES = ("backward", "true")
 WALL_MODES = ("coupled", "one-sided")
 FORCE_PROFILES = ("step", "ramp")
+#: Passivity control of the wall (:mod:`hapticsim.passivity_control`).
+PASSIVITY_CONTROLS = ("none", "tdpa", "eba")
 
 # A delay is a whole number of periods when td / T is within this of an integer; the slack only
 # absorbs binary round-off (0.01 / 0.001 = 10.000000000000002), never a real fraction of a period.
@@ -101,6 +103,10 @@ class Params:
         and the device sticks while |F_h - F_f| <= f_c at rest; 0 for none. It makes the loop
         nonlinear: the root test then describes only its linear part, and the rollouts' regime
         (:mod:`hapticsim.regime`) is the verdict. Not scaled by the uncertainty Delta.
+    passivity_control : {"none", "tdpa", "eba"}
+        ``tdpa``: the time-domain passivity observer and controller on the device side of the
+        delay; ``eba``: energy bounding by the device's damping (both in
+        :mod:`hapticsim.passivity_control`); the loop is then nonlinear.
     hand_mass, hand_damping, hand_stiffness : float
         A simple hand impedance (kg, N s/m, N/m; 0 = no hand): the hand's mass and damping move
         with the handle, and the hand pushes with F_h + k_h (x_w - x), i.e. F_h when the handle
@@ -127,6 +133,7 @@ class Params:
     hand_damping: float = 0.0
     hand_stiffness: float = 0.0
     coulomb: float = 0.0
+    passivity_control: str = "none"
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__  # frozen: normalise the validated values in place
@@ -154,6 +161,7 @@ class Params:
         _choice("force_profile", self.force_profile, FORCE_PROFILES)
         _choice("velocity", self.velocity, VELOCITY_ESTIMATES)
         _choice("wall", self.wall, WALL_MODES)
+        _choice("passivity_control", self.passivity_control, PASSIVITY_CONTROLS)
         if not -1.0 <= self.uncertainty <= 1.0:
             raise ParameterError(f"uncertainty must lie in [-1, 1] (eq. 4), "
                                  f"got {self.uncertainty!r}")
@@ -208,6 +216,12 @@ class Params:
     def has_friction(self) -> bool:
         """True when Coulomb friction acts (the loop is then not linear)."""
         return self.coulomb > 0.0
+
+    @property
+    def rollout_verdict(self) -> bool:
+        """True when only a rollout can say what the loop does: Coulomb friction or passivity
+        control make it nonlinear, and the root test then describes its linear part only."""
+        return self.coulomb > 0.0 or self.passivity_control != "none"
 
     def user_force(self, t):
         """F_h(t), N, of the force profile (the hand spring's part is in the plant)."""

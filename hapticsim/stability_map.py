@@ -360,7 +360,7 @@ def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
     its linearisation, :func:`hapticsim.device.linearised`).
     """
     boundaries = [trace_boundary(p) for p in params_list]
-    friction = params_list[0].has_friction
+    friction = params_list[0].rollout_verdict
     span = FRICTION_SPAN if friction else 1.3
     inc = np.array(list(include), dtype=float).reshape(-1, 2)
     if damping_range is None:

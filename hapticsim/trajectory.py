@@ -126,6 +126,11 @@ class Trajectory:
         Index of the sample at which each run diverged, -1 for none.
     qpos : ndarray, shape (B, N, nq), optional
         The joint positions at the samples, for a device model run on MuJoCo (None otherwise).
+    energy : ndarray, shape (B, N), optional
+        With passivity control: the observed energy E(k) that has flowed from the device into
+        the wall up to sample k, J (:mod:`hapticsim.passivity_control`).
+    pc_damping : ndarray, shape (B, N), optional
+        With passivity control: the controller's damper alpha_k, N s/m.
     """
 
     engine: str
@@ -142,6 +147,8 @@ class Trajectory:
     horizon: float
     diverged_index: np.ndarray
     qpos: np.ndarray | None = None
+    energy: np.ndarray | None = None
+    pc_damping: np.ndarray | None = None
 
     @property
     def batch_size(self) -> int:
@@ -166,6 +173,8 @@ class Trajectory:
             command=self.command[sl], force=self.force[sl], error=self.error[sl],
             held=self.held, horizon=self.horizon, diverged_index=self.diverged_index[sl],
             qpos=None if self.qpos is None else self.qpos[sl],
+            energy=None if self.energy is None else self.energy[sl],
+            pc_damping=None if self.pc_damping is None else self.pc_damping[sl],
         )
 
     def at_samples(self) -> "Trajectory":

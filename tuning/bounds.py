@@ -59,7 +59,7 @@ def wide_bounds(objective) -> SearchBounds:
     k_max, c_max = min(e[0] for e in ext), min(e[1] for e in ext)
     if not (k_max > 0 and c_max > 0):
         return as_bounds(FALLBACK_BOX, _NAMES)
-    if objective.params.has_friction:
+    if objective.params.rollout_verdict:
         k_max *= FRICTION_WIDEN
     return as_bounds([(0.0, MARGIN * k_max), (0.0, MARGIN * c_max)], _NAMES)
 

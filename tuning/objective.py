@@ -179,7 +179,7 @@ class Objective:
         """True when scoring a pair simulates it (always, except the stiffness objective
         without a constraint read from the rollout and without friction)."""
         return (self.metric != "stiffness" or self.constraints.needs_response
-                or self.params.has_friction)
+                or self.params.rollout_verdict)
 
     def _score_one(self, params: Params, gains: np.ndarray) -> np.ndarray:
         """(score, overshoot %, settling s, unsettled) of each pair in one scenario, shape
@@ -191,7 +191,7 @@ class Objective:
                             **self.engine_options)
             m = compute_metrics(traj)
             out[:, 1], out[:, 2] = m.overshoot, m.settling_time
-            if params.has_friction:
+            if params.rollout_verdict:
                 from hapticsim.regime import classify
 
                 with np.errstate(divide="ignore"):
@@ -201,7 +201,7 @@ class Objective:
                 score = 1.0 / gains[:, 0]
         else:
             score = getattr(m, self.metric).copy()
-        if self.stability_penalty and params.wall == "coupled" and not params.has_friction:
+        if self.stability_penalty and params.wall == "coupled" and not params.rollout_verdict:
             rho = spectral_radius(params, gains[:, 0], gains[:, 1])
             worst = no_wall_score(params, self.metric, self.duration)
             unstable = rho >= 1.0 - 1e-9

@@ -37,14 +37,14 @@ __all__ = ["Problem", "feasible", "violation", "pole_ratios", "pole_designs", "F
 
 #: The error of a search that needs the root test's stable set, asked for with friction.
 FRICTION_REFUSAL = ("{what} searches the root test's stable set, which does not apply with "
-                    "Coulomb friction (coulomb > 0): use GA or m-PSO, which score rollouts, or "
-                    "stability_map.py --coulomb for the stable region")
+                    "Coulomb friction or passivity control: use GA or m-PSO, which score "
+                    "rollouts, or stability_map.py for the stable region from rollouts")
 
 
 def refuse_friction(objective, what: str) -> None:
     """Raise :class:`ParameterError` with :data:`FRICTION_REFUSAL` when ``objective`` has
     Coulomb friction."""
-    if objective.params.has_friction:
+    if objective.params.rollout_verdict:
         raise ParameterError(FRICTION_REFUSAL.format(what=what))
 
 #: Relative spread of the seeds' corner frequencies about each pole.
@@ -62,7 +62,7 @@ def stable_enough(objective, gains) -> np.ndarray:
     friction the root test does not apply (the rollout's regime decides, in
     :meth:`Problem.evaluate`) and every row passes here."""
     gains = np.atleast_2d(np.asarray(gains, dtype=float))
-    if objective.params.has_friction:
+    if objective.params.rollout_verdict:
         return np.ones(gains.shape[0], dtype=bool)
     return stable_over_uncertainty(objective.params, gains[:, 0], gains[:, 1],
                                    objective.check_deltas(), radius=_radius(objective))

@@ -135,17 +135,17 @@ class Study:
         why."""
         r = self.recommended
         o = self.objective
-        if r is not None and o.params.has_friction:
+        if r is not None and o.params.rollout_verdict:
             none = no_wall_score(o.params, o.metric, o.duration)
             score = ("the stiffest wall found" if o.metric == "stiffness" else
                      f"{o.metric.upper()} {r.objective:.6g} against {none:.6g} with no wall")
             return (f"recommended: k = {r.stiffness:.6g} N/m, c = {r.damping:.6g} N s/m "
-                    f"({r.method}): settles on {o.engine} with Coulomb friction f_c = "
-                    f"{o.params.coulomb:g} N ({FRICTION_NOTE}); {score}, steady penetration "
+                    f"({r.method}): settles on {o.engine} with {_nonlinear_words(o.params)} "
+                    f"({FRICTION_NOTE}); {score}, steady penetration "
                     f"F_h / k = {r.penetration:.4g} m")
-        if r is None and o.params.has_friction:
-            return (f"no pair found that settles on {o.engine} with Coulomb friction f_c = "
-                    f"{o.params.coulomb:g} N (every row's rollout keeps oscillating or diverges; "
+        if r is None and o.params.rollout_verdict:
+            return (f"no pair found that settles on {o.engine} with "
+                    f"{_nonlinear_words(o.params)} (every row's rollout keeps oscillating or diverges; "
                     "widen --stiffness-bounds and --damping-bounds, or raise --population and "
                     "--iterations)")
         if r is None:
@@ -177,8 +177,16 @@ class Study:
 
 #: Why the linear checks do not decide with Coulomb friction (the tables and JSON say it).
 FRICTION_NOTE = ("root test, eqs. (5)-(6), passivity and the tf cross-check not applicable: "
-                 "Coulomb friction makes the loop nonlinear, and they describe its linear part "
-                 "only; the verdict is the rollout's regime")
+                 "Coulomb friction or passivity control makes the loop nonlinear, and they "
+                 "describe its linear part only; the verdict is the rollout's regime")
+
+
+def _nonlinear_words(params) -> str:
+    """What makes the loop nonlinear, in words."""
+    parts = ([f"Coulomb friction f_c = {params.coulomb:g} N"] if params.has_friction else [])
+    if params.passivity_control != "none":
+        parts.append(f"passivity control {params.passivity_control}")
+    return " and ".join(parts)
 
 
 def describe(objective: Objective, method: str, x, *, nfev=0, result=None) -> Row:
@@ -201,20 +209,20 @@ def describe(objective: Objective, method: str, x, *, nfev=0, result=None) -> Ro
     for engine in ENGINES:
         if engine == objective.engine:
             continue
-        if engine == "tf" and p.has_friction:
+        if engine == "tf" and p.rollout_verdict:
             cross[engine] = None                    # the linear model has no friction
             continue
         other = simulate(p, gains, duration=objective.duration, engine=engine)
         cross[engine] = float(compute_metrics(other).itae[0])
     st = stability(p, gains).row(0)
-    if p.has_friction:
+    if p.rollout_verdict:
         st["applies"] = False
         st["note"] = FRICTION_NOTE
     all_delta = bool(stable_over_delta(p, gains)[0])
     resp = replace(objective, stability_penalty=False).responses(gains)[0]
     broken = violated(objective, gains[0], resp)
     stable_ok = bool(stable_enough(objective, gains)[0]) and bool(resp[3] == 0)
-    word = (regimes.describe(0) if p.has_friction else
+    word = (regimes.describe(0) if p.rollout_verdict else
             verdict(st["exact_stable"], all_delta, objective.robust != "none"))
     return Row(method=method, stiffness=float(x[0]), damping=float(x[1]),
                objective=float(resp[0]), nfev=int(nfev), metrics=metrics,
@@ -307,7 +315,7 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
     for m in methods:
         if m not in METHODS:
             raise ParameterError(f"method must be one of {', '.join(METHODS)}; got {m!r}")
-    friction = objective.params.has_friction
+    friction = objective.params.rollout_verdict
     # The certified global search bounds a smooth objective over the root test's stable set;
     # with friction neither holds, so it does not run (its row is absent and gaps are None).
     methods = ([] if friction else ["global"]) + [m for m in dict.fromkeys(methods)

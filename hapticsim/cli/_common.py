@@ -67,6 +67,10 @@ def add_scenario_args(parser: argparse.ArgumentParser, *, repeatable: tuple = ()
                    help="position resolution q, m; 0 for exact reads (%(default)s)")
     g.add_argument("--coulomb", type=float, default=d.coulomb, metavar="F_C",
                    help="Coulomb friction f_c of the device joint, N; 0 for none (%(default)s)")
+    g.add_argument("--passivity-control", choices=("none", "tdpa", "eba"),
+                   default=d.passivity_control,
+                   help="the time-domain passivity observer/controller, or energy bounding by "
+                        "the device's damping (%(default)s; docs/loop.md)")
     g.add_argument("--force-limit", type=float, default=d.force_limit,
                    help="saturation F_max of the applied force, N (%(default)s)")
     g.add_argument("--force-profile", choices=("step", "ramp"), default=d.force_profile,
@@ -120,6 +124,7 @@ def params_from_args(args) -> Params:
         initial_position=args.initial_position, force_profile=args.force_profile,
         ramp_time=args.ramp_time, hand_mass=args.hand_mass, hand_damping=args.hand_damping,
         hand_stiffness=args.hand_stiffness, coulomb=args.coulomb,
+        passivity_control=args.passivity_control,
     )
 
 

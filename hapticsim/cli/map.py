@@ -65,9 +65,14 @@ def _friction_summary(smap, args) -> dict:
     if fb is not None:
         gain = (fb.max_settling_stiffness / fb.linear_max_stiffness
                 if fb.linear_max_stiffness > 0 else float("nan"))
-        print(f"with friction: largest settling stiffness {fb.max_settling_stiffness:.5g} N/m at "
+        from hapticsim.stability_map import FRICTION_SPAN
+
+        top = fb.max_settling_stiffness >= 0.999 * FRICTION_SPAN * fb.linear_max_stiffness
+        print(f"from rollouts: largest settling stiffness {fb.max_settling_stiffness:.5g} N/m at "
               f"c = {fb.damping_at_max:.4g} N s/m ({fb.rollouts} rollouts), against "
-              f"{fb.linear_max_stiffness:.5g} N/m for the linear part: x{gain:.3g}")
+              f"{fb.linear_max_stiffness:.5g} N/m for the linear part: x{gain:.3g}"
+              + (f" (the top of the scanned range, {FRICTION_SPAN:g} x the linear part's: "
+                 "higher may settle too)" if top else ""))
         doc.update(max_settling_stiffness=fb.max_settling_stiffness,
                    damping_at_max=fb.damping_at_max,
                    linear_max_stiffness=fb.linear_max_stiffness, stiffness_gain=gain,
@@ -121,9 +126,10 @@ def run(args) -> int:
                        include=[(k, c) for _, k, c in points], engine=args.engine,
                        friction_points=args.friction_points, model=model)
     first_params = params_list[0]
-    if first_params.has_friction:
-        print(f"Coulomb friction f_c = {first_params.coulomb:g} N: the boundaries below are of "
-              "the linear part (the root test does not apply with friction); the stable region "
+    if first_params.rollout_verdict:
+        from hapticsim.tuning.study import _nonlinear_words
+
+        print(f"{_nonlinear_words(first_params)}: the boundaries below are of the linear part (the root test does not apply); the stable region "
               f"is drawn from {args.engine} rollouts of {args.samples} samples")
 
     records = []
@@ -159,14 +165,14 @@ def run(args) -> int:
                          "bounded": bounded.tolist(), "regime": [str(v) for v in labels],
                          "counts": counts}
     friction_doc = None
-    if first_params.has_friction:
+    if first_params.rollout_verdict:
         friction_doc = _friction_summary(smap, args)
     first = smap.boundaries[0]
     pts_stab = []
     from hapticsim import stability
 
     regimes = None
-    if points and first_params.has_friction:
+    if points and first_params.rollout_verdict:
         # With friction a pair's verdict is its rollout's regime; the root test's is shown as
         # the linear part's.
         from hapticsim.stability_map import rollout_regimes

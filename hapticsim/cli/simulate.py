@@ -6,6 +6,8 @@ as CSV, the inputs and results as JSON, and a figure of e(t), x(t), F_f(t).
 
 from __future__ import annotations
 
+import numpy as np
+
 from hapticsim import ENGINES, compute_metrics, simulate, stability
 from hapticsim.io import prepare_output, trajectory_csv, write_atomic, write_json
 
@@ -71,12 +73,20 @@ def run(args) -> int:
     if device_doc is not None:
         stab["note"] = ("linearised prediction: the 1-DOF loop with the device's effective mass "
                         "and damping along the wall normal at its contact configuration")
-    if params.has_friction:
-        # The root test and the conditions are of the loop without friction: the rollout's
-        # regime is the verdict (docs/loop.md, "Coulomb friction").
+    if params.has_friction or params.passivity_control != "none":
+        # The root test and the conditions are of the loop without friction or passivity
+        # control: the rollout's regime is the verdict (docs/loop.md).
         stab["applies"] = False
-        stab["note"] = ("linear part only: Coulomb friction makes the loop nonlinear; the "
-                        "rollout's regime is the verdict")
+        stab["note"] = ("linear part only: Coulomb friction or passivity control makes the loop "
+                        "nonlinear; the rollout's regime is the verdict")
+    passivity = {}
+    for engine, traj in runs.items():
+        if traj.energy is not None:
+            passivity[engine] = {"control": params.passivity_control,
+                                 "energy_min": float(traj.energy[0].min()),
+                                 "energy_final": float(traj.energy[0, -1]),
+                                 "correction_max": float(np.abs(traj.pc_damping[0]).max()),
+                                 "corrected_samples": int((traj.pc_damping[0] != 0).sum())}
 
     what = ("device from --model" if device_doc is not None else
             f"device m = {params.mass} kg (m_D = {params.effective_mass:.4g}), "
@@ -88,8 +98,9 @@ def run(args) -> int:
         _cli.print_device(device_doc)
     print(f"gains ({label}): k = {gains.stiffness:g} N/m, c = {gains.damping:g} N s/m "
           f"(paper K = {gains.damping:g}, B = {gains.stiffness:g})")
-    lead = ("stability of the linear part (not applicable with Coulomb friction; the regime "
-            "column is the verdict): " if params.has_friction else "stability: ")
+    nonlinear = params.has_friction or params.passivity_control != "none"
+    lead = ("stability of the linear part (not applicable with Coulomb friction or passivity "
+            "control; the regime column is the verdict): " if nonlinear else "stability: ")
     print(f"{lead}exact {'stable' if stab['exact_stable'] else 'UNSTABLE'} "
           f"(spectral radius {stab['spectral_radius']:.6f}); eq. (5) {stab['condition5']}, "
           f"eq. (6) {stab['condition6']}, passive {stab['passive']}")
@@ -102,6 +113,12 @@ def run(args) -> int:
               f"{m['steady_state_error']:>10.3g}  {_fmt(res['diverged_at'], ' s'):<8}  "
               f"{regimes[engine].describe(0)}")
 
+    for engine, pa in passivity.items():
+        what = ("observed energy" if pa["control"] == "tdpa" else "reservoir")
+        corr = ("damper up to {:.4g} N s/m" if pa["control"] == "tdpa"
+                else "force taken back up to {:.4g} N").format(pa["correction_max"])
+        print(f"{engine}: {pa['control']} {what} min {pa['energy_min']:.4g} J, final "
+              f"{pa['energy_final']:.4g} J; {corr} at {pa['corrected_samples']} samples")
     if "csv" in outputs:
         path = outputs["csv"]
         for engine, traj in runs.items():
@@ -124,6 +141,7 @@ def run(args) -> int:
             "diverged_at": results[first]["diverged_at"],
             "engines": results,
             "device": device_doc,
+            "passivity": passivity or None,
             "tf_options": tf_options,
         })
     if "plot" in outputs:
@@ -132,6 +150,13 @@ def run(args) -> int:
         title = (f"{label}: k = {gains.stiffness:g} N/m, c = {gains.damping:g} N s/m; "
                  f"T = {params.period} s, td = {params.delay} s, Delta = {params.uncertainty}")
         write_atomic(outputs["plot"], plot_responses(runs, title=title))
+        if passivity:
+            from hapticsim.plotting import plot_energy
+
+            path = outputs["plot"]
+            write_atomic(path.with_name(f"{path.stem}_energy{path.suffix}"),
+                         plot_energy({e: r for e, r in runs.items() if r.energy is not None},
+                                     control=params.passivity_control, title=title))
 
 
 main = _cli.standalone(__name__, prog="simulate.py")

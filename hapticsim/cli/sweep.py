@@ -163,8 +163,8 @@ def run(args) -> int:
               f"{r['max_stable_stiffness']:>10.4g} {r['damping_at_max']:>9.4g} "
               f"{r['condition5_stiffness']:>9.4g} {r['itae_stiffness']:>9.4g} "
               f"{r['itae_damping']:>8.4g} "
-              f"{'n/a' if base.has_friction else str(r['itae_stable']):>7}  {r['itae_regime']}")
-    if base.has_friction:
+              f"{'n/a' if base.rollout_verdict else str(r['itae_stable']):>7}  {r['itae_regime']}")
+    if base.rollout_verdict:
         print(f"Coulomb friction f_c = {base.coulomb:g} N: k_max, eq. 5 and the Z-width columns "
               "are of the linear part (the root test does not see friction), and 'stable' is "
               "not applicable; the regime column, from the tuned pair's rollout, is the verdict")

@@ -155,7 +155,7 @@ def table(study) -> str:
             f"{name:>11}{'gap':>11}{'exact':>7}{'(5)':>6}{'(6)':>6}{'pass.':>6}{'allD':>6}"
             + "".join(f"{'ITAE ' + e:>14}" for e in others) + "  verdict")
     lines = [head, "-" * len(head)]
-    friction = study.objective.params.has_friction
+    friction = study.objective.params.rollout_verdict
     # With friction the linear checks describe only the loop's linear part: shown as n/a.
     yn = ({True: "n/a", False: "n/a"} if friction else {True: "yes", False: "no"})
     for r in study.rows:
@@ -209,7 +209,7 @@ def write_outputs(out: Path, study, params, args) -> None:
         "recommended": None if rec is None else rec.to_dict(),
         "verdict": study.verdict(),
     }
-    if params.has_friction:
+    if params.rollout_verdict:
         from hapticsim.tuning.study import FRICTION_NOTE
 
         doc["linear_checks"] = {"applies": False, "why": FRICTION_NOTE}
@@ -282,7 +282,7 @@ def run(args) -> int:
                              "is stiffness against it), not stiffness")
     if args.pareto_points < 2:
         raise ParameterError(f"--pareto-points must be >= 2, got {args.pareto_points}")
-    if args.pareto and params.has_friction:
+    if args.pareto and params.rollout_verdict:
         raise ParameterError(FRICTION_REFUSAL.format(what="--pareto"))
     params, model = _cli.model_params(args, params)
     if model and params.has_friction:
@@ -367,8 +367,8 @@ def run(args) -> int:
         print(f"--model {model}: the root test, eqs. (5)-(6), passivity, the global search's "
               "certificate and the ITAE discrete / tf columns are of the device's linearisation "
               "along the wall normal; the mujoco objective simulates the device")
-    if params.has_friction:
-        print(f"global and {STIFFEST}: not run with Coulomb friction (both search the root "
+    if params.rollout_verdict:
+        print(f"global and {STIFFEST}: not run with Coulomb friction or passivity control (both search the root "
               "test's stable set, which does not apply; stability_map.py --coulomb draws the "
               "stable region from rollouts)")
     elif not any(r.method == STIFFEST for r in study.rows) and not study.interrupted \

@@ -25,7 +25,7 @@ from typing import Protocol
 
 import numpy as np
 
-from ..coupling import Coupling, velocity_estimates
+from ..coupling import Coupling, quantised, velocity_estimates
 from ..params import Params
 from ..trajectory import Bounds, Trajectory, sample_count
 
@@ -83,10 +83,32 @@ def run_sampled(engine: str, params: Params, stiffness, damping, plant: Plant, *
 
     advance, observe, forces_of = plant.advance, coupling.observe_rows, coupling.forces_rows
     checked = active if stop_diverged else None
+    # Passivity control acts on the force about to be held, from the state at that sample: the
+    # loop then goes one period at a time, and records the forces it applied.
+    from ..passivity_control import controller
+
+    pc = controller(params, b)
+    if pc is not None:
+        block = 1
+        applied = np.zeros((n, b))
+        energy = np.zeros((n, b))
+        damper = np.zeros((n, b))
     k = 0
     while k < n:
         m = min(block, n - k)
-        if d == 0:                                    # u_k acts at once: observe, then step
+        if pc is not None:                            # observe, correct, then step one period
+            xp, v = plant.state()
+            xq, _ = observe(xp, v)                    # u_k into the history; xq the read x_k
+            previous = quantised(params, xp[0])       # x_{k-1} as read (x_0 before the start)
+            if k:
+                pc.account(applied[k - 1], xq[0] - previous)
+            vel = v[0] if true_velocity else (xq[0] - previous) / params.period
+            energy[k] = pc.energy
+            applied[k], damper[k] = pc.force(forces_of(k, 1)[0], vel)
+            forces = applied[k:k + 1]
+            if k + 1 < n:
+                advance(forces, drive[k:k + 1], checked)
+        elif d == 0:                                  # u_k acts at once: observe, then step
             xp, v = plant.state()
             observe(xp, v)
             forces = forces_of(k, 1)
@@ -116,10 +138,19 @@ def run_sampled(engine: str, params: Params, stiffness, damping, plant: Plant, *
             progress(k, n)
 
     force = np.zeros((n, b))  # a copy, not a view of the commands: the holds below edit it
-    force[:k] = coupling.forces_rows(0, k)  # k < n when every run diverged before the end
-    return finish(engine, params, coupling.stiffness, coupling.damping, x=xs.T,
+    if pc is not None:
+        force[:k] = applied[:k]
+    else:
+        force[:k] = coupling.forces_rows(0, k)  # k < n when every run diverged before the end
+    traj = finish(engine, params, coupling.stiffness, coupling.damping, x=xs.T,
                   v=None if vs is None else vs.T, command=coupling.commands, force=force.T,
                   bounds=bounds, diverged=None if not stop_diverged else diverged)
+    if pc is not None:
+        from dataclasses import replace
+
+        traj = replace(traj, energy=np.ascontiguousarray(energy.T),
+                       pc_damping=np.ascontiguousarray(damper.T))
+    return traj
 
 
 def finish(engine: str, params: Params, stiffness: np.ndarray, damping: np.ndarray, *,

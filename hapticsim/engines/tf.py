@@ -126,6 +126,10 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
     if params.has_friction:
         raise ParameterError("the tf engine is linear and has no Coulomb friction (coulomb must "
                              "be 0 there); use the mujoco or discrete engine")
+    if params.passivity_control != "none":
+        raise ParameterError("the tf engine is linear and has no passivity control "
+                             "(passivity_control must be none there); use the mujoco or discrete "
+                             "engine")
     k_all, c_all = as_gain_arrays(stiffness, damping)
     n = sample_count(duration, params.period)
     t = np.linspace(0.0, n * params.period, n * int(oversample) + 1)
