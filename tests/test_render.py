@@ -146,3 +146,13 @@ def test_video_of_a_device_model_from_a_fresh_interpreter(run_script, tmp_path):
     assert rc == 0, err
     got = iio.imread(tmp_path / "p.gif", index=None)
     assert got.shape[0] == 2 and got.shape[2] == 96
+
+
+def test_video_compares_the_passivity_controls(run_cli, tmp_path):
+    rc, out, err = run_cli("render_video.py", "--paper-gains", "zn", "--compare-controls",
+                           "--duration", "0.02", "--fps", "10", "--slowmo", "10", "--size",
+                           "96x64", "--out", "c.gif")
+    assert rc == 0, err
+    assert "paper zn, eba" in out and "paper zn, tdpa" in out
+    got = iio.imread(tmp_path / "c.gif", index=None)
+    assert got.shape[0] == 2 and got.shape[2] == 3 * 96

@@ -46,6 +46,8 @@ def add_arguments(p):
     p.add_argument("--duration", type=float, default=0.2, help="simulated time, s (%(default)s)")
     p.add_argument("--layout", choices=("side-by-side", "sequence"), default="side-by-side",
                    help="panels next to each other or one after another (%(default)s)")
+    p.add_argument("--compare-controls", action="store_true",
+                   help="one panel per passivity control (none, eba, tdpa) for each gain pair")
     g = p.add_argument_group("gain pairs (default: Table 5 zn, ga, mpso and the global ITAE "
                                  "optimum)")
     g.add_argument("--paper-gains", action="append", choices=tuple(TABLE5),
@@ -128,18 +130,27 @@ def run(args) -> int:
             f"{frames_each:.4g} frames of {size[0]}x{size[1]} x {len(pairs)} panels"
             f"{'' if side else ' in sequence'}: {pixels / 2 ** 30:.3g} GiB, more than the "
             f"{MEMORY_LIMIT / 2 ** 30:g} GiB limit (hapticsim.engines.MEMORY_LIMIT)")
+    from hapticsim.regime import classify
+
+    controls = ("none", "eba", "tdpa") if args.compare_controls else (params.passivity_control,)
     panels = []
     for label, k, c in pairs:
         Gains(k, c)  # validates
-        traj = simulate(params, [[k, c]], engine="mujoco", duration=args.duration,
-                        model=model)
-        linear = stability(params.with_(wall="coupled", force_limit=None), stiffness=k,
-                           damping=c).row()
-        verdict = "stable" if linear["exact_stable"] else "unstable"
-        panels.append(Panel(f"{label} ({verdict})", traj,
-                            params.force_limit or 4 * abs(params.force)))
-        print(f"{label:<20} k = {k:<8.5g} c = {c:<7.4g} {verdict:<8} peak force "
-              f"{abs(traj.force[0]).max():.3g} N, deepest {traj.x[0].max() * 1e3:.3g} mm")
+        for control in controls:
+            run_params = params.with_(passivity_control=control)
+            traj = simulate(run_params, [[k, c]], engine="mujoco", duration=args.duration,
+                            model=model)
+            if control == "none" and not run_params.rollout_verdict:
+                linear = stability(params.with_(wall="coupled", force_limit=None), stiffness=k,
+                                   damping=c).row()
+                verdict = "stable" if linear["exact_stable"] else "unstable"
+            else:
+                verdict = str(classify(traj).label[0])
+            name = label if control == "none" else f"{label}, {control}"
+            panels.append(Panel(f"{name} ({verdict})", traj,
+                                params.force_limit or 4 * abs(params.force)))
+            print(f"{name:<26} k = {k:<8.5g} c = {c:<7.4g} {verdict:<11} peak force "
+                  f"{abs(traj.force[0]).max():.3g} N, deepest {traj.x[0].max() * 1e3:.3g} mm")
 
     def progress(done, total):
         if done == total or done % max(1, total // 5) == 0:
