@@ -24,7 +24,7 @@ SCRIPTS = ROOT / "scripts"
 SCRIPT_MODULES = {"simulate.py": "simulate", "tune.py": "tune", "stability_map.py": "map",
                   "render_video.py": "video", "sweep.py": "sweep", "bench.py": "bench",
                   "reproduce_paper.py": "report", "friction_study.py": "friction",
-                  "workspace.py": "workspace"}
+                  "workspace.py": "workspace", "passivity_study.py": "passivity"}
 
 
 @pytest.fixture

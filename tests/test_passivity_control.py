@@ -99,3 +99,16 @@ def test_simulate_cli_energy_outputs(run_cli, tmp_path):
     assert head == "t,x,v,force,error,energy,correction"
     assert (tmp_path / "e_energy.png").read_bytes()[:4] == b"\x89PNG"
     assert "reservoir min" in out
+
+
+@pytest.mark.slow
+def test_passivity_report_command(run_cli, tmp_path):
+    rc, out, err = run_cli("passivity_study.py", "--engine", "discrete", "--duration", "0.5",
+                           "--samples", "300", "--points", "3", "--quiet")
+    assert rc == 0, err
+    doc = json.loads((tmp_path / "reports" / "passivity_reproduction.json").read_text())
+    md = (tmp_path / "reports" / "passivity_reproduction.md").read_text()
+    assert len(doc["table5"]) == 9 and len(doc["springs"]) == 36 and len(doc["zwidth"]) == 6
+    eba = [r for r in doc["table5"] if r["control"] == "eba"]
+    assert all(r["bounded"] for r in eba) and "Table 5 pairs bounded: none 0 of 3" in out
+    assert "## 4. The goal" in md

@@ -8,7 +8,8 @@
 - ``hapticsim bench``: the speed figures, each a ratio against a baseline of the same run;
 - ``hapticsim report``: the paper-reproduction report;
 - ``hapticsim friction``: the friction report (Abbott & Okamura, Diolaiti et al.);
-- ``hapticsim workspace``: a device's wall across its workspace (``--model``).
+- ``hapticsim workspace``: a device's wall across its workspace (``--model``);
+- ``hapticsim passivity``: the passivity-control report (TDPA, energy bounding).
 
 ``hapticsim <command> --help`` describes each; the programs in ``scripts/`` run the same code.
 """
@@ -33,6 +34,7 @@ SUBCOMMANDS = {
     "report": "hapticsim.cli.report",
     "friction": "hapticsim.cli.friction",
     "workspace": "hapticsim.cli.workspace",
+    "passivity": "hapticsim.cli.passivity",
 }
 
 

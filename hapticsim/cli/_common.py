@@ -14,7 +14,7 @@ import importlib
 import sys
 
 from hapticsim import Gains, ParameterError, Params
-from hapticsim.io import OutputError
+from hapticsim.io import OutputError, prepare_output
 from hapticsim.paper import TABLE5
 from hapticsim.render import GLUnavailable
 
@@ -84,6 +84,34 @@ def add_scenario_args(parser: argparse.ArgumentParser, *, repeatable: tuple = ()
     g.add_argument("--hand-stiffness", type=float, default=d.hand_stiffness,
                    help="hand impedance: spring; the hand pushes F_h + k_h (x_w - x), N/m "
                         "(%(default)s)")
+
+
+def add_report_args(parser: argparse.ArgumentParser, *, duration: float, what: str,
+                    points: int) -> None:
+    """The flags of the report commands (friction, passivity): folder, engine, horizons, the
+    Z-width search's size, quiet."""
+    parser.add_argument("--out", default="reports", help="report folder (%(default)s)")
+    parser.add_argument("--engine", choices=("mujoco", "discrete"), default="mujoco",
+                        help="engine of the rollouts (%(default)s)")
+    parser.add_argument("--duration", type=float, default=duration,
+                        help=f"horizon of each {what} rollout, s (%(default)s)")
+    parser.add_argument("--samples", type=int, default=1500,
+                        help="samples per Z-width rollout (%(default)s)")
+    parser.add_argument("--points", type=int, default=points,
+                        help="dampings of the Z-width search (%(default)s)")
+    parser.add_argument("--quiet", action="store_true")
+
+
+def check_report_args(args, names: tuple, out_dir: str) -> "Path":
+    """Validate the report flags and prepare the report's files; returns the folder."""
+    from pathlib import Path
+
+    if args.samples < 100 or args.points < 2 or not args.duration >= 0.05:
+        raise ParameterError("--samples must be >= 100, --points >= 2 and --duration >= 0.05 s")
+    out = Path(out_dir)
+    for name in names:
+        prepare_output(out / name, what="--out")
+    return out
 
 
 def add_model_arg(parser: argparse.ArgumentParser) -> None:

@@ -9,37 +9,24 @@ buys over the linear Z-width. Every number in the report comes from this run (ab
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
-from hapticsim.io import json_ready, prepare_output, write_atomic, write_json
-from hapticsim.params import ParameterError
+from hapticsim.io import json_ready, write_atomic, write_json
 
 from . import _common as _cli
 
 
 def add_arguments(p):
     """The subcommand's flags."""
-    p.add_argument("--out", default="reports", help="report folder (%(default)s)")
-    p.add_argument("--engine", choices=("mujoco", "discrete"), default="mujoco",
-                   help="engine of the grid and Z-width rollouts (%(default)s)")
-    p.add_argument("--duration", type=float, default=1.0,
-                   help="horizon of each grid rollout, s (%(default)s)")
-    p.add_argument("--samples", type=int, default=1500,
-                   help="samples per Z-width rollout (%(default)s)")
-    p.add_argument("--points", type=int, default=8,
-                   help="dampings of the Z-width search (%(default)s)")
-    p.add_argument("--quiet", action="store_true")
+    _cli.add_report_args(p, duration=1.0, what="grid", points=8)
 
 
 def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
     from hapticsim.friction_report import render_markdown, reproduce  # imports mujoco
 
-    if args.samples < 100 or args.points < 2 or not args.duration >= 0.05:
-        raise ParameterError("--samples must be >= 100, --points >= 2 and --duration >= 0.05 s")
-    out = Path(args.out)
-    for name in ("friction_reproduction.md", "friction_reproduction.json", "figures/x.png"):
-        prepare_output(out / name, what="--out")
+    out = _cli.check_report_args(
+        args, ("friction_reproduction.md", "friction_reproduction.json", "figures/x.png"),
+        args.out)
 
     def say(text):
         if not args.quiet:

@@ -1,0 +1,46 @@
+"""Write reports/passivity_reproduction.md: TDPA and energy bounding, measured on MuJoCo.
+
+For the paper's Table 5 pairs in case 2 and stiff pure springs at td = 0, 1 and 10 ms, each
+passivity controller's outcome (bounded, regime, penetration, ripple, ITAE), and the largest
+settling stiffness with each controller beside the plain loop's. Every number in the report comes
+from this run (a few minutes on MuJoCo).
+"""
+
+from __future__ import annotations
+
+import sys
+
+from hapticsim.io import json_ready, write_atomic, write_json
+
+from . import _common as _cli
+
+
+def add_arguments(p):
+    """The subcommand's flags."""
+    _cli.add_report_args(p, duration=2.0, what="outcome", points=6)
+
+
+def run(args) -> int:
+    """Run the subcommand on parsed flags; returns the exit status."""
+    from hapticsim.passivity_report import render_markdown, reproduce  # imports mujoco
+
+    out = _cli.check_report_args(
+        args, ("passivity_reproduction.md", "passivity_reproduction.json"), args.out)
+
+    def say(text):
+        if not args.quiet:
+            print(f"[friction] {text}", file=sys.stderr, flush=True)
+
+    data = reproduce(engine=args.engine, duration=args.duration, samples=args.samples,
+                     points=args.points, progress=say)
+    data = json_ready(data)
+    write_json(out / "passivity_reproduction.json", data)
+    write_atomic(out / "passivity_reproduction.md", render_markdown(data))
+    bounded = {c: sum(r["bounded"] for r in data["table5"] if r["control"] == c)
+               for c in ("none", "tdpa", "eba")}
+    print(f"wrote {out}/passivity_reproduction.md and .json; Table 5 pairs bounded: "
+          + ", ".join(f"{c} {v} of 3" for c, v in bounded.items()))
+    return 0
+
+
+main = _cli.standalone(__name__, prog="passivity_study.py")
