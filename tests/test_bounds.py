@@ -28,7 +28,9 @@ def _stable_points(params, k_top, c_top, n=160):
     return K[ok], C[ok]
 
 
-@pytest.mark.parametrize("params", SCENARIOS.values(), ids=SCENARIOS.keys())
+@pytest.mark.parametrize("params", [
+    pytest.param(p, id=name, marks=[pytest.mark.slow] if name == "case 2" else [])
+    for name, p in SCENARIOS.items()])
 def test_wide_box_holds_every_stable_pair(params):
     b = wide_bounds(Objective(params))
     assert b.lower.tolist() == [0.0, 0.0]

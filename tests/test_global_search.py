@@ -117,7 +117,7 @@ SCENARIOS = {
                                         wall="one-sided"), "ise", "none", None),
     "narrow box on a stiffness bound": (Params(), "itae", "none", [(0.0, 1.2), (0.0, 3.0)]),
 }
-FAST = ("case 2", "narrow box on a stiffness bound")
+FAST = ("case 2",)
 
 
 def _check_against_brute_force(name, n):

@@ -52,7 +52,7 @@ def test_handle_moves_with_the_simulated_position():
     assert cx[-1] - cx[0] > 10
 
 
-@pytest.mark.parametrize("ext", [".mp4", ".gif"])
+@pytest.mark.parametrize("ext", [".mp4", pytest.param(".gif", marks=pytest.mark.slow)])
 def test_video_decodes_with_expected_frames(tmp_path, ext):
     from hapticsim.render import render_panels, write_video
 

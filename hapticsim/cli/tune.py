@@ -369,8 +369,8 @@ def run(args) -> int:
               "along the wall normal; the mujoco objective simulates the device")
     if params.rollout_verdict:
         print(f"global and {STIFFEST}: not run with Coulomb friction or passivity control (both search the root "
-              "test's stable set, which does not apply; stability_map.py --coulomb draws the "
-              "stable region from rollouts)")
+              "test's stable set, which does not apply; stability_map.py with the same options "
+              "draws the stable region from rollouts)")
     elif not any(r.method == STIFFEST for r in study.rows) and not study.interrupted \
             and not (args.objective == "stiffness" and args.robust == "worst"):
         print(f"{STIFFEST}: no wall stable for every Delta in [-1, 1] meets the constraints")
