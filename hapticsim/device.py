@@ -195,9 +195,10 @@ def _load(path: str, params: Params, substeps: int) -> Device:
                              f"{' '.join(str(exc).split())}") from None
     point = _numeric(spec, "wall_point", path)
     normal = _numeric(spec, "wall_normal", path)
-    if not np.linalg.norm(normal) > 0:
+    length = np.linalg.norm(normal)
+    if not length > 0:
         _fail(path, "wall_normal must not be zero")
-    normal = normal / np.linalg.norm(normal) if abs(np.linalg.norm(normal) - 1.0) > 0 else normal
+    normal = normal / length
     if spec.site(END_EFFECTOR) is None:
         _fail(path, f"no site named '{END_EFFECTOR}'")
     spec.option.gravity = [0.0, 0.0, 0.0]
@@ -310,10 +311,7 @@ def effective_dynamics(device: Device, qpos=None) -> tuple[float, float, np.ndar
         raise ParameterError(f"--model {device.path}: the end effector cannot move along "
                              f"wall_normal at this configuration (singular)")
     m_eff = 1.0 / inv
-    if device.joint_motors and not model.ntendon:
-        b_eff = m_eff ** 2 * float(w @ (model.dof_damping * w))
-    else:
-        b_eff = m_eff ** 2 * float(w @ _damping_matrix(model, q) @ w)
+    b_eff = m_eff ** 2 * float(w @ (_damping_matrix(model, q) @ w))
     return m_eff, b_eff, j
 
 

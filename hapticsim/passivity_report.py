@@ -94,6 +94,13 @@ def _fmt(v, spec):
     return "-" if v is None else format(v, spec)
 
 
+def _outcome_cells(r: dict) -> str:
+    """The table cells control .. ripple of one outcome row of :func:`outcomes`."""
+    bounded = "yes" if r["bounded"] else f"no (at {r['diverged_at']:g} s)"
+    return (f"{r['control']} | {bounded} | {r['regime']} | {r['max_penetration']:.3g} | "
+            f"{r['static_penetration']:.3g} | {_fmt(r['ripple'], '.3g')}")
+
+
 def render_markdown(data: dict) -> str:
     """The report's text from :func:`reproduce`'s data."""
     lines = [
@@ -116,18 +123,12 @@ def render_markdown(data: dict) -> str:
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in data["table5"]:
-        bounded = "yes" if r["bounded"] else f"no (at {r['diverged_at']:g} s)"
-        lines.append(f"| {r['pair']} | {r['control']} | {bounded} | {r['regime']} | "
-                     f"{r['max_penetration']:.3g} | {r['static_penetration']:.3g} | "
-                     f"{_fmt(r['ripple'], '.3g')} | {r['itae']:.4g} |")
+        lines.append(f"| {r['pair']} | {_outcome_cells(r)} | {r['itae']:.4g} |")
     lines += ["", "## 2. Stiff pure springs (c = 0), Table 1 device at Delta = 0", "",
               "| td (ms) | k (N/m) | control | within the bounds | regime | max abs x (m) | "
               "F_h/k (m) | ripple (N) |", "|---|---|---|---|---|---|---|---|"]
     for r in data["springs"]:
-        bounded = "yes" if r["bounded"] else f"no (at {r['diverged_at']:g} s)"
-        lines.append(f"| {r['delay'] * 1e3:g} | {r['stiffness']:g} | {r['control']} | {bounded} "
-                     f"| {r['regime']} | {r['max_penetration']:.3g} | "
-                     f"{r['static_penetration']:.3g} | {_fmt(r['ripple'], '.3g')} |")
+        lines.append(f"| {r['delay'] * 1e3:g} | {r['stiffness']:g} | {_outcome_cells(r)} |")
     lines += ["", "## 3. Empirical Z-width with each controller", "",
               f"The largest stiffness whose {data['samples']}-sample rollout settles, at each of "
               "a grid of dampings (scan and bisection on rollouts, up to 4 x the linear part's "

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from hapticsim import ENGINES, compute_metrics, simulate, stability
+from hapticsim.io import json_ready
 from hapticsim.stability import stable_over_uncertainty
 from hapticsim.paper import DEFAULT_ITERATIONS, TABLE4, TABLE5
 from hapticsim.params import ParameterError
@@ -35,21 +36,6 @@ __all__ = ["METHODS", "DEFAULT_METHODS", "BOX_NAMES", "VARIANTS", "Study", "Row"
 DEFAULT_METHODS = ("global", "ga", "mpso", "zn")
 _STREAM = {"ga": 1, "mpso": 2, "de": 3, "cmaes": 4}   # one rng stream per method and seed
 _NAMES = ("stiffness bounds", "damping bounds")
-
-
-def _json_ready(obj):
-    """``obj`` with every non-finite float replaced by None (JSON has no infinity)."""
-    if isinstance(obj, dict):
-        return {k: _json_ready(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_ready(v) for v in obj]
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if np.isfinite(obj) else None
-    if isinstance(obj, np.ndarray):
-        return _json_ready(obj.tolist())
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
 
 
 def verdict(exact_stable: bool, stable_all_delta: bool, robust: bool) -> str:
@@ -101,7 +87,7 @@ class Row:
             out.update(nit=self.result.nit, success=self.result.success,
                        message=self.result.message, method_objective=self.result.fun,
                        **self.result.extra)
-        return _json_ready(out)
+        return json_ready(out)
 
 
 @dataclass(frozen=True)

@@ -61,11 +61,11 @@ def cached_model(params: Params, substeps: int = 1) -> mujoco.MjModel:
 
 
 @functools.lru_cache(maxsize=32)
-def _state_offsets(model: mujoco.MjModel, index: ModelIndex) -> tuple[int, int]:
-    """Where the joint's position and velocity sit in a full-physics state vector."""
+def _state_offsets(model: mujoco.MjModel) -> tuple[int, int]:
+    """Where qpos and qvel start in a full-physics state vector."""
     data = mujoco.MjData(model)
-    data.qpos[index.qpos] = 1234.5
-    data.qvel[index.qvel] = -678.25
+    data.qpos[0] = 1234.5
+    data.qvel[0] = -678.25
     state = np.empty(mujoco.mj_stateSize(model, _SPEC))
     mujoco.mj_getState(model, data, state, _SPEC)
     return int(np.flatnonzero(state == 1234.5)[0]), int(np.flatnonzero(state == -678.25)[0])
@@ -107,7 +107,8 @@ class MujocoPlant:
         self.model = cached_model(params, substeps) if model is None else model
         self.index = ModelIndex.of(self.model)
         self._substeps = int(substeps)
-        self._ix, self._iv = _state_offsets(self.model, self.index)
+        iq, iv = _state_offsets(self.model)
+        self._ix, self._iv = iq + self.index.qpos, iv + self.index.qvel
         state = _initial_state(self.model, self.index, float(params.initial_position))
         self._state = np.tile(state, (batch_size, 1))
         self._previous = self._state[:, self._ix].copy()   # x_{-1} = x_0 (docs/loop.md)
@@ -173,7 +174,7 @@ class DevicePlant:
         state = np.empty(mujoco.mj_stateSize(model, _SPEC))
         mujoco.mj_getState(model, data, state, _SPEC)
         self._state = np.tile(state, (batch_size, 1))
-        self._iq = _qpos_offset(model)
+        self._iq, self._iv = _state_offsets(model)
         self._nq, self._nv = model.nq, model.nv
         self._kin = mujoco.MjData(model)
         self._j0 = device.normal_jacobian(self._kin, device.q0)
@@ -200,7 +201,7 @@ class DevicePlant:
     def _read(self, states: np.ndarray):
         """(x, v along the normal, j) of full-physics states (n, B, size)."""
         q = states[..., self._iq:self._iq + self._nq]
-        qd = states[..., self._iq + self._nq:self._iq + self._nq + self._nv]
+        qd = states[..., self._iv:self._iv + self._nv]
         if self.device.constant_jacobian:
             j = np.broadcast_to(self._j0, q.shape[:-1] + (self._nv,))
             x = self._x0 + (q - self.device.q0) @ self._j0
@@ -259,15 +260,6 @@ class DevicePlant:
             self._q.append(q)
         self._previous = xp[m].copy()
         return xp, v
-
-
-def _qpos_offset(model: mujoco.MjModel) -> int:
-    """Where qpos starts in a full-physics state vector."""
-    data = mujoco.MjData(model)
-    data.qpos[:] = np.arange(1, model.nq + 1) * 1234.5
-    state = np.empty(mujoco.mj_stateSize(model, _SPEC))
-    mujoco.mj_getState(model, data, state, _SPEC)
-    return int(np.flatnonzero(state == 1234.5)[0])
 
 
 def default_substeps(params: Params) -> int:
