@@ -100,8 +100,8 @@ def write_json(path, obj) -> None:
 
 def trajectory_csv(traj: Trajectory, i: int = 0) -> str:
     """Run ``i`` as CSV text with columns t, x, v, force, error (and energy, correction with
-    passivity control: the observed energy or reservoir, J, and the TDPA damper, N s/m, or the
-    force the energy bound took away, N).
+    passivity control: the observed energy or reservoir, J, and the TDPA damper, N s/m, the
+    force the energy bound took away, N, or the force local damping added, N).
 
     For the sampled engines each row is a sample instant t_k and ``force`` is F_f held over
     [t_k, t_k + T); for the tf engine the rows are its grid points.

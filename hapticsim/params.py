@@ -12,14 +12,16 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-__all__ = ["ParameterError", "Params", "Gains", "VELOCITY_ESTIMATES", "WALL_MODES",
+__all__ = ["ParameterError", "Params", "Gains", "VELOCITY_ESTIMATES", "WALL_MODES", "FORCE_CUTOFF",
            "FORCE_PROFILES", "PASSIVITY_CONTROLS"]
 
 VELOCITY_ESTIMATES = ("backward", "true")
 WALL_MODES = ("coupled", "one-sided")
 FORCE_PROFILES = ("step", "ramp")
 #: Passivity control of the wall (:mod:`hapticsim.passivity_control`).
-PASSIVITY_CONTROLS = ("none", "tdpa", "eba")
+PASSIVITY_CONTROLS = ("none", "tdpa", "eba", "local-damping")
+#: Default cut-off of the ``local-damping`` controller's filter on the delayed wall force, Hz.
+FORCE_CUTOFF = 30.0
 
 # A delay is a whole number of periods when td / T is within this of an integer; the slack only
 # absorbs binary round-off (0.01 / 0.001 = 10.000000000000002), never a real fraction of a period.
@@ -103,10 +105,18 @@ class Params:
         and the device sticks while |F_h - F_f| <= f_c at rest; 0 for none. It makes the loop
         nonlinear: the root test then describes only its linear part, and the rollouts' regime
         (:mod:`hapticsim.regime`) is the verdict. Not scaled by the uncertainty Delta.
-    passivity_control : {"none", "tdpa", "eba"}
+    passivity_control : {"none", "tdpa", "eba", "local-damping"}
         ``tdpa``: the time-domain passivity observer and controller on the device side of the
-        delay; ``eba``: energy bounding by the device's damping (both in
-        :mod:`hapticsim.passivity_control`); the loop is then nonlinear.
+        delay; ``eba``: energy bounding by the device's damping; ``local-damping``: a damper on
+        the device side of the delay and a low-pass filter on the delayed wall force (all in
+        :mod:`hapticsim.passivity_control`). The rollouts' regime is then the verdict.
+    local_damping : float or None
+        ``local-damping`` only: the device-side damper c_L, N s/m, >= 0; None for m_D / T (the
+        plant's mass over the period: half the 2 m_D / T past which a damper on the
+        backward-difference velocity destabilises the sampled loop on its own).
+    force_cutoff : float or None
+        ``local-damping`` only: cut-off of the first-order low-pass on the delayed wall force,
+        Hz, in (0, 1 / (2 T)); None for FORCE_CUTOFF (30 Hz).
     hand_mass, hand_damping, hand_stiffness : float
         A simple hand impedance (kg, N s/m, N/m; 0 = no hand): the hand's mass and damping move
         with the handle, and the hand pushes with F_h + k_h (x_w - x), i.e. F_h when the handle
@@ -134,6 +144,8 @@ class Params:
     hand_stiffness: float = 0.0
     coulomb: float = 0.0
     passivity_control: str = "none"
+    local_damping: float | None = None
+    force_cutoff: float | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__  # frozen: normalise the validated values in place
@@ -162,6 +174,19 @@ class Params:
         _choice("velocity", self.velocity, VELOCITY_ESTIMATES)
         _choice("wall", self.wall, WALL_MODES)
         _choice("passivity_control", self.passivity_control, PASSIVITY_CONTROLS)
+        for name in ("local_damping", "force_cutoff"):
+            if getattr(self, name) is not None and self.passivity_control != "local-damping":
+                raise ParameterError(f"{name} applies only with passivity_control "
+                                     f"local-damping; got passivity_control "
+                                     f"{self.passivity_control!r}")
+        if self.local_damping is not None:
+            set_(self, "local_damping", _nonnegative("local_damping", self.local_damping))
+        if self.force_cutoff is not None:
+            set_(self, "force_cutoff", _positive("force_cutoff", self.force_cutoff))
+            if self.force_cutoff >= 0.5 / self.period:
+                raise ParameterError(
+                    f"force_cutoff must be below the Nyquist frequency 1 / (2 T) = "
+                    f"{0.5 / self.period:g} Hz; got {self.force_cutoff!r} Hz")
         if not -1.0 <= self.uncertainty <= 1.0:
             raise ParameterError(f"uncertainty must lie in [-1, 1] (eq. 4), "
                                  f"got {self.uncertainty!r}")
@@ -204,6 +229,17 @@ class Params:
         return self.effective_mass + self.hand_mass
 
     @property
+    def local_damper(self) -> float:
+        """The ``local-damping`` controller's damper c_L, N s/m (``local_damping`` or m_D / T)."""
+        return (self.plant_mass / self.period if self.local_damping is None
+                else self.local_damping)
+
+    @property
+    def local_cutoff(self) -> float:
+        """The ``local-damping`` controller's filter cut-off, Hz (``force_cutoff`` or 30)."""
+        return FORCE_CUTOFF if self.force_cutoff is None else self.force_cutoff
+
+    @property
     def plant_damping(self) -> float:
         """Damping of the moving mass, N s/m: b_D plus the hand's damping."""
         return self.effective_damping + self.hand_damping
@@ -233,6 +269,14 @@ class Params:
     def with_(self, **changes) -> "Params":
         """A copy with some fields changed (validated again)."""
         return replace(self, **changes)
+
+    def with_control(self, control: str) -> "Params":
+        """A copy under passivity control ``control``, keeping the local-damping settings only
+        for ``local-damping`` (they are refused under any other)."""
+        keep = control == "local-damping"
+        return self.with_(passivity_control=control,
+                          local_damping=self.local_damping if keep else None,
+                          force_cutoff=self.force_cutoff if keep else None)
 
     def to_dict(self) -> dict:
         """The fields as a plain dict (JSON-ready)."""

@@ -17,8 +17,9 @@ next period at the current velocity,
 
 with v_k the loop's velocity estimate. Guards (docs/loop.md, "Passivity control"): no damper while
 |v_k| < ``velocity_threshold`` (the quotient blows up at rest), and alpha_k <= ``damper_cap``
-(default m_D / T: a stiffer damper on the backward difference destabilises the sampled loop
-itself). The energy the PC dissipates is accounted in E like any other work at the port.
+(default m_D / T, half the 2 m_D / T past which a damper on the backward-difference velocity
+destabilises the sampled loop on its own: with beta = alpha T / m_D the damped velocity's
+characteristic polynomial is z^2 - (1 - beta / 2) z + beta / 2). The energy the PC dissipates is accounted in E like any other work at the port.
 
 **Energy bounding** (``eba``; after Kim & Ryu, IJRR 2010): the device's own damping dissipates at
 least b_D (x_{j+1} - x_j)^2 / T in each period (Cauchy-Schwarz on the integral of b v^2), and
@@ -31,6 +32,25 @@ must stay >= 0. Since F dx + b_D dx^2 / T >= -F^2 T / (4 b_D) for every displace
 wall can give back no more energy than it absorbed plus what the device's damping dissipates.
 This is the reservoir form of energy bounding written for this loop (the papers' own
 implementation details are not reproduced here).
+
+**Local damping** (``local-damping``): neither controller above can hold a stiff wall still on a
+light device behind a long delay. Whatever acts only on the delayed force acts too late: the
+first force reaches the device at t = td + T, after the user's push alone has driven it in (20 mm
+for the Table 1 device in case 2, four times F_h / k of the paper's ZN pair). And an energy
+budget set by the device's own damping b_D admits at most a 2 b_D / T spring in motion. This
+controller acts on the device side of the delay instead, where the sample is fresh:
+
+    y_k = a y_{k-1} + (1 - a) u_{k-d},   a = exp(-2 pi f_c T),
+    F_f,k = y_k + c_L v_k,
+
+a first-order low-pass of the delayed command (unit gain at rest, so a still wall holds
+F_h / k exactly, and the delayed damper's high-frequency action, which is what destabilises the
+delayed loop, is filtered out) plus a damper c_L on the current velocity estimate (passive by
+itself, and not delayed). c_L defaults to m_D / T, half the 2 m_D / T at which such a damper destabilises
+the sampled loop on its own (see the TDPA cap above); it must also be large enough to dominate
+the delayed damping, so the window depends on the mass the loop really moves. On a one-sided wall the damper acts only while the handle is past x_w and the sum
+never pulls. It is a linear loop: its cost is transparency (the wall feels like the damper c_L
+and a softened spring in fast motion), measured in the passivity report.
 """
 
 from __future__ import annotations
@@ -39,7 +59,7 @@ import numpy as np
 
 from .params import PASSIVITY_CONTROLS, Params
 
-__all__ = ["PASSIVITY_CONTROLS", "TDPA", "EnergyBounding", "controller"]
+__all__ = ["PASSIVITY_CONTROLS", "TDPA", "EnergyBounding", "LocalDamping", "controller"]
 
 
 class TDPA:
@@ -65,9 +85,10 @@ class TDPA:
                            else float(damper_cap))
         self.energy = np.zeros(batch)            # E(k), J
 
-    def force(self, raw: np.ndarray, velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def force(self, raw: np.ndarray, velocity: np.ndarray, position: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
         """(the force to hold over the next period, the damper alpha_k) from the law's delayed
-        command ``raw`` and the velocity estimate at this sample."""
+        command ``raw``, the velocity estimate and the position read at this sample."""
         short = np.maximum(-self.energy, 0.0)
         moving = np.abs(velocity) >= self.velocity_threshold
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -92,7 +113,8 @@ class EnergyBounding:
         self.damping = params.plant_damping
         self.energy = np.zeros(batch)
 
-    def force(self, raw: np.ndarray, velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def force(self, raw: np.ndarray, velocity: np.ndarray, position: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
         # F dx + b dx^2 / T >= -F^2 T / (4 b) for every displacement dx of the period, so
         # |F| <= 2 sqrt(b R / T) keeps the reservoir non-negative whatever the device does.
         bound = 2.0 * np.sqrt(np.maximum(self.energy, 0.0) * self.damping / self.period)
@@ -103,8 +125,40 @@ class EnergyBounding:
         self.energy += held * displacement + self.damping * displacement ** 2 / self.period
 
 
+class LocalDamping:
+    """The device-side damper and the low-passed delayed force for B loops (module docstring).
+
+    ``energy`` is the energy at the port, E(k), J, as for TDPA; ``force`` returns the force to
+    hold and, as its second value, what the controller changed: F_f,k - u_{k-d}, N.
+    """
+
+    def __init__(self, params: Params, batch: int):
+        self.damper = params.local_damper
+        self.keep = float(np.exp(-2.0 * np.pi * params.local_cutoff * params.period))
+        self.one_sided = params.wall == "one-sided"
+        self.wall_position = params.wall_position
+        self.filtered = np.zeros(batch)          # y_{k-1}, N (the wall starts relaxed)
+        self.energy = np.zeros(batch)
+
+    def force(self, raw: np.ndarray, velocity: np.ndarray, position: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+        self.filtered = self.keep * self.filtered + (1.0 - self.keep) * raw
+        damper = self.damper * velocity
+        if self.one_sided:                       # in contact only, and never pulling
+            out = np.maximum(self.filtered + np.where(position > self.wall_position, damper,
+                                                      0.0), 0.0)
+        else:
+            out = self.filtered + damper
+        return out, out - raw
+
+    def account(self, held: np.ndarray, displacement: np.ndarray) -> None:
+        self.energy += held * displacement
+
+
 def controller(params: Params, batch: int):
     """The passivity controller ``params.passivity_control`` names, or None."""
+    if params.passivity_control == "local-damping":
+        return LocalDamping(params, batch)
     if params.passivity_control == "tdpa":
         return TDPA(params, batch)
     if params.passivity_control == "eba":

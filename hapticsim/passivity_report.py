@@ -1,9 +1,11 @@
-"""The passivity-control report: what TDPA and energy bounding do, measured on MuJoCo.
+"""The passivity-control report: what TDPA, energy bounding and local damping do, on MuJoCo.
 
 For the paper's Table 5 pairs in case 2 and for stiff pure springs at td = 0, 1 and 10 ms, each
 controller's outcome (bounded or not, the regime, the penetration against F_h / k, the force's
 peak-to-peak ripple over the last quarter of the run, ITAE), and the largest settling stiffness
-from rollouts with each controller beside the plain loop's. :func:`reproduce` computes it,
+from rollouts with each controller beside the plain loop's; then what local damping costs: the
+device's free travel before any delayed force can arrive, the rendered impedance against the
+coupling's, and the damper's dependence on knowing the mass. :func:`reproduce` computes it,
 :func:`render_markdown` writes it up; every number comes from the run.
 """
 
@@ -22,6 +24,13 @@ __all__ = ["SPRINGS", "outcomes", "reproduce", "render_markdown"]
 
 #: Pure springs (N/m) and delays (s) of the stiff-spring table, on the nominal Table 1 device.
 SPRINGS = {"stiffness": (100.0, 300.0, 1000.0, 3000.0), "delays": (0.0, 0.001, 0.01)}
+#: Top of the Z-width scans, in multiples of the linear part's largest stable stiffness.
+SCAN_TOP = {"local-damping": 40.0}
+SCAN_TOP_DEFAULT = 4.0
+#: Device-side dampers of the mass-knowledge table, N s/m.
+LOCAL_DAMPERS = (5.0, 10.0, 15.0, 20.0, 25.0)
+#: Frequencies of the rendered-impedance table, Hz.
+IMPEDANCE_FREQUENCIES = (1.0, 3.0, 10.0, 30.0, 100.0)
 
 
 def outcomes(params: Params, gains, *, engine: str = "mujoco", duration: float = 2.0) -> list:
@@ -30,7 +39,7 @@ def outcomes(params: Params, gains, *, engine: str = "mujoco", duration: float =
     out = []
     g = np.asarray(gains, dtype=float).reshape(-1, 2)
     for control in PASSIVITY_CONTROLS:
-        tr = simulate(params.with_(passivity_control=control), g, engine=engine,
+        tr = simulate(params.with_control(control), g, engine=engine,
                       duration=duration)
         reg = classify(tr)
         m = compute_metrics(tr)
@@ -54,17 +63,85 @@ def _zwidth(engine: str, samples: int, points: int) -> list:
         lin = trace_boundary(base)
         c = np.linspace(float(lin.damping[-1]) / points, float(lin.damping[-1]), points)
         for control in PASSIVITY_CONTROLS:
-            fb = settling_boundary(base.with_(passivity_control=control), c,
-                                   4.0 * lin.max_stable_stiffness, engine=engine,
-                                   samples=samples, linear_max=lin.max_stable_stiffness)
+            top = SCAN_TOP.get(control, SCAN_TOP_DEFAULT) * lin.max_stable_stiffness
+            fb = settling_boundary(base.with_control(control), c, top,
+                                   engine=engine, samples=samples,
+                                   linear_max=lin.max_stable_stiffness)
             rows.append({"scenario": label, "control": control,
                          "max_settling_stiffness": fb.max_settling_stiffness,
                          "damping_at_max": fb.damping_at_max,
                          "linear_max_stiffness": lin.max_stable_stiffness,
-                         "top_of_scan": fb.max_settling_stiffness
-                         >= 0.999 * 4.0 * lin.max_stable_stiffness,
+                         "scan_top": top,
+                         "top_of_scan": fb.max_settling_stiffness >= 0.999 * top,
                          "rollouts": fb.rollouts})
     return rows
+
+
+def free_travel(params: Params, t: float) -> float:
+    """How far the user's step F_h drives the bare device in t seconds, m: the closed-form step
+    response of m_D x'' + b_D x' = F_h from rest (the travel before any wall force arrives
+    when t = td + T)."""
+    m, b, f = params.plant_mass, params.plant_damping, abs(params.force)
+    if b == 0.0:
+        return f * t * t / (2.0 * m)
+    tau = m / b
+    return f / b * (t - tau * (1.0 - np.exp(-t / tau)))
+
+
+def law_impedance(params: Params, stiffness: float, damping: float, frequency) -> np.ndarray:
+    """The sampled law's frequency response from the position read to the force held, N/m,
+    at ``frequency`` (Hz): (k + c (1 - z^-1) / T) z^-d for the plain loop, and with
+    ``local-damping`` that through the low-pass (1 - a) / (1 - a z^-1) plus c_L (1 - z^-1) / T
+    (z = exp(j 2 pi f T); the backward-difference velocity)."""
+    T = params.period
+    z = np.exp(2j * np.pi * np.asarray(frequency, dtype=float) * T)
+    diff = (1.0 - 1.0 / z) / T
+    zw = (stiffness + damping * diff) * z ** -params.delay_samples
+    if params.passivity_control == "local-damping":
+        a = np.exp(-2.0 * np.pi * params.local_cutoff * T)
+        zw = zw * (1.0 - a) / (1.0 - a / z) + params.local_damper * diff
+    return zw
+
+
+def _local_costs(engine: str, duration: float) -> dict:
+    """Section 5's numbers for the ZN pair in case 2."""
+    base = Params()
+    zn = TABLE5["zn"].gains
+    k, c = zn.stiffness, zn.damping
+    on = base.with_(passivity_control="local-damping")
+    f = np.asarray(IMPEDANCE_FREQUENCIES)
+    ideal = k + 2j * np.pi * f * c
+    impedance = {"frequency": f.tolist(), "coupling": np.abs(ideal).tolist()}
+    for name, p in (("plain", base), ("local-damping", on)):
+        zw = law_impedance(p, k, c, f)
+        impedance[name] = {"magnitude": np.abs(zw).tolist(),
+                           "phase_deg": np.degrees(np.angle(zw)).tolist()}
+    mass_rows = []
+    for delta in (-1.0, 0.0, 1.0):
+        for damper in LOCAL_DAMPERS:
+            p = Params(uncertainty=delta, passivity_control="local-damping",
+                       local_damping=damper)
+            r = outcomes_one(p, (k, c), engine=engine, duration=duration)
+            r.update({"uncertainty": delta, "damper": damper,
+                      "bound": 2.0 * p.plant_mass / p.period})
+            mass_rows.append(r)
+    return {"pair": [k, c], "first_force_at": base.delay + base.period,
+            "free_travel": free_travel(base, base.delay + base.period),
+            "damper": on.local_damper, "cutoff": on.local_cutoff,
+            "impedance": impedance, "mass": mass_rows}
+
+
+def outcomes_one(params: Params, gains, *, engine: str, duration: float) -> dict:
+    """:func:`outcomes`' row for one pair under ``params``' own controller."""
+    tr = simulate(params, np.asarray(gains, dtype=float).reshape(1, 2), engine=engine,
+                  duration=duration)
+    n = tr.t.size
+    return {"control": params.passivity_control, "bounded": not bool(tr.diverged[0]),
+            "diverged_at": tr.diverged_at(0), "regime": classify(tr).describe(0),
+            "max_penetration": float(np.abs(tr.x[0]).max()),
+            "static_penetration": abs(params.force) / float(gains[0]),
+            "ripple": None if tr.diverged[0] else float(np.ptp(tr.force[0, 3 * n // 4:])),
+            "itae": float(compute_metrics(tr).itae[0])}
 
 
 def reproduce(*, engine: str = "mujoco", duration: float = 2.0, samples: int = 1500,
@@ -86,8 +163,10 @@ def reproduce(*, engine: str = "mujoco", duration: float = 2.0, samples: int = 1
             r["delay"] = td
         springs += rows
     say("Z-width with each controller")
+    zwidth = _zwidth(engine, samples, points)
+    say("what local damping costs")
     return {"engine": engine, "duration": duration, "samples": samples, "table5": table5,
-            "springs": springs, "zwidth": _zwidth(engine, samples, points)}
+            "springs": springs, "zwidth": zwidth, "local": _local_costs(engine, duration)}
 
 
 def _fmt(v, spec):
@@ -104,13 +183,15 @@ def _outcome_cells(r: dict) -> str:
 def render_markdown(data: dict) -> str:
     """The report's text from :func:`reproduce`'s data."""
     lines = [
-        f"# Passivity control on {data['engine']}: TDPA and energy bounding",
+        f"# Passivity control on {data['engine']}: TDPA, energy bounding and local damping",
         "",
         "Generated by `hapticsim passivity` (`scripts/passivity_study.py`); every number comes "
         "from that run. Controllers as docs/loop.md, \"Passivity control\", defines them: "
         "`tdpa` the sampled passivity observer and controller at the device port, `eba` the "
         "energy-bounding reservoir (the port's energy plus the device damping's dissipation) "
-        "with |F_f| <= 2 sqrt(b_D R / T). Runs of "
+        "with |F_f| <= 2 sqrt(b_D R / T), `local-damping` a damper c_L v_k on the device side "
+        "of the delay plus a first-order low-pass on the delayed force (c_L = m_D / T, "
+        f"{data['local']['cutoff']:g} Hz unless stated). Runs of "
         f"{data['duration']:g} s, F_h = 5 N; ripple: the held force's peak to peak over the "
         "last quarter; max |x| against the static penetration F_h / k; within the bounds: the "
         "run never left the divergence bounds (|x| < 1 km, |F_f| < 1000 F_h), the regime says "
@@ -131,8 +212,9 @@ def render_markdown(data: dict) -> str:
         lines.append(f"| {r['delay'] * 1e3:g} | {r['stiffness']:g} | {_outcome_cells(r)} |")
     lines += ["", "## 3. Empirical Z-width with each controller", "",
               f"The largest stiffness whose {data['samples']}-sample rollout settles, at each of "
-              "a grid of dampings (scan and bisection on rollouts, up to 4 x the linear part's "
-              "largest stable stiffness):", "",
+              "a grid of dampings (scan and bisection on rollouts, up to "
+              f"{SCAN_TOP_DEFAULT:g} x the linear part's largest stable stiffness; "
+              + ", ".join(f"{v:g} x for {c}" for c, v in SCAN_TOP.items()) + "):", "",
               "| scenario | control | largest settling k (N/m) | at c (N s/m) | linear part (N/m) "
               "| rollouts |", "|---|---|---|---|---|---|"]
     for r in data["zwidth"]:
@@ -149,5 +231,55 @@ def render_markdown(data: dict) -> str:
                "Not reached by either controller in this run: " + "; ".join(
                    f"{c}: {'bounded' if r['bounded'] else 'diverges'}, ripple "
                    f"{_fmt(r['ripple'], '.3g')} N, max |x| {r['max_penetration']:.3g} m"
-                   for c, r in zn.items() if c != "none") + "."), ""]
+                   for c, r in zn.items() if c != "none") + "."), "",
+              "Not reached: " + ("; ".join(
+                  f"{c}: {'bounded' if r['bounded'] else 'diverges'}, ripple "
+                  f"{_fmt(r['ripple'], '.3g')} N, max |x| {r['max_penetration']:.3g} m"
+                  for c, r in zn.items() if c not in goal) or "none") + ".", ""]
+    lines += _render_local(data["local"])
     return "\n".join(lines)
+
+
+def _render_local(d: dict) -> list:
+    k, c = d["pair"]
+    imp = d["impedance"]
+    out = ["## 5. What local damping costs (the ZN pair, case 2)", "",
+           f"- **Why a law on the delayed path cannot reach the goal**: the first wall force "
+           f"reaches the device at t = td + T = {d['first_force_at'] * 1e3:g} ms; by then the "
+           f"user's {Params().force:g} N step has driven the bare device "
+           f"{d['free_travel'] * 1e3:.3g} mm in (closed-form step response of m_D x'' + b_D x' "
+           f"= F_h), {d['free_travel'] / (2 * Params().force / k):.2g} x the allowed 2 F_h / k = "
+           f"{2e3 * Params().force / k:.3g} mm. TDPA's controller acts only after the observer "
+           "has seen energy generated, and energy bounding's budget, the device damping b_D, "
+           "admits at most a 2 b_D / T spring in motion. Local damping acts from the first "
+           f"sample: c_L = {d['damper']:.4g} N s/m, cut-off {d['cutoff']:g} Hz.",
+           "- **Transparency**: the law's response from the position read to the force held "
+           "(exact for the sampled law, backward-difference velocity), against the coupling "
+           "k + c s it is meant to render:", "",
+           "| f (Hz) | abs(k + c j w) (N/m) | plain: magnitude (N/m) | plain: phase (deg) | "
+           "local-damping: magnitude (N/m) | local-damping: phase (deg) |",
+           "|---|---|---|---|---|---|"]
+    for i, f in enumerate(imp["frequency"]):
+        pl, ld = imp["plain"], imp["local-damping"]
+        out.append(f"| {f:g} | {imp['coupling'][i]:.4g} | {pl['magnitude'][i]:.4g} | "
+                   f"{pl['phase_deg'][i]:.1f} | {ld['magnitude'][i]:.4g} | "
+                   f"{ld['phase_deg'][i]:.1f} |")
+    out += ["", "  At rest both give k (a still wall holds F_h / k); in fast motion the local "
+            "law feels like the damper c_L beside a softened, lagging spring.",
+            "- **It needs the device's mass**: the damper must dominate the delayed damping, "
+            "and stay below 2 m_D / T, past which a damper on the backward difference "
+            "destabilises the sampled loop on its own (the default m_D / T is half of it). The "
+            "ZN pair with fixed dampers on the three devices of eq. (4):",
+            "", "| Delta | c_L (N s/m) | 2 m_D / T (N s/m) | within the bounds | regime | "
+            "max abs x (m) | F_h/k (m) | ripple (N) | ITAE |",
+            "|---|---|---|---|---|---|---|---|---|"]
+    for r in d["mass"]:
+        cells = _outcome_cells(r).split(" | ", 1)[1]  # the control is the same on every row
+        out.append(f"| {r['uncertainty']:g} | {r['damper']:g} | {r['bound']:.4g} | "
+                   f"{cells} | {r['itae']:.4g} |")
+    robust = [c for c in LOCAL_DAMPERS
+              if all(r["regime"] == "settles" for r in d["mass"] if r["damper"] == c)]
+    out += ["", "  Dampers that settle the pair on all three devices: "
+            + (", ".join(f"{c:g} N s/m" for c in robust) if robust else
+               "none of those tried; a damper sized for the device in the loop does") + ".", ""]
+    return out

@@ -376,16 +376,17 @@ def plot_workspace(labels, max_stiffness, tuned_stiffness, effective_mass, *, ro
 
 
 def plot_energy(runs: dict, *, control: str, title: str = "") -> bytes:
-    """PNG bytes of the passivity controller's signals per engine: the observed energy (TDPA)
-    or the reservoir (EBA), J, and its correction (the damper, N s/m, or the force taken back,
-    N), against time."""
+    """PNG bytes of the passivity controller's signals per engine: the energy at the port (TDPA,
+    local damping) or the reservoir (EBA), J, and its correction (the damper, N s/m, the force
+    taken back, or the force added, N), against time."""
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
     for name, tr in runs.items():
         a1.plot(tr.t, tr.energy[0], label=name)
         a2.plot(tr.t, tr.pc_damping[0], label=name)
     a1.axhline(0.0, color="0.5", lw=0.8)
-    a1.set_ylabel("observed energy (J)" if control == "tdpa" else "reservoir (J)")
-    a2.set_ylabel("damper (N s/m)" if control == "tdpa" else "force taken back (N)")
+    a1.set_ylabel("reservoir (J)" if control == "eba" else "energy at the port (J)")
+    a2.set_ylabel({"tdpa": "damper (N s/m)", "eba": "force taken back (N)"}.get(
+        control, "force added (N)"))
     a2.set_xlabel("t (s)")
     for ax in (a1, a2):
         ax.grid(True, alpha=0.3)

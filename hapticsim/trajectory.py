@@ -130,7 +130,8 @@ class Trajectory:
         With passivity control: the observed energy E(k) that has flowed from the device into
         the wall up to sample k, J (:mod:`hapticsim.passivity_control`).
     pc_damping : ndarray, shape (B, N), optional
-        With passivity control: the controller's damper alpha_k, N s/m.
+        With passivity control, its correction per sample: TDPA's damper alpha_k, N s/m;
+        energy bounding's force taken back, N; local damping's F_f,k - u_{k-d}, N.
     """
 
     engine: str

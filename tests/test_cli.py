@@ -54,6 +54,8 @@ BAD = {
         (["--coulomb", "-1"], "coulomb must be >= 0"),
         (["--coulomb", "0.5", "--engine", "tf"], "tf engine is linear"),
         (["--coulomb", "0.5", "--hand-stiffness", "10"], "hand_stiffness"),
+        (["--local-damping", "5"], "local_damping applies only with passivity_control"),
+        (["--passivity-control", "local-damping", "--force-cutoff", "600"], "Nyquist"),
     ],
     "tune": [
         (["--stiffness-bounds", "100", "10"], "lower < upper"),

@@ -153,6 +153,7 @@ def test_video_compares_the_passivity_controls(run_cli, tmp_path):
                            "--duration", "0.02", "--fps", "10", "--slowmo", "10", "--size",
                            "96x64", "--out", "c.gif")
     assert rc == 0, err
-    assert "paper zn, eba" in out and "paper zn, tdpa" in out
+    for control in ("eba", "tdpa", "local-damping"):
+        assert f"paper zn, {control}" in out
     got = iio.imread(tmp_path / "c.gif", index=None)
-    assert got.shape[0] == 2 and got.shape[2] == 3 * 96
+    assert got.shape[0] == 2 and got.shape[2] == 4 * 96

@@ -9,7 +9,7 @@
 - ``hapticsim report``: the paper-reproduction report;
 - ``hapticsim friction``: the friction report (Abbott & Okamura, Diolaiti et al.);
 - ``hapticsim workspace``: a device's wall across its workspace (``--model``);
-- ``hapticsim passivity``: the passivity-control report (TDPA, energy bounding).
+- ``hapticsim passivity``: the passivity-control report (TDPA, energy bounding, local damping).
 
 ``hapticsim <command> --help`` describes each; the programs in ``scripts/`` run the same code.
 """

@@ -14,6 +14,7 @@ import importlib
 import sys
 
 from hapticsim import Gains, ParameterError, Params
+from hapticsim.params import FORCE_CUTOFF, PASSIVITY_CONTROLS
 from hapticsim.io import OutputError, prepare_output
 from hapticsim.paper import TABLE5
 from hapticsim.render import GLUnavailable
@@ -67,10 +68,16 @@ def add_scenario_args(parser: argparse.ArgumentParser, *, repeatable: tuple = ()
                    help="position resolution q, m; 0 for exact reads (%(default)s)")
     g.add_argument("--coulomb", type=float, default=d.coulomb, metavar="F_C",
                    help="Coulomb friction f_c of the device joint, N; 0 for none (%(default)s)")
-    g.add_argument("--passivity-control", choices=("none", "tdpa", "eba"),
+    g.add_argument("--passivity-control", choices=PASSIVITY_CONTROLS,
                    default=d.passivity_control,
-                   help="the time-domain passivity observer/controller, or energy bounding by "
-                        "the device's damping (%(default)s; docs/loop.md)")
+                   help="the time-domain passivity observer/controller, energy bounding by "
+                        "the device's damping, or a device-side damper with a low-passed "
+                        "delayed force (%(default)s; docs/loop.md)")
+    g.add_argument("--local-damping", type=float, default=None, metavar="C_L",
+                   help="local-damping: the device-side damper, N s/m (default m_D / T)")
+    g.add_argument("--force-cutoff", type=float, default=None, metavar="HZ",
+                   help=f"local-damping: cut-off of the low-pass on the delayed force, Hz "
+                        f"(default {FORCE_CUTOFF:g})")
     g.add_argument("--force-limit", type=float, default=d.force_limit,
                    help="saturation F_max of the applied force, N (%(default)s)")
     g.add_argument("--force-profile", choices=("step", "ramp"), default=d.force_profile,
@@ -152,7 +159,8 @@ def params_from_args(args) -> Params:
         initial_position=args.initial_position, force_profile=args.force_profile,
         ramp_time=args.ramp_time, hand_mass=args.hand_mass, hand_damping=args.hand_damping,
         hand_stiffness=args.hand_stiffness, coulomb=args.coulomb,
-        passivity_control=args.passivity_control,
+        passivity_control=args.passivity_control, local_damping=args.local_damping,
+        force_cutoff=args.force_cutoff,
     )
 
 

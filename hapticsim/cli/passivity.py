@@ -1,9 +1,9 @@
-"""Write reports/passivity_reproduction.md: TDPA and energy bounding, measured on MuJoCo.
+"""Write reports/passivity_reproduction.md: TDPA, energy bounding and local damping, on MuJoCo.
 
 For the paper's Table 5 pairs in case 2 and stiff pure springs at td = 0, 1 and 10 ms, each
-passivity controller's outcome (bounded, regime, penetration, ripple, ITAE), and the largest
-settling stiffness with each controller beside the plain loop's. Every number in the report comes
-from this run (a few minutes on MuJoCo).
+passivity controller's outcome (bounded, regime, penetration, ripple, ITAE), the largest
+settling stiffness with each controller beside the plain loop's, and what local damping costs. Every number in the report comes
+from this run (about 15 s on MuJoCo).
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ from __future__ import annotations
 import sys
 
 from hapticsim.io import json_ready, write_atomic, write_json
+from hapticsim.params import PASSIVITY_CONTROLS
 
 from . import _common as _cli
 
@@ -29,7 +30,7 @@ def run(args) -> int:
 
     def say(text):
         if not args.quiet:
-            print(f"[friction] {text}", file=sys.stderr, flush=True)
+            print(f"[passivity] {text}", file=sys.stderr, flush=True)
 
     data = reproduce(engine=args.engine, duration=args.duration, samples=args.samples,
                      points=args.points, progress=say)
@@ -37,7 +38,7 @@ def run(args) -> int:
     write_json(out / "passivity_reproduction.json", data)
     write_atomic(out / "passivity_reproduction.md", render_markdown(data))
     bounded = {c: sum(r["bounded"] for r in data["table5"] if r["control"] == c)
-               for c in ("none", "tdpa", "eba")}
+               for c in PASSIVITY_CONTROLS}
     print(f"wrote {out}/passivity_reproduction.md and .json; Table 5 pairs bounded: "
           + ", ".join(f"{c} {v} of 3" for c, v in bounded.items()))
     return 0

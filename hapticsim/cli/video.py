@@ -47,7 +47,8 @@ def add_arguments(p):
     p.add_argument("--layout", choices=("side-by-side", "sequence"), default="side-by-side",
                    help="panels next to each other or one after another (%(default)s)")
     p.add_argument("--compare-controls", action="store_true",
-                   help="one panel per passivity control (none, eba, tdpa) for each gain pair")
+                   help="one panel per passivity control (none, eba, tdpa, local-damping) for each "
+                        "gain pair")
     g = p.add_argument_group("gain pairs (default: Table 5 zn, ga, mpso and the global ITAE "
                                  "optimum)")
     g.add_argument("--paper-gains", action="append", choices=tuple(TABLE5),
@@ -123,21 +124,23 @@ def run(args) -> int:
     pairs = _pairs(args, params)
     frames_each = max(1.0, args.duration * args.fps * args.slowmo)
     side = args.layout == "side-by-side"
-    pixels = frames_each * size[0] * size[1] * 3 * len(pairs)     # one byte per channel
+    controls = (("none", "eba", "tdpa", "local-damping") if args.compare_controls
+                else (params.passivity_control,))
+    panels_count = len(pairs) * len(controls)
+    pixels = frames_each * size[0] * size[1] * 3 * panels_count   # one byte per channel
     if pixels > MEMORY_LIMIT:
         raise ParameterError(
             f"--duration {args.duration:g} s at --fps {args.fps} and --slowmo {args.slowmo:g} is "
-            f"{frames_each:.4g} frames of {size[0]}x{size[1]} x {len(pairs)} panels"
+            f"{frames_each:.4g} frames of {size[0]}x{size[1]} x {panels_count} panels"
             f"{'' if side else ' in sequence'}: {pixels / 2 ** 30:.3g} GiB, more than the "
             f"{MEMORY_LIMIT / 2 ** 30:g} GiB limit (hapticsim.engines.MEMORY_LIMIT)")
     from hapticsim.regime import classify
 
-    controls = ("none", "eba", "tdpa") if args.compare_controls else (params.passivity_control,)
     panels = []
     for label, k, c in pairs:
         Gains(k, c)  # validates
         for control in controls:
-            run_params = params.with_(passivity_control=control)
+            run_params = params.with_control(control)
             traj = simulate(run_params, [[k, c]], engine="mujoco", duration=args.duration,
                             model=model)
             if control == "none" and not run_params.rollout_verdict:

@@ -104,7 +104,7 @@ def run_sampled(engine: str, params: Params, stiffness, damping, plant: Plant, *
                 pc.account(applied[k - 1], xq[0] - previous)
             vel = v[0] if true_velocity else (xq[0] - previous) / params.period
             energy[k] = pc.energy
-            applied[k], damper[k] = pc.force(forces_of(k, 1)[0], vel)
+            applied[k], damper[k] = pc.force(forces_of(k, 1)[0], vel, xq[0])
             forces = applied[k:k + 1]
             if k + 1 < n:
                 advance(forces, drive[k:k + 1], checked)
