@@ -5,7 +5,9 @@ controller's outcome (bounded or not, the regime, the penetration against F_h / 
 peak-to-peak ripple over the last quarter of the run, ITAE), and the largest settling stiffness
 from rollouts with each controller beside the plain loop's; then what local damping costs: the
 device's free travel before any delayed force can arrive, the rendered impedance against the
-coupling's, and the damper's dependence on knowing the mass. :func:`reproduce` computes it,
+coupling's, and the damper's dependence on knowing the mass; and tuning with each controller
+on: GA, m-PSO and the global method on rollouts, the ITAE-optimal wall at least as stiff as the
+ZN pair and the stiffest wall, both within a ripple bound. :func:`reproduce` computes it,
 :func:`render_markdown` writes it up; every number comes from the run.
 """
 
@@ -29,6 +31,15 @@ SCAN_TOP = {"local-damping": 40.0}
 SCAN_TOP_DEFAULT = 4.0
 #: Device-side dampers of the mass-knowledge table, N s/m.
 LOCAL_DAMPERS = (5.0, 10.0, 15.0, 20.0, 25.0)
+#: The tuning section: the ripple bound (a fraction of F_h), the stiffness floor of the
+#: ITAE-optimal wall (N/m, the ZN pair's), the methods and their budget.
+TUNE_RIPPLE = 0.2
+TUNE_FLOOR = 1000.0
+TUNE_METHODS = ("global", "ga", "mpso")
+#: The tuning section's box, ((k_lo, k_hi) N/m, (c_lo, c_hi) N s/m): the same for every
+#: controller, holding the Table 5 pairs and the local-damping Z-width.
+TUNE_BOX = ((0.0, 3000.0), (0.0, 15.0))
+TUNE_BUDGET = {"population": 12, "iterations": {"ga": 40, "mpso": 25}}
 #: Frequencies of the rendered-impedance table, Hz.
 IMPEDANCE_FREQUENCIES = (1.0, 3.0, 10.0, 30.0, 100.0)
 
@@ -131,6 +142,49 @@ def _local_costs(engine: str, duration: float) -> dict:
             "impedance": impedance, "mass": mass_rows}
 
 
+def _tuning(engine: str, progress, duration: float) -> list:
+    """Section 6: for each controller, the ITAE-optimal wall with k >= TUNE_FLOOR and the
+    stiffest wall, both with a ripple of at most TUNE_RIPPLE F_h, by GA, m-PSO and the global
+    method on rollouts of ``engine`` (case 2); each answer run again over ``duration``."""
+    from hapticsim.tuning.constraints import Constraints, ripple
+    from hapticsim.tuning.objective import Objective
+    from hapticsim.tuning.study import run_study
+
+    rows = []
+    base = Params()
+    bound = TUNE_RIPPLE * abs(base.force)
+    for control in PASSIVITY_CONTROLS:
+        for goal in ("itae", "stiffness"):
+            progress(f"tuning with {control}: {goal}")
+            cons = Constraints(max_ripple=bound,
+                               min_stiffness=TUNE_FLOOR if goal == "itae" else 0.0)
+            study = run_study(Objective(base.with_control(control), engine=engine, metric=goal,
+                                        constraints=cons),
+                              methods=TUNE_METHODS, bounds=TUNE_BOX, baselines=False,
+                              walls=False, **TUNE_BUDGET)
+            longer = [None] * len(study.rows)
+            if study.rows:
+                g = [(r.stiffness, r.damping) for r in study.rows]
+                tr = simulate(base.with_control(control), g, engine=engine, duration=duration)
+                reg, rp = classify(tr), ripple(tr)
+                longer = [(reg.describe(i), float(rp[i]), float(np.abs(tr.x[i]).max()))
+                          for i in range(len(g))]
+            for r, again in zip(study.rows, longer):
+                rows.append({"control": control, "goal": goal, "method": r.method,
+                             "long_regime": again[0], "long_ripple": again[1],
+                             "long_max_penetration": again[2],
+                             "stiffness": r.stiffness, "damping": r.damping,
+                             "itae": r.metrics["itae"], "ripple": r.ripple,
+                             "penetration": r.penetration, "verdict": r.verdict,
+                             "feasible": r.feasible, "nfev": r.nfev,
+                             "certified": bool((r.result.extra.get("certificate") or {})
+                                               .get("certified", False))})
+            if not study.rows:
+                rows.append({"control": control, "goal": goal, "method": None,
+                             "verdict": study.verdict()})
+    return rows
+
+
 def outcomes_one(params: Params, gains, *, engine: str, duration: float) -> dict:
     """:func:`outcomes`' row for one pair under ``params``' own controller."""
     tr = simulate(params, np.asarray(gains, dtype=float).reshape(1, 2), engine=engine,
@@ -165,8 +219,10 @@ def reproduce(*, engine: str = "mujoco", duration: float = 2.0, samples: int = 1
     say("Z-width with each controller")
     zwidth = _zwidth(engine, samples, points)
     say("what local damping costs")
+    local = _local_costs(engine, duration)
     return {"engine": engine, "duration": duration, "samples": samples, "table5": table5,
-            "springs": springs, "zwidth": zwidth, "local": _local_costs(engine, duration)}
+            "springs": springs, "zwidth": zwidth, "local": local,
+            "tuning": _tuning(engine, say, duration)}
 
 
 def _fmt(v, spec):
@@ -237,7 +293,59 @@ def render_markdown(data: dict) -> str:
                   f"{_fmt(r['ripple'], '.3g')} N, max |x| {r['max_penetration']:.3g} m"
                   for c, r in zn.items() if c not in goal) or "none") + ".", ""]
     lines += _render_local(data["local"])
+    lines += _render_tuning(data["tuning"], data["duration"])
     return "\n".join(lines)
+
+
+def _render_tuning(rows: list, duration: float) -> list:
+    bound = TUNE_RIPPLE * abs(Params().force)
+    b = TUNE_BUDGET
+    out = ["## 6. Tuning with each controller on (case 2)", "",
+           f"GA, m-PSO and the global method on rollouts (0.3 s each; population {b['population']}, "
+           f"{b['iterations']['ga']} GA generations, {b['iterations']['mpso']} m-PSO iterations; "
+           "with a controller the global method is the lattice search on rollouts, not "
+           f"certified), every pair's ripple at most {bound:g} N ({100 * TUNE_RIPPLE:g} % of "
+           f"F_h): the ITAE-optimal wall at least as stiff as the ZN pair (k >= "
+           f"{TUNE_FLOOR:g} N/m), and the stiffest wall, in the box k in "
+           f"[{TUNE_BOX[0][0]:g}, {TUNE_BOX[0][1]:g}] N/m, c in [{TUNE_BOX[1][0]:g}, "
+           f"{TUNE_BOX[1][1]:g}] N s/m for every controller. A limit cycle within the ripple "
+           "bound counts as feasible; the plain loop's stability is the root test's. Each "
+           f"answer is run again over {duration:g} s: a wall judged on 0.3 s may still grow.",
+           "",
+           "| control | goal | method | k (N/m) | c (N s/m) | ITAE | ripple (N) | regime "
+           f"| feasible | over {duration:g} s: regime | ripple (N) | max abs x (m) | F_h/k (m) |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        goal = (f"ITAE, k >= {TUNE_FLOOR:g}" if r["goal"] == "itae" else "stiffest")
+        if r["method"] is None:
+            out.append(f"| {r['control']} | {goal} | - | - | - | - | - | {r['verdict']} | no "
+                       "| - | - | - | - |")
+            continue
+        out.append(f"| {r['control']} | {goal} | {r['method']} | {r['stiffness']:.5g} | "
+                   f"{r['damping']:.4g} | {_fmt(r['itae'], '.4g')} | {_fmt(r['ripple'], '.3g')} | "
+                   f"{r['verdict']} | {'yes' if r['feasible'] else 'no'} | {r['long_regime']} | "
+                   f"{_fmt(r['long_ripple'], '.3g')} | {r['long_max_penetration']:.3g} | "
+                   f"{_fmt(r['penetration'], '.3g')} |")
+
+    def holds(r):    # feasible, and still within the ripple bound and bounded over the long run
+        return (r["method"] is not None and r["feasible"] and r["long_ripple"] is not None
+                and r["long_ripple"] <= bound and "diverges" not in r["long_regime"])
+
+    stiffest = []
+    for control in PASSIVITY_CONTROLS:
+        ok = [r for r in rows if r["control"] == control and r["goal"] == "stiffness"
+              and holds(r)]
+        best = max(ok, key=lambda r: r["stiffness"]) if ok else None
+        stiffest.append(f"{control} {best['stiffness']:.4g} N/m ({best['method']})" if best
+                        else f"{control} none")
+    firm = [f"{r['control']} ({r['method']}: k = {r['stiffness']:.4g} N/m, c = "
+            f"{r['damping']:.3g} N s/m)" for r in rows if r["goal"] == "itae" and holds(r)
+            and r["long_max_penetration"] <= 2 * r["penetration"]]
+    out += ["", f"Stiffest wall found within the ripple bound and still within it over "
+            f"{duration:g} s, by controller: " + "; ".join(stiffest) + ".",
+            f"A wall with k >= {TUNE_FLOOR:g} N/m within the ripple bound over {duration:g} s and "
+            "a penetration within 2 F_h / k: " + ("; ".join(firm) if firm else "none") + ".", ""]
+    return out
 
 
 def _render_local(d: dict) -> list:
@@ -279,7 +387,14 @@ def _render_local(d: dict) -> list:
                    f"{cells} | {r['itae']:.4g} |")
     robust = [c for c in LOCAL_DAMPERS
               if all(r["regime"] == "settles" for r in d["mass"] if r["damper"] == c)]
-    out += ["", "  Dampers that settle the pair on all three devices: "
-            + (", ".join(f"{c:g} N s/m" for c in robust) if robust else
-               "none of those tried; a damper sized for the device in the loop does") + ".", ""]
+    per = []
+    for delta in sorted({r["uncertainty"] for r in d["mass"]}):
+        ok = [f"{r['damper']:g}" for r in d["mass"]
+              if r["uncertainty"] == delta and r["regime"] == "settles"]
+        default = Params(uncertainty=delta, passivity_control="local-damping").local_damper
+        per.append(f"Delta = {delta:g}: {', '.join(ok) or 'none'} (the default m_D / T = "
+                   f"{default:.3g})")
+    out += ["", "  Dampers that settle the pair, per device: " + "; ".join(per)
+            + ". On all three: " + (", ".join(f"{c:g} N s/m" for c in robust) if robust
+                                    else "none of those tried") + ".", ""]
     return out

@@ -66,6 +66,7 @@ BAD = {
         (["--resume", "nowhere"], "no checkpoint"),
         (["--coulomb", "nan"], "coulomb must be finite"),
         (["--coulomb", "0.5", "--pareto"], "--pareto searches the root test's stable set"),
+        (["--max-ripple", "-1"], "--max-ripple"),
     ],
     "map": [
         (["--stiffness-range", "50", "5"], "--stiffness-range"),

@@ -92,7 +92,8 @@ def test_friction_makes_the_rollout_the_constraint():
     gains = np.array([[300.0, 0.3], [3000.0, 0.3], [20.0, 0.5]])
     assert stable_enough(obj, gains).all()           # the root test does not decide
     r = obj.responses(gains)
-    assert r.shape == (3, 4)
+    assert r.shape == (3, 5)
+    assert r[1, 4] == np.inf and np.isfinite(r[[0, 2], 4]).all()   # ripple: inf once diverged
     assert r[0, 3] == 0 and r[2, 3] == 0 and r[1, 3] >= 1.0
     enc = Encoding(as_bounds([(0.0, 4000.0), (0.0, 2.0)], ("k", "c")))
     f, v = Problem(obj, enc).evaluate(enc.encode(gains))
@@ -103,18 +104,14 @@ def test_friction_makes_the_rollout_the_constraint():
     np.testing.assert_array_equal(r[:, 0], itae)
 
 
-@pytest.mark.parametrize("call", ["global", "stiffest", "pareto"])
-def test_root_test_searches_refuse_friction(call):
+def test_the_pareto_front_refuses_rollout_verdicts():
+    # The front sweeps the certified search over the root test's stable set, which does not
+    # apply with friction or passivity control (the global method and the stiffest wall run
+    # on rollouts there: tests/test_rollout_search.py).
     from hapticsim.tuning.pareto import pareto_front
     from hapticsim.tuning.result import as_bounds
-    from hapticsim.tuning.stiffest import stiffest_wall
-    from hapticsim.tuning.tuner import run_method
 
-    obj = Objective(Params(coulomb=0.5), engine="discrete")
     box = as_bounds([(0.0, 100.0), (0.0, 2.0)])
-    run = {"global": lambda: run_method("global", obj, box),
-           "stiffest": lambda: stiffest_wall(Objective(Params(coulomb=0.5), metric="stiffness"),
-                                             box),
-           "pareto": lambda: pareto_front(obj, box)}[call]
-    with pytest.raises(ParameterError, match="does not apply with Coulomb friction"):
-        run()
+    for p in (Params(coulomb=0.5), Params(passivity_control="tdpa")):
+        with pytest.raises(ParameterError, match="does not apply with Coulomb friction"):
+            pareto_front(Objective(p, engine="discrete"), box)

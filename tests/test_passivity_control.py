@@ -113,6 +113,8 @@ def test_passivity_report_command(run_cli, tmp_path):
     assert all(r["bounded"] for r in eba) and "Table 5 pairs bounded: none 0 of 3" in out
     assert "Reached with: local-damping." in md and "## 5. What local damping costs" in md
     assert len(doc["local"]["mass"]) == 15
+    assert "## 6. Tuning with each controller on" in md
+    assert {r["control"] for r in doc["tuning"]} == {"none", "tdpa", "eba", "local-damping"}
 
 
 def test_free_travel_is_the_bare_device_on_the_exact_engine():

@@ -31,7 +31,7 @@ JOBS = [(_simulate, ("mujoco", 0.01)), (_simulate, ("mujoco", 0.002)),
         (_tune, ("discrete", "mpso"))]
 
 
-@pytest.mark.parametrize("repeat", range(2))
+@pytest.mark.parametrize("repeat", [0, pytest.param(1, marks=pytest.mark.slow)])
 def test_concurrent_calls_give_the_serial_bits(repeat):
     serial = [fn(*args) for fn, args in JOBS]
     with ThreadPoolExecutor(max_workers=len(JOBS)) as pool:

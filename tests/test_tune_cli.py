@@ -73,7 +73,9 @@ def test_all_methods_and_bit_identical_across_workers(run_cli, tmp_path):
     assert (tmp_path / "a/history.csv").read_text() == (tmp_path / "b/history.csv").read_text()
 
 
-@pytest.mark.parametrize("variant, kind", [("improved", "corner"), ("paper", "linear")])
+@pytest.mark.parametrize("variant, kind", [("improved", "corner"),
+                                           pytest.param("paper", "linear",
+                                                        marks=pytest.mark.slow)])
 def test_variant_flag(run_cli, tmp_path, variant, kind):
     rc, out, err = run_cli("tune.py", "--engine", "discrete", "--method", "mpso",
                               "--variant", variant, *SMALL, "--out", "v")
@@ -254,31 +256,62 @@ def test_dask_local_cluster_tuning(run_cli, tmp_path):
     assert a["methods"] == b["methods"]
 
 
-def test_tuning_with_coulomb_friction_through_mujoco(run_cli, tmp_path):
+@pytest.mark.parametrize("engine", ["discrete", pytest.param("mujoco", marks=pytest.mark.slow)])
+def test_tuning_with_coulomb_friction_on_rollouts(run_cli, tmp_path, engine):
     from hapticsim import Params, simulate
     from hapticsim.regime import classify
 
-    rc, out, err = run_cli("tune.py", "--engine", "mujoco", "--coulomb", "0.5", "--method", "ga",
+    rc, out, err = run_cli("tune.py", "--engine", engine, "--coulomb", "0.5", "--method", "ga",
                            "--method", "mpso", "--population", "6", "--iterations", "2",
                            "--duration", "0.2", "--quiet", "--out", "o")
     assert rc == 0, err
     doc = json.loads((tmp_path / "o/results.json").read_text())
     names = [m["method"] for m in doc["methods"]]
-    # No certified global search or stiffest robust wall: both need the root test.
-    assert names == ["ga", "mpso", "paper-zn", "paper-ga", "paper-mpso"]
+    # The global method and the stiffest wall run on rollouts (not certified).
+    assert names == ["global", "ga", "mpso", "stiffest", "paper-zn", "paper-ga", "paper-mpso"]
+    assert doc["methods"][0]["certificate"]["certified"] is False
+    assert doc["methods"][3]["certificate"]["certified"] is False
     assert doc["linear_checks"]["applies"] is False
     for m in doc["methods"]:
         assert m["cross_check"]["tf"] is None and m["stability"]["applies"] is False
         assert m["regime"] in ("settles", "limit-cycle", "diverges")
         assert m["feasible"] == (m["regime"] == "settles")
-        assert m["gap"] is None
+        assert m["gap"] == pytest.approx(m["objective"] / doc["methods"][0]["objective"] - 1)
     assert "n/a" in out and "not applicable" in out
     rec = doc["recommended"]
     assert rec["regime"] == "settles"
     last = out.strip().splitlines()[-1]
-    assert "settles on mujoco with Coulomb friction f_c = 0.5 N" in last
-    # The recommended pair settles on the exact reference as well.
+    assert f"settles on {engine} with Coulomb friction f_c = 0.5 N" in last
+    # The recommended pair settles on the exact reference as well (and on MuJoCo).
     p = Params(coulomb=0.5)
     tr = simulate(p, [(rec["stiffness"], rec["damping"])], engine="discrete", duration=0.2)
     assert classify(tr).label[0] == "settles"
-    assert rec["cross_check"]["discrete"] == pytest.approx(rec["metrics"]["itae"], rel=0.05)
+    other = "discrete" if engine == "mujoco" else "mujoco"
+    assert rec["cross_check"][other] == pytest.approx(rec["metrics"]["itae"], rel=0.05)
+
+
+@pytest.mark.slow
+def test_tuning_with_passivity_control_and_a_ripple_bound(run_cli, tmp_path):
+    from hapticsim import Params, simulate
+    from hapticsim.tuning.constraints import ripple
+
+    rc, out, err = run_cli("tune.py", "--engine", "mujoco", "--passivity-control",
+                           "local-damping", "--max-ripple", "1", "--max-penetration", "0.005",
+                           "--population", "6", "--iterations", "3", "--duration", "0.2",
+                           "--quiet", "--out", "o")
+    assert rc == 0, err
+    doc = json.loads((tmp_path / "o/results.json").read_text())
+    rows = {m["method"]: m for m in doc["methods"]}
+    assert {"global", "ga", "mpso", "stiffest"} <= set(rows)
+    assert rows["global"]["certificate"]["certified"] is False
+    assert "ripple N" in out and "ripple <= 1 N" in out
+    rec = doc["recommended"]
+    assert rec["stiffness"] >= 1000 * (1 - 1e-9) and rec["ripple"] <= 1.0
+    assert rec["regime"] == "settles" and rec["feasible"]
+    # The stiffest row meets the bound too, and both hold on the exact reference engine.
+    st = rows["stiffest"]
+    assert st["ripple"] <= 1.0 and st["stiffness"] >= rec["stiffness"]
+    p = Params(passivity_control="local-damping")
+    tr = simulate(p, [(rec["stiffness"], rec["damping"]), (st["stiffness"], st["damping"])],
+                  engine="discrete", duration=0.2)
+    assert np.all(ripple(tr) <= 1.0 + 1e-6)

@@ -6,7 +6,9 @@ The one call most users need is :func:`tune`; the layers under it:
   loop; :mod:`~hapticsim.tuning.result`: the one result type (x, fun, nfev, nit, success,
   message, history);
 - :mod:`~hapticsim.tuning.pso`, :mod:`~hapticsim.tuning.ga`, :mod:`~hapticsim.tuning.zn`,
-  :mod:`~hapticsim.tuning.comparators`, :mod:`~hapticsim.tuning.global_search`: the methods;
+  :mod:`~hapticsim.tuning.comparators`, :mod:`~hapticsim.tuning.global_search`,
+  :mod:`~hapticsim.tuning.rollout_search` (the global method where only rollouts decide),
+  :mod:`~hapticsim.tuning.stiffest`: the methods;
   :mod:`~hapticsim.tuning.tuner`: one method on one problem, as the project or the paper runs it;
 - :mod:`~hapticsim.tuning.encoding`, :mod:`~hapticsim.tuning.problem`,
   :mod:`~hapticsim.tuning.bounds`, :mod:`~hapticsim.tuning.objective`: genes, the stable set as a

@@ -10,7 +10,12 @@ breaks none, whatever their objectives. Two kinds:
   passivity (the exact Colgate-Schenkel test of the delayed wall, :mod:`hapticsim.passivity`;
   for a robust objective at the smallest device damping, so for every Delta in [-1, 1]);
 - **read from the rollout**: the peak overshoot M_p and the 2 % settling time t_s of the force
-  (:mod:`hapticsim.metrics`; the largest over the scored Delta values of a robust objective).
+  (:mod:`hapticsim.metrics`), and its **ripple**, the held force's peak to peak over the last
+  quarter of the run (:func:`ripple`; a run that diverged has infinite ripple); each the largest
+  over the scored Delta values of a robust objective. Where the rollout's regime is the verdict
+  (friction, passivity control) a pair must settle, unless ``max_ripple`` is set: then a limit
+  cycle whose ripple is within it is feasible too (a wall that buzzes below what the user is
+  meant to feel), and only a run that grows is not.
 
 A violation is a non-negative number, 0 where the pair meets the constraint: the relative
 shortfall or excess (for example (K - k) / K under a stiffness floor K), so that Deb's rules can
@@ -25,10 +30,18 @@ import numpy as np
 
 from hapticsim.params import ParameterError
 
-__all__ = ["Constraints", "NONE"]
+__all__ = ["Constraints", "NONE", "ripple"]
 
 #: Violation given to a run that never settles under ``max_settling``.
 _NEVER = 1e6
+
+
+def ripple(traj) -> np.ndarray:
+    """Peak-to-peak of the held force over the last quarter of each run, N (inf for a run that
+    left the divergence bounds: its signals are held there, which is not a steady wall)."""
+    n = traj.t.size
+    out = np.ptp(traj.force[:, 3 * n // 4:], axis=1)
+    return np.where(traj.diverged, np.inf, out)
 
 
 def _check(name, value, rule, ok):
@@ -54,6 +67,9 @@ class Constraints:
         The wall must pass the exact passivity test.
     max_spectral_radius : float, optional
         Every closed-loop root inside this radius (a stability margin), in (0, 1].
+    max_ripple : float, optional
+        The held force's peak to peak over the last quarter of the rollout <= this, N
+        (:func:`ripple`).
     """
 
     min_stiffness: float = 0.0
@@ -61,6 +77,7 @@ class Constraints:
     max_settling: float | None = None
     passive: bool = False
     max_spectral_radius: float | None = None
+    max_ripple: float | None = None
 
     def __post_init__(self):
         _check("min_stiffness (N/m)", self.min_stiffness, "finite and >= 0", lambda v: v >= 0)
@@ -68,6 +85,7 @@ class Constraints:
         _check("max_settling (s)", self.max_settling, "finite and > 0", lambda v: v > 0)
         _check("max_spectral_radius", self.max_spectral_radius, "in (0, 1]",
                lambda v: 0 < v <= 1)
+        _check("max_ripple (N)", self.max_ripple, "finite and > 0", lambda v: v > 0)
 
     @classmethod
     def from_penetration(cls, max_penetration: float, force: float, **kw) -> "Constraints":
@@ -79,7 +97,8 @@ class Constraints:
     @property
     def needs_response(self) -> bool:
         """True when a constraint is read from the rollout."""
-        return self.max_overshoot is not None or self.max_settling is not None
+        return (self.max_overshoot is not None or self.max_settling is not None
+                or self.max_ripple is not None)
 
     @property
     def active(self) -> bool:
@@ -118,9 +137,19 @@ class Constraints:
         late = np.where(np.isfinite(ts), (ts - self.max_settling) / self.max_settling, _NEVER)
         return np.maximum(0.0, late)
 
-    def response_violation(self, overshoot, settling) -> np.ndarray:
-        """Violation of the overshoot (percent) and settling (s) limits by each run."""
-        return self.overshoot_violation(overshoot) + self.settling_violation(settling)
+    def ripple_violation(self, ripple) -> np.ndarray:
+        """Violation of the ripple limit (N) by each run (a run that diverged: 1e6)."""
+        rp = np.asarray(ripple, dtype=float)
+        if self.max_ripple is None:
+            return np.zeros(rp.shape)
+        over = np.where(np.isfinite(rp), (rp - self.max_ripple) / self.max_ripple, _NEVER)
+        return np.maximum(0.0, over)
+
+    def response_violation(self, overshoot, settling, ripple=None) -> np.ndarray:
+        """Violation of the overshoot (percent), settling (s) and ripple (N) limits by each
+        run."""
+        out = self.overshoot_violation(overshoot) + self.settling_violation(settling)
+        return out if ripple is None else out + self.ripple_violation(ripple)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -138,6 +167,8 @@ class Constraints:
             parts.append("passive")
         if self.max_spectral_radius is not None:
             parts.append(f"spectral radius <= {self.max_spectral_radius:g}")
+        if self.max_ripple is not None:
+            parts.append(f"ripple <= {self.max_ripple:g} N")
         return ", ".join(parts)
 
 

@@ -47,7 +47,7 @@ __all__ = ["Objective", "OBJECTIVES", "ROBUST_MODES", "DEFAULT_DELTAS", "no_wall
            "stable_over_delta", "regime_violation", "RESPONSE_COLUMNS"]
 
 #: The columns of :meth:`Objective.responses`.
-RESPONSE_COLUMNS = ("score", "overshoot", "settling", "unsettled")
+RESPONSE_COLUMNS = ("score", "overshoot", "settling", "unsettled", "ripple")
 
 ROBUST_MODES = ("none", "worst", "mean")
 #: What a tuning can minimise: a transparency metric of the rollout, or the compliance 1 / k.
@@ -182,20 +182,27 @@ class Objective:
                 or self.params.rollout_verdict)
 
     def _score_one(self, params: Params, gains: np.ndarray) -> np.ndarray:
-        """(score, overshoot %, settling s, unsettled) of each pair in one scenario, shape
-        (n, 4); ``unsettled`` is :func:`regime_violation` with friction, else 0."""
-        out = np.full((gains.shape[0], 4), np.nan)
+        """(score, overshoot %, settling s, unsettled, ripple N) of each pair in one scenario,
+        shape (n, 5); ``unsettled`` is :func:`regime_violation` where the rollout's regime is
+        the verdict (limit cycles excepted when a ripple bound is set), else 0."""
+        from .constraints import ripple
+
+        out = np.full((gains.shape[0], len(RESPONSE_COLUMNS)), np.nan)
         out[:, 3] = 0.0
         if self.needs_rollouts:
             traj = simulate(params, gains, duration=self.duration, engine=self.engine,
                             **self.engine_options)
             m = compute_metrics(traj)
-            out[:, 1], out[:, 2] = m.overshoot, m.settling_time
+            out[:, 1], out[:, 2], out[:, 4] = m.overshoot, m.settling_time, ripple(traj)
             if params.rollout_verdict:
                 from hapticsim.regime import classify
 
+                regimes = classify(traj)
                 with np.errstate(divide="ignore"):
-                    out[:, 3] = regime_violation(classify(traj), abs(params.force) / gains[:, 0])
+                    out[:, 3] = regime_violation(regimes, abs(params.force) / gains[:, 0])
+                if self.constraints.max_ripple is not None:
+                    # The ripple bound decides whether a limit cycle is acceptable.
+                    out[regimes.label == "limit-cycle", 3] = 0.0
         if self.metric == "stiffness":
             with np.errstate(divide="ignore"):
                 score = 1.0 / gains[:, 0]
@@ -210,8 +217,9 @@ class Objective:
         return out
 
     def responses(self, gains) -> np.ndarray:
-        """(score, overshoot %, settling time s, unsettled) of the gain pairs ``gains`` (shape
-        (n, 2)), in this process, shape (n, 4) (:data:`RESPONSE_COLUMNS`): the score over the
+        """(score, overshoot %, settling time s, unsettled, ripple N) of the gain pairs
+        ``gains`` (shape (n, 2)), in this process, shape (n, 5) (:data:`RESPONSE_COLUMNS`):
+        the score over the
         scenarios as ``robust`` says, the others the largest over them (NaN without
         rollouts)."""
         gains = np.atleast_2d(np.asarray(gains, dtype=float))

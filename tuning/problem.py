@@ -37,13 +37,14 @@ __all__ = ["Problem", "feasible", "violation", "pole_ratios", "pole_designs", "F
 
 #: The error of a search that needs the root test's stable set, asked for with friction.
 FRICTION_REFUSAL = ("{what} searches the root test's stable set, which does not apply with "
-                    "Coulomb friction or passivity control: use GA or m-PSO, which score "
-                    "rollouts, or stability_map.py for the stable region from rollouts")
+                    "Coulomb friction or passivity control: use GA, m-PSO or the global "
+                    "method, which score rollouts there, or stability_map.py for the stable "
+                    "region from rollouts")
 
 
 def refuse_friction(objective, what: str) -> None:
-    """Raise :class:`ParameterError` with :data:`FRICTION_REFUSAL` when ``objective`` has
-    Coulomb friction."""
+    """Raise :class:`ParameterError` with :data:`FRICTION_REFUSAL` when ``objective``'s verdict
+    is the rollout's (Coulomb friction, passivity control)."""
     if objective.params.rollout_verdict:
         raise ParameterError(FRICTION_REFUSAL.format(what=what))
 
@@ -203,7 +204,7 @@ class Problem:
             cons = self.objective.constraints
             late = r[:, 3].copy()                       # a run with friction that does not settle
             if cons.needs_response:
-                late += cons.response_violation(r[:, 1], r[:, 2])
+                late += cons.response_violation(r[:, 1], r[:, 2], r[:, 4])
             if late.any():
                 score = np.where(late > 0, np.inf, score)
                 v = v.copy()

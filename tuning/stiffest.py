@@ -7,6 +7,13 @@ stability map computes its largest stable stiffness, by the same routine
 (:func:`hapticsim.stability_map.maximise_stiffness`): on a grid of damping values over the box, a
 geometric scan of k finds the highest feasible stiffness, bisection locates the top of that
 feasible run to ``rtol``, and three finer grids around the best damping refine the maximum.
+
+Where the rollout's regime is the verdict (Coulomb friction, passivity control) the same routine
+runs on rollouts of the objective's own engine: a pair is feasible when its rollout settles (or,
+under a ripple bound, stays within it) and meets every constraint; the grids are coarser
+(:data:`ROLLOUT_POINTS`, :data:`ROLLOUT_SCAN`, :data:`ROLLOUT_RTOL`, :data:`ROLLOUT_ROUNDS`,
+:data:`ROLLOUT_FINE`) and the answer is not
+certified, since feasibility need not be one run of stiffness at each damping.
 """
 
 from __future__ import annotations
@@ -15,10 +22,10 @@ import numpy as np
 
 from hapticsim.stability_map import maximise_stiffness
 
-from .problem import feasible, refuse_friction
+from .problem import feasible
 from .result import OptimizeResult
 
-__all__ = ["stiffest_wall", "POINTS", "RTOL"]
+__all__ = ["stiffest_wall", "POINTS", "RTOL", "ROLLOUT_POINTS", "ROLLOUT_SCAN", "ROLLOUT_RTOL"]
 
 #: Damping values of the first grid over the box.
 POINTS = 41
@@ -26,6 +33,13 @@ POINTS = 41
 GRID_RTOL = 1e-3
 #: Relative precision of the largest feasible stiffness at each damping.
 RTOL = 1e-7
+#: On rollouts: damping values of the first grid, stiffnesses of each scan, relative precision.
+ROLLOUT_POINTS = 13
+ROLLOUT_SCAN = 16
+ROLLOUT_RTOL = 1e-3
+#: On rollouts: refining rounds around the best damping, and their damping values.
+ROLLOUT_ROUNDS = 2
+ROLLOUT_FINE = 7
 
 
 def stiffest_wall(objective, bounds, *, evaluator=None, points: int = POINTS,
@@ -33,7 +47,8 @@ def stiffest_wall(objective, bounds, *, evaluator=None, points: int = POINTS,
     """The stiffest feasible (k, c) in ``bounds`` for ``objective`` (its metric "stiffness").
 
     On ``engine="mujoco"`` the constraints read from a rollout are checked on the exact engine,
-    which matches MuJoCo to 1e-10; every other constraint does not depend on the engine.
+    which matches MuJoCo to 1e-10 (on MuJoCo itself with friction or passivity control); every
+    other constraint does not depend on the engine.
 
     Returns
     -------
@@ -41,50 +56,60 @@ def stiffest_wall(objective, bounds, *, evaluator=None, points: int = POINTS,
         ``x`` the gains (N/m, N s/m), ``fun`` the compliance 1 / k (m/N), ``extra`` the
         ``certificate``.
 
-    Raises
-    ------
-    ParameterError
-        With Coulomb friction, where the root test's stable set it searches does not apply.
+    Notes
+    -----
+    Where the rollout's regime is the verdict (friction, passivity control) every check is a
+    rollout on the objective's engine, on coarser grids, and the answer is not certified
+    (module docstring).
     """
-    refuse_friction(objective, "the stiffest-wall search")
-    search = objective.on_search_engine()
+    on_rollouts = objective.params.rollout_verdict
+    search = objective if on_rollouts else objective.on_search_engine()
+    if on_rollouts:
+        points, scan, grid_rtol = ROLLOUT_POINTS, ROLLOUT_SCAN, 1e-2
+        rtol, rounds, fine = max(rtol, ROLLOUT_RTOL), ROLLOUT_ROUNDS, ROLLOUT_FINE
+    else:
+        grid_rtol, scan, rounds, fine = GRID_RTOL, 48, 3, 11
     rollouts = [0]
 
     def ok(k, c):
         k, c = np.broadcast_arrays(np.asarray(k, float), np.asarray(c, float))
         gains = np.column_stack([k.ravel(), c.ravel()])
         good = feasible(search, gains)
-        if search.constraints.needs_response and good.any():
+        if (search.constraints.needs_response or on_rollouts) and good.any():
             r = search.evaluate(gains[good], evaluator=evaluator)
             rollouts[0] += int(good.sum())
-            good[good] = search.constraints.response_violation(r[:, 1], r[:, 2]) == 0
+            late = r[:, 3] + search.constraints.response_violation(r[:, 1], r[:, 2], r[:, 4])
+            good[good] = late == 0
         return good.reshape(k.shape)
 
     (k_lo, c_lo), (k_hi, c_hi) = bounds.lower, bounds.upper
     damping = np.linspace(c_lo, c_hi, points)
     k_low = max(float(k_lo), 1e-6 * float(k_hi))
     _, best_k, best_c, checks = maximise_stiffness(ok, damping, k_low, float(k_hi), rtol=rtol,
-                                                   grid_rtol=GRID_RTOL, fine=11)
+                                                   grid_rtol=grid_rtol, fine=fine, scan=scan,
+                                                   rounds=rounds)
     found = best_k > 0 and np.isfinite(best_c)
     at_edge = found and best_k >= float(k_hi) * (1 - 1e-12)
     cert = {
         "method": (f"the largest feasible stiffness at each of {points} damping values over "
-                   f"the box (a geometric scan of 48 stiffnesses, then bisection to a relative "
-                   f"{GRID_RTOL:g}), refined on three finer damping grids of 11 around the best "
-                   f"(bisection to {rtol:g}); the stability map's routine"),
+                   f"the box (a geometric scan of {scan} stiffnesses, then bisection to a "
+                   f"relative {grid_rtol:g}), refined on {rounds} finer damping grids of {fine} "
+                   f"around the best (bisection to {rtol:g}); the stability map's routine"
+                   + (", every check a rollout" if on_rollouts else "")),
         "grid": points, "tolerance": rtol, "stability_checks": int(checks),
         "evaluations": int(rollouts[0]), "best": float(1.0 / best_k) if found else None,
-        "certified": bool(found), "gap_bound": float(10 * rtol) if found else None,
+        "certified": bool(found) and not on_rollouts,
+        "gap_bound": float(10 * rtol) if found and not on_rollouts else None,
         "at_stiffness_bound": bool(at_edge),
-        "assumption": ("the highest feasible stiffness at a damping is the top of the feasible "
-                       "run that holds the highest of 48 scan points, and the largest over "
-                       "damping lies next to the best grid value"),
+        "assumption": (f"the highest feasible stiffness at a damping is the top of the feasible "
+                       f"run that holds the highest of {scan} scan points, and the largest over "
+                       f"damping lies next to the best grid value"),
         "search_engine": search.engine,
     }
     x = np.array([best_k, best_c]) if found else np.full(2, np.nan)
     msg = ("no feasible pair found" if not found else
            "at the box's stiffness bound: widen it for a stiffer wall" if at_edge else
-           "certified")
+           "largest on rollouts (not certified)" if on_rollouts else "certified")
     return OptimizeResult(
         x=x, fun=float(1.0 / best_k) if found else float("inf"), nfev=int(rollouts[0]),
         nit=4, success=bool(found), message=msg, method="global",

@@ -55,7 +55,8 @@ class Row:
     ``objective / reference - 1`` against the global row (None without one); ``feasible`` is
     True when the pair is exactly stable at every Delta the objective must hold and meets the
     objective's constraints (``violated`` names those it breaks); ``penetration`` is the steady
-    penetration F_h / k, m.
+    penetration F_h / k, m; ``ripple`` the held force's peak to peak over the last quarter of
+    the rollout, N (the largest over the scored Delta values; inf once diverged).
     """
 
     method: str
@@ -74,12 +75,14 @@ class Row:
     penetration: float = float("inf")
     violated: tuple = ()
     regime: dict = field(default_factory=dict)
+    ripple: float = float("nan")
 
     def to_dict(self) -> dict:
         out = {"method": self.method, "stiffness": self.stiffness, "damping": self.damping,
                "paper_K": self.damping, "paper_B": self.stiffness,
                "objective": self.objective, "gap": self.gap, "verdict": self.verdict,
-               "penetration": self.penetration, "violated": list(self.violated),
+               "penetration": self.penetration, "ripple": self.ripple,
+               "violated": list(self.violated),
                "feasible": self.feasible, "nfev": self.nfev, "metrics": self.metrics,
                "stability": self.stability, "stable_all_delta": self.stable_all_delta,
                "cross_check": self.cross_check, **self.regime}
@@ -126,14 +129,20 @@ class Study:
             score = ("the stiffest wall found" if o.metric == "stiffness" else
                      f"{o.metric.upper()} {r.objective:.6g} against {none:.6g} with no wall")
             return (f"recommended: k = {r.stiffness:.6g} N/m, c = {r.damping:.6g} N s/m "
-                    f"({r.method}): settles on {o.engine} with {_nonlinear_words(o.params)} "
+                    f"({r.method}): {r.verdict} on {o.engine} with {_nonlinear_words(o.params)} "
                     f"({FRICTION_NOTE}); {score}, steady penetration "
                     f"F_h / k = {r.penetration:.4g} m")
-        if r is None and o.params.rollout_verdict:
-            return (f"no pair found that settles on {o.engine} with "
-                    f"{_nonlinear_words(o.params)} (every row's rollout keeps oscillating or diverges; "
-                    "widen --stiffness-bounds and --damping-bounds, or raise --population and "
-                    "--iterations)")
+        if r is None and o.params.rollout_verdict and not self.why:
+            cons = o.constraints
+            goal = ("settles or stays within the ripple bound" if cons.max_ripple is not None
+                    else "settles")
+            return (f"no pair found that {goal} on {o.engine} with "
+                    f"{_nonlinear_words(o.params)} (every row's rollout keeps oscillating or "
+                    "diverges" + (f", or breaks the constraints ({cons.describe()})"
+                                  if cons.active else "")
+                    + "; widen --stiffness-bounds and --damping-bounds, or raise --population "
+                    "and --iterations" + (", or relax the constraints" if cons.active else "")
+                    + ")")
         if r is None:
             why = self.why or "the box holds feasible pairs, but no method ended on one"
             return (f"no {'feasible' if o.constraints.active else 'stable'} pair found: "
@@ -215,7 +224,7 @@ def describe(objective: Objective, method: str, x, *, nfev=0, result=None) -> Ro
                stability=st, stable_all_delta=all_delta, cross_check=cross,
                feasible=stable_ok and not broken, verdict=word,
                result=result, penetration=penetration(p, x[0]), violated=broken,
-               regime=regimes.row(0))
+               regime=regimes.row(0), ripple=float(resp[4]))
 
 
 def penetration(params, stiffness: float) -> float:
@@ -225,7 +234,7 @@ def penetration(params, stiffness: float) -> float:
 
 def violated(objective, x, response) -> tuple:
     """Names of the constraints the gains ``x`` break (``response``: the objective's
-    (score, overshoot, settling) of them)."""
+    (score, overshoot, settling, unsettled, ripple) of them)."""
     c = objective.constraints
     gains = np.asarray(x, dtype=float)[None, :]
     robust = objective.robust != "none"
@@ -242,6 +251,8 @@ def violated(objective, x, response) -> tuple:
         out.append("max_overshoot")
     if c.settling_violation(response[2]) > 0:
         out.append("max_settling")
+    if c.ripple_violation(response[4]) > 0:
+        out.append("max_ripple")
     return tuple(out)
 
 
@@ -295,17 +306,17 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
         was never interrupted), and the others start that method again.
     walls : bool
         Add the row ``stiffest``: the stiffest wall of the box stable for every Delta in
-        [-1, 1] that meets the constraints (:func:`hapticsim.tuning.stiffest.stiffest_wall`),
+        [-1, 1] that meets the constraints (:func:`hapticsim.tuning.stiffest.stiffest_wall`;
+        on rollouts where they decide, at the objective's own Delta values),
         beside the objective's own optimum.
     """
     for m in methods:
         if m not in METHODS:
             raise ParameterError(f"method must be one of {', '.join(METHODS)}; got {m!r}")
     friction = objective.params.rollout_verdict
-    # The certified global search bounds a smooth objective over the root test's stable set;
-    # with friction neither holds, so it does not run (its row is absent and gaps are None).
-    methods = ([] if friction else ["global"]) + [m for m in dict.fromkeys(methods)
-                                                   if m != "global"]
+    # Every gap is measured against the global row: the certified search, or where the rollout
+    # decides (friction, passivity control) the lattice search on rollouts, not certified.
+    methods = ["global"] + [m for m in dict.fromkeys(methods) if m != "global"]
     b = named_bounds(bounds, objective) if isinstance(bounds, str) else as_bounds(bounds, _NAMES)
     if np.any(b.lower < 0):
         raise ParameterError("stiffness and damping bounds must be >= 0")
@@ -336,8 +347,9 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
             break
         if checkpoint is not None:
             checkpoint({"rows": rows, "next": i + 1, "optimizer": None})
-    if walls and not interrupted and not friction and not (objective.metric == "stiffness"
-                                          and objective.robust == "worst"):
+    # (the stiffness objective's own global row is already that wall when robust, or on rollouts)
+    if walls and not interrupted and not (objective.metric == "stiffness" and (
+            objective.robust == "worst" or friction)):
         rows += _stiffest_robust(objective, search, evaluator) if search is not None else []
     if baselines and not interrupted:
         for name, row in TABLE5.items():
@@ -369,10 +381,13 @@ STIFFEST = "stiffest"
 
 def _stiffest_robust(objective: Objective, box, evaluator) -> list:
     """The row of the stiffest wall in ``box`` stable for every Delta in [-1, 1] (and meeting
-    the constraints), described with ``objective``."""
+    the constraints), described with ``objective``. Where the rollout's regime is the verdict,
+    the stiffest whose rollouts settle (or stay within the ripple bound) at the objective's own
+    Delta values, on rollouts."""
     from .stiffest import stiffest_wall
 
-    walls = replace(objective, metric="stiffness", robust="worst")
+    walls = replace(objective, metric="stiffness",
+                    robust=objective.robust if objective.params.rollout_verdict else "worst")
     res = stiffest_wall(walls, box, evaluator=evaluator)
     if not res.success:
         return []

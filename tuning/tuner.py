@@ -40,7 +40,8 @@ from .ga import GA
 from .global_search import global_search, polish
 from .objective import no_wall_score
 from .optimizer import run
-from .problem import Problem, refuse_friction
+from .problem import Problem
+from .rollout_search import rollout_global
 from .pso import MPSO
 from .result import OptimizeResult
 from .stiffest import stiffest_wall
@@ -140,9 +141,15 @@ def _penalised(problem: Problem, evaluator):
 def _global(objective, bounds, *, evaluator, report):
     """The certified search (with the pole-cancelling designs as candidates), on the exact
     engine when tuning on MuJoCo (which it matches to 1e-10), then a Nelder-Mead on the tuning
-    engine itself from the answer, which the reported score comes from."""
+    engine itself from the answer, which the reported score comes from. Where the rollout's
+    regime is the verdict (friction, passivity control): the lattice search of
+    :mod:`hapticsim.tuning.rollout_search` on the tuning engine, not certified."""
     if objective.metric == "stiffness":
         return stiffest_wall(objective, bounds, evaluator=evaluator)
+    if objective.params.rollout_verdict:             # the root test does not apply: lattices
+        problem = make_problem(objective, bounds)
+        res = rollout_global(problem, evaluator=evaluator, progress=report)
+        return _in_gains(res, problem.encoding, search_engine=objective.engine)
     search = objective.on_search_engine()
     search_engine = search.engine
     problem = make_problem(search, bounds, graded=False)
@@ -201,8 +208,6 @@ def run_method(method: str, objective, bounds, *, variant: str = "improved", rng
     """
     if method not in METHODS:
         raise ParameterError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
-    if method == "global":
-        refuse_friction(objective, "the global method")
     iterations = {**DEFAULT_ITERATIONS, **(iterations or {})}
     budget = budget or population * iterations["mpso"]
     rng = np.random.default_rng(rng)

@@ -34,11 +34,12 @@ def run(args) -> int:
 
     data, figures = reproduce(engine=args.engine, duration=args.duration, samples=args.samples,
                               points=args.points, progress=say)
+    data = json_ready(data)
+    text = render_markdown(data)          # before writing anything: all the files or none
     for name, png in figures.items():
         write_atomic(out / "figures" / name, png)
-    data = json_ready(data)
     write_json(out / "friction_reproduction.json", data)
-    write_atomic(out / "friction_reproduction.md", render_markdown(data))
+    write_atomic(out / "friction_reproduction.md", text)
     ok, total = data["grid"]["consistent"]
     print(f"wrote {out}/friction_reproduction.md, .json and figures/"
           f"{', '.join(figures)}; {ok} of {total} grid rollouts in a regime their region allows")

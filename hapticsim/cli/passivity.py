@@ -35,8 +35,9 @@ def run(args) -> int:
     data = reproduce(engine=args.engine, duration=args.duration, samples=args.samples,
                      points=args.points, progress=say)
     data = json_ready(data)
+    text = render_markdown(data)          # before writing either file: both or neither
     write_json(out / "passivity_reproduction.json", data)
-    write_atomic(out / "passivity_reproduction.md", render_markdown(data))
+    write_atomic(out / "passivity_reproduction.md", text)
     bounded = {c: sum(r["bounded"] for r in data["table5"] if r["control"] == c)
                for c in PASSIVITY_CONTROLS}
     print(f"wrote {out}/passivity_reproduction.md and .json; Table 5 pairs bounded: "

@@ -68,6 +68,10 @@ def add_arguments(p):
                    help="peak overshoot of the force <= P, percent")
     g.add_argument("--max-settling", type=float, metavar="S",
                    help="2%% settling time of the force <= S, s")
+    g.add_argument("--max-ripple", type=float, metavar="N",
+                   help="the force's peak to peak over the last quarter of the rollout <= N, "
+                        "newtons; with friction or passivity control a limit cycle within it "
+                        "is then feasible")
     g.add_argument("--passive", action="store_true",
                    help="the wall passes the exact passivity test with delay (Colgate-Schenkel; "
                         "for every Delta in [-1, 1] when robust)")
@@ -150,12 +154,14 @@ def table(study) -> str:
     others = [e for e in ENGINES if e != study.objective.engine]
     name = ("1/k m/N" if study.objective.metric == "stiffness"
             else study.objective.metric.upper())
-    head = (f"{'method':<11}{'k N/m':>10}{'c Ns/m':>9}{'K':>8}{'B':>9}{'F_h/k m':>9}"
-            f"{'t_s s':>8}{'M_p %':>10}"
+    friction = study.objective.params.rollout_verdict
+    # The ripple column where it matters: rollout verdicts, or a ripple bound.
+    show_ripple = friction or study.objective.constraints.max_ripple is not None
+    head = (f"{'method':<11}{'k N/m':>10}{'c Ns/m':>10}{'K':>10}{'B':>9}{'F_h/k m':>9}"
+            f"{'t_s s':>8}{'M_p %':>10}" + (f"{'ripple N':>10}" if show_ripple else "") +
             f"{name:>11}{'gap':>11}{'exact':>7}{'(5)':>6}{'(6)':>6}{'pass.':>6}{'allD':>6}"
             + "".join(f"{'ITAE ' + e:>14}" for e in others) + "  verdict")
     lines = [head, "-" * len(head)]
-    friction = study.objective.params.rollout_verdict
     # With friction the linear checks describe only the loop's linear part: shown as n/a.
     yn = ({True: "n/a", False: "n/a"} if friction else {True: "yes", False: "no"})
     for r in study.rows:
@@ -164,9 +170,9 @@ def table(study) -> str:
                         f"{r.cross_check[e]:>14.4g}" for e in others)
         word = r.verdict if friction else f"{r.verdict}, {r.regime.get('regime', '?')}"
         lines.append(
-            f"{r.method:<11}{r.stiffness:>10.5g}{r.damping:>9.4g}{r.damping:>8.4g}"
+            f"{r.method:<11}{r.stiffness:>10.5g}{r.damping:>10.4g}{r.damping:>10.4g}"
             f"{r.stiffness:>9.5g}{r.penetration:>9.3g}{_fmt(m['settling_time']):>8}"
-            f"{m['overshoot']:>10.4g}"
+            f"{m['overshoot']:>10.4g}" + (f"{r.ripple:>10.3g}" if show_ripple else "") +
             f"{r.objective:>11.4g}{_gap(r):>11}{yn[s['exact_stable']]:>7}{yn[s['condition5']]:>6}"
             f"{yn[s['condition6']]:>6}{yn[s['passive']]:>6}{yn[r.stable_all_delta]:>6}"
             + cross + f"  {word}"
@@ -250,8 +256,10 @@ def constraints_from_args(args, params) -> Constraints:
     F_h / --max-penetration)."""
     kw = dict(min_stiffness=0.0 if args.min_stiffness is None else args.min_stiffness,
               max_overshoot=args.max_overshoot, max_settling=args.max_settling,
-              passive=args.passive, max_spectral_radius=args.max_spectral_radius)
+              passive=args.passive, max_spectral_radius=args.max_spectral_radius,
+              max_ripple=args.max_ripple)
     names = {"min_stiffness": "--min-stiffness", "max_overshoot": "--max-overshoot",
+             "max_ripple": "--max-ripple",
              "max_settling": "--max-settling", "max_spectral_radius": "--max-spectral-radius",
              "max_penetration": "--max-penetration"}
     try:
@@ -361,16 +369,23 @@ def run(args) -> int:
     print(table(study))
     print("K and B are the paper's names (K = c, B = k); F_h/k: steady penetration; gap: "
           "objective against the global row; exact: root test of the sampled loop; pass.: exact "
-          "passivity test with delay; allD: stable for every Delta in [-1, 1]; stiffest: the "
-          "stiffest wall stable for every Delta")
+          "passivity test with delay; allD: stable for every Delta in [-1, 1]; "
+          + ("ripple: the force's peak to peak over the last quarter; " if
+             params.rollout_verdict or objective.constraints.max_ripple is not None else "")
+          + ("global: the best of lattices on rollouts (not certified); stiffest: the stiffest "
+             "wall whose rollout settles" + (" or stays within the ripple bound"
+                                             if objective.constraints.max_ripple is not None
+                                             else "") + " and meets the constraints"
+             if params.rollout_verdict else "stiffest: the stiffest wall stable for every "
+             "Delta"))
     if model:
         print(f"--model {model}: the root test, eqs. (5)-(6), passivity, the global search's "
               "certificate and the ITAE discrete / tf columns are of the device's linearisation "
               "along the wall normal; the mujoco objective simulates the device")
     if params.rollout_verdict:
-        print(f"global and {STIFFEST}: not run with Coulomb friction or passivity control (both search the root "
-              "test's stable set, which does not apply; stability_map.py with the same options "
-              "draws the stable region from rollouts)")
+        if not any(r.method == STIFFEST for r in study.rows) and not study.interrupted \
+                and args.objective != "stiffness":
+            print(f"{STIFFEST}: no wall of the box settles on rollouts and meets the constraints")
     elif not any(r.method == STIFFEST for r in study.rows) and not study.interrupted \
             and not (args.objective == "stiffness" and args.robust == "worst"):
         print(f"{STIFFEST}: no wall stable for every Delta in [-1, 1] meets the constraints")
