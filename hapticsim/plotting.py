@@ -112,7 +112,8 @@ _REGIME_STYLE = {"settles": ("o", "white", "settles"),
 
 def plot_stability_map(boundaries: list, *, field=None, analytic=None, empirical=None,
                        points=None, log: bool = False, xlim=None, ylim=None,
-                       title: str = "", friction=None, engine: str = "MuJoCo") -> bytes:
+                       title: str = "", friction=None, engine: str = "MuJoCo",
+                       nonlinear: str = "friction") -> bytes:
     """PNG bytes of the stable (k, c) plane: x axis stiffness k (N/m), y axis damping c (N s/m).
 
     Parameters
@@ -129,7 +130,10 @@ def plot_stability_map(boundaries: list, *, field=None, analytic=None, empirical
     points : list of (label, k, c), optional
         Labelled gain pairs.
     friction : (damping, stiffness), optional
-        The largest stiffness whose rollout settles at each damping (with Coulomb friction).
+        The largest stiffness whose rollout settles at each damping (with Coulomb friction or
+        passivity control).
+    nonlinear : str
+        What makes the loop nonlinear, for that curve's label.
     """
     fig, ax = plt.subplots(figsize=(8, 6))
     if field is not None:
@@ -148,7 +152,7 @@ def plot_stability_map(boundaries: list, *, field=None, analytic=None, empirical
     if friction is not None:
         fc, fk = friction
         ax.plot(fk, fc, "-", color="magenta", lw=2.2, marker="s", ms=3,
-                label=f"{engine} with friction: largest settling k")
+                label=f"{engine} with {nonlinear}: largest settling k")
     if empirical is not None:
         ek, ec, est = (np.ravel(a) for a in empirical)
         if est.dtype == bool:

@@ -35,11 +35,24 @@ from .stability import STABLE_RADIUS, analytic_limits, spectral_radius, stable
 __all__ = ["Boundary", "StabilityMap", "trace_boundary", "top_of_feasible", "maximise_stiffness",
            "analytic_boundaries",
            "empirical_stability", "condition_errors", "compute_map", "rollout_regimes",
-           "settling_boundary", "FrictionBoundary", "FRICTION_SPAN", "boundary_stiffness"]
+           "settling_boundary", "FrictionBoundary", "FRICTION_SPAN", "LOCAL_DAMPING_SPAN",
+           "rollout_span", "boundary_stiffness"]
 
-#: With Coulomb friction the rollout grid and the settling boundary's scan reach this many
-#: times the linear part's largest stable stiffness.
+#: With Coulomb friction or passivity control the rollout grid and the settling boundary's scan
+#: reach this many times the linear part's largest stable stiffness.
 FRICTION_SPAN = 3.0
+#: With ``local-damping``, which holds walls some 10-30 times stiffer on the paper's device
+#: (the passivity report): the factors on the linear part's (stiffness, damping) extent.
+LOCAL_DAMPING_SPAN = (30.0, 6.0)
+
+
+def rollout_span(params) -> tuple[float, float]:
+    """(stiffness, damping) factors on the linear part's stable extent that rollouts of
+    ``params`` should scan: 1 where the root test decides, FRICTION_SPAN in stiffness with
+    friction or passivity control, LOCAL_DAMPING_SPAN with ``local-damping``."""
+    if params.passivity_control == "local-damping":
+        return LOCAL_DAMPING_SPAN
+    return (FRICTION_SPAN, 1.0) if params.rollout_verdict else (1.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -351,8 +364,8 @@ def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
     (``empirical_points`` per side; 0 skips the simulations) covers the first set's own stable
     region, 1.3 times its largest stable stiffness by its widest stable damping.
 
-    With Coulomb friction in the first set the boundaries are of the linear part, the grid and
-    the box reach :data:`FRICTION_SPAN` times its largest stable stiffness, the grid's points
+    With Coulomb friction or passivity control in the first set the boundaries are of the linear
+    part, the grid and the box reach :func:`rollout_span` times its stable extent, the grid's points
     carry regime labels, and :func:`settling_boundary` on ``friction_points`` dampings gives
     the stable region from rollouts (``friction``).
 
@@ -361,10 +374,10 @@ def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
     """
     boundaries = [trace_boundary(p) for p in params_list]
     friction = params_list[0].rollout_verdict
-    span = FRICTION_SPAN if friction else 1.3
+    span, c_span = rollout_span(params_list[0]) if friction else (1.3, 1.0)
     inc = np.array(list(include), dtype=float).reshape(-1, 2)
     if damping_range is None:
-        top_c = max(float(b.damping[-1]) for b in boundaries)
+        top_c = c_span * max(float(b.damping[-1]) for b in boundaries)
         top_c = max(top_c, 1.1 * inc[:, 1].max()) if inc.size else top_c
         damping_range = (0.0, top_c)
     if stiffness_range is None:
@@ -379,7 +392,7 @@ def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
     empirical = agreement = fb = labels = None
     first = boundaries[0]
     if empirical_points and first.max_stable_stiffness > 0:
-        k_top, c_top = span * first.max_stable_stiffness, float(first.damping[-1])
+        k_top, c_top = span * first.max_stable_stiffness, c_span * float(first.damping[-1])
         ek = np.linspace(k_top / empirical_points, k_top, empirical_points)
         ec = np.linspace(c_top / empirical_points, c_top, empirical_points)
         EK, EC = np.meshgrid(ek, ec)
@@ -393,7 +406,7 @@ def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
             empirical = (EK, EC, est)
             agreement = (int((est == exact).sum()), int(est.size))
     if friction and friction_points and first.max_stable_stiffness > 0:
-        c_top = float(first.damping[-1])
+        c_top = c_span * float(first.damping[-1])
         fc = np.linspace(c_top / friction_points, c_top, friction_points)
         fb = settling_boundary(params_list[0], fc, span * first.max_stable_stiffness,
                                engine=engine, samples=samples,

@@ -7,11 +7,10 @@ stiffness is stable (:func:`hapticsim.stability_map.trace_boundary`), both widen
 smallest extents over them), which contains the pairs stable for every Delta in [-1, 1]. The
 root test is of the loop's linear part (coupled wall, no saturation or quantisation), the loop a
 one-sided, saturated or quantised wall behaves as while in contact and small. With Coulomb
-friction or passivity control the stiffness extent is widened by :data:`FRICTION_WIDEN`: both
-can hold walls the linear part cannot, and the rollouts decide there; with ``local-damping``,
-which holds walls some 10-30 times stiffer on the paper's device (the passivity report), by
-:data:`LOCAL_DAMPING_WIDEN` in stiffness and damping (the damping so that the box holds the
-paper's Table 5 pairs).
+friction or passivity control the extent is widened by
+:func:`hapticsim.stability_map.rollout_span` (three times in stiffness; 30 times in stiffness
+and 6 in damping with ``local-damping``, so that the box holds the paper's Table 5 pairs): both
+can hold walls the linear part cannot, and the rollouts decide there.
 """
 
 from __future__ import annotations
@@ -20,7 +19,7 @@ import numpy as np
 
 from hapticsim.paper import TABLE3_DAMPING_BOUNDS, TABLE3_STIFFNESS_BOUNDS
 from hapticsim.params import ParameterError
-from hapticsim.stability_map import trace_boundary
+from hapticsim.stability_map import rollout_span, trace_boundary
 
 from .problem import feasible
 from .result import SearchBounds, as_bounds
@@ -31,11 +30,6 @@ __all__ = ["BOX_NAMES", "MARGIN", "linear_part", "stable_extent", "wide_bounds",
 BOX_NAMES = ("wide", "table3")
 #: Factor on the stable region's extent in the ``wide`` box.
 MARGIN = 1.02
-#: Factor on the stiffness extent of the ``wide`` box with Coulomb friction, which can hold
-#: walls stiffer than the linear part's largest stable stiffness (the rollouts decide there).
-FRICTION_WIDEN = 3.0
-#: Factors (stiffness, damping) on the ``wide`` box's extent with ``local-damping``.
-LOCAL_DAMPING_WIDEN = (30.0, 6.0)
 #: The box used when the stable region is empty (any box then holds no stable pair).
 FALLBACK_BOX = ((0.0, 1500.0), (0.0, 15.0))
 _NAMES = ("stiffness bounds", "damping bounds")
@@ -64,10 +58,9 @@ def wide_bounds(objective) -> SearchBounds:
     k_max, c_max = min(e[0] for e in ext), min(e[1] for e in ext)
     if not (k_max > 0 and c_max > 0):
         return as_bounds(FALLBACK_BOX, _NAMES)
-    if objective.params.passivity_control == "local-damping":
-        k_max, c_max = k_max * LOCAL_DAMPING_WIDEN[0], c_max * LOCAL_DAMPING_WIDEN[1]
-    elif objective.params.rollout_verdict:
-        k_max *= FRICTION_WIDEN
+    if objective.params.rollout_verdict:
+        k_span, c_span = rollout_span(objective.params)
+        k_max, c_max = k_max * k_span, c_max * c_span
     return as_bounds([(0.0, MARGIN * k_max), (0.0, MARGIN * c_max)], _NAMES)
 
 

@@ -58,20 +58,21 @@ def _nan_none(a):
     return [None if not np.isfinite(v) else float(v) for v in a]
 
 
-def _friction_summary(smap, args) -> dict:
+def _friction_summary(smap, args, params) -> dict:
     """Print and return what the rollouts say of the loop with friction."""
     doc = {"engine": args.engine, "samples": args.samples, "root_test_applies": False}
     fb = smap.friction
     if fb is not None:
         gain = (fb.max_settling_stiffness / fb.linear_max_stiffness
                 if fb.linear_max_stiffness > 0 else float("nan"))
-        from hapticsim.stability_map import FRICTION_SPAN
+        from hapticsim.stability_map import rollout_span
 
-        top = fb.max_settling_stiffness >= 0.999 * FRICTION_SPAN * fb.linear_max_stiffness
+        span = rollout_span(params)[0]
+        top = fb.max_settling_stiffness >= 0.999 * span * fb.linear_max_stiffness
         print(f"from rollouts: largest settling stiffness {fb.max_settling_stiffness:.5g} N/m at "
               f"c = {fb.damping_at_max:.4g} N s/m ({fb.rollouts} rollouts), against "
               f"{fb.linear_max_stiffness:.5g} N/m for the linear part: x{gain:.3g}"
-              + (f" (the top of the scanned range, {FRICTION_SPAN:g} x the linear part's: "
+              + (f" (the top of the scanned range, {span:g} x the linear part's: "
                  "higher may settle too)" if top else ""))
         doc.update(max_settling_stiffness=fb.max_settling_stiffness,
                    damping_at_max=fb.damping_at_max,
@@ -166,7 +167,7 @@ def run(args) -> int:
                          "counts": counts}
     friction_doc = None
     if first_params.rollout_verdict:
-        friction_doc = _friction_summary(smap, args)
+        friction_doc = _friction_summary(smap, args, params_list[0])
     first = smap.boundaries[0]
     pts_stab = []
     from hapticsim import stability
@@ -221,6 +222,10 @@ def run(args) -> int:
             friction=(None if smap.friction is None else
                       (smap.friction.damping, smap.friction.stiffness)),
             engine="MuJoCo" if args.engine == "mujoco" else "exact model",
+            nonlinear=" and ".join(
+                (["friction"] if first.params.has_friction else [])
+                + ([first.params.passivity_control] if first.params.passivity_control != "none"
+                   else [])) or "friction",
             log=args.log, xlim=smap.stiffness_range, ylim=smap.damping_range,
             title=f"shaded: spectral radius for {label(first.params)}, T = "
                   f"{first.params.period * 1e3:g} ms"))

@@ -114,9 +114,11 @@ def run(args) -> int:
               f"{regimes[engine].describe(0)}")
 
     for engine, pa in passivity.items():
-        what = ("observed energy" if pa["control"] == "tdpa" else "reservoir")
-        corr = ("damper up to {:.4g} N s/m" if pa["control"] == "tdpa"
-                else "force taken back up to {:.4g} N").format(pa["correction_max"])
+        what = {"tdpa": "observed energy", "eba": "reservoir"}.get(pa["control"],
+                                                                  "energy at the port")
+        corr = {"tdpa": "damper up to {:.4g} N s/m", "eba": "force taken back up to {:.4g} N"
+                }.get(pa["control"], "force changed by up to {:.4g} N").format(
+                    pa["correction_max"])
         print(f"{engine}: {pa['control']} {what} min {pa['energy_min']:.4g} J, final "
               f"{pa['energy_final']:.4g} J; {corr} at {pa['corrected_samples']} samples")
     if "csv" in outputs:
