@@ -95,3 +95,11 @@ def test_zwidth_columns_against_closed_forms(period):
     kr, cr = stiffest_robust(p)
     soft = trace_boundary(p.with_(uncertainty=-1.0), rtol=1e-7).max_stable_stiffness
     assert kr <= soft * (1 + 1e-6)
+
+
+@pytest.mark.parametrize("control", ["tdpa", "local-damping"])
+def test_zwidth_columns_are_the_linear_parts_under_passivity_control(control):
+    from hapticsim.tuning.sweep import stiffest_robust
+
+    plain = Params(delay=0.002)
+    assert stiffest_robust(plain.with_control(control)) == stiffest_robust(plain)

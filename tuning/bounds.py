@@ -36,9 +36,10 @@ _NAMES = ("stiffness bounds", "damping bounds")
 
 
 def linear_part(params):
-    """The coupled, unsaturated, unquantised, frictionless loop whose root test decides
-    stability."""
-    return params.with_(wall="coupled", force_limit=None, quantization=0.0, coulomb=0.0)
+    """The coupled, unsaturated, unquantised, frictionless loop without passivity control, whose
+    root test decides stability."""
+    return params.with_control("none").with_(wall="coupled", force_limit=None, quantization=0.0,
+                                             coulomb=0.0)
 
 
 def stable_extent(params) -> tuple[float, float]:

@@ -129,7 +129,7 @@ class Study:
             score = ("the stiffest wall found" if o.metric == "stiffness" else
                      f"{o.metric.upper()} {r.objective:.6g} against {none:.6g} with no wall")
             return (f"recommended: k = {r.stiffness:.6g} N/m, c = {r.damping:.6g} N s/m "
-                    f"({r.method}): {r.verdict} on {o.engine} with {_nonlinear_words(o.params)} "
+                    f"({r.method}): {r.verdict} on {o.engine} with {nonlinear_words(o.params)} "
                     f"({FRICTION_NOTE}); {score}, steady penetration "
                     f"F_h / k = {r.penetration:.4g} m")
         if r is None and o.params.rollout_verdict and not self.why:
@@ -137,7 +137,7 @@ class Study:
             goal = ("settles or stays within the ripple bound" if cons.max_ripple is not None
                     else "settles")
             return (f"no pair found that {goal} on {o.engine} with "
-                    f"{_nonlinear_words(o.params)} (every row's rollout keeps oscillating or "
+                    f"{nonlinear_words(o.params)} (every row's rollout keeps oscillating or "
                     "diverges" + (f", or breaks the constraints ({cons.describe()})"
                                   if cons.active else "")
                     + "; widen --stiffness-bounds and --damping-bounds, or raise --population "
@@ -176,7 +176,7 @@ FRICTION_NOTE = ("root test, eqs. (5)-(6), passivity and the tf cross-check not 
                  "describe its linear part only; the verdict is the rollout's regime")
 
 
-def _nonlinear_words(params) -> str:
+def nonlinear_words(params) -> str:
     """What makes the loop nonlinear, in words."""
     parts = ([f"Coulomb friction f_c = {params.coulomb:g} N"] if params.has_friction else [])
     if params.passivity_control != "none":

@@ -165,9 +165,12 @@ def run(args) -> int:
               f"{r['itae_damping']:>8.4g} "
               f"{'n/a' if base.rollout_verdict else str(r['itae_stable']):>7}  {r['itae_regime']}")
     if base.rollout_verdict:
-        print(f"Coulomb friction f_c = {base.coulomb:g} N: k_max, eq. 5 and the Z-width columns "
-              "are of the linear part (the root test does not see friction), and 'stable' is "
-              "not applicable; the regime column, from the tuned pair's rollout, is the verdict")
+        from hapticsim.tuning.study import nonlinear_words
+
+        print(f"{nonlinear_words(base)}: k_max, eq. 5 and the Z-width columns are of the "
+              "linear part (the root test sees neither friction nor passivity control), and "
+              "'stable' is not applicable; the regime column, from the tuned pair's rollout, is "
+              "the verdict")
     print(zwidth_table(rows, args.passive))
     print(f"wrote {outputs['csv']}, {outputs['png']} and {outputs['zwidth']}")
     return 130 if len(rows) < len(grid) else 0
