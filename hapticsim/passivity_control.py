@@ -19,7 +19,8 @@ with v_k the loop's velocity estimate. Guards (docs/loop.md, "Passivity control"
 |v_k| < ``velocity_threshold`` (the quotient blows up at rest), and alpha_k <= ``damper_cap``
 (default m_D / T, half the 2 m_D / T past which a damper on the backward-difference velocity
 destabilises the sampled loop on its own: with beta = alpha T / m_D the damped velocity's
-characteristic polynomial is z^2 - (1 - beta / 2) z + beta / 2). The energy the PC dissipates is accounted in E like any other work at the port.
+characteristic polynomial is z^2 - (1 - beta / 2) z + beta / 2). The energy the PC dissipates
+is accounted in E like any other work at the port.
 
 **Energy bounding** (``eba``; after Kim & Ryu, IJRR 2010): the device's own damping dissipates at
 least b_D (x_{j+1} - x_j)^2 / T in each period (Cauchy-Schwarz on the integral of b v^2), and
@@ -46,11 +47,12 @@ controller acts on the device side of the delay instead, where the sample is fre
 a first-order low-pass of the delayed command (unit gain at rest, so a still wall holds
 F_h / k exactly, and the delayed damper's high-frequency action, which is what destabilises the
 delayed loop, is filtered out) plus a damper c_L on the current velocity estimate (passive by
-itself, and not delayed). c_L defaults to m_D / T, half the 2 m_D / T at which such a damper destabilises
-the sampled loop on its own (see the TDPA cap above); it must also be large enough to dominate
-the delayed damping, so the window depends on the mass the loop really moves. On a one-sided wall the damper acts only while the handle is past x_w and the sum
-never pulls. It is a linear loop: its cost is transparency (the wall feels like the damper c_L
-and a softened spring in fast motion), measured in the passivity report.
+itself, and not delayed). c_L defaults to m_D / T, half the 2 m_D / T at which such a damper
+destabilises the sampled loop on its own (see the TDPA cap above); it must also be large enough
+to dominate the delayed damping, so the window depends on the mass the loop really moves. On a
+one-sided wall the damper acts only while the handle is past x_w and the sum never pulls. It is
+a linear loop: its cost is transparency (the wall feels like the damper c_L and a softened
+spring in fast motion), measured in the passivity report.
 """
 
 from __future__ import annotations

@@ -301,7 +301,8 @@ def _render_tuning(rows: list, duration: float) -> list:
     bound = TUNE_RIPPLE * abs(Params().force)
     b = TUNE_BUDGET
     out = ["## 6. Tuning with each controller on (case 2)", "",
-           f"GA, m-PSO and the global method on rollouts (0.3 s each; population {b['population']}, "
+           "GA, m-PSO and the global method on rollouts (0.3 s each; population "
+           f"{b['population']}, "
            f"{b['iterations']['ga']} GA generations, {b['iterations']['mpso']} m-PSO iterations; "
            "with a controller the global method is the lattice search on rollouts, not "
            f"certified), every pair's ripple at most {bound:g} N ({100 * TUNE_RIPPLE:g} % of "

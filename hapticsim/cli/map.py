@@ -128,10 +128,11 @@ def run(args) -> int:
                        friction_points=args.friction_points, model=model)
     first_params = params_list[0]
     if first_params.rollout_verdict:
-        from hapticsim.tuning.study import _nonlinear_words
+        from hapticsim.tuning.study import nonlinear_words
 
-        print(f"{_nonlinear_words(first_params)}: the boundaries below are of the linear part (the root test does not apply); the stable region "
-              f"is drawn from {args.engine} rollouts of {args.samples} samples")
+        print(f"{nonlinear_words(first_params)}: the boundaries below are of the linear part (the "
+              f"root test does not apply); the stable region is drawn from {args.engine} "
+              f"rollouts of {args.samples} samples")
 
     records = []
     for b in smap.boundaries:

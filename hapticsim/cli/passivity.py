@@ -2,8 +2,9 @@
 
 For the paper's Table 5 pairs in case 2 and stiff pure springs at td = 0, 1 and 10 ms, each
 passivity controller's outcome (bounded, regime, penetration, ripple, ITAE), the largest
-settling stiffness with each controller beside the plain loop's, and what local damping costs. Every number in the report comes
-from this run (about 15 s on MuJoCo).
+settling stiffness with each controller beside the plain loop's, what local damping costs, and
+tuning with each controller on. Every number in the report comes from this run (about 45 s on
+MuJoCo).
 """
 
 from __future__ import annotations
