@@ -118,7 +118,9 @@ def test_polynomial_is_the_closed_loop_matrix_determinant(params):
         assert np.all(np.abs(np.polyval(coef, lam)) <= 1e-10 * (powers @ np.abs(coef)) + 1e-14)
 
 
-@pytest.mark.parametrize("params", SCHUR_CASES.values(), ids=SCHUR_CASES.keys())
+@pytest.mark.parametrize("params", [
+    pytest.param(p, id=name, marks=pytest.mark.slow if name in ("d=40", "T=0.1 ms, d=50") else ())
+    for name, p in SCHUR_CASES.items()])     # the two largest matrices in the slow tier
 def test_schur_verdict_is_the_eigenvalue_verdict(params):
     rng = np.random.default_rng(7)
     k = 10 ** rng.uniform(-3, 4, 3000)
