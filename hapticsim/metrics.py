@@ -25,7 +25,7 @@ from scipy.integrate import trapezoid
 from .params import ParameterError
 from .trajectory import Trajectory
 
-__all__ = ["Metrics", "compute_metrics", "oscillation_growth", "METRIC_NAMES"]
+__all__ = ["Metrics", "compute_metrics", "oscillation_growth", "ripple", "METRIC_NAMES"]
 
 METRIC_NAMES = ("itae", "iae", "ise", "itse")
 
@@ -144,6 +144,14 @@ def compute_metrics(traj: Trajectory, *, band: float = 0.02) -> Metrics:
     div_at = np.where(div, t[np.maximum(traj.diverged_index, 0)], np.inf)
     return Metrics(itae=itae, iae=iae, ise=ise, itse=itse, settling_time=ts, overshoot=overshoot,
                    steady_state_error=e[:, -1].copy(), diverged=div, diverged_at=div_at)
+
+
+def ripple(traj: Trajectory) -> np.ndarray:
+    """Peak-to-peak of the held force over the last quarter of each run, N (inf for a run that
+    left the divergence bounds: its signals are held there, which is not a steady wall)."""
+    n = traj.t.size
+    out = np.ptp(traj.force[:, 3 * n // 4:], axis=1)
+    return np.where(traj.diverged, np.inf, out)
 
 
 def oscillation_growth(traj: Trajectory) -> np.ndarray:

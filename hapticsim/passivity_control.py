@@ -64,7 +64,19 @@ from .params import PASSIVITY_CONTROLS, Params
 __all__ = ["PASSIVITY_CONTROLS", "TDPA", "EnergyBounding", "LocalDamping", "controller"]
 
 
-class TDPA:
+class _PortEnergy:
+    """The energy E(k) that has flowed from the device into the wall, J, for B loops: the
+    passivity observer of TDPA, and the port energy local damping reports."""
+
+    def __init__(self, batch: int):
+        self.energy = np.zeros(batch)
+
+    def account(self, held: np.ndarray, displacement: np.ndarray) -> None:
+        """Add the work of the force ``held`` over the period just ended (displacement over it)."""
+        self.energy += held * displacement
+
+
+class TDPA(_PortEnergy):
     """The sampled passivity observer and controller for B loops (see the module docstring).
 
     Parameters
@@ -81,11 +93,11 @@ class TDPA:
 
     def __init__(self, params: Params, batch: int, *, velocity_threshold: float = 1e-3,
                  damper_cap: float | None = None):
+        super().__init__(batch)
         self.period = params.period
         self.velocity_threshold = float(velocity_threshold)
         self.damper_cap = (params.plant_mass / params.period if damper_cap is None
                            else float(damper_cap))
-        self.energy = np.zeros(batch)            # E(k), J
 
     def force(self, raw: np.ndarray, velocity: np.ndarray, position: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray]:
@@ -97,10 +109,6 @@ class TDPA:
             alpha = np.where(moving & (short > 0), short / (self.period * velocity ** 2), 0.0)
         alpha = np.minimum(alpha, self.damper_cap)
         return raw + alpha * velocity, alpha
-
-    def account(self, held: np.ndarray, displacement: np.ndarray) -> None:
-        """Add the work of the force ``held`` over the period just ended (displacement over it)."""
-        self.energy += held * displacement
 
 
 class EnergyBounding:
@@ -127,7 +135,7 @@ class EnergyBounding:
         self.energy += held * displacement + self.damping * displacement ** 2 / self.period
 
 
-class LocalDamping:
+class LocalDamping(_PortEnergy):
     """The device-side damper and the low-passed delayed force for B loops (module docstring).
 
     ``energy`` is the energy at the port, E(k), J, as for TDPA; ``force`` returns the force to
@@ -135,12 +143,12 @@ class LocalDamping:
     """
 
     def __init__(self, params: Params, batch: int):
+        super().__init__(batch)
         self.damper = params.local_damper
         self.keep = float(np.exp(-2.0 * np.pi * params.local_cutoff * params.period))
         self.one_sided = params.wall == "one-sided"
         self.wall_position = params.wall_position
         self.filtered = np.zeros(batch)          # y_{k-1}, N (the wall starts relaxed)
-        self.energy = np.zeros(batch)
 
     def force(self, raw: np.ndarray, velocity: np.ndarray, position: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray]:
@@ -152,9 +160,6 @@ class LocalDamping:
         else:
             out = self.filtered + damper
         return out, out - raw
-
-    def account(self, held: np.ndarray, displacement: np.ndarray) -> None:
-        self.energy += held * displacement
 
 
 def controller(params: Params, batch: int):

@@ -16,13 +16,13 @@ from __future__ import annotations
 import numpy as np
 
 from .engines import simulate
-from .metrics import compute_metrics
+from .metrics import compute_metrics, ripple
 from .paper import TABLE5
 from .params import PASSIVITY_CONTROLS, Params
 from .regime import classify
 from .stability_map import settling_boundary, trace_boundary
 
-__all__ = ["SPRINGS", "outcomes", "reproduce", "render_markdown"]
+__all__ = ["SPRINGS", "outcome_rows", "outcomes", "reproduce", "render_markdown"]
 
 #: Pure springs (N/m) and delays (s) of the stiff-spring table, on the nominal Table 1 device.
 SPRINGS = {"stiffness": (100.0, 300.0, 1000.0, 3000.0), "delays": (0.0, 0.001, 0.01)}
@@ -44,27 +44,28 @@ TUNE_BUDGET = {"population": 12, "iterations": {"ga": 40, "mpso": 25}}
 IMPEDANCE_FREQUENCIES = (1.0, 3.0, 10.0, 30.0, 100.0)
 
 
-def outcomes(params: Params, gains, *, engine: str = "mujoco", duration: float = 2.0) -> list:
-    """One dict per (gain pair, controller): bounded, regime, largest |x| (m), F_h / k (m),
-    ripple (N, peak to peak over the last quarter), ITAE."""
-    out = []
+def outcome_rows(params: Params, gains, *, engine: str = "mujoco", duration: float = 2.0
+                 ) -> list:
+    """One dict per gain pair under ``params``' own controller: bounded, regime, largest |x|
+    (m), F_h / k (m), ripple (N, peak to peak over the last quarter; None once diverged),
+    ITAE."""
     g = np.asarray(gains, dtype=float).reshape(-1, 2)
-    for control in PASSIVITY_CONTROLS:
-        tr = simulate(params.with_control(control), g, engine=engine,
-                      duration=duration)
-        reg = classify(tr)
-        m = compute_metrics(tr)
-        n = tr.t.size
-        ripple = np.ptp(tr.force[:, 3 * n // 4:], axis=1)
-        for i in range(g.shape[0]):
-            out.append({"control": control, "stiffness": float(g[i, 0]),
-                        "damping": float(g[i, 1]), "bounded": not bool(tr.diverged[i]),
-                        "diverged_at": tr.diverged_at(i), "regime": reg.describe(i),
-                        "max_penetration": float(np.abs(tr.x[i]).max()),
-                        "static_penetration": abs(params.force) / float(g[i, 0]),
-                        "ripple": float(ripple[i]) if not tr.diverged[i] else None,
-                        "itae": float(m.itae[i])})
-    return out
+    tr = simulate(params, g, engine=engine, duration=duration)
+    reg, m, rp = classify(tr), compute_metrics(tr), ripple(tr)
+    return [{"control": params.passivity_control, "stiffness": float(g[i, 0]),
+             "damping": float(g[i, 1]), "bounded": not bool(tr.diverged[i]),
+             "diverged_at": tr.diverged_at(i), "regime": reg.describe(i),
+             "max_penetration": float(np.abs(tr.x[i]).max()),
+             "static_penetration": abs(params.force) / float(g[i, 0]),
+             "ripple": float(rp[i]) if np.isfinite(rp[i]) else None,
+             "itae": float(m.itae[i])} for i in range(g.shape[0])]
+
+
+def outcomes(params: Params, gains, *, engine: str = "mujoco", duration: float = 2.0) -> list:
+    """:func:`outcome_rows` of ``gains`` under every controller in turn."""
+    return [row for control in PASSIVITY_CONTROLS
+            for row in outcome_rows(params.with_control(control), gains, engine=engine,
+                                    duration=duration)]
 
 
 def _zwidth(engine: str, samples: int, points: int) -> list:
@@ -132,7 +133,7 @@ def _local_costs(engine: str, duration: float) -> dict:
         for damper in LOCAL_DAMPERS:
             p = Params(uncertainty=delta, passivity_control="local-damping",
                        local_damping=damper)
-            r = outcomes_one(p, (k, c), engine=engine, duration=duration)
+            r = outcome_rows(p, (k, c), engine=engine, duration=duration)[0]
             r.update({"uncertainty": delta, "damper": damper,
                       "bound": 2.0 * p.plant_mass / p.period})
             mass_rows.append(r)
@@ -146,7 +147,7 @@ def _tuning(engine: str, progress, duration: float) -> list:
     """Section 6: for each controller, the ITAE-optimal wall with k >= TUNE_FLOOR and the
     stiffest wall, both with a ripple of at most TUNE_RIPPLE F_h, by GA, m-PSO and the global
     method on rollouts of ``engine`` (case 2); each answer run again over ``duration``."""
-    from hapticsim.tuning.constraints import Constraints, ripple
+    from hapticsim.tuning.constraints import Constraints
     from hapticsim.tuning.objective import Objective
     from hapticsim.tuning.study import run_study
 
@@ -162,17 +163,13 @@ def _tuning(engine: str, progress, duration: float) -> list:
                                         constraints=cons),
                               methods=TUNE_METHODS, bounds=TUNE_BOX, baselines=False,
                               walls=False, **TUNE_BUDGET)
-            longer = [None] * len(study.rows)
-            if study.rows:
-                g = [(r.stiffness, r.damping) for r in study.rows]
-                tr = simulate(base.with_control(control), g, engine=engine, duration=duration)
-                reg, rp = classify(tr), ripple(tr)
-                longer = [(reg.describe(i), float(rp[i]), float(np.abs(tr.x[i]).max()))
-                          for i in range(len(g))]
+            longer = (outcome_rows(base.with_control(control),
+                                   [(r.stiffness, r.damping) for r in study.rows],
+                                   engine=engine, duration=duration) if study.rows else [])
             for r, again in zip(study.rows, longer):
                 rows.append({"control": control, "goal": goal, "method": r.method,
-                             "long_regime": again[0], "long_ripple": again[1],
-                             "long_max_penetration": again[2],
+                             "long_regime": again["regime"], "long_ripple": again["ripple"],
+                             "long_max_penetration": again["max_penetration"],
                              "stiffness": r.stiffness, "damping": r.damping,
                              "itae": r.metrics["itae"], "ripple": r.ripple,
                              "penetration": r.penetration, "verdict": r.verdict,
@@ -183,19 +180,6 @@ def _tuning(engine: str, progress, duration: float) -> list:
                 rows.append({"control": control, "goal": goal, "method": None,
                              "verdict": study.verdict()})
     return rows
-
-
-def outcomes_one(params: Params, gains, *, engine: str, duration: float) -> dict:
-    """:func:`outcomes`' row for one pair under ``params``' own controller."""
-    tr = simulate(params, np.asarray(gains, dtype=float).reshape(1, 2), engine=engine,
-                  duration=duration)
-    n = tr.t.size
-    return {"control": params.passivity_control, "bounded": not bool(tr.diverged[0]),
-            "diverged_at": tr.diverged_at(0), "regime": classify(tr).describe(0),
-            "max_penetration": float(np.abs(tr.x[0]).max()),
-            "static_penetration": abs(params.force) / float(gains[0]),
-            "ripple": None if tr.diverged[0] else float(np.ptp(tr.force[0, 3 * n // 4:])),
-            "itae": float(compute_metrics(tr).itae[0])}
 
 
 def reproduce(*, engine: str = "mujoco", duration: float = 2.0, samples: int = 1500,
@@ -230,7 +214,7 @@ def _fmt(v, spec):
 
 
 def _outcome_cells(r: dict) -> str:
-    """The table cells control .. ripple of one outcome row of :func:`outcomes`."""
+    """The table cells control .. ripple of one outcome row of :func:`outcome_rows`."""
     bounded = "yes" if r["bounded"] else f"no (at {r['diverged_at']:g} s)"
     return (f"{r['control']} | {bounded} | {r['regime']} | {r['max_penetration']:.3g} | "
             f"{r['static_penetration']:.3g} | {_fmt(r['ripple'], '.3g')}")

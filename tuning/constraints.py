@@ -11,8 +11,8 @@ breaks none, whatever their objectives. Two kinds:
   for a robust objective at the smallest device damping, so for every Delta in [-1, 1]);
 - **read from the rollout**: the peak overshoot M_p and the 2 % settling time t_s of the force
   (:mod:`hapticsim.metrics`), and its **ripple**, the held force's peak to peak over the last
-  quarter of the run (:func:`ripple`; a run that diverged has infinite ripple); each the largest
-  over the scored Delta values of a robust objective. Where the rollout's regime is the verdict
+  quarter of the run (:func:`hapticsim.metrics.ripple`; a run that diverged has infinite
+  ripple); each the largest over the scored Delta values of a robust objective. Where the rollout's regime is the verdict
   (friction, passivity control) a pair must settle, unless ``max_ripple`` is set: then a limit
   cycle whose ripple is within it is feasible too (a wall that buzzes below what the user is
   meant to feel), and only a run that grows is not.
@@ -28,20 +28,13 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from hapticsim.metrics import ripple
 from hapticsim.params import ParameterError
 
 __all__ = ["Constraints", "NONE", "ripple"]
 
 #: Violation given to a run that never settles under ``max_settling``.
 _NEVER = 1e6
-
-
-def ripple(traj) -> np.ndarray:
-    """Peak-to-peak of the held force over the last quarter of each run, N (inf for a run that
-    left the divergence bounds: its signals are held there, which is not a steady wall)."""
-    n = traj.t.size
-    out = np.ptp(traj.force[:, 3 * n // 4:], axis=1)
-    return np.where(traj.diverged, np.inf, out)
 
 
 def _check(name, value, rule, ok):
@@ -69,7 +62,7 @@ class Constraints:
         Every closed-loop root inside this radius (a stability margin), in (0, 1].
     max_ripple : float, optional
         The held force's peak to peak over the last quarter of the rollout <= this, N
-        (:func:`ripple`).
+        (:func:`hapticsim.metrics.ripple`).
     """
 
     min_stiffness: float = 0.0

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from hapticsim import Params, compute_metrics, simulate
-from hapticsim.metrics import METRIC_NAMES
+from hapticsim.metrics import METRIC_NAMES, ripple
 from hapticsim.params import ParameterError
 from hapticsim.stability import CHECK_DELTAS, spectral_radius, stable_over_uncertainty
 
@@ -185,8 +185,6 @@ class Objective:
         """(score, overshoot %, settling s, unsettled, ripple N) of each pair in one scenario,
         shape (n, 5); ``unsettled`` is :func:`regime_violation` where the rollout's regime is
         the verdict (limit cycles excepted when a ripple bound is set), else 0."""
-        from .constraints import ripple
-
         out = np.full((gains.shape[0], len(RESPONSE_COLUMNS)), np.nan)
         out[:, 3] = 0.0
         if self.needs_rollouts:

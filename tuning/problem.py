@@ -32,8 +32,8 @@ from hapticsim.stability import STABLE_RADIUS, spectral_radius, stable, stable_o
 
 from .encoding import Encoding
 
-__all__ = ["Problem", "feasible", "violation", "pole_ratios", "pole_designs", "FRICTION_REFUSAL",
-           "refuse_friction"]
+__all__ = ["Problem", "feasible", "violation", "rollout_violation", "pole_ratios",
+           "pole_designs", "FRICTION_REFUSAL", "refuse_friction"]
 
 #: The error of a search that needs the root test's stable set, asked for with friction.
 FRICTION_REFUSAL = ("{what} searches the root test's stable set, which does not apply with "
@@ -102,6 +102,18 @@ def violation(objective, gains, *, graded: bool = True) -> np.ndarray:
     if objective.constraints.active:
         out += objective.constraints.gain_violation(objective.params, gains,
                                                     robust=objective.robust != "none")
+    return out
+
+
+def rollout_violation(objective, responses) -> np.ndarray:
+    """Violation read from the rollouts, per row of ``responses`` (rows of
+    :meth:`Objective.responses`): not settling where the rollout's regime is the verdict, plus
+    the constraints read from a rollout (overshoot, settling, ripple); 0 where it meets them."""
+    r = np.atleast_2d(responses)
+    out = r[:, 3].copy()
+    cons = objective.constraints
+    if cons.needs_response:
+        out += cons.response_violation(r[:, 1], r[:, 2], r[:, 4])
     return out
 
 
@@ -201,10 +213,7 @@ class Problem:
         if ok.any():
             r = self.objective.evaluate(self.encoding.decode(genes[ok]), evaluator=evaluator)
             score = r[:, 0]
-            cons = self.objective.constraints
-            late = r[:, 3].copy()                       # a run with friction that does not settle
-            if cons.needs_response:
-                late += cons.response_violation(r[:, 1], r[:, 2], r[:, 4])
+            late = rollout_violation(self.objective, r)
             if late.any():
                 score = np.where(late > 0, np.inf, score)
                 v = v.copy()

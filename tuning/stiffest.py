@@ -22,7 +22,7 @@ import numpy as np
 
 from hapticsim.stability_map import maximise_stiffness
 
-from .problem import feasible
+from .problem import feasible, rollout_violation
 from .result import OptimizeResult
 
 __all__ = ["stiffest_wall", "POINTS", "RTOL", "ROLLOUT_POINTS", "ROLLOUT_SCAN", "ROLLOUT_RTOL"]
@@ -78,8 +78,7 @@ def stiffest_wall(objective, bounds, *, evaluator=None, points: int = POINTS,
         if (search.constraints.needs_response or on_rollouts) and good.any():
             r = search.evaluate(gains[good], evaluator=evaluator)
             rollouts[0] += int(good.sum())
-            late = r[:, 3] + search.constraints.response_violation(r[:, 1], r[:, 2], r[:, 4])
-            good[good] = late == 0
+            good[good] = rollout_violation(search, r) == 0
         return good.reshape(k.shape)
 
     (k_lo, c_lo), (k_hi, c_hi) = bounds.lower, bounds.upper
