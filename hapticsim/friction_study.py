@@ -30,18 +30,23 @@ import numpy as np
 
 from .engines import simulate
 from .params import ParameterError, Params
-from .regime import classify
+from .regime import REGIMES as LABELS
+from .regime import STABLE, decide
 
 __all__ = ["GridPoint", "FrictionGrid", "beta_sigma", "abbott_okamura_passive",
            "diolaiti_region", "REGIONS", "EXPECTED", "run_grid"]
 
 #: Diolaiti et al.'s regions, in the order of :func:`diolaiti_region`'s codes.
 REGIONS = ("globally stable", "limit cycles", "locally stable", "unstable")
-#: The regime a step-force rollout is expected to show in each region. A locally stable loop
-#: settles from small motions but not from large ones, so either outcome is consistent there.
-EXPECTED = {"globally stable": ("settles",), "limit cycles": ("limit-cycle", "settles"),
-            "locally stable": ("settles", "diverges", "limit-cycle"), "unstable": ("diverges",
-                                                                                 "limit-cycle")}
+#: The regime a step-force rollout is expected to show in each region: a device stuck by
+#: friction off the band (``steady-error``) has come to rest as one that settles has. A locally
+#: stable loop comes to rest from small motions but not from large ones, so any verdict is
+#: consistent there; ``undecided`` (the horizon's cap too short) is consistent nowhere.
+EXPECTED = {"globally stable": STABLE, "limit cycles": ("limit-cycle",) + STABLE,
+            "locally stable": STABLE + ("diverges", "limit-cycle"),
+            "unstable": ("diverges", "limit-cycle")}
+#: A rollout still undecided at its horizon is extended up to this many horizons.
+CAP = 8
 
 
 def beta_sigma(params: Params, stiffness) -> tuple[np.ndarray, np.ndarray]:
@@ -88,6 +93,8 @@ class GridPoint:
     regime: str
     amplitude: float | None
     frequency: float | None
+    steady_error: float | None = None
+    horizon: float | None = None
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -101,10 +108,11 @@ class FrictionGrid:
     engine: str
     duration: float
     points: tuple
+    cap: float | None = None
 
     def table(self) -> dict:
         """{region: {regime: count}} over the grid."""
-        out = {r: {"settles": 0, "limit-cycle": 0, "diverges": 0} for r in REGIONS}
+        out = {r: {label: 0 for label in LABELS} for r in REGIONS}
         for p in self.points:
             out[p.region][p.regime] += 1
         return out
@@ -115,20 +123,25 @@ class FrictionGrid:
         return ok, len(self.points)
 
     def passive_settle(self) -> tuple[int, int]:
-        """(passive points that settle, passive points): Abbott & Okamura's claim."""
+        """(passive points that come to rest, passive points): Abbott & Okamura's claim."""
         sel = [p for p in self.points if p.passive]
-        return sum(p.regime == "settles" for p in sel), len(sel)
+        return sum(p.regime in STABLE for p in sel), len(sel)
 
     def nonpassive_settle(self) -> tuple[int, int]:
-        """(non-passive points that settle, non-passive points): Diolaiti et al.'s point that
-        devices run stably in violation of passivity."""
+        """(non-passive points that come to rest, non-passive points): Diolaiti et al.'s point
+        that devices run stably in violation of passivity."""
         sel = [p for p in self.points if not p.passive]
-        return sum(p.regime == "settles" for p in sel), len(sel)
+        return sum(p.regime in STABLE for p in sel), len(sel)
+
+    def undecided(self) -> int:
+        """Points still undecided at the horizon's cap."""
+        return sum(p.regime == "undecided" for p in self.points)
 
 
 def run_grid(base: Params, stiffness, coulomb, quantization, delays, *, engine: str = "mujoco",
-             duration: float = 1.0, progress=None) -> FrictionGrid:
-    """Roll out a pure-spring wall (c = 0) at every combination of the grids and classify it.
+             duration: float = 1.0, cap: float | None = None, progress=None) -> FrictionGrid:
+    """Roll out a pure-spring wall (c = 0) at every combination of the grids and classify it,
+    extending the rollouts the horizon leaves undecided (:func:`hapticsim.regime.decide`).
 
     Parameters
     ----------
@@ -139,6 +152,9 @@ def run_grid(base: Params, stiffness, coulomb, quantization, delays, *, engine: 
     engine : {"mujoco", "discrete"}
     duration : float
         Horizon of each rollout, s (long enough for several periods of the slowest mode).
+    cap : float, optional
+        The longest horizon an undecided rollout is extended to, s (default :data:`CAP`
+        horizons).
     progress : callable, optional
         ``progress(done, total)`` after each scenario (one batch of every K).
 
@@ -158,13 +174,15 @@ def run_grid(base: Params, stiffness, coulomb, quantization, delays, *, engine: 
     if engine not in ("mujoco", "discrete"):
         raise ParameterError(f"engine must be mujoco or discrete (the tf engine has no "
                              f"friction); got {engine!r}")
+    cap = CAP * float(duration) if cap is None else float(cap)
     combos = list(itertools.product(grids["coulomb"], grids["quantization"], grids["delays"]))
     points = []
+    gains = np.column_stack([k, np.zeros(k.size)])
     for i, (fc, q, td) in enumerate(combos):
         p = base.with_(coulomb=float(fc), quantization=float(q), delay=float(td))
-        traj = simulate(p, np.column_stack([k, np.zeros(k.size)]), engine=engine,
-                        duration=duration)
-        reg = classify(traj)
+        reg, _ = decide(lambda idx, d, p=p: simulate(p, gains if idx is None else gains[idx],
+                                                    engine=engine, duration=d),
+                        duration, cap=cap)
         beta, sigma = beta_sigma(p, k)
         region = diolaiti_region(beta, sigma, p.delay_samples)
         passive = abbott_okamura_passive(p, k)
@@ -174,7 +192,9 @@ def run_grid(base: Params, stiffness, coulomb, quantization, delays, *, engine: 
                 stiffness=float(k[j]), coulomb=float(fc), quantization=float(q),
                 delay=float(td), tau=p.delay_samples, beta=float(beta[j]), sigma=float(sigma[j]),
                 region=REGIONS[int(region[j])], passive=bool(passive[j]), regime=row["regime"],
-                amplitude=row["amplitude"], frequency=row["frequency"]))
+                amplitude=row["amplitude"], frequency=row["frequency"],
+                steady_error=row["steady_error"], horizon=row["regime_horizon"]))
         if progress is not None:
             progress(i + 1, len(combos))
-    return FrictionGrid(base=base, engine=engine, duration=float(duration), points=tuple(points))
+    return FrictionGrid(base=base, engine=engine, duration=float(duration), points=tuple(points),
+                        cap=cap)

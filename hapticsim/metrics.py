@@ -7,7 +7,10 @@ Over the horizon [0, t_end]:
   periods, e.g. ITAE = sum_k |e_k| T^2 (2k + 1) / 2; on the tf engine's grid they are trapezoidal
   integrals.
 - Settling time t_s: the first time after which |e| stays within ``band`` (2 %) of |F_h| up to
-  t_end; infinite if it never does.
+  t_end, confirmed: it counts only when the error stays in the band over the whole confirmation
+  window at the end of the horizon (its last quarter, :data:`CONFIRM`), so t_s <= 3 t_end / 4; it
+  is infinite otherwise (never in the band at the end, or in it too briefly to tell). The regime
+  of :mod:`hapticsim.regime` reads the same window.
 - Peak overshoot M_p = 100 max(0, max F_f - F_h) / F_h, percent.
 - Steady-state error: e at the end of the horizon, N.
 
@@ -25,9 +28,20 @@ from scipy.integrate import trapezoid
 from .params import ParameterError
 from .trajectory import Trajectory
 
-__all__ = ["Metrics", "compute_metrics", "oscillation_growth", "ripple", "METRIC_NAMES"]
+__all__ = ["Metrics", "compute_metrics", "oscillation_growth", "ripple", "METRIC_NAMES",
+           "CONFIRM", "BAND", "confirmation_samples"]
 
 METRIC_NAMES = ("itae", "iae", "ise", "itse")
+#: The settling band, a fraction of |F_h| (docs/loop.md: 2 %).
+BAND = 0.02
+#: The confirmation window: the last quarter of the horizon. A settling time, and the regimes
+#: ``settles`` and ``steady-error``, count only when the run holds over all of it.
+CONFIRM = 0.25
+
+
+def confirmation_samples(n: int, confirm: float = CONFIRM) -> int:
+    """Samples in the confirmation window of a run of ``n`` samples: ceil(confirm n), >= 1."""
+    return max(1, int(np.ceil(confirm * n - 1e-9)))
 
 
 @dataclass(frozen=True)
@@ -45,7 +59,8 @@ class Metrics:
     itse : ndarray
         N^2 s^2.
     settling_time : ndarray
-        s; ``inf`` when the error never settles within the horizon.
+        s; ``inf`` when the error is not confirmed settled within the horizon (it is outside the
+        band somewhere in the confirmation window).
     overshoot : ndarray
         Percent of F_h.
     steady_state_error : ndarray
@@ -83,29 +98,32 @@ def _last_outside(abs_e: np.ndarray, tol: float) -> np.ndarray:
     return np.where(out.any(axis=1), abs_e.shape[1] - 1 - np.argmax(out[:, ::-1], axis=1), -1)
 
 
-def _settling_held(abs_e: np.ndarray, tol: float, period: float) -> np.ndarray:
+def _settling_held(abs_e: np.ndarray, tol: float, period: float, confirm: float) -> np.ndarray:
     n = abs_e.shape[1]
-    # The error settles at the start of the period after the last one outside the band.
+    # The error settles at the start of the period after the last one outside the band, and
+    # that must lie before the confirmation window.
     last = _last_outside(abs_e, tol)
     ts = (last + 1) * period
-    return np.where(last == n - 1, np.inf, ts)
+    return np.where(last >= n - confirmation_samples(n, confirm), np.inf, ts)
 
 
-def _settling_points(abs_e: np.ndarray, tol: float, t: np.ndarray) -> np.ndarray:
+def _settling_points(abs_e: np.ndarray, tol: float, t: np.ndarray, confirm: float) -> np.ndarray:
     n = abs_e.shape[1]
     last = _last_outside(abs_e, tol)
     ts = np.full(abs_e.shape[0], np.inf)
+    latest = t[0] + (1.0 - confirm) * (t[-1] - t[0])
     for i, j in enumerate(last):
         if j < 0:
             ts[i] = 0.0
-        elif j < n - 1:
+        elif j < n - 1 and t[j + 1] <= latest:
             # Linear interpolation of the band crossing between grid points j and j + 1.
             a, b = abs_e[i, j] - tol, abs_e[i, j + 1] - tol
             ts[i] = t[j] + (t[j + 1] - t[j]) * a / (a - b) if a != b else t[j + 1]
     return ts
 
 
-def compute_metrics(traj: Trajectory, *, band: float = 0.02) -> Metrics:
+def compute_metrics(traj: Trajectory, *, band: float = BAND,
+                    confirm: float = CONFIRM) -> Metrics:
     """Metrics of every run of ``traj``.
 
     Parameters
@@ -114,14 +132,19 @@ def compute_metrics(traj: Trajectory, *, band: float = 0.02) -> Metrics:
         From any engine.
     band : float
         Settling band as a fraction of |F_h| (docs/loop.md: 2 %).
+    confirm : float
+        The confirmation window, a fraction of the horizon at its end over which the error must
+        stay in the band for a settling time to count, in (0, 1).
 
     Raises
     ------
-    ValueError
-        If ``band`` is not in (0, 1).
+    ParameterError
+        If ``band`` or ``confirm`` is not in (0, 1).
     """
     if not 0.0 < band < 1.0:
         raise ParameterError(f"band must lie in (0, 1), got {band!r}")
+    if not 0.0 < confirm < 1.0:
+        raise ParameterError(f"confirm must lie in (0, 1), got {confirm!r}")
     fh = traj.params.force
     e, t = traj.error, traj.t
     abs_e, sq_e = np.abs(e), e * e
@@ -134,11 +157,11 @@ def compute_metrics(traj: Trajectory, *, band: float = 0.02) -> Metrics:
         # Row-wise sums, not BLAS products, so each run's value is independent of the batch.
         iae, ise = (abs_e * w1).sum(axis=1), (sq_e * w1).sum(axis=1)
         itae, itse = (abs_e * wt).sum(axis=1), (sq_e * wt).sum(axis=1)
-        ts = _settling_held(abs_e, tol, T)
+        ts = _settling_held(abs_e, tol, T, confirm)
     else:
         iae, ise = trapezoid(abs_e, t, axis=1), trapezoid(sq_e, t, axis=1)
         itae, itse = trapezoid(t * abs_e, t, axis=1), trapezoid(t * sq_e, t, axis=1)
-        ts = _settling_points(abs_e, tol, t)
+        ts = _settling_points(abs_e, tol, t, confirm)
     overshoot = 100.0 * np.maximum(0.0, traj.force.max(axis=1) - fh) / fh
     div = traj.diverged
     div_at = np.where(div, t[np.maximum(traj.diverged_index, 0)], np.inf)

@@ -20,21 +20,24 @@ from .params import ParameterError, Params
 mujoco_warnings.route()
 
 __all__ = ["SLIDER", "model_path", "load_spec", "load_model", "ModelIndex",
-           "FRICTION_DAMPING_STEPS", "FRICTION_SOLIMP", "NOSLIP_ITERATIONS"]
+           "FRICTION_DAMPING_STEPS", "FRICTION_SOLIMP", "NOSLIP_ITERATIONS", "FRICTION_FORMS"]
 
 #: The 1-DOF slider against a wall.
 SLIDER = "haptic_slider.xml"
 
-#: Coulomb friction on MuJoCo (docs/loop.md, "Coulomb friction"): the joint's own dry friction
-#: (``frictionloss`` = f_c), a friction-loss constraint. MuJoCo's soft constraint makes the
-#: friction force viscous, b_ref |v| m, below the velocity where that reaches f_c, and in sliding
-#: it is exactly f_c. The reference damping b_ref is set from the timestep h as
-#: FRICTION_DAMPING_STEPS / h (a direct coefficient: MuJoCo's negative ``solref``; the stiffness
-#: entry has no effect on a friction row): as large as RK4 integrates without chatter
-#: (|b_ref h| below RK4's real stability bound 2.78; past ~2.7 the stages alternate the friction's
-#: sign and a stuck device creeps), so that the viscous band is as narrow as the step allows. The
-#: noslip post-processor, which solves the friction rows without softness, holds a device stuck
-#: below breakaway exactly still.
+#: Coulomb friction on MuJoCo has two forms (docs/loop.md, "Coulomb friction"). ``events``, the
+#: default: the joint carries no friction of its own and the engine applies -s f_c between the
+#: stick and slip events it locates (:mod:`hapticsim.engines.mujoco_friction`). ``constraint``:
+#: MuJoCo's own dry friction (``frictionloss`` = f_c), a friction-loss constraint, kept to
+#: measure against (``hapticsim bench``). MuJoCo's soft constraint makes that friction force
+#: viscous, b_ref |v| m, below the velocity where that reaches f_c, and in sliding it is exactly
+#: f_c. The reference damping b_ref is set from the timestep h as FRICTION_DAMPING_STEPS / h (a
+#: direct coefficient: MuJoCo's negative ``solref``; the stiffness entry has no effect on a
+#: friction row): as large as RK4 integrates without chatter (|b_ref h| below RK4's real
+#: stability bound 2.78; past ~2.7 the stages alternate the friction's sign and a stuck device
+#: creeps). The noslip post-processor, which solves the friction rows without softness, holds a
+#: device stuck below breakaway exactly still; a stick or slip still begins only at a step.
+FRICTION_FORMS = ("events", "constraint")
 FRICTION_DAMPING_STEPS = 2.4
 FRICTION_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
 NOSLIP_ITERATIONS = 20
@@ -51,18 +54,24 @@ def model_path(name: str = SLIDER) -> str:
     return str(ref)
 
 
-def load_spec(params: Params, *, name: str = SLIDER, substeps: int = 1) -> mujoco.MjSpec:
+def load_spec(params: Params, *, name: str = SLIDER, substeps: int = 1,
+              friction: str = "events") -> mujoco.MjSpec:
     """The scenario's MjSpec with ``params`` applied (before compiling).
 
     Sets the handle's mass to m_D = m (1 + psi Delta) and the joint damping to
     b_D = b (1 + Omega Delta) (eqs. 1 and 4), plus the hand's mass, damping and spring when a hand
     model is set, the timestep to T / substeps, and moves the drawn wall to x_w. With Coulomb
-    friction (``params.coulomb > 0``) it sets the joint's ``frictionloss`` to f_c with the
-    solver settings :data:`FRICTION_DAMPING_STEPS`, :data:`FRICTION_SOLIMP` and
-    :data:`NOSLIP_ITERATIONS`, and enables the constraint stage the scene otherwise skips.
+    friction (``params.coulomb > 0``) and ``friction="constraint"`` it sets the joint's
+    ``frictionloss`` to f_c with the solver settings :data:`FRICTION_DAMPING_STEPS`,
+    :data:`FRICTION_SOLIMP` and :data:`NOSLIP_ITERATIONS`, and enables the constraint stage the
+    scene otherwise skips; with ``friction="events"`` (default) the joint has no friction of its
+    own (the engine applies it, :mod:`hapticsim.engines.mujoco_friction`).
     """
     if int(substeps) != substeps or substeps < 1:
         raise ParameterError(f"substeps must be a whole number >= 1, got {substeps!r}")
+    if friction not in FRICTION_FORMS:
+        raise ParameterError(f"friction must be one of {', '.join(FRICTION_FORMS)}; "
+                             f"got {friction!r}")
     spec = mujoco.MjSpec.from_file(model_path(name))
     spec.body(_HANDLE).mass = params.plant_mass
     damping = np.zeros(3)
@@ -74,7 +83,7 @@ def load_spec(params: Params, *, name: str = SLIDER, substeps: int = 1) -> mujoc
         stiffness[0] = params.hand_stiffness
         joint.stiffness = stiffness    # the hand's spring, rest at x = 0 (see hand_bias)
         joint.springref = 0.0
-    if params.has_friction:
+    if params.has_friction and friction == "constraint":
         joint.frictionloss = params.coulomb
         joint.solref_friction = (-1.0, -FRICTION_DAMPING_STEPS * substeps / params.period)
         joint.solimp_friction = FRICTION_SOLIMP
@@ -86,9 +95,10 @@ def load_spec(params: Params, *, name: str = SLIDER, substeps: int = 1) -> mujoc
     return spec
 
 
-def load_model(params: Params, *, name: str = SLIDER, substeps: int = 1) -> mujoco.MjModel:
+def load_model(params: Params, *, name: str = SLIDER, substeps: int = 1,
+               friction: str = "events") -> mujoco.MjModel:
     """Compile the scenario with ``params`` applied; see :func:`load_spec`."""
-    return load_spec(params, name=name, substeps=substeps).compile()
+    return load_spec(params, name=name, substeps=substeps, friction=friction).compile()
 
 
 @dataclass(frozen=True)

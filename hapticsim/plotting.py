@@ -106,8 +106,10 @@ def plot_bars(labels: list[str], settling: list, overshoot: list, *, horizon: fl
 
 
 _REGIME_STYLE = {"settles": ("o", "white", "settles"),
+                 "steady-error": ("s", "lightblue", "steady error"),
                  "limit-cycle": ("^", "orange", "limit cycle"),
-                 "diverges": ("x", "red", "diverges")}
+                 "diverges": ("x", "red", "diverges"),
+                 "undecided": ("d", "0.6", "undecided")}
 
 
 def plot_stability_map(boundaries: list, *, field=None, analytic=None, empirical=None,

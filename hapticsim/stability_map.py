@@ -29,7 +29,7 @@ import numpy as np
 from .engines import simulate
 from .metrics import oscillation_growth
 from .params import Params
-from .regime import classify
+from .regime import STABLE, classify, decide
 from .stability import STABLE_RADIUS, analytic_limits, spectral_radius, stable
 
 __all__ = ["Boundary", "StabilityMap", "trace_boundary", "top_of_feasible", "maximise_stiffness",
@@ -251,26 +251,76 @@ def condition_errors(boundary: Boundary) -> dict[str, dict]:
 def empirical_stability(params: Params, stiffness, damping, *, engine: str = "mujoco",
                         samples: int = 3000, regimes: bool = False, model=None):
     """True where a long simulated run on ``engine`` does not grow (linear coupled loop); with
-    ``regimes``, also the runs' regime labels (:func:`hapticsim.regime.classify`), as a pair.
+    ``regimes``, also the runs' regime labels (:func:`rollout_regimes`, extended where
+    undecided), as a pair.
     ``model``: a device MJCF (:mod:`hapticsim.device`) to simulate in place of the slider."""
     k, c = np.broadcast_arrays(np.asarray(stiffness, float), np.asarray(damping, float))
     p = params.with_(wall="coupled", force_limit=None, quantization=0.0, coulomb=0.0)
-    traj = simulate(p, np.column_stack([k.ravel(), c.ravel()]), engine=engine,
-                    duration=samples * p.period, model=model)
+    gains = np.column_stack([k.ravel(), c.ravel()])
+    traj = simulate(p, gains, engine=engine, duration=samples * p.period, model=model)
     bounded = (oscillation_growth(traj) < 1.0).reshape(k.shape)
     if regimes:
-        return bounded, classify(traj).label.reshape(k.shape)
+        return bounded, rollout_regimes(p, k, c, engine=engine, samples=samples, model=model)
     return bounded
 
 
+#: A map's rollout that its horizon leaves undecided is extended up to this many horizons.
+ROLLOUT_CAP = 4
+
+
 def rollout_regimes(params: Params, stiffness, damping, *, engine: str = "mujoco",
-                    samples: int = 3000, model=None) -> np.ndarray:
+                    samples: int = 3000, model=None, cap: float = ROLLOUT_CAP,
+                    runs: bool = False):
     """The regime (:data:`hapticsim.regime.REGIMES`) of a run of ``samples`` periods at each
-    (k, c), with every nonlinearity of ``params`` kept; an array of the gains' shape."""
+    (k, c), with every nonlinearity of ``params`` kept, extended up to ``cap`` times that
+    horizon where it is undecided (:func:`hapticsim.regime.decide`); an array of the gains'
+    shape. With ``runs``, also each run's trajectory at the horizon that decided it (a list in
+    the gains' flat order)."""
     k, c = np.broadcast_arrays(np.asarray(stiffness, float), np.asarray(damping, float))
-    traj = simulate(params, np.column_stack([k.ravel(), c.ravel()]), engine=engine,
-                    duration=samples * params.period, model=model)
-    return classify(traj).label.reshape(k.shape)
+    gains = np.column_stack([k.ravel(), c.ravel()])
+    duration = samples * params.period
+    reg, trajs = decide(lambda i, d: simulate(params, gains if i is None else gains[i],
+                                              engine=engine, duration=d, model=model),
+                        duration, cap=cap * duration)
+    labels = reg.label.reshape(k.shape)
+    return (labels, trajs) if runs else labels
+
+
+def compare_rollouts(params: Params, stiffness, damping, *, engine: str = "mujoco",
+                     samples: int = 3000, model=None) -> dict:
+    """The rollouts' regimes at each (k, c) of a linear coupled loop against the root test,
+    and where they part, why (:mod:`hapticsim.device_check`: for the shipped slider only
+    nearness to the boundary can; for a device ``model`` its motors' saturation and its
+    nonlinear arm too).
+
+    Returns
+    -------
+    dict
+        :func:`hapticsim.device_check.summary` of the points, with ``points``: one
+        :func:`hapticsim.device_check.explain` row per point (plus its ``stiffness``,
+        ``damping`` and ``regime``), in the gains' flat order.
+    """
+    from .device_check import explain, mass_range, summary
+
+    k, c = np.broadcast_arrays(np.asarray(stiffness, float), np.asarray(damping, float))
+    p = params.with_(wall="coupled", force_limit=None, quantization=0.0, coulomb=0.0)
+    labels, trajs = rollout_regimes(p, k, c, engine=engine, samples=samples, model=model,
+                                    runs=True)
+    rho = spectral_radius(p, k, c).ravel()
+    device = None
+    if model is not None and engine == "mujoco":
+        from .device import Device, load_device
+
+        device = model if isinstance(model, Device) else load_device(model, p)
+    rows = []
+    for i, (label, tr) in enumerate(zip(labels.ravel(), trajs)):
+        load = float(tr.motor_load[0]) if tr.motor_load is not None else 0.0
+        masses = mass_range(device, tr.qpos[0]) if device is not None else (1.0, 1.0)
+        row = explain(root_stable=bool(rho[i] < STABLE_RADIUS), rho=float(rho[i]),
+                      label=str(label), motor_load=load, masses=masses)
+        rows.append({"stiffness": float(k.ravel()[i]), "damping": float(c.ravel()[i]),
+                     "regime": str(label), **row})
+    return {**summary(rows), "points": rows}
 
 
 @dataclass(frozen=True)
@@ -303,14 +353,15 @@ def settling_boundary(params: Params, damping, k_high: float, *, engine: str = "
                       samples: int = 3000, rtol: float = 0.02, scan: int = 12,
                       linear_max: float = float("nan")) -> FrictionBoundary:
     """For each damping of ``damping``, the largest stiffness up to ``k_high`` whose rollout
-    settles (:func:`top_of_feasible` with the rollout's regime as the test, to ``rtol``)."""
+    comes to rest (``settles`` or ``steady-error``; :func:`top_of_feasible` with the rollout's
+    regime as the test, to ``rtol``)."""
     c = np.asarray(damping, dtype=float)
     count = [0]
 
     def settles(k, cc):
         k, cc = np.broadcast_arrays(k, cc)
         count[0] += k.size
-        return rollout_regimes(params, k, cc, engine=engine, samples=samples) == "settles"
+        return np.isin(rollout_regimes(params, k, cc, engine=engine, samples=samples), STABLE)
 
     k = top_of_feasible(settles, c, k_high * 1e-3, k_high, rtol=rtol, scan=scan)
     ok = np.isfinite(k)
@@ -332,11 +383,12 @@ class StabilityMap:
         The plotted box, N/m and N s/m.
     field : (K, C, rho)
         Spectral radius of the first parameter set on a grid over the box.
-    empirical : (K, C, stable) or None
-        Simulation verdicts of the first parameter set on a coarse grid.
-    empirical_agreement : (int, int) or None
-        (points where simulation and root test agree, points); None with Coulomb friction,
-        where the root test does not apply and ``empirical`` holds regime labels instead.
+    empirical : (K, C, regime) or None
+        The regime of the first parameter set's rollout at each point of a coarse grid.
+    empirical_agreement : dict or None
+        The rollouts against the root test (:func:`compare_rollouts`: agree, disagree,
+        undecided, total, causes, points); None with Coulomb friction or passivity control,
+        where the root test does not apply.
     friction : FrictionBoundary or None
         The stable region from rollouts, with Coulomb friction.
     regimes : ndarray or None
@@ -348,7 +400,7 @@ class StabilityMap:
     damping_range: tuple
     field: tuple
     empirical: tuple | None
-    empirical_agreement: tuple | None
+    empirical_agreement: dict | None
     friction: FrictionBoundary | None = None
     regimes: np.ndarray | None = None
 
@@ -400,11 +452,11 @@ def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
             labels = rollout_regimes(params_list[0], EK, EC, engine=engine, samples=samples)
             empirical = (EK, EC, labels)
         else:
-            est, labels = empirical_stability(params_list[0], EK, EC, engine=engine,
-                                              samples=samples, regimes=True, model=model)
-            exact = spectral_radius(params_list[0], EK, EC) < STABLE_RADIUS
-            empirical = (EK, EC, est)
-            agreement = (int((est == exact).sum()), int(est.size))
+            agreement = compare_rollouts(params_list[0], EK, EC, engine=engine,
+                                         samples=samples, model=model)
+            labels = np.array([r["regime"] for r in agreement["points"]],
+                              dtype=object).reshape(EK.shape)
+            empirical = (EK, EC, labels)
     if friction and friction_points and first.max_stable_stiffness > 0:
         c_top = c_span * float(first.damping[-1])
         fc = np.linspace(c_top / friction_points, c_top, friction_points)

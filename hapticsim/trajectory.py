@@ -132,6 +132,9 @@ class Trajectory:
     pc_damping : ndarray, shape (B, N), optional
         With passivity control, its correction per sample: TDPA's damper alpha_k, N s/m;
         energy bounding's force taken back, N; local damping's F_f,k - u_{k-d}, N.
+    motor_load : ndarray, shape (B,), optional
+        For a device model on MuJoCo: the largest |ctrl| / limit any motor was asked for over
+        the run (above 1 the motors saturated and the wall force was not delivered).
     """
 
     engine: str
@@ -150,6 +153,7 @@ class Trajectory:
     qpos: np.ndarray | None = None
     energy: np.ndarray | None = None
     pc_damping: np.ndarray | None = None
+    motor_load: np.ndarray | None = None
 
     @property
     def batch_size(self) -> int:
@@ -176,6 +180,7 @@ class Trajectory:
             qpos=None if self.qpos is None else self.qpos[sl],
             energy=None if self.energy is None else self.energy[sl],
             pc_damping=None if self.pc_damping is None else self.pc_damping[sl],
+            motor_load=None if self.motor_load is None else self.motor_load[sl],
         )
 
     def at_samples(self) -> "Trajectory":

@@ -68,9 +68,12 @@ def test_uncertainty_scales_inertia_and_damping():
     assert worst[1] == pytest.approx(1.2 * nominal[1], rel=1e-12)
 
 
-def test_linearised_prediction_against_rollouts_for_small_motions():
+@pytest.mark.parametrize("cap", [2.0, pytest.param(8.0, marks=pytest.mark.slow)])
+def test_linearised_prediction_against_rollouts_for_small_motions(cap):
     # A 0.1 N push moves the end effector millimetres: the arm is linear there, and the 1-DOF
     # root test with m_eff and b_eff predicts every rollout away from the boundary.
+    from hapticsim.regime import decide
+
     p = Params(uncertainty=0.0, force=0.1, delay=0.002)
     lp = linearised(p, ARM)
     k = np.geomspace(5.0, 3000.0, 10)
@@ -79,11 +82,17 @@ def test_linearised_prediction_against_rollouts_for_small_motions():
     rho = stability(lp, stiffness=K, damping=C).spectral_radius
     # The device is slow (m_eff / b_eff ~ 0.5 s): its modes sit near z = 1 on this grid.
     keep = (rho < 0.999) | (rho > 1.001)
-    tr = simulate(p, np.column_stack([K[keep], C[keep]]), engine="mujoco", duration=2.0,
-                  model=ARM)
-    labels = classify(tr).label
+    gains = np.column_stack([K[keep], C[keep]])
+    reg, _ = decide(lambda i, d: simulate(p, gains if i is None else gains[i], engine="mujoco",
+                                          duration=d, model=ARM), 2.0, cap=cap)
+    tr = simulate(p, gains, engine="mujoco", duration=2.0, model=ARM)
     expect = np.where(rho[keep] < 1.0, "settles", "diverges")
-    assert keep.sum() >= 40 and np.array_equal(labels, expect)
+    # Every verdict the rollouts give is the root test's. Within 2 s a slow wall (an error
+    # not yet in the band over the last quarter, a growth not yet doubling) is undecided,
+    # never given the wrong verdict; extended up to 8 s, every one is decided.
+    decided = reg.decided
+    assert keep.sum() >= 40 and decided.sum() >= (0.7 if cap == 2.0 else 1.0) * keep.sum()
+    assert np.array_equal(reg.label[decided], expect[decided])
     # And the responses themselves agree to a few percent where they settle.
     ref = simulate(p, np.column_stack([K[keep], C[keep]]), engine="discrete", duration=2.0,
                    model=ARM)
@@ -149,7 +158,7 @@ def test_loop_options_the_model_path_does_not_take(kw, name):
 def test_simulate_cli_reports_the_device(run_cli, tmp_path):
     rc, out, err = run_cli("simulate.py", "--model", ARM, "--force", "0.1", "--delay", "0.002",
                            "--uncertainty", "0", "--stiffness", "100", "--damping", "0.5",
-                           "--engine", "mujoco", "--duration", "0.5", "--json", "d.json")
+                           "--engine", "mujoco", "--duration", "4", "--json", "d.json")
     assert rc == 0, err
     doc = json.loads((tmp_path / "d.json").read_text())
     dev = doc["device"]

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from hapticsim import Params, simulate
+from hapticsim import Params, compute_metrics, simulate
 from hapticsim.engines.friction import held_segment, phi
 from hapticsim.params import ParameterError
 from hapticsim.plant import zoh_plant
@@ -84,21 +84,23 @@ def test_phi_series_and_closed_form_meet():
     np.testing.assert_allclose(phi(u), ref, rtol=1e-13)
 
 
-def _reference_loop(p: Params, k: float, c: float, n: int) -> np.ndarray:
+def _reference_loop(p: Params, k: float, c: float, n: int, *, forces: bool = False):
     """The sampled loop sample by sample, with its own law (quantised reads, backward
-    difference, delay d) and solve_ivp with a v = 0 event for the plant with friction."""
+    difference, delay d) and solve_ivp with a v = 0 event for the plant with friction; the
+    positions at the samples, and with ``forces`` the held wall force of each period too."""
     m, b, fc, T, d = p.plant_mass, p.plant_damping, p.coulomb, p.period, p.delay_samples
     q = p.quantization
     read = (lambda x: q * np.round(x / q)) if q > 0 else (lambda x: x)
     x, v = p.initial_position, 0.0
-    xs, us = np.zeros(n), np.zeros(n)
+    xs, us, held = np.zeros(n), np.zeros(n), np.zeros(n)
     prev = read(x)
     for i in range(n):
         xs[i] = x
         xq = read(x)
         us[i] = k * (xq - p.wall_position) + c * (xq - prev) / T
         prev = xq
-        applied = p.force - (us[i - d] if i >= d else 0.0)
+        held[i] = us[i - d] if i >= d else 0.0
+        applied = p.force - held[i]
         t, end = 0.0, T
         while t < end:
             if v == 0.0 and abs(applied) <= fc:
@@ -120,7 +122,7 @@ def _reference_loop(p: Params, k: float, c: float, n: int) -> np.ndarray:
                 x = sol.y_events[0][0][0]
             else:
                 t = end
-    return xs
+    return (xs, held) if forces else xs
 
 
 STICKING = [
@@ -144,10 +146,75 @@ def test_event_driven_against_independent_loop(p, k, c):
 
 
 @pytest.mark.parametrize("p, k, c", STICKING)
-def test_mujoco_with_a_wall_within_1e2_over_0p3s(p, k, c):
+def test_mujoco_with_a_wall_matches_the_exact_engine_over_0p3s(p, k, c):
     ref = simulate(p, [(k, c)], engine="discrete", duration=0.3)
     tr = simulate(p, [(k, c)], engine="mujoco", duration=0.3)
-    assert np.max(np.abs(tr.x - ref.x)) <= 1e-2 * np.max(np.abs(ref.x))
+    assert np.max(np.abs(tr.x - ref.x)) <= 1e-7 * np.max(np.abs(ref.x))
+
+
+USER = dict(mass=0.05, device_damping=0.05, uncertainty=0.0, coulomb=0.2)
+#: Where the tuner looks: high coupling damping (the device stops and restarts nearly every
+#: sample), walls at the settling boundary, several devices, td from 0 to 3 periods, a quantiser.
+WALLS = [
+    pytest.param(Params(delay=0.002, **USER), 1059.84, 10.0078, id="user-itae-optimum"),
+    pytest.param(Params(delay=0.002, **USER), 3363.4, 14.7, id="user-stiffest-grows"),
+    pytest.param(Params(delay=0.0, **USER), 2500.0, 20.0, id="user-td0"),
+    pytest.param(Params(delay=0.001, **USER), 1500.0, 14.0, id="user-td1"),
+    pytest.param(Params(delay=0.003, **USER), 1500.0, 12.0, id="user-td3"),
+    pytest.param(Params(coulomb=0.5, delay=0.003, uncertainty=1.0), 200.0, 1.6, id="table1-td3"),
+    pytest.param(Params(coulomb=0.5, delay=0.001, uncertainty=1.0), 500.0, 3.0, id="table1-td1"),
+    pytest.param(Params(coulomb=0.3, mass=0.1, device_damping=0.5, uncertainty=0.0,
+                        delay=0.002, force=2.0), 400.0, 8.0, id="100g-td2"),
+    pytest.param(Params(coulomb=0.05, mass=0.02, device_damping=0.0, uncertainty=0.0,
+                        delay=0.001, quantization=2e-5), 1500.0, 6.0, id="undamped-quantised"),
+]
+
+
+@pytest.mark.parametrize("p, k, c", WALLS)
+def test_mujoco_against_an_independent_stick_slip_loop(p, k, c):
+    # The MuJoCo engine (stick and slip events located on the MuJoCo side) against the loop
+    # written above with solve_ivp: positions to the integrator's tolerance, ITAE within 1e-6
+    # (the issue asks 1 %), the same regime as the exact engine.
+    n = 300
+    tr = simulate(p, [(k, c)], engine="mujoco", duration=n * p.period)
+    x, held = _reference_loop(p, k, c, n, forces=True)
+    assert np.max(np.abs(tr.x[0] - x)) <= 1e-7 * np.max(np.abs(x))
+    T, j = p.period, np.arange(n)
+    itae = np.sum(np.abs(p.force - held) * T * T * (2 * j + 1) / 2)
+    assert compute_metrics(tr).itae[0] == pytest.approx(itae, rel=1e-6)
+    dx = np.diff(x)
+    assert (dx == 0).sum() + (np.sign(dx[1:]) != np.sign(dx[:-1])).sum() >= 30   # many events
+    ex = simulate(p, [(k, c)], engine="discrete", duration=n * p.period)
+    assert classify(tr).label[0] == classify(ex).label[0]
+
+
+def test_mujoco_events_land_on_mujocos_own_velocity_zero():
+    # At each located event MuJoCo's own velocity is zero to round-off before it is set to 0:
+    # the event is where MuJoCo's integration puts it, not a correction of it.
+    from hapticsim.engines.mujoco import MujocoPlant, cached_model
+    from hapticsim.engines.mujoco_friction import EventFrictionPlant
+    from hapticsim.engines.sampled import run_sampled
+    from hapticsim.trajectory import Bounds
+
+    p = Params(delay=0.002, **USER)
+    base = MujocoPlant(p, 2, model=cached_model(p, 1, "events"))
+    plant = EventFrictionPlant(p, base)
+    run_sampled("mujoco", p, [3363.4, 2500.0], [14.7, 20.0], plant, duration=0.3,
+                bounds=Bounds.for_params(p))
+    assert plant.events >= 30 and plant.event_residual <= 1e-12
+
+
+def test_mujocos_friction_constraint_is_the_baseline_it_replaces():
+    # MuJoCo's own dry-friction constraint (kept to measure against): a stick or slip only at a
+    # step, so at high coupling damping its ITAE is percents off, while the events are exact.
+    p = Params(delay=0.002, **USER)
+    g = [(1059.84, 10.0078)]
+    ref = compute_metrics(simulate(p, g, engine="discrete", duration=0.3)).itae[0]
+    events = compute_metrics(simulate(p, g, engine="mujoco", duration=0.3)).itae[0]
+    constraint = compute_metrics(simulate(p, g, engine="mujoco", duration=0.3,
+                                          friction="constraint")).itae[0]
+    assert events == pytest.approx(ref, rel=1e-8)
+    assert abs(constraint / ref - 1.0) > 0.05
 
 
 def test_quantisation_with_friction_against_independent_loop():
@@ -157,9 +224,9 @@ def test_quantisation_with_friction_against_independent_loop():
     tr = simulate(p, [(200.0, 0.3)], engine="discrete", duration=n * p.period)
     ref = _reference_loop(p, 200.0, 0.3, n)
     assert np.max(np.abs(tr.x[0] - ref)) <= 1e-7 * np.max(np.abs(ref))
-    mj = simulate(p, [(200.0, 0.3)], engine="mujoco", duration=1.0)
-    full = simulate(p, [(200.0, 0.3)], engine="discrete", duration=1.0)
-    assert np.max(np.abs(mj.x[:, :300] - full.x[:, :300])) <= 1e-2 * np.max(np.abs(full.x))
+    mj = simulate(p, [(200.0, 0.3)], engine="mujoco", duration=3.0)
+    full = simulate(p, [(200.0, 0.3)], engine="discrete", duration=3.0)
+    assert np.max(np.abs(mj.x - full.x)) <= 1e-9 * np.max(np.abs(full.x))
     assert classify(mj).label[0] == classify(full).label[0] == "limit-cycle"
 
 

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from hapticsim import Params
+from hapticsim.regime import STABLE
 from hapticsim.friction_study import (REGIONS, abbott_okamura_passive, beta_sigma,
                                       diolaiti_region, run_grid)
 from hapticsim.params import ParameterError
@@ -42,17 +43,21 @@ def test_diolaiti_quadrants(beta, sigma, tau, region):
 
 
 def test_grid_on_the_exact_engine():
-    # Without delay: every wall that meets Abbott & Okamura's conditions settles, and a wall with
-    # beta well below 1/2 and sigma below 1/2 does not.
+    # Without delay: every wall that meets Abbott & Okamura's conditions comes to rest, and a
+    # wall with beta well below 1/2 and sigma below 1/2 does not. Rollouts the first second
+    # leaves undecided are extended (up to 8 s) until they are decided.
     k = np.array([10.0, 20.0, 150.0, 400.0])
     g = run_grid(Params(uncertainty=0.0), k, [0.02], [1e-4, 1e-3], [0.0], engine="discrete",
                  duration=1.0)
-    assert len(g.points) == 8
+    assert len(g.points) == 8 and g.undecided() == 0
     for pt in g.points:
         if pt.passive:
-            assert pt.regime == "settles", pt
+            assert pt.regime in STABLE, pt
         if pt.beta < 0.2 and pt.sigma < 0.5:
-            assert pt.regime != "settles", pt
+            assert pt.regime not in STABLE, pt
+        # Stuck, the error is at most f_c = 0.02 N, inside the 0.1 N band: no steady error.
+        assert pt.regime != "steady-error", pt
+    assert any(pt.horizon > 1.0 for pt in g.points)
     ok, total = g.consistent()
     assert total == 8 and ok >= 7
     table = g.table()

@@ -44,12 +44,18 @@ def test_held_sums_are_exact_per_period():
 
 
 def test_settling_time_of_a_held_signal():
-    # Out of the 2 % band (0.1 N) up to sample 29, inside from sample 30: t_s = 30 T.
+    # Out of the 2 % band (0.1 N) up to sample 29, inside from sample 30: t_s = 30 T, confirmed
+    # by the band holding over the last quarter (13 of the 50 samples).
     e = np.r_[np.full(30, 1.0), np.full(20, 0.05)]
     assert compute_metrics(make(e)).row()["settling_time"] == pytest.approx(0.030)
-    # A late excursion resets it.
-    e[45] = -0.2
-    assert compute_metrics(make(e)).row()["settling_time"] == pytest.approx(0.046)
+    # A later excursion resets it, while the band still holds over the last quarter after it.
+    e[36] = -0.2
+    assert compute_metrics(make(e)).row()["settling_time"] == pytest.approx(0.037)
+    # One inside the confirmation window leaves nothing to confirm: no settling time.
+    e[37] = -0.2
+    assert compute_metrics(make(e)).row()["settling_time"] is None
+    e[37] = 0.05
+    assert compute_metrics(make(e), confirm=0.2).row()["settling_time"] == pytest.approx(0.037)
     # Inside from the start.
     assert compute_metrics(make(np.full(10, 0.01))).row()["settling_time"] == 0.0
 

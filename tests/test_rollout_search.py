@@ -67,13 +67,13 @@ def test_stiffest_on_rollouts_is_the_top_of_its_settling_run(p):
 
 
 def test_a_ripple_bound_admits_a_quiet_limit_cycle_and_refuses_a_loud_one():
-    # TDPA holds the paper's GA pair in a limit cycle of a few newtons peak to peak (the
-    # passivity report): infeasible when the pair must settle, feasible under a bound above its
-    # ripple, infeasible under one below it.
+    # TDPA holds the paper's GA pair in an oscillation of a few newtons peak to peak that dies
+    # out slowly and irregularly (the passivity report): infeasible when the pair must come to
+    # rest, feasible under a bound above its ripple, infeasible under one below it.
     p = Params(passivity_control="tdpa")
     gains = np.array([[810.3, 4.26]])
     tr = simulate(p, gains, engine="discrete", duration=1.0)
-    assert classify(tr).label[0] == "limit-cycle"
+    assert classify(tr).label[0] == "undecided"
     rp = float(ripple(tr)[0])
     assert 0.5 < rp < 20
     box = as_bounds([(0.0, 2000.0), (0.0, 12.0)])

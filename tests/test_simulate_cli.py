@@ -98,16 +98,38 @@ def test_coulomb_friction_regime_in_table_and_json(run_cli, tmp_path):
     assert "not applicable with Coulomb friction" in out and "regime" in out
     doc = json.loads((tmp_path / "f.json").read_text())
     assert doc["params"]["coulomb"] == 1.0
-    assert doc["regime"] == "settles" and doc["stability"]["exact_stable"] is False
+    # Stuck 0.2 N short of F_h (within f_c = 1 N, outside the 0.1 N band): a steady error.
+    assert doc["regime"] == "steady-error" and doc["stability"]["exact_stable"] is False
     assert doc["stability"]["applies"] is False and "linear part" in doc["stability"]["note"]
-    assert {e: r["regime"] for e, r in doc["engines"].items()} == {"mujoco": "settles",
-                                                                     "discrete": "settles"}
+    assert {e: r["regime"] for e, r in doc["engines"].items()} == {"mujoco": "steady-error",
+                                                                     "discrete": "steady-error"}
+    e = doc["engines"]["mujoco"]["steady_error"]
+    assert 0.1 < abs(e) <= 1.0 and f"steady-error (e = {e:.3g} N)" in out
+    # MuJoCo is checked against the exact engine, and agrees.
+    assert doc["engines_agree"]["agree"] is True and "exact engine: agrees" in out
+
+
+def test_undecided_says_so_and_how_to_extend(run_cli, tmp_path):
+    # The new user's stiffest wall: undecided within 0.3 s, diverging at 1.533 s over 2 s, on
+    # both engines, with the diverged column and the regime saying the same.
+    args = ("--stiffness", 3363.4, "--damping", 14.7, "--delay", 0.002, "--uncertainty", 0,
+            "--mass", 0.05, "--device-damping", 0.05, "--coulomb", 0.2, "--engine", "mujoco",
+            "--engine", "discrete")
+    rc, out, err = run_cli("simulate.py", *args, "--duration", 0.3)
+    assert rc == 0, err
+    assert out.count("undecided within 0.3 s (--duration to extend)") == 2
+    assert "settles" not in out.split("regime", 2)[-1].split("\n")[1]
+    rc, out, err = run_cli("simulate.py", *args, "--duration", 2, "--json", "u.json")
+    doc = json.loads((tmp_path / "u.json").read_text())
+    for r in doc["engines"].values():
+        assert r["regime"] == "diverges" and r["diverged_at"] == pytest.approx(1.533)
+    assert out.count("1.533 s   diverges at 1.533 s") == 2
 
 
 def test_limit_cycle_reported_with_amplitude_and_frequency(run_cli, tmp_path):
     rc, out, err = run_cli("simulate.py", "--stiffness", 200, "--damping", 0.3, "--delay", 0,
                            "--uncertainty", 0, "--coulomb", 0.05, "--quantization", 3e-3,
-                           "--engine", "discrete", "--duration", 1.0, "--json", "c.json")
+                           "--engine", "discrete", "--duration", 3.0, "--json", "c.json")
     assert rc == 0, err
     doc = json.loads((tmp_path / "c.json").read_text())
     assert doc["regime"] == "limit-cycle"

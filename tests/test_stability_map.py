@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from hapticsim import Params, stability
+from hapticsim.regime import REGIMES
 from hapticsim.stability import STABLE_RADIUS, spectral_radius
 from hapticsim.paper import CASE1, CASE2
 from hapticsim.stability_map import (analytic_boundaries, boundary_stiffness, compute_map,
@@ -81,14 +82,18 @@ def test_empirical_agrees_away_from_the_boundary(engine):
 def test_compute_map_includes_points_and_checks_engine():
     m = compute_map([CASE2], empirical_points=4, samples=800, include=[(1000.0, 12.0)])
     assert m.stiffness_range[1] >= 1000 and m.damping_range[1] >= 12
-    agree, total = m.empirical_agreement
-    assert total == 16 and agree >= 14     # points next to the boundary may grow too slowly
-    # Every grid point also carries its regime; away from the boundary it is the root test's.
-    ek, ec, _ = m.empirical
+    ag = m.empirical_agreement
+    # MuJoCo on the slider is the exact loop: no point disagrees with the root test; a point
+    # next to the boundary may stay undecided within 4 x 800 samples, for that reason only.
+    assert ag["total"] == 16 and ag["disagree"] == 0 and ag["agree"] >= 12
+    assert set(ag["causes"]) <= {"near boundary"}
+    # Every grid point carries its regime; every decided one is the root test's.
+    ek, ec, labels = m.empirical
     rho = spectral_radius(CASE2, ek, ec)
-    far = (rho < 0.998) | (rho > 1.002)        # the grid spans rho 0.98 .. 1.03 here
+    decided = labels != "undecided"
     expect = np.where(rho < 1.0, "settles", "diverges")
-    assert far.sum() >= 12 and np.array_equal(m.regimes[far], expect[far])
+    assert np.array_equal(labels[decided], expect[decided])
+    assert np.all(np.abs(rho[~decided] - 1.0) < 0.01)
 
 
 @pytest.mark.parametrize("params", [CASE2, Params(delay=0.002, uncertainty=0.0)])
@@ -133,9 +138,9 @@ def test_map_with_coulomb_friction_from_rollouts(run_cli, tmp_path):
     fr = doc["friction"]
     assert fr["root_test_applies"] is False and len(fr["grid"]["regime"]) == 16
     # The Table 5 pairs carry their rollout's regime beside the linear part's root test.
-    assert [pt["regime"] in ("settles", "limit-cycle", "diverges") for pt in doc["points"]] \
-        == [True] * 3 and "linear part" in out
-    assert set(fr["grid"]["regime"]) <= {"settles", "limit-cycle", "diverges"}
+    assert [pt["regime"] in REGIMES for pt in doc["points"]] == [True] * 3
+    assert "linear part" in out
+    assert set(fr["grid"]["regime"]) <= set(REGIMES)
     # 2 N of friction on this device holds walls the linear part cannot at low damping.
     ks = np.array([np.nan if v is None else v for v in fr["boundary"]["stiffness"]])
     c = np.array(fr["boundary"]["damping"])

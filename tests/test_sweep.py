@@ -67,13 +67,15 @@ def test_script_bit_identical_through_workers(run_cli, tmp_path):
 
 
 def test_sweep_with_friction_marks_the_linear_columns(run_cli, tmp_path):
+    from hapticsim.regime import REGIMES
+
     rc, out, err = run_cli("sweep.py", "--delays", "0.002", "--population", "4", "--iterations",
                            "2", "--coulomb", "0.5", "--quiet", "--csv", "f.csv", "--png", "f.png",
                            "--zwidth-png", "fz.png")
     assert rc == 0, err
     assert "'stable' is not applicable" in out and " n/a " in out
     rows = _rows(tmp_path / "f.csv")
-    assert rows[0]["itae_regime"] in ("settles", "limit-cycle", "diverges")
+    assert rows[0]["itae_regime"] in REGIMES
 
 
 def test_script_bad_input(run_cli):

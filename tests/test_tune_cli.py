@@ -259,7 +259,7 @@ def test_dask_local_cluster_tuning(run_cli, tmp_path):
 @pytest.mark.parametrize("engine", ["discrete", pytest.param("mujoco", marks=pytest.mark.slow)])
 def test_tuning_with_coulomb_friction_on_rollouts(run_cli, tmp_path, engine):
     from hapticsim import Params, simulate
-    from hapticsim.regime import classify
+    from hapticsim.regime import REGIMES, STABLE, classify
 
     rc, out, err = run_cli("tune.py", "--engine", engine, "--coulomb", "0.5", "--method", "ga",
                            "--method", "mpso", "--population", "6", "--iterations", "2",
@@ -274,20 +274,26 @@ def test_tuning_with_coulomb_friction_on_rollouts(run_cli, tmp_path, engine):
     assert doc["linear_checks"]["applies"] is False
     for m in doc["methods"]:
         assert m["cross_check"]["tf"] is None and m["stability"]["applies"] is False
-        assert m["regime"] in ("settles", "limit-cycle", "diverges")
-        assert m["feasible"] == (m["regime"] == "settles")
+        assert m["regime"] in REGIMES
+        assert m["feasible"] == (m["regime"] in STABLE)
+        # No row beats its reference: the global row goes on from any pair that would.
         assert m["gap"] == pytest.approx(m["objective"] / doc["methods"][0]["objective"] - 1)
+        assert m["gap"] >= -1e-12
+        assert m["long_horizon"] == pytest.approx(2.0)
+        assert (m["engines_agree"] is not None) == (engine == "mujoco")
     assert "n/a" in out and "not applicable" in out
     rec = doc["recommended"]
-    assert rec["regime"] == "settles"
+    assert rec["regime"] in STABLE and rec["confirmed"]
     last = out.strip().splitlines()[-1]
-    assert f"settles on {engine} with Coulomb friction f_c = 0.5 N" in last
-    # The recommended pair settles on the exact reference as well (and on MuJoCo).
+    assert f"{rec['regime']} on {engine} with Coulomb friction f_c = 0.5 N" in last
+    assert "over 2 s:" in last
+    # The recommended pair comes to rest on the exact reference over 3 s (15 tuning horizons),
+    # and MuJoCo agrees with it to round-off.
     p = Params(coulomb=0.5)
-    tr = simulate(p, [(rec["stiffness"], rec["damping"])], engine="discrete", duration=0.2)
-    assert classify(tr).label[0] == "settles"
+    tr = simulate(p, [(rec["stiffness"], rec["damping"])], engine="discrete", duration=3.0)
+    assert classify(tr).label[0] in STABLE
     other = "discrete" if engine == "mujoco" else "mujoco"
-    assert rec["cross_check"][other] == pytest.approx(rec["metrics"]["itae"], rel=0.05)
+    assert rec["cross_check"][other] == pytest.approx(rec["metrics"]["itae"], rel=1e-6)
 
 
 @pytest.mark.slow

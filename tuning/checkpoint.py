@@ -20,6 +20,7 @@ import numpy as np
 from hapticsim.io import write_atomic
 from hapticsim.params import ParameterError
 
+from .confirm import Check
 from .ga import GA
 from .pso import MPSO
 from .result import OptimizeResult, SearchBounds
@@ -73,6 +74,8 @@ class _Writer:
             return {"__bounds__": [self.array(v.lower), self.array(v.upper)]}
         if isinstance(v, OptimizeResult):
             return {"__result__": self.value({f: getattr(v, f) for f in _RESULT_FIELDS})}
+        if isinstance(v, Check):
+            return {"__check__": self.value({f: getattr(v, f) for f in _CHECK_FIELDS})}
         raise TypeError(f"cannot write a {type(v).__name__} into a checkpoint")
 
     def optimizer(self, opt) -> dict | None:
@@ -85,6 +88,7 @@ class _Writer:
 
 
 _RESULT_FIELDS = ("x", "fun", "nfev", "nit", "success", "message", "history", "method", "extra")
+_CHECK_FIELDS = tuple(Check.__dataclass_fields__)
 
 
 class _Reader:
@@ -114,6 +118,8 @@ class _Reader:
             return SearchBounds(lower=lower, upper=upper)
         if set(v) == {"__result__"}:
             return OptimizeResult(**self.value(v["__result__"]))
+        if set(v) == {"__check__"}:
+            return Check(**self.value(v["__check__"]))
         raise ValueError(f"unknown entry with keys {sorted(v)}")
 
     def optimizer(self, v):

@@ -23,10 +23,11 @@ so that minimising it maximises k and a row's gap, compliance over the best comp
 k_best / k - 1. It needs no rollout unless a constraint is read from one
 (:mod:`hapticsim.tuning.constraints`).
 
-With Coulomb friction (``params.coulomb > 0``) the root test describes only the loop's linear
-part, so the rollout decides: every pair is simulated, its regime read
-(:func:`hapticsim.regime.classify`), and a pair that does not settle is infeasible, graded by
-:func:`regime_violation`; there is no spectral-radius penalty then.
+With Coulomb friction (``params.coulomb > 0``) or passivity control the root test describes only
+the loop's linear part, so the rollout decides: every pair is simulated, its regime read
+(:func:`hapticsim.regime.classify`), and a pair that does not come to rest within the horizon
+(``settles`` or ``steady-error``) is infeasible, graded by :func:`regime_violation`; there is no
+spectral-radius penalty then. A limit cycle is feasible under a ripple bound that admits it.
 """
 
 from __future__ import annotations
@@ -59,17 +60,21 @@ DEFAULT_DELTAS = (-1.0, -0.5, 0.0, 0.5, 1.0)
 
 
 def regime_violation(regimes, penetration) -> np.ndarray:
-    """How far each run is from settling: 0 where it settles; a limit cycle's amplitude over the
-    steady penetration F_h / k (capped below 1, at least 1e-12); 1 + growth - 1 (capped at 2) for
-    a run that grows, 2 for one that left the bounds."""
+    """How far each run is from coming to rest: 0 where it settles or holds a steady error
+    (:data:`hapticsim.regime.STABLE`); for a limit cycle or an undecided run, its last window's
+    amplitude over the steady penetration F_h / k (capped below 1, at least 1e-12); 1 + growth - 1
+    (capped at 2) for a run that grows, 2 for one that left the bounds."""
+    from hapticsim.regime import STABLE
+
     label = regimes.label
     out = np.zeros(label.shape)
-    cycle = label == "limit-cycle"
+    moving = (label == "limit-cycle") | (label == "undecided")
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.nan_to_num(regimes.amplitude / penetration, nan=0.5, posinf=0.5)
-    out[cycle] = np.clip(rel[cycle], 1e-12, 0.999)
+    out[moving] = np.clip(rel[moving], 1e-12, 0.999)
     grows = label == "diverges"
     out[grows] = 1.0 + np.clip(np.nan_to_num(regimes.growth[grows] - 1.0, posinf=1.0), 1e-12, 1.0)
+    out[np.isin(label, STABLE)] = 0.0
     return out
 
 
@@ -199,8 +204,10 @@ class Objective:
                 with np.errstate(divide="ignore"):
                     out[:, 3] = regime_violation(regimes, abs(params.force) / gains[:, 0])
                 if self.constraints.max_ripple is not None:
-                    # The ripple bound decides whether a limit cycle is acceptable.
-                    out[regimes.label == "limit-cycle", 3] = 0.0
+                    # The ripple bound decides whether an oscillation that does not grow is
+                    # acceptable: a limit cycle, or one the horizon leaves undecided (the
+                    # long-horizon confirmation of the answer then decides it).
+                    out[np.isin(regimes.label, ("limit-cycle", "undecided")), 3] = 0.0
         if self.metric == "stiffness":
             with np.errstate(divide="ignore"):
                 score = 1.0 / gains[:, 0]

@@ -52,6 +52,13 @@ CASES = {"case1": CASE1, "case2": CASE2}
 _TF = {"delay_model": "taylor"}
 
 
+def _agreement_words(ag: dict) -> str:
+    """A map's rollouts against the root test, for the report's table."""
+    rest = [f"{ag['disagree']} disagree"] if ag["disagree"] else []
+    rest += [f"{ag['undecided']} undecided"] if ag["undecided"] else []
+    return f"{ag['agree']} of {ag['total']}" + (f" ({', '.join(rest)})" if rest else "")
+
+
 def _evaluate(params: Params, k: float, c: float, duration: float) -> dict:
     g = [[k, c]]
     out = {"stability": stability(params, stiffness=k, damping=c).row()}
@@ -273,7 +280,9 @@ def reproduce(*, engine: str = "mujoco", seed: int = 0, population: int = TABLE4
         b = smap.boundaries[0]
         maps[case] = {"max_stable_stiffness": b.max_stable_stiffness,
                       "damping_at_max": b.damping_at_max, "condition_errors": condition_errors(b),
-                      "empirical_agreement": smap.empirical_agreement}
+                      "empirical_agreement": (None if smap.empirical_agreement is None else
+                                              {k: v for k, v in smap.empirical_agreement.items()
+                                               if k != "points"})}
         if case == "case2":
             case2_map = smap
     data = {
@@ -419,7 +428,7 @@ def render_markdown(data: dict, *, figures_dir: str = "figures") -> str:
         a(f"| {case} | {mp['max_stable_stiffness']:.5g} | {mp['damping_at_max']:.4g} | "
           f"{e['condition5']['at_damping_of_max_percent']:+.1f} % | "
           f"{e['condition6']['at_damping_of_max_percent']:+.1f} % | "
-          f"{'not run' if ag is None else f'{ag[0]} of {ag[1]}'} |")
+          f"{'not run' if ag is None else _agreement_words(ag)} |")
     a("")
     a("A positive percentage means the condition admits stiffness that the exact sampled loop "
       "finds unstable (too optimistic).")

@@ -24,6 +24,7 @@ from hapticsim.paper import DEFAULT_ITERATIONS, TABLE4, TABLE5
 from hapticsim.params import ParameterError
 
 from .bounds import BOX_NAMES, named_bounds, stable_region_exists
+from .confirm import Check, check
 from .objective import Objective, no_wall_score, stable_over_delta
 from .problem import stable_enough
 from .result import OptimizeResult, as_bounds
@@ -56,7 +57,8 @@ class Row:
     True when the pair is exactly stable at every Delta the objective must hold and meets the
     objective's constraints (``violated`` names those it breaks); ``penetration`` is the steady
     penetration F_h / k, m; ``ripple`` the held force's peak to peak over the last quarter of
-    the rollout, N (the largest over the scored Delta values; inf once diverged).
+    the rollout, N (the largest over the scored Delta values; inf once diverged); ``check`` the
+    exact engine's and the long horizon's word on it (:func:`hapticsim.tuning.confirm.check`).
     """
 
     method: str
@@ -76,6 +78,13 @@ class Row:
     violated: tuple = ()
     regime: dict = field(default_factory=dict)
     ripple: float = float("nan")
+    check: Check | None = None
+
+    @property
+    def confirmed(self) -> bool:
+        """Feasible, confirmed over the long horizon, and agreed on by the engines
+        (:mod:`hapticsim.tuning.confirm`)."""
+        return self.feasible and (self.check is None or self.check.confirmed)
 
     def to_dict(self) -> dict:
         out = {"method": self.method, "stiffness": self.stiffness, "damping": self.damping,
@@ -86,6 +95,9 @@ class Row:
                "feasible": self.feasible, "nfev": self.nfev, "metrics": self.metrics,
                "stability": self.stability, "stable_all_delta": self.stable_all_delta,
                "cross_check": self.cross_check, **self.regime}
+        if self.check is not None:
+            out.update(self.check.to_dict())
+            out["confirmed"] = self.confirmed
         if self.result is not None:
             out.update(nit=self.result.nit, success=self.result.success,
                        message=self.result.message, method_objective=self.result.fun,
@@ -114,9 +126,15 @@ class Study:
 
     @property
     def recommended(self) -> Row | None:
-        """The best feasible row (lowest objective), or None when no row is feasible."""
-        ok = [r for r in self.rows if r.feasible and np.isfinite(r.objective)]
+        """The best confirmed row (lowest objective): feasible, agreed on by the engines and
+        confirmed over the long horizon (:attr:`Row.confirmed`); None when no row is."""
+        ok = [r for r in self.rows if r.confirmed and np.isfinite(r.objective)]
         return min(ok, key=lambda r: r.objective) if ok else None
+
+    @property
+    def unconfirmed(self) -> list:
+        """Feasible rows that the exact engine or the long horizon does not confirm."""
+        return [r for r in self.rows if r.feasible and not r.confirmed]
 
     def verdict(self) -> str:
         """The study's verdict in one line: the recommended pair, its stability, objective and
@@ -130,8 +148,12 @@ class Study:
                      f"{o.metric.upper()} {r.objective:.6g} against {none:.6g} with no wall")
             return (f"recommended: k = {r.stiffness:.6g} N/m, c = {r.damping:.6g} N s/m "
                     f"({r.method}): {r.verdict} on {o.engine} with {nonlinear_words(o.params)} "
-                    f"({FRICTION_NOTE}); {score}, steady penetration "
+                    f"({FRICTION_NOTE}); {_confirmed_words(r)}; {score}, steady penetration "
                     f"F_h / k = {r.penetration:.4g} m")
+        if r is None and self.unconfirmed:
+            bad = "; ".join(f"{u.method}: {u.check.words()}" for u in self.unconfirmed)
+            return (f"no pair recommended: every feasible row fails its confirmation on the "
+                    f"exact engine or over the long horizon ({bad})")
         if r is None and o.params.rollout_verdict and not self.why:
             cons = o.constraints
             goal = ("settles or stays within the ripple bound" if cons.max_ripple is not None
@@ -164,10 +186,22 @@ class Study:
             score = (f"{o.metric.upper()} {r.objective:.6g} against {none:.6g} with no wall"
                      f"{useless}, steady penetration F_h / k = {r.penetration:.4g} m")
         cons = (f"; meets {o.constraints.describe()}" if o.constraints.active else "")
+        agreed = f"; {_confirmed_words(r)}" if r.check is not None and r.check.engines else ""
         return (f"recommended: k = {r.stiffness:.6g} N/m, c = {r.damping:.6g} N s/m "
                 f"({r.method}): exactly stable (spectral radius {s['spectral_radius']:.6g}), "
-                f"{held}, {'passive' if s['passive'] else 'not passive'}{cons}; {score}"
+                f"{held}, {'passive' if s['passive'] else 'not passive'}{cons}{agreed}; {score}"
                 + ("" if r.gap is None else f", gap {100 * r.gap:+.2f}%") + cert)
+
+
+def _confirmed_words(r: Row) -> str:
+    """How the recommended row was confirmed, in words."""
+    c = r.check
+    where = ", ".join(f"{c.long_words(e)} on {e}" for e in c.long)
+    if c.engines is None:
+        return f"over {c.horizon:g} s: {where}"
+    diff = c.engines["relative_difference"]
+    return (f"over {c.horizon:g} s: {where}; the exact engine agrees"
+            + (f" (objective within {100 * abs(diff):.2g} %)" if diff is not None else ""))
 
 
 #: Why the linear checks do not decide with Coulomb friction (the tables and JSON say it).
@@ -185,10 +219,13 @@ def nonlinear_words(params) -> str:
 
 
 def describe(objective: Objective, method: str, x, *, nfev=0, result=None) -> Row:
-    """Objective, metrics, stability, regime and cross-engine ITAE of the gains ``x = (k, c)``.
+    """Objective, metrics, stability, regime and cross-engine ITAE of the gains ``x = (k, c)``,
+    and the exact engine's and the long horizon's word on them
+    (:func:`hapticsim.tuning.confirm.check`).
 
     With Coulomb friction the verdict is the rollout's regime, the stability entries describe
     the linear part only (``stability["applies"]`` is False) and the tf cross-check is None.
+    Where the exact engine or the long horizon disagrees, the verdict says how.
     """
     from hapticsim.regime import classify
 
@@ -219,12 +256,16 @@ def describe(objective: Objective, method: str, x, *, nfev=0, result=None) -> Ro
     stable_ok = bool(stable_enough(objective, gains)[0]) and bool(resp[3] == 0)
     word = (regimes.describe(0) if p.rollout_verdict else
             verdict(st["exact_stable"], all_delta, objective.robust != "none"))
+    checked = check(objective, x, trajectory=traj,
+                    exact_stable=None if p.rollout_verdict else bool(st["exact_stable"]))
+    if checked.words():
+        word += f"; {checked.words()}"
     return Row(method=method, stiffness=float(x[0]), damping=float(x[1]),
                objective=float(resp[0]), nfev=int(nfev), metrics=metrics,
                stability=st, stable_all_delta=all_delta, cross_check=cross,
                feasible=stable_ok and not broken, verdict=word,
                result=result, penetration=penetration(p, x[0]), violated=broken,
-               regime=regimes.row(0), ripple=float(resp[4]))
+               regime=regimes.row(0), ripple=float(resp[4]), check=checked)
 
 
 def penetration(params, stiffness: float) -> float:
@@ -355,6 +396,8 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
         for name, row in TABLE5.items():
             g = row.gains
             rows.append(describe(objective, f"paper-{name}", [g.stiffness, g.damping]))
+    if not interrupted and search is not None:
+        rows = _reference_holds(objective, search, rows, evaluator)
     if search is None:
         why = (f"the stiffness floor {floor:.6g} N/m (--min-stiffness or --max-penetration) is "
                f"above the box's largest stiffness {b.upper[0]:.6g} N/m"
@@ -375,6 +418,47 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
         stable_region_found=not why, interrupted=interrupted, variant=variant, why=why)
 
 
+def _reference_holds(objective: Objective, box, rows: list, evaluator) -> list:
+    """``rows`` with a global row that no other feasible row beats.
+
+    Where another row is feasible and better than the global one (by more than the
+    certificate's gap bound when it is certified, by anything otherwise), the reference search
+    goes on from that row's pair: a Nelder-Mead on the tuning engine from its genes, whose best
+    point (that pair at worst) replaces the global row; its certificate then says so and is no
+    longer certified. So no row's gap is negative against its reference."""
+    from .global_search import polish
+    from .rollout_search import POLISH
+    from .tuner import make_problem
+
+    ref = next((r for r in rows if r.method == "global" and r.feasible), None)
+    if ref is None or ref.result is None or objective.metric == "stiffness":
+        return rows
+    cert = ref.result.extra.get("certificate", {})
+    slack = float(cert.get("gap_bound") or 0.0) if cert.get("certified") else 0.0
+    rivals = [r for r in rows if r.method != "global" and r.feasible
+              and np.isfinite(r.objective) and r.objective < ref.objective * (1.0 - slack)]
+    if not rivals:
+        return rows
+    best = min(rivals, key=lambda r: r.objective)
+    problem = make_problem(objective, box)
+    start = problem.encoding.encode(np.array([[best.stiffness, best.damping]]))[0]
+    f, genes, used = polish(problem, start, step=1e-3, budget=POLISH, evaluator=evaluator)
+    x = problem.encoding.decode(np.asarray(genes)[None, :])[0] if f < best.objective else \
+        np.array([best.stiffness, best.damping])
+    note = (f"the reference search went on from {best.method}'s pair, which beat its first "
+            f"answer ({best.objective:.6g} against {ref.objective:.6g}): a Nelder-Mead of "
+            f"{used} evaluations on {objective.engine}")
+    new_cert = {**cert, "certified": False, "continued_from": best.method, "note": note,
+                "first_answer": {"stiffness": ref.stiffness, "damping": ref.damping,
+                                 "objective": ref.objective}}
+    res = replace(ref.result, x=np.asarray(x, dtype=float), nfev=ref.result.nfev + used,
+                  fun=float(min(f, best.objective)),
+                  message=f"{ref.result.message}; continued from {best.method}",
+                  extra={**ref.result.extra, "certificate": new_cert})
+    row = describe(objective, "global", x, nfev=res.nfev, result=res)
+    return [row if r is ref else r for r in rows]
+
+
 #: Name of the study's stiffest-robust-wall row.
 STIFFEST = "stiffest"
 
@@ -391,4 +475,49 @@ def _stiffest_robust(objective: Objective, box, evaluator) -> list:
     res = stiffest_wall(walls, box, evaluator=evaluator)
     if not res.success:
         return []
-    return [describe(objective, STIFFEST, res.x, nfev=res.nfev, result=res)]
+    row = describe(objective, STIFFEST, res.x, nfev=res.nfev, result=res)
+    if row.feasible and not row.confirmed and objective.params.rollout_verdict:
+        row = _confirmed_below(objective, row)
+    return [row]
+
+
+#: Where the stiffest wall on rollouts fails its long-horizon confirmation: the step down in k
+#: at the same damping, the most steps, and the bisection steps between the last failing and
+#: the first confirmed stiffness.
+_DOWN, _DOWN_STEPS, _BISECT = 0.95, 40, 6
+
+
+def _confirmed_below(objective: Objective, row: Row) -> Row:
+    """The stiffest confirmed wall at ``row``'s damping below ``row`` (which the long horizon or
+    the exact engine does not confirm): steps of 5 % down in k, then a bisection between the
+    last failing and the first confirmed stiffness (to about 1 %). ``row`` itself when none is
+    found, its verdict saying why."""
+    c = row.damping
+    fail, good = row.stiffness, None
+    k = row.stiffness
+    for _ in range(_DOWN_STEPS):
+        k *= _DOWN
+        cand = describe(objective, STIFFEST, [k, c], nfev=row.nfev, result=row.result)
+        if cand.confirmed:
+            good = cand
+            break
+        fail = k
+    if good is None:
+        return row
+    for _ in range(_BISECT):
+        mid = float(np.sqrt(good.stiffness * fail))
+        cand = describe(objective, STIFFEST, [mid, c], nfev=row.nfev, result=row.result)
+        if cand.confirmed:
+            good = cand
+        else:
+            fail = mid
+    note = (f"the stiffest wall on the tuning horizon, k = {row.stiffness:.6g} N/m, is not "
+            f"confirmed ({row.check.words()}); the stiffest confirmed at its damping is "
+            f"{good.stiffness:.6g} N/m")
+    res = row.result
+    if res is not None:
+        cert = {**res.extra.get("certificate", {}), "confirmation": note}
+        res = replace(res, x=np.array([good.stiffness, c]), fun=1.0 / good.stiffness,
+                      message=f"{res.message}; lowered to its long-horizon confirmation",
+                      extra={**res.extra, "certificate": cert})
+    return replace(good, result=res)

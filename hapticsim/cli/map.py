@@ -17,9 +17,15 @@ import numpy as np
 from hapticsim.io import json_ready, prepare_output, write_atomic, write_json
 from hapticsim.paper import TABLE5
 from hapticsim.params import ParameterError
-from hapticsim.stability_map import analytic_boundaries, compute_map, condition_errors
+from hapticsim.regime import REGIMES
+from hapticsim.stability_map import (ROLLOUT_CAP, analytic_boundaries, compute_map,
+                                     condition_errors)
 
 from . import _common as _cli
+
+#: The causes of :mod:`hapticsim.device_check`, in words.
+_CAUSES = {"saturation": "the motors saturate", "nonlinear arm": "the arm leaves its "
+           "linearisation", "near boundary": "near the boundary", "unexplained": "no cause found"}
 
 
 def add_arguments(p):
@@ -82,10 +88,9 @@ def _friction_summary(smap, args, params) -> dict:
                              "stiffness": _nan_none(fb.stiffness)})
     if smap.empirical is not None:
         ek, ec, labels = (np.ravel(a) for a in smap.empirical)
-        counts = {name: int((labels == name).sum()) for name in ("settles", "limit-cycle",
-                                                                 "diverges")}
-        print(f"grid of {labels.size} rollouts: " + ", ".join(f"{n} {v}" for n, v in
-                                                               counts.items()))
+        counts = {name: int((labels == name).sum()) for name in REGIMES}
+        print(f"grid of {labels.size} rollouts (extended up to {ROLLOUT_CAP} x where "
+              "undecided): " + ", ".join(f"{n} {v}" for n, v in counts.items() if v))
         cyc = labels == "limit-cycle"
         if cyc.any():
             print(f"  limit cycles at k = {ek[cyc].min():.4g} .. {ek[cyc].max():.4g} N/m, "
@@ -156,16 +161,22 @@ def run(args) -> int:
             print(f"  {label:<10} at that c: {where}{rng}")
     empirical_doc = None
     if smap.empirical_agreement:
-        agree, total = smap.empirical_agreement
-        print(f"MuJoCo rollouts ({args.samples} samples) agree with the root test at "
-              f"{agree} of {total} grid points")
-        ek, ec, bounded = (np.ravel(a) for a in smap.empirical)
-        labels = np.ravel(smap.regimes)
-        counts = {n: int((labels == n).sum()) for n in ("settles", "limit-cycle", "diverges")}
-        print("  regimes: " + ", ".join(f"{n} {v}" for n, v in counts.items()))
-        empirical_doc = {"stiffness": ek.tolist(), "damping": ec.tolist(),
-                         "bounded": bounded.tolist(), "regime": [str(v) for v in labels],
-                         "counts": counts}
+        ag = smap.empirical_agreement
+        who = f"{args.engine} rollouts of the device" if model else f"{args.engine} rollouts"
+        print(f"{who} ({args.samples} samples, extended up to {ROLLOUT_CAP} x where "
+              f"undecided) against the root test{' of its linearisation' if model else ''}: "
+              f"agree at {ag['agree']} of {ag['total']} grid points, disagree at "
+              f"{ag['disagree']}, undecided at {ag['undecided']}")
+        if ag["causes"]:
+            print("  where they part: " + ", ".join(
+                f"{_CAUSES.get(c, c)} at {n}" for c, n in sorted(ag["causes"].items())))
+        labels = np.array([r["regime"] for r in ag["points"]])
+        counts = {n: int((labels == n).sum()) for n in REGIMES}
+        print("  regimes: " + ", ".join(f"{n} {v}" for n, v in counts.items() if v))
+        empirical_doc = {"stiffness": [r["stiffness"] for r in ag["points"]],
+                         "damping": [r["damping"] for r in ag["points"]],
+                         "regime": labels.tolist(), "counts": counts,
+                         "points": ag["points"]}
     friction_doc = None
     if first_params.rollout_verdict:
         friction_doc = _friction_summary(smap, args, params_list[0])
@@ -198,7 +209,8 @@ def run(args) -> int:
             "maps": records, "points": pts_stab, "friction": json_ready(friction_doc),
             "empirical": empirical_doc,
             "empirical_agreement": (None if smap.empirical_agreement is None else
-                                    dict(zip(("agree", "total"), smap.empirical_agreement)))})
+                                    {k: v for k, v in smap.empirical_agreement.items()
+                                     if k != "points"})})
     if "csv" in outputs:
         lines = ["delay,uncertainty,damping,k_exact,k_condition5,k_condition6,k_passive"]
         for b in smap.boundaries:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from hapticsim import ENGINES, compute_metrics, simulate, stability
+from hapticsim.crosscheck import EXACT, compare, has_exact_reference
 from hapticsim.io import prepare_output, trajectory_csv, write_atomic, write_json
 
 from . import _common as _cli
@@ -34,10 +35,30 @@ def add_arguments(p):
     o.add_argument("--plot", metavar="FILE.png", help="e(t), x(t), F_f(t), a curve per engine")
 
 
-def _fmt(value, unit="", digits=4):
+def _fmt(value, unit="", digits=4, none="never"):
     if value is None:
-        return "never"
+        return none
     return f"{value:.{digits}g}{unit}"
+
+
+def settling_words(settling, regimes, i: int = 0) -> str:
+    """The settling time as a table prints it: its value, ``never`` where the regime says the
+    run will not settle, or ``>X s`` where it is undecided (a settling time after X would
+    need a longer horizon to confirm)."""
+    if settling is not None:
+        return f"{settling:.4g} s"
+    if regimes.label[i] == "undecided":
+        return f">{regimes.horizon[i] - regimes.window[i]:.4g} s"
+    return "never"
+
+
+def diverged_words(regimes, i: int = 0) -> str:
+    """The ``diverged`` column: when the run left the bounds, ``growing`` for a run that grows
+    within them (its regime ``diverges``), else ``no``."""
+    t = regimes.diverged_at[i]
+    if np.isfinite(t):
+        return f"{t:.4g} s"
+    return "growing" if regimes.label[i] == "diverges" else "no"
 
 
 def run(args) -> int:
@@ -69,6 +90,14 @@ def run(args) -> int:
         regimes[engine] = classify(traj)
         results[engine] = {"metrics": compute_metrics(traj).row(0),
                            "diverged_at": traj.diverged_at(0), **regimes[engine].row(0)}
+    # MuJoCo on the slider is checked against the exact engine, run here if not asked for.
+    agreement = None
+    if "mujoco" in runs and has_exact_reference("mujoco", args.model):
+        exact = runs.get(EXACT) or simulate(params, gains, duration=args.duration, engine=EXACT)
+        agreement = compare("mujoco", results["mujoco"]["metrics"]["itae"],
+                            str(regimes["mujoco"].label[0]),
+                            float(compute_metrics(exact).itae[0]),
+                            str(classify(exact).label[0]))
     stab = stability(checked, gains).row(0)
     if device_doc is not None:
         stab["note"] = ("linearised prediction: the 1-DOF loop with the device's effective mass "
@@ -107,11 +136,21 @@ def run(args) -> int:
     print(f"{'engine':<9} {'ITAE':>11} {'IAE':>11} {'t_s':>9} {'M_p %':>9} {'e_ss N':>10}"
           "  diverged  regime")
     for engine, res in results.items():
-        m = res["metrics"]
+        m, reg = res["metrics"], regimes[engine]
+        hint = " (--duration to extend)" if reg.label[0] == "undecided" else ""
         print(f"{engine:<9} {m['itae']:>11.5g} {m['iae']:>11.5g} "
-              f"{_fmt(m['settling_time'], ' s'):>9} {m['overshoot']:>9.4g} "
-              f"{m['steady_state_error']:>10.3g}  {_fmt(res['diverged_at'], ' s'):<8}  "
-              f"{regimes[engine].describe(0)}")
+              f"{settling_words(m['settling_time'], reg):>9} {m['overshoot']:>9.4g} "
+              f"{m['steady_state_error']:>10.3g}  {diverged_words(reg):<8}  "
+              f"{reg.describe(0)}{hint}")
+    first_reg = regimes[engines[0]]
+    print(f"regime and t_s confirmed over the last {first_reg.window[0]:.4g} s of the "
+          f"{first_reg.horizon[0]:.4g} s horizon (its last quarter): settles = |e| within 2 % "
+          f"of F_h = {0.02 * params.force:.3g} N there, with no ripple above it and no growth")
+    if agreement is not None:
+        print("exact engine: " + ("agrees with mujoco (ITAE within "
+                                  f"{100 * abs(agreement['relative_difference']):.2g} %, same "
+                                  "regime)" if agreement["agree"] else
+                                  f"DISAGREES with mujoco: {agreement['why']}"))
 
     for engine, pa in passivity.items():
         what = {"tdpa": "observed energy", "eba": "reservoir"}.get(pa["control"],
@@ -142,6 +181,7 @@ def run(args) -> int:
             "stability": stab,
             "diverged_at": results[first]["diverged_at"],
             "engines": results,
+            "engines_agree": agreement,
             "device": device_doc,
             "passivity": passivity or None,
             "tf_options": tf_options,

@@ -72,7 +72,7 @@ def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "muj
              substeps: int | None = None, threads: int = 1, delay_model: str = "taylor",
              pade_order: int = 3,
              zoh_delay: bool = False, oversample: int = 10, progress=None,
-             model=None) -> Trajectory:
+             model=None, friction: str = "events") -> Trajectory:
     """Simulate the user's step force against the virtual wall for one or many gain pairs.
 
     Parameters
@@ -88,8 +88,9 @@ def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "muj
     position_bound, force_bound : float
         Divergence bounds on |x| (m) and |F_f| (N); ``force_bound`` defaults to 1000 |F_h|.
     substeps : int, optional
-        MuJoCo steps per sample period (``mujoco`` only): by default 1 (exact, see the engine),
-        or ``FRICTION_SUBSTEPS`` with Coulomb friction.
+        RK4 steps per sample period, or per stretch between friction events (``mujoco`` only):
+        by default 1 unless the period is long against the device's time constant (exact, see
+        the engine), ``FRICTION_SUBSTEPS`` with ``friction="constraint"``.
     threads : int
         Threads of ``mujoco.rollout`` (``mujoco`` only).
     delay_model : {"taylor", "lag", "pade", "none"}
@@ -108,6 +109,10 @@ def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "muj
         engine simulates that device against its Cartesian wall; ``discrete`` and ``tf``
         simulate its linearisation along the wall normal (:func:`hapticsim.device.linearised`),
         which the returned trajectory's ``params`` carry.
+    friction : {"events", "constraint"}
+        Coulomb friction on the ``mujoco`` slider: the engine's stick-slip events with MuJoCo
+        integrating between them (default; the exact reference's accuracy), or MuJoCo's own
+        dry-friction constraint (``frictionloss``; kept to measure against).
 
     Returns
     -------
@@ -144,7 +149,7 @@ def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "muj
 
         return mujoco.simulate(params, k, c, duration=duration, bounds=bounds,
                                substeps=substeps, threads=threads, progress=progress,
-                               device=device)
+                               device=device, friction=friction)
     if engine == "discrete":
         return discrete.simulate(params, k, c, duration=duration, bounds=bounds,
                                  progress=progress)

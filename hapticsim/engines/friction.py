@@ -30,7 +30,7 @@ import numpy as np
 
 from ..params import Params
 
-__all__ = ["FrictionPlant", "held_segment", "phi"]
+__all__ = ["FrictionPlant", "held_segment", "phi", "time_to_rest"]
 
 #: Below this u = t/tau, phi(u) = u - 1 + e^{-u} is summed from its series (the closed form
 #: loses digits to cancellation there).
@@ -66,8 +66,9 @@ def held_segment(mass: float, damping: float, x0, v0, net, t):
     return x0 + v0 * t + 0.5 * a * t * t, v0 + a * t
 
 
-def _time_to_rest(mass: float, damping: float, v0, net) -> np.ndarray:
-    """When the velocity, starting at v0 != 0 under ``net``, reaches zero; inf if never."""
+def time_to_rest(mass: float, damping: float, v0, net) -> np.ndarray:
+    """When the velocity of m x'' + b x' = net, starting at v0 != 0, reaches zero (s); inf if
+    it never does (``net`` friction included, constant)."""
     with np.errstate(divide="ignore", invalid="ignore"):
         if damping > 0.0:
             v_inf = net / damping
@@ -107,7 +108,7 @@ class FrictionPlant:
             moving = ~rest | (np.abs(applied) > fc)
             s = np.where(moving, s, 0.0)
             net = applied - s * fc
-            t_stop = np.where(moving & ~rest, _time_to_rest(m, b, v, net), np.inf)
+            t_stop = np.where(moving & ~rest, time_to_rest(m, b, v, net), np.inf)
             stops = t_stop < h
             # Runs that do not reach zero velocity in this period: one stretch.
             go = moving & ~stops

@@ -16,12 +16,17 @@ MuJoCo's first-order integrators (Euler, implicitfast) are cheaper per step (abo
 their position error is O(h): 2e-5 at 1000 substeps per period. One RK4 step per sample is the
 cheapest setting that meets 1e-6.
 
-With Coulomb friction (``params.coulomb > 0``) the joint's own dry friction acts
-(:mod:`hapticsim.model`), and a stick or a slip can begin only at a MuJoCo step: the engine then
-takes :data:`FRICTION_SUBSTEPS` RK4 steps per period unless told otherwise. Against the
-event-driven reference of :mod:`hapticsim.engines.friction` free sliding agrees to round-off and a
-wall that sticks and slips to below 1e-2 of max |x| over 0.3 s (the README and the friction report
-give the measurements).
+Where the period is long against the device's time constant (T b_D / m_D above
+:data:`hapticsim.engines.mujoco_friction.RK4_STEP`) the engine takes several RK4 steps per period,
+so that each is still exact to round-off (:func:`default_substeps`).
+
+With Coulomb friction (``params.coulomb > 0``) the engine locates the stick and slip events
+itself and MuJoCo integrates the smooth stretches between them
+(:mod:`hapticsim.engines.mujoco_friction`): the loop then agrees with the exact reference of
+:mod:`hapticsim.engines.friction` to round-off. ``friction="constraint"`` runs MuJoCo's own dry
+friction instead (the joint's ``frictionloss``, :mod:`hapticsim.model`), where a stick or a slip
+can begin only at a MuJoCo step, with :data:`FRICTION_SUBSTEPS` RK4 steps per period; it is kept
+to measure against (``hapticsim bench`` gives its error and cost).
 """
 
 from __future__ import annotations
@@ -36,9 +41,10 @@ from mujoco import rollout
 
 from .. import mujoco_warnings
 from ..coupling import as_gain_arrays
-from ..model import ModelIndex, load_model
+from ..model import FRICTION_FORMS, ModelIndex, load_model
 from ..params import ParameterError, Params
 from ..trajectory import Bounds, Trajectory
+from .mujoco_friction import EventFrictionPlant, stretch_substeps
 from .sampled import run_sampled
 
 __all__ = ["MujocoPlant", "simulate", "cached_model", "default_substeps", "FRICTION_SUBSTEPS"]
@@ -48,16 +54,16 @@ mujoco_warnings.route()
 #: MuJoCo resets any state whose entries pass 1e10 (mjMAXVAL); divergence must be caught first.
 MAX_POSITION_BOUND = 1e5
 MAX_FORCE_BOUND = 1e9
-#: RK4 steps per sample period with Coulomb friction (the error of a stick or slip instant is
-#: below one step).
+#: RK4 steps per sample period with MuJoCo's friction constraint (``friction="constraint"``: the
+#: error of a stick or slip instant is below one step).
 FRICTION_SUBSTEPS = 10
 _SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
 @functools.lru_cache(maxsize=32)
-def cached_model(params: Params, substeps: int = 1) -> mujoco.MjModel:
+def cached_model(params: Params, substeps: int = 1, friction: str = "events") -> mujoco.MjModel:
     """The compiled model of ``params``, built once per process (a worker reuses it)."""
-    return load_model(params, substeps=substeps)
+    return load_model(params, substeps=substeps, friction=friction)
 
 
 @functools.lru_cache(maxsize=32)
@@ -184,6 +190,17 @@ class DevicePlant:
         x = np.full(batch_size, self._x0)
         self._x, self._v = x, np.zeros(batch_size)
         self._previous = x.copy()
+        # The motors' limits in ctrl units (ctrlrange, or forcerange / gear), inf where none.
+        limit = np.full(device.motors.size, np.inf)
+        for i, a in enumerate(device.motors):
+            if model.actuator_ctrllimited[a]:
+                limit[i] = min(limit[i], np.max(np.abs(model.actuator_ctrlrange[a])))
+            if model.actuator_forcelimited[a]:
+                gear = abs(model.actuator_gear[a, 0]) or 1.0
+                limit[i] = min(limit[i], np.max(np.abs(model.actuator_forcerange[a])) / gear)
+        self._limit = limit
+        #: The largest |ctrl| / limit each run's motors were asked for (> 1: they saturated).
+        self.motor_load = np.zeros(batch_size)
         self._threads = int(threads)
         self._data = _scratch(model, self._threads)
         self._runner = rollout.Rollout(nthread=self._threads if self._threads > 1 else 0)
@@ -234,8 +251,10 @@ class DevicePlant:
                 if src >= 0:
                     torques[r] = -forces[r][:, None] * self._jac[src]
             ctrl = np.zeros((rows.size, m * sub, self.model.nu))
-            ctrl[:, :, dev.motors] = np.repeat(
-                dev.controls_for(torques[:, rows]).transpose(1, 0, 2), sub, axis=1)
+            asked = dev.controls_for(torques[:, rows]).transpose(1, 0, 2)     # (rows, m, nm)
+            self.motor_load[rows] = np.maximum(
+                self.motor_load[rows], np.max(np.abs(asked) / self._limit, axis=(1, 2)))
+            ctrl[:, :, dev.motors] = np.repeat(asked, sub, axis=1)
             ctrl[:, :, dev.hand] = np.repeat(drive, sub)[None, :]
             states = np.empty((rows.size, m * sub, self._state.shape[1]))
             self._runner.rollout([self.model] * rows.size, self._data,
@@ -262,20 +281,26 @@ class DevicePlant:
         return xp, v
 
 
-def default_substeps(params: Params) -> int:
-    """RK4 steps per period: 1 for the linear plant (exact), :data:`FRICTION_SUBSTEPS` with
-    Coulomb friction."""
-    return FRICTION_SUBSTEPS if params.has_friction else 1
+def default_substeps(params: Params, friction: str = "events") -> int:
+    """RK4 steps per period (per stretch between friction events): 1 unless the period is long
+    against the device's time constant (:func:`~hapticsim.engines.mujoco_friction.stretch_substeps`,
+    exact to round-off); :data:`FRICTION_SUBSTEPS` with MuJoCo's friction constraint."""
+    if params.has_friction and friction == "constraint":
+        return FRICTION_SUBSTEPS
+    return stretch_substeps(params)
 
 
 def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bounds,
              substeps: int | None = None, threads: int = 1, progress=None,
-             device=None) -> Trajectory:
+             device=None, friction: str = "events") -> Trajectory:
     """Simulate B gain pairs on MuJoCo; see :func:`hapticsim.simulate`.
 
     ``substeps`` None takes :func:`default_substeps`. ``device`` (a
     :class:`hapticsim.device.Device`) runs the user's device against its Cartesian wall
-    (:class:`DevicePlant`) in place of the shipped slider.
+    (:class:`DevicePlant`) in place of the shipped slider. ``friction`` (with Coulomb friction
+    on the slider): ``events``, the engine's stick-slip events with MuJoCo integrating between
+    them (:mod:`hapticsim.engines.mujoco_friction`), or ``constraint``, MuJoCo's own dry
+    friction.
 
     Raises
     ------
@@ -291,17 +316,27 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
         )
     if int(threads) != threads or threads < 1:
         raise ParameterError(f"threads must be a whole number >= 1, got {threads!r}")
-    substeps = default_substeps(params) if substeps is None else substeps
+    if friction not in FRICTION_FORMS:
+        raise ParameterError(f"friction must be one of {', '.join(FRICTION_FORMS)}; "
+                             f"got {friction!r}")
     batch = as_gain_arrays(stiffness, damping)[0].size
     if device is not None:
-        plant = DevicePlant(params, batch, device, substeps=substeps, threads=threads)
+        sub = default_substeps(params) if substeps is None else substeps
+        plant = DevicePlant(params, batch, device, substeps=sub, threads=threads)
+    elif params.has_friction and friction == "events":
+        base = MujocoPlant(params, batch, threads=threads,
+                           model=cached_model(params, 1, "events"))
+        plant = EventFrictionPlant(params, base, substeps=substeps)
     else:
-        plant = MujocoPlant(params, batch, substeps=substeps, threads=threads)
+        sub = default_substeps(params, friction) if substeps is None else substeps
+        plant = MujocoPlant(params, batch, substeps=sub, threads=threads,
+                            model=cached_model(params, sub, friction))
     try:
         traj = run_sampled("mujoco", params, stiffness, damping, plant, duration=duration,
                            bounds=bounds, progress=progress)
         if device is not None:
-            traj = replace(traj, qpos=plant.qpos_history(traj.t.size))
+            traj = replace(traj, qpos=plant.qpos_history(traj.t.size),
+                           motor_load=plant.motor_load.copy())
         return traj
     finally:
         plant.close()
