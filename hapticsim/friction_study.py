@@ -45,8 +45,9 @@ REGIONS = ("globally stable", "limit cycles", "locally stable", "unstable")
 EXPECTED = {"globally stable": STABLE, "limit cycles": ("limit-cycle",) + STABLE,
             "locally stable": STABLE + ("diverges", "limit-cycle"),
             "unstable": ("diverges", "limit-cycle")}
-#: A rollout still undecided at its horizon is extended up to this many horizons.
-CAP = 8
+#: A rollout still undecided at its horizon is extended up to this many horizons (a lightly
+#: damped pure spring can take several seconds for friction to stop it).
+CAP = 16
 
 
 def beta_sigma(params: Params, stiffness) -> tuple[np.ndarray, np.ndarray]:

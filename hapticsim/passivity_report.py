@@ -15,11 +15,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from .crosscheck import EXACT, compare, has_exact_reference, sensitivity
 from .engines import simulate
 from .metrics import compute_metrics, ripple
 from .paper import TABLE5
 from .params import PASSIVITY_CONTROLS, Params
-from .regime import classify
+from .regime import STABLE, classify
 from .stability_map import settling_boundary, trace_boundary
 
 __all__ = ["SPRINGS", "outcome_rows", "outcomes", "reproduce", "render_markdown"]
@@ -42,26 +43,41 @@ TUNE_BOX = ((0.0, 3000.0), (0.0, 15.0))
 TUNE_BUDGET = {"population": 12, "iterations": {"ga": 40, "mpso": 25}}
 #: Frequencies of the rendered-impedance table, Hz.
 IMPEDANCE_FREQUENCIES = (1.0, 3.0, 10.0, 30.0, 100.0)
+#: The outcome runs' horizon, s: ten tuning horizons (:data:`hapticsim.tuning.confirm.LONG`).
+DURATION = 3.0
 
 
-def outcome_rows(params: Params, gains, *, engine: str = "mujoco", duration: float = 2.0
+def outcome_rows(params: Params, gains, *, engine: str = "mujoco", duration: float = DURATION
                  ) -> list:
     """One dict per gain pair under ``params``' own controller: bounded, regime, largest |x|
     (m), F_h / k (m), ripple (N, peak to peak over the last quarter; None once diverged),
-    ITAE."""
+    ITAE; on MuJoCo also the exact engine's regime and ITAE over the same horizon and whether
+    the two agree (:func:`hapticsim.crosscheck.compare`)."""
     g = np.asarray(gains, dtype=float).reshape(-1, 2)
     tr = simulate(params, g, engine=engine, duration=duration)
     reg, m, rp = classify(tr), compute_metrics(tr), ripple(tr)
-    return [{"control": params.passivity_control, "stiffness": float(g[i, 0]),
+    rows = [{"control": params.passivity_control, "stiffness": float(g[i, 0]),
              "damping": float(g[i, 1]), "bounded": not bool(tr.diverged[i]),
              "diverged_at": tr.diverged_at(i), "regime": reg.describe(i),
+             "label": str(reg.label[i]),
              "max_penetration": float(np.abs(tr.x[i]).max()),
              "static_penetration": abs(params.force) / float(g[i, 0]),
              "ripple": float(rp[i]) if np.isfinite(rp[i]) else None,
-             "itae": float(m.itae[i])} for i in range(g.shape[0])]
+             "itae": float(m.itae[i]), "engines_agree": None} for i in range(g.shape[0])]
+    if has_exact_reference(engine):
+        ex = simulate(params, g, engine=EXACT, duration=duration)
+        ex_reg, ex_itae = classify(ex), compute_metrics(ex).itae
+        for i, r in enumerate(rows):
+            r["engines_agree"] = compare(
+                engine, r["itae"], r["label"], float(ex_itae[i]), str(ex_reg.label[i]),
+                sensitivity=lambda i=i: sensitivity(params, g[i, 0], g[i, 1],
+                                                    duration=duration))
+            r["exact_regime"] = ex_reg.describe(i)
+    return rows
 
 
-def outcomes(params: Params, gains, *, engine: str = "mujoco", duration: float = 2.0) -> list:
+def outcomes(params: Params, gains, *, engine: str = "mujoco", duration: float = DURATION
+             ) -> list:
     """:func:`outcome_rows` of ``gains`` under every controller in turn."""
     return [row for control in PASSIVITY_CONTROLS
             for row in outcome_rows(params.with_control(control), gains, engine=engine,
@@ -143,10 +159,11 @@ def _local_costs(engine: str, duration: float) -> dict:
             "impedance": impedance, "mass": mass_rows}
 
 
-def _tuning(engine: str, progress, duration: float) -> list:
+def _tuning(engine: str, progress) -> list:
     """Section 6: for each controller, the ITAE-optimal wall with k >= TUNE_FLOOR and the
     stiffest wall, both with a ripple of at most TUNE_RIPPLE F_h, by GA, m-PSO and the global
-    method on rollouts of ``engine`` (case 2); each answer run again over ``duration``."""
+    method on rollouts of ``engine`` (case 2); each answer checked by the study on the exact
+    engine and over ten tuning horizons (:func:`hapticsim.tuning.confirm.check`)."""
     from hapticsim.tuning.constraints import Constraints
     from hapticsim.tuning.objective import Objective
     from hapticsim.tuning.study import run_study
@@ -163,13 +180,16 @@ def _tuning(engine: str, progress, duration: float) -> list:
                                         constraints=cons),
                               methods=TUNE_METHODS, bounds=TUNE_BOX, baselines=False,
                               walls=False, **TUNE_BUDGET)
-            longer = (outcome_rows(base.with_control(control),
-                                   [(r.stiffness, r.damping) for r in study.rows],
-                                   engine=engine, duration=duration) if study.rows else [])
-            for r, again in zip(study.rows, longer):
+            for r in study.rows:
+                c = r.check
+                ex = c.long.get(EXACT)
                 rows.append({"control": control, "goal": goal, "method": r.method,
-                             "long_regime": again["regime"], "long_ripple": again["ripple"],
-                             "long_max_penetration": again["max_penetration"],
+                             "long_horizon": c.horizon,
+                             "long_regime": c.long_words(engine),
+                             "long_exact_regime": c.long_words(EXACT) if ex else None,
+                             "long_ripple": c.long[engine][0]["ripple"],
+                             "long_max_penetration": c.long[engine][0]["max_penetration"],
+                             "engines_agree": c.engines, "confirmed": r.confirmed,
                              "stiffness": r.stiffness, "damping": r.damping,
                              "itae": r.metrics["itae"], "ripple": r.ripple,
                              "penetration": r.penetration, "verdict": r.verdict,
@@ -182,7 +202,7 @@ def _tuning(engine: str, progress, duration: float) -> list:
     return rows
 
 
-def reproduce(*, engine: str = "mujoco", duration: float = 2.0, samples: int = 1500,
+def reproduce(*, engine: str = "mujoco", duration: float = DURATION, samples: int = 1500,
               points: int = 6, progress=None) -> dict:
     """Every number of the report."""
     say = progress or (lambda text: None)
@@ -206,18 +226,30 @@ def reproduce(*, engine: str = "mujoco", duration: float = 2.0, samples: int = 1
     local = _local_costs(engine, duration)
     return {"engine": engine, "duration": duration, "samples": samples, "table5": table5,
             "springs": springs, "zwidth": zwidth, "local": local,
-            "tuning": _tuning(engine, say, duration)}
+            "tuning": _tuning(engine, say)}
 
 
 def _fmt(v, spec):
     return "-" if v is None else format(v, spec)
 
 
+def _agreement(ag) -> str:
+    """The exact engine's cell: - (no exact engine), agrees, agrees within the loop's own
+    sensitivity to round-off, or what differs."""
+    if ag is None:
+        return "-"
+    if ag.get("within_sensitivity"):
+        return (f"agrees within the loop's sensitivity: ITAE {100 * ag['relative_difference']:+.2g}"
+                f" %, the exact engine itself {100 * ag['sensitivity']:.2g} %")
+    return "agrees" if ag["agree"] else f"differs: {ag['why']}"
+
+
 def _outcome_cells(r: dict) -> str:
-    """The table cells control .. ripple of one outcome row of :func:`outcome_rows`."""
+    """The table cells control .. exact engine of one outcome row of :func:`outcome_rows`."""
     bounded = "yes" if r["bounded"] else f"no (at {r['diverged_at']:g} s)"
     return (f"{r['control']} | {bounded} | {r['regime']} | {r['max_penetration']:.3g} | "
-            f"{r['static_penetration']:.3g} | {_fmt(r['ripple'], '.3g')}")
+            f"{r['static_penetration']:.3g} | {_fmt(r['ripple'], '.3g')} | "
+            f"{_agreement(r.get('engines_agree'))}")
 
 
 def render_markdown(data: dict) -> str:
@@ -234,28 +266,31 @@ def render_markdown(data: dict) -> str:
         f"{data['local']['cutoff']:g} Hz unless stated). Runs of "
         f"{data['duration']:g} s, F_h = 5 N; ripple: the held force's peak to peak over the "
         "last quarter; max |x| against the static penetration F_h / k; within the bounds: the "
-        "run never left the divergence bounds (|x| < 1 km, |F_f| < 1000 F_h), the regime says "
-        "whether it still grows.",
+        "run never left the divergence bounds (|x| < 1 km, |F_f| < 1000 F_h); regime: as "
+        "docs/loop.md, \"Regimes\", decides it from the run (confirmed over its last quarter; "
+        "`undecided` where the run cannot tell); exact engine: the same run on the exact "
+        "discrete engine, which agrees when its ITAE is within 1 % and its regime the same.",
         "",
         "## 1. The paper's Table 5 pairs, case 2 (td = 10 ms, Delta = 1)",
         "",
         "| pair | control | within the bounds | regime | max abs x (m) | F_h/k (m) | ripple (N) "
-        "| ITAE |",
-        "|---|---|---|---|---|---|---|---|",
+        "| exact engine | ITAE |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in data["table5"]:
         lines.append(f"| {r['pair']} | {_outcome_cells(r)} | {r['itae']:.4g} |")
     lines += ["", "## 2. Stiff pure springs (c = 0), Table 1 device at Delta = 0", "",
               "| td (ms) | k (N/m) | control | within the bounds | regime | max abs x (m) | "
-              "F_h/k (m) | ripple (N) |", "|---|---|---|---|---|---|---|---|"]
+              "F_h/k (m) | ripple (N) | exact engine |", "|---|---|---|---|---|---|---|---|---|"]
     for r in data["springs"]:
         lines.append(f"| {r['delay'] * 1e3:g} | {r['stiffness']:g} | {_outcome_cells(r)} |")
     lines += ["", "## 3. Empirical Z-width with each controller", "",
-              f"The largest stiffness whose {data['samples']}-sample rollout settles, at each of "
+              f"The largest stiffness whose {data['samples']}-sample rollout comes to rest "
+              "(extended up to 4 x where undecided), at each of "
               "a grid of dampings (scan and bisection on rollouts, up to "
               f"{SCAN_TOP_DEFAULT:g} x the linear part's largest stable stiffness; "
               + ", ".join(f"{v:g} x for {c}" for c, v in SCAN_TOP.items()) + "):", "",
-              "| scenario | control | largest settling k (N/m) | at c (N s/m) | linear part (N/m) "
+              "| scenario | control | largest k at rest (N/m) | at c (N s/m) | linear part (N/m) "
               "| rollouts |", "|---|---|---|---|---|---|"]
     for r in data["zwidth"]:
         top = " (top of the scan)" if r["top_of_scan"] else ""
@@ -277,7 +312,8 @@ def render_markdown(data: dict) -> str:
                   f"{_fmt(r['ripple'], '.3g')} N, max |x| {r['max_penetration']:.3g} m"
                   for c, r in zn.items() if c not in goal) or "none") + ".", ""]
     lines += _render_local(data["local"])
-    lines += _render_tuning(data["tuning"], data["duration"])
+    lines += _render_tuning(data["tuning"], next(
+        (r["long_horizon"] for r in data["tuning"] if r.get("long_horizon")), data["duration"]))
     return "\n".join(lines)
 
 
@@ -295,26 +331,30 @@ def _render_tuning(rows: list, duration: float) -> list:
            f"[{TUNE_BOX[0][0]:g}, {TUNE_BOX[0][1]:g}] N/m, c in [{TUNE_BOX[1][0]:g}, "
            f"{TUNE_BOX[1][1]:g}] N s/m for every controller. A limit cycle within the ripple "
            "bound counts as feasible; the plain loop's stability is the root test's. Each "
-           f"answer is run again over {duration:g} s: a wall judged on 0.3 s may still grow.",
+           f"answer is run again over {duration:g} s on MuJoCo and on the exact engine, and is "
+           "confirmed when both runs come to rest or hold a limit cycle within the bound and "
+           "the engines agree (ITAE within 1 %, the same regime): a wall judged on 0.3 s may "
+           "still grow.",
            "",
-           "| control | goal | method | k (N/m) | c (N s/m) | ITAE | ripple (N) | regime "
-           f"| feasible | over {duration:g} s: regime | ripple (N) | max abs x (m) | F_h/k (m) |",
-           "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+           "| control | goal | method | k (N/m) | c (N s/m) | ITAE | ripple (N) | verdict "
+           f"| feasible | over {duration:g} s: regime | exact engine over {duration:g} s | "
+           "ripple (N) | max abs x (m) | F_h/k (m) | confirmed |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         goal = (f"ITAE, k >= {TUNE_FLOOR:g}" if r["goal"] == "itae" else "stiffest")
         if r["method"] is None:
             out.append(f"| {r['control']} | {goal} | - | - | - | - | - | {r['verdict']} | no "
-                       "| - | - | - | - |")
+                       "| - | - | - | - | - | no |")
             continue
         out.append(f"| {r['control']} | {goal} | {r['method']} | {r['stiffness']:.5g} | "
                    f"{r['damping']:.4g} | {_fmt(r['itae'], '.4g')} | {_fmt(r['ripple'], '.3g')} | "
                    f"{r['verdict']} | {'yes' if r['feasible'] else 'no'} | {r['long_regime']} | "
+                   f"{_fmt(r['long_exact_regime'], 's')} | "
                    f"{_fmt(r['long_ripple'], '.3g')} | {r['long_max_penetration']:.3g} | "
-                   f"{_fmt(r['penetration'], '.3g')} |")
+                   f"{_fmt(r['penetration'], '.3g')} | {'yes' if r['confirmed'] else 'no'} |")
 
-    def holds(r):    # feasible, and still within the ripple bound and bounded over the long run
-        return (r["method"] is not None and r["feasible"] and r["long_ripple"] is not None
-                and r["long_ripple"] <= bound and "diverges" not in r["long_regime"])
+    def holds(r):    # feasible, and confirmed on both engines over the long run
+        return r["method"] is not None and r["feasible"] and r["confirmed"]
 
     stiffest = []
     for control in PASSIVITY_CONTROLS:
@@ -326,10 +366,11 @@ def _render_tuning(rows: list, duration: float) -> list:
     firm = [f"{r['control']} ({r['method']}: k = {r['stiffness']:.4g} N/m, c = "
             f"{r['damping']:.3g} N s/m)" for r in rows if r["goal"] == "itae" and holds(r)
             and r["long_max_penetration"] <= 2 * r["penetration"]]
-    out += ["", f"Stiffest wall found within the ripple bound and still within it over "
+    out += ["", f"Stiffest wall found within the ripple bound and confirmed over "
             f"{duration:g} s, by controller: " + "; ".join(stiffest) + ".",
-            f"A wall with k >= {TUNE_FLOOR:g} N/m within the ripple bound over {duration:g} s and "
-            "a penetration within 2 F_h / k: " + ("; ".join(firm) if firm else "none") + ".", ""]
+            f"A wall with k >= {TUNE_FLOOR:g} N/m confirmed within the ripple bound over "
+            f"{duration:g} s and a penetration within 2 F_h / k: "
+            + ("; ".join(firm) if firm else "none") + ".", ""]
     return out
 
 
@@ -364,22 +405,22 @@ def _render_local(d: dict) -> list:
             "destabilises the sampled loop on its own (the default m_D / T is half of it). The "
             "ZN pair with fixed dampers on the three devices of eq. (4):",
             "", "| Delta | c_L (N s/m) | 2 m_D / T (N s/m) | within the bounds | regime | "
-            "max abs x (m) | F_h/k (m) | ripple (N) | ITAE |",
-            "|---|---|---|---|---|---|---|---|---|"]
+            "max abs x (m) | F_h/k (m) | ripple (N) | exact engine | ITAE |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
     for r in d["mass"]:
         cells = _outcome_cells(r).split(" | ", 1)[1]  # the control is the same on every row
         out.append(f"| {r['uncertainty']:g} | {r['damper']:g} | {r['bound']:.4g} | "
                    f"{cells} | {r['itae']:.4g} |")
     robust = [c for c in LOCAL_DAMPERS
-              if all(r["regime"] == "settles" for r in d["mass"] if r["damper"] == c)]
+              if all(r["label"] in STABLE for r in d["mass"] if r["damper"] == c)]
     per = []
     for delta in sorted({r["uncertainty"] for r in d["mass"]}):
         ok = [f"{r['damper']:g}" for r in d["mass"]
-              if r["uncertainty"] == delta and r["regime"] == "settles"]
+              if r["uncertainty"] == delta and r["label"] in STABLE]
         default = Params(uncertainty=delta, passivity_control="local-damping").local_damper
         per.append(f"Delta = {delta:g}: {', '.join(ok) or 'none'} (the default m_D / T = "
                    f"{default:.3g})")
-    out += ["", "  Dampers that settle the pair, per device: " + "; ".join(per)
+    out += ["", "  Dampers that bring the pair to rest, per device: " + "; ".join(per)
             + ". On all three: " + (", ".join(f"{c:g} N s/m" for c in robust) if robust
                                     else "none of those tried") + ".", ""]
     return out

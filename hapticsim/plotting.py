@@ -154,7 +154,7 @@ def plot_stability_map(boundaries: list, *, field=None, analytic=None, empirical
     if friction is not None:
         fc, fk = friction
         ax.plot(fk, fc, "-", color="magenta", lw=2.2, marker="s", ms=3,
-                label=f"{engine} with {nonlinear}: largest settling k")
+                label=f"{engine} with {nonlinear}: largest k at rest")
     if empirical is not None:
         ek, ec, est = (np.ravel(a) for a in empirical)
         if est.dtype == bool:

@@ -240,6 +240,8 @@ def classify(traj: Trajectory, *, tolerance: float = 0.02, rest: float = 1e-7,
         # tolerance in every window, with no steady trend beyond half of it.
         env = 0.5 * (win.max(axis=1) - win.min(axis=1))
         for a in (r, env):
+            if not a[-1] > 0:
+                continue
             d = np.diff(a)
             monotone = (d >= 0).all() or (d <= 0).all()
             if (np.max(np.abs(a / a[-1] - 1.0)) <= tolerance

@@ -29,7 +29,7 @@ import numpy as np
 from .engines import simulate
 from .metrics import oscillation_growth
 from .params import Params
-from .regime import STABLE, classify, decide
+from .regime import STABLE, decide
 from .stability import STABLE_RADIUS, analytic_limits, spectral_radius, stable
 
 __all__ = ["Boundary", "StabilityMap", "trace_boundary", "top_of_feasible", "maximise_stiffness",

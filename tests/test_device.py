@@ -68,8 +68,8 @@ def test_uncertainty_scales_inertia_and_damping():
     assert worst[1] == pytest.approx(1.2 * nominal[1], rel=1e-12)
 
 
-@pytest.mark.parametrize("cap", [2.0, pytest.param(8.0, marks=pytest.mark.slow)])
-def test_linearised_prediction_against_rollouts_for_small_motions(cap):
+@pytest.mark.slow
+def test_linearised_prediction_against_rollouts_for_small_motions():
     # A 0.1 N push moves the end effector millimetres: the arm is linear there, and the 1-DOF
     # root test with m_eff and b_eff predicts every rollout away from the boundary.
     from hapticsim.regime import decide
@@ -83,16 +83,24 @@ def test_linearised_prediction_against_rollouts_for_small_motions(cap):
     # The device is slow (m_eff / b_eff ~ 0.5 s): its modes sit near z = 1 on this grid.
     keep = (rho < 0.999) | (rho > 1.001)
     gains = np.column_stack([K[keep], C[keep]])
-    reg, _ = decide(lambda i, d: simulate(p, gains if i is None else gains[i], engine="mujoco",
-                                          duration=d, model=ARM), 2.0, cap=cap)
-    tr = simulate(p, gains, engine="mujoco", duration=2.0, model=ARM)
+    first = []
+
+    def runs(i, d):
+        tr = simulate(p, gains if i is None else gains[i], engine="mujoco", duration=d,
+                      model=ARM)
+        first.append(tr)
+        return tr
+
+    reg, _ = decide(runs, 2.0, cap=8.0)
+    tr = first[0]                                 # the 2 s runs of every pair
     expect = np.where(rho[keep] < 1.0, "settles", "diverges")
     # Every verdict the rollouts give is the root test's. Within 2 s a slow wall (an error
     # not yet in the band over the last quarter, a growth not yet doubling) is undecided,
     # never given the wrong verdict; extended up to 8 s, every one is decided.
-    decided = reg.decided
-    assert keep.sum() >= 40 and decided.sum() >= (0.7 if cap == 2.0 else 1.0) * keep.sum()
-    assert np.array_equal(reg.label[decided], expect[decided])
+    short = classify(tr)
+    assert short.decided.sum() >= 0.7 * keep.sum()
+    assert np.array_equal(short.label[short.decided], expect[short.decided])
+    assert keep.sum() >= 40 and reg.decided.all() and np.array_equal(reg.label, expect)
     # And the responses themselves agree to a few percent where they settle.
     ref = simulate(p, np.column_stack([K[keep], C[keep]]), engine="discrete", duration=2.0,
                    model=ARM)

@@ -83,7 +83,10 @@ def test_friction_report_command(run_cli, tmp_path):
     assert (tmp_path / "reports" / "figures" / "fig_beta_sigma.png").stat().st_size > 10_000
     assert len(doc["grid"]["points"]) == 180 and "Abbott & Okamura" in md
     for row in doc["match"]:
-        # MuJoCo's default steps against the exact reference: the figures the report states.
-        assert row["errors"]["default"] <= 1e-2, row
+        # MuJoCo with its events against the exact reference: round-off, the same regimes.
+        assert row["errors"]["events"] <= 1e-7 and row["itae_errors"]["events"] <= 1e-7, row
+        assert row["same_regime"]["events"], row
+    # The friction constraint it replaces is percents off at high coupling damping.
+    assert doc["match"][-1]["itae_errors"]["constraint, 10 steps"] > 0.05
     ok, total = doc["grid"]["consistent"]
     assert f"{ok} of {total}" in out

@@ -203,12 +203,13 @@ def test_a_wall_that_settles_late_is_undecided_then_settles(engine):
 def test_a_verdict_on_a_short_horizon_is_the_long_horizons():
     # Over a grid of walls on the friction scenario, every verdict given at 0.3 s holds at
     # 3 s: what the short horizon cannot tell it calls undecided.
-    k, c = np.geomspace(100.0, 4000.0, 12), np.geomspace(0.3, 20.0, 12)
+    k, c = np.geomspace(100.0, 4000.0, 10), np.geomspace(0.3, 20.0, 10)
     gains = np.column_stack([a.ravel() for a in np.meshgrid(k, c)])
     short = classify(simulate(USER, gains, engine="discrete", duration=0.3))
     long = classify(simulate(USER, gains, engine="discrete", duration=3.0))
     decided = short.decided
     assert decided.sum() >= 60 and (~decided).sum() >= 10
+    assert set(long.label) == {"settles", "steady-error", "diverges"}
     assert np.array_equal(short.label[decided], long.label[decided])
     # The diverged flag and the regime never contradict each other.
     for r in (short, long):

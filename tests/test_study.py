@@ -64,4 +64,62 @@ def test_friction_study_without_a_settling_pair_says_so():
                    iterations={"mpso": 2}, baselines=False)
     assert st.recommended is None
     assert [r.method for r in st.rows] == ["mpso"] and st.rows[0].regime["regime"] == "diverges"
-    assert st.verdict().startswith("no pair found that settles on discrete with Coulomb")
+    assert st.verdict().startswith("no pair found that comes to rest (settles or holds a "
+                                   "steady error) on discrete with Coulomb")
+
+
+def test_a_reference_that_another_method_beats_goes_on_from_its_pair(monkeypatch):
+    # A lattice of 2 x 2 points and no zoom or polish: a poor reference, which GA beats. The
+    # global row must then go on from GA's pair, so that no row's gap is negative, and say so.
+    import hapticsim.tuning.tuner as tuner
+    from hapticsim.tuning.rollout_search import rollout_global
+
+    monkeypatch.setattr(tuner, "rollout_global",
+                        lambda problem, **kw: rollout_global(problem, grid=2, zooms=0,
+                                                             polish=0, **kw))
+    p = Params(mass=0.05, device_damping=0.05, delay=0.002, uncertainty=0.0, coulomb=0.2)
+    obj = Objective(p, engine="discrete", duration=0.2)
+    study = run_study(obj, ["ga"], population=8, iterations={"ga": 4}, walls=False,
+                      baselines=False)
+    ref = study.reference
+    cert = ref.result.extra["certificate"]
+    first = cert["first_answer"]["objective"]
+    ga = next(r for r in study.rows if r.method == "ga")
+    assert ga.objective < first                              # GA did beat the lattice
+    assert cert["continued_from"] == "ga" and cert["certified"] is False
+    assert ref.objective <= ga.objective and ga.gap >= 0.0
+    assert all(r.gap >= 0.0 for r in study.rows if r.feasible)
+
+
+@pytest.mark.slow
+def test_recommendation_needs_the_long_horizon_and_the_exact_engine():
+    # Every row carries the exact engine's word and the 10-horizon confirmation; the
+    # recommended row is confirmed on both engines, and the verdict says over how long.
+    p = Params(mass=0.05, device_damping=0.05, delay=0.002, uncertainty=0.0, coulomb=0.2)
+    obj = Objective(p, engine="mujoco", duration=0.15)
+    study = run_study(obj, ["mpso"], population=4, iterations={"mpso": 2}, walls=False,
+                      baselines=False)
+    for r in study.rows:
+        assert r.check.horizon == pytest.approx(1.5)
+        assert set(r.check.long) == {"mujoco", "discrete"}
+        assert r.check.engines["agree"] and abs(r.check.engines["relative_difference"]) < 1e-6
+    rec = study.recommended
+    assert rec is not None and rec.confirmed
+    assert "over 1.5 s: " in study.verdict() and "the exact engine agrees" in study.verdict()
+
+
+def test_a_pair_the_long_horizon_refutes_is_not_recommended():
+    # Under a 20 N ripple bound the new user's stiffest wall is feasible within 0.3 s (a 14 N
+    # ripple, undecided), but it diverges at 1.533 s: the 3 s confirmation refutes it on both
+    # engines, the row says so, and the study recommends nothing rather than that.
+    from hapticsim.tuning.constraints import Constraints
+    from hapticsim.tuning.study import Study, describe
+
+    p = Params(mass=0.05, device_damping=0.05, delay=0.002, uncertainty=0.0, coulomb=0.2)
+    obj = Objective(p, engine="mujoco", duration=0.3, constraints=Constraints(max_ripple=20.0))
+    row = describe(obj, "by-hand", [3363.4, 14.7])
+    assert row.feasible and not row.confirmed
+    assert "over 3 s: mujoco diverges at 1.533 s, discrete diverges at 1.533 s" in row.verdict
+    study = Study(objective=obj, seed=0, bounds=((0, 4000), (0, 20)), rows=[row])
+    assert study.recommended is None
+    assert study.verdict().startswith("no pair recommended: every feasible row fails")

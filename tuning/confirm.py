@@ -6,9 +6,11 @@ divergence. So every row of a study is checked twice (:func:`check`):
 - **engines**: where the tuning engine is MuJoCo on the shipped slider, the row is rerun on the
   exact discrete engine (:mod:`hapticsim.engines.discrete`, event-driven with friction) at the
   tuning horizon; the engines agree when the objectives differ by at most
-  :data:`hapticsim.crosscheck.AGREEMENT` (1 %) and the regimes are the same. Against the exact engine there is no other reference to
-  agree with; a device model's discrete engine simulates its linearisation, which is reported
-  beside the row, not required to agree (the arm is nonlinear).
+  :data:`hapticsim.crosscheck.AGREEMENT` (1 %), or by no more than twice the loop's own
+  sensitivity to round-off (:func:`hapticsim.crosscheck.sensitivity`), and the regimes are the
+  same. Against the exact engine there is no other reference to agree with; a device model's
+  discrete engine simulates its linearisation, not the device (the arm is nonlinear), and is
+  not required to agree.
 - **long horizon**: the pair is rerun for :data:`LONG` (10) times the tuning horizon, at every
   Delta the objective scores, on the tuning engine and on the exact engine, and classified
   (:func:`hapticsim.regime.classify`). It is confirmed when every one of those runs comes to
@@ -28,7 +30,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from hapticsim import simulate
-from hapticsim.crosscheck import AGREEMENT, EXACT, compare, has_exact_reference
+from hapticsim.crosscheck import AGREEMENT, EXACT, compare, has_exact_reference, sensitivity
 from hapticsim.metrics import ripple
 from hapticsim.regime import STABLE, classify
 
@@ -98,14 +100,18 @@ class Check:
         bad = min(rows, key=lambda r: _ORDER.index(r["regime"]))
         return bad["describe"]
 
-    def words(self) -> str:
-        """What disagrees or fails, in words ('' when everything holds)."""
+    def words(self, *, long: bool = True) -> str:
+        """What disagrees or fails, in words ('' when everything holds); ``long`` False leaves
+        out the long horizon (for a pair already infeasible on the tuning horizon)."""
         parts = []
         if not self.agree:
             parts.append(f"engines disagree: {self.engines['why']}")
+        elif self.engines and self.engines.get("within_sensitivity"):
+            parts.append(f"the engines agree within the loop's sensitivity: "
+                         f"{self.engines['why']}")
         fails = [f"{e} {self.long_words(e)}" for e in self.long
                  if not self._holds(self.long[e])]
-        if fails:
+        if fails and long:
             parts.append(f"over {self.horizon:g} s: " + ", ".join(fails))
         return "; ".join(parts)
 
@@ -149,16 +155,24 @@ def _long_rows(objective, engine: str, gains, horizon: float) -> list:
         reg = classify(tr)
         rp = float(ripple(tr)[0])
         out.append({**reg.row(0), "uncertainty": p.uncertainty, "describe": reg.describe(0),
-                    "ripple": rp if np.isfinite(rp) else None})
+                    "ripple": rp if np.isfinite(rp) else None,
+                    "max_penetration": float(np.abs(tr.x[0]).max())})
     return out
 
 
-def _objective_value(objective, engine: str, gains) -> float:
+def _objective_value(objective, engine: str, gains, trajectory) -> float:
+    """The objective of ``gains`` on ``engine``: read off ``trajectory`` (its rollout at the
+    tuning horizon) where one scenario is scored by a metric, else from the objective."""
+    from hapticsim.metrics import METRIC_NAMES, compute_metrics
+
+    if objective.robust == "none" and objective.metric in METRIC_NAMES:
+        return float(getattr(compute_metrics(trajectory), objective.metric)[0])
     o = replace(objective, engine=engine, engine_options={}, stability_penalty=False)
     return float(o.responses(gains)[0, 0])
 
 
-def check(objective, x, *, trajectory=None, exact_stable: bool | None = None) -> Check:
+def check(objective, x, *, trajectory=None, exact_trajectory=None,
+          exact_stable: bool | None = None) -> Check:
     """Check the pair ``x = (k, c)`` of ``objective`` on the exact engine and over the long
     horizon (module docstring).
 
@@ -167,8 +181,9 @@ def check(objective, x, *, trajectory=None, exact_stable: bool | None = None) ->
     objective : Objective
     x : array_like
         (k, c).
-    trajectory : Trajectory, optional
-        The pair's rollout on the tuning engine at the tuning horizon, if already simulated.
+    trajectory, exact_trajectory : Trajectory, optional
+        The pair's rollouts on the tuning engine and on the exact engine at the tuning
+        horizon, if already simulated.
     exact_stable : bool, optional
         The root test's verdict where it decides (the linear loop): the long runs then only
         need not contradict it (a stable pair that diverges, an unstable one that comes to
@@ -182,10 +197,16 @@ def check(objective, x, *, trajectory=None, exact_stable: bool | None = None) ->
         tr = trajectory if trajectory is not None else simulate(
             p, gains, duration=objective.duration, engine=objective.engine,
             **objective.engine_options)
-        other = simulate(p, gains, duration=objective.duration, engine=exact)
-        engines = compare(objective.engine, _objective_value(objective, objective.engine, gains),
-                          str(classify(tr).label[0]), _objective_value(objective, exact, gains),
-                          str(classify(other).label[0]), metric=objective.metric)
+        other = exact_trajectory if exact_trajectory is not None else simulate(
+            p, gains, duration=objective.duration, engine=exact)
+        metric = objective.metric if objective.metric != "stiffness" else "itae"
+        engines = compare(objective.engine,
+                          _objective_value(objective, objective.engine, gains, tr),
+                          str(classify(tr).label[0]),
+                          _objective_value(objective, exact, gains, other),
+                          str(classify(other).label[0]), metric=objective.metric,
+                          sensitivity=lambda: sensitivity(p, x[0], x[1], metric=metric,
+                                                          duration=objective.duration))
     horizon = LONG * objective.duration
     long = {objective.engine: _long_rows(objective, objective.engine, gains, horizon)}
     if exact is not None:

@@ -9,8 +9,8 @@ geometric scan of k finds the highest feasible stiffness, bisection locates the 
 feasible run to ``rtol``, and three finer grids around the best damping refine the maximum.
 
 Where the rollout's regime is the verdict (Coulomb friction, passivity control) the same routine
-runs on rollouts of the objective's own engine: a pair is feasible when its rollout settles (or,
-under a ripple bound, stays within it) and meets every constraint; the grids are coarser
+runs on rollouts of the objective's own engine: a pair is feasible when its rollout comes to
+rest (or, under a ripple bound, stays within it) and meets every constraint; the grids are coarser
 (:data:`ROLLOUT_POINTS`, :data:`ROLLOUT_SCAN`, :data:`ROLLOUT_RTOL`, :data:`ROLLOUT_ROUNDS`,
 :data:`ROLLOUT_FINE`) and the answer is not
 certified, since feasibility need not be one run of stiffness at each damping.

@@ -156,8 +156,9 @@ class Study:
                     f"exact engine or over the long horizon ({bad})")
         if r is None and o.params.rollout_verdict and not self.why:
             cons = o.constraints
-            goal = ("settles or stays within the ripple bound" if cons.max_ripple is not None
-                    else "settles")
+            goal = ("comes to rest or stays within the ripple bound"
+                    if cons.max_ripple is not None else "comes to rest (settles or holds a "
+                    "steady error)")
             return (f"no pair found that {goal} on {o.engine} with "
                     f"{nonlinear_words(o.params)} (every row's rollout keeps oscillating or "
                     "diverges" + (f", or breaks the constraints ({cons.describe()})"
@@ -237,15 +238,15 @@ def describe(objective: Objective, method: str, x, *, nfev=0, result=None) -> Ro
     metrics = compute_metrics(traj).row(0)
     metrics["diverged_at"] = traj.diverged_at(0)
     regimes = classify(traj)
-    cross = {}
+    cross, others = {}, {}
     for engine in ENGINES:
         if engine == objective.engine:
             continue
         if engine == "tf" and p.rollout_verdict:
             cross[engine] = None                    # the linear model has no friction
             continue
-        other = simulate(p, gains, duration=objective.duration, engine=engine)
-        cross[engine] = float(compute_metrics(other).itae[0])
+        others[engine] = simulate(p, gains, duration=objective.duration, engine=engine)
+        cross[engine] = float(compute_metrics(others[engine]).itae[0])
     st = stability(p, gains).row(0)
     if p.rollout_verdict:
         st["applies"] = False
@@ -257,13 +258,15 @@ def describe(objective: Objective, method: str, x, *, nfev=0, result=None) -> Ro
     word = (regimes.describe(0) if p.rollout_verdict else
             verdict(st["exact_stable"], all_delta, objective.robust != "none"))
     checked = check(objective, x, trajectory=traj,
+                    exact_trajectory=None if objective.engine_options else others.get("discrete"),
                     exact_stable=None if p.rollout_verdict else bool(st["exact_stable"]))
-    if checked.words():
-        word += f"; {checked.words()}"
+    feasible = stable_ok and not broken
+    if checked.words(long=feasible):
+        word += f"; {checked.words(long=feasible)}"
     return Row(method=method, stiffness=float(x[0]), damping=float(x[1]),
                objective=float(resp[0]), nfev=int(nfev), metrics=metrics,
                stability=st, stable_all_delta=all_delta, cross_check=cross,
-               feasible=stable_ok and not broken, verdict=word,
+               feasible=feasible, verdict=word,
                result=result, penetration=penetration(p, x[0]), violated=broken,
                regime=regimes.row(0), ripple=float(resp[4]), check=checked)
 

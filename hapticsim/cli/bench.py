@@ -14,8 +14,10 @@
 - the certified global search against one default m-PSO run (population 50, 50 iterations) on
   the same engine and scenario (the paper's case 2), on the discrete engine and on MuJoCo;
 - how the MuJoCo evaluation cost grows with population, horizon and delay;
-- Coulomb friction: MuJoCo with friction (10 RK4 steps per period, the constraint stage on) and
-  the exact event-driven engine, both against the frictionless MuJoCo run of the same population.
+- Coulomb friction: MuJoCo with its stick-slip events located on the MuJoCo side (the default),
+  MuJoCo's own friction constraint (10 RK4 steps per period, the constraint stage on) and the
+  exact event-driven engine, each against the frictionless MuJoCo run of the same population,
+  with each MuJoCo form's largest ITAE difference from the exact engine beside it.
 
 Prints a table and writes bench.json and bench.png into --out.
 """
@@ -186,18 +188,30 @@ def global_vs_mpso(engine, rounds):
 
 
 def friction_costs(rounds):
-    """(frictionless MuJoCo s, MuJoCo with friction s, exact friction engine s, and the two
-    ratios against the first) for 50 candidates x 300 samples of case 2, f_c = 0.5 N."""
-    from hapticsim import Params, simulate
+    """Seconds and ratios against the frictionless MuJoCo run for 50 candidates x 300 samples
+    of case 2 with f_c = 0.5 N: MuJoCo with events, MuJoCo's friction constraint at 10 steps,
+    the exact engine; and the two MuJoCo forms' largest relative ITAE difference from it."""
+    from hapticsim import Params, compute_metrics, simulate
 
     p, g = Params(), population(50)
     pf = p.with_(coulomb=0.5)
-    lin, mj, ex = interleaved(
-        [lambda: simulate(p, g, engine="mujoco", duration=0.3),
-         lambda: simulate(pf, g, engine="mujoco", duration=0.3),
-         lambda: simulate(pf, g, engine="discrete", duration=0.3)], rounds)
-    return (lin.min(), mj.min(), ex.min(), float(np.median(mj / lin)),
-            float(np.median(ex / lin)))
+    runs = [lambda: simulate(p, g, engine="mujoco", duration=0.3),
+            lambda: simulate(pf, g, engine="mujoco", duration=0.3),
+            lambda: simulate(pf, g, engine="mujoco", duration=0.3, friction="constraint"),
+            lambda: simulate(pf, g, engine="discrete", duration=0.3)]
+    lin, ev, con, ex = interleaved(runs, rounds)
+    ref = compute_metrics(runs[3]()).itae
+
+    def error(fn):
+        return float(np.max(np.abs(compute_metrics(fn()).itae / ref - 1.0)))
+
+    return {"friction_mujoco_linear_s": lin.min(), "friction_mujoco_s": ev.min(),
+            "friction_constraint_s": con.min(), "friction_exact_s": ex.min(),
+            "friction_mujoco_ratio": float(np.median(ev / lin)),
+            "friction_constraint_ratio": float(np.median(con / lin)),
+            "friction_exact_ratio": float(np.median(ex / lin)),
+            "friction_mujoco_itae_error": error(runs[1]),
+            "friction_constraint_itae_error": error(runs[2])}
 
 
 def run(args) -> int:
@@ -246,7 +260,7 @@ def run(args) -> int:
                                               n=2000 if quick else 20000)
     g_disc, m_disc, gm_disc = global_vs_mpso("discrete", rounds)
     g_mj, m_mj, gm_mj = global_vs_mpso("mujoco", 1 if quick else 3)
-    f_lin, f_mj, f_ex, f_mj_ratio, f_ex_ratio = friction_costs(rounds)
+    fr = friction_costs(rounds)
 
     growth = []
     for label, value, pp, g, dur in (
@@ -295,9 +309,7 @@ def run(args) -> int:
         "global_vs_mpso_discrete": gm_disc,
         "global_s_mujoco": g_mj, "mpso_s_mujoco": m_mj, "global_vs_mpso_mujoco": gm_mj,
         "growth": growth,
-        "friction_mujoco_linear_s": f_lin, "friction_mujoco_s": f_mj,
-        "friction_exact_s": f_ex, "friction_mujoco_ratio": f_mj_ratio,
-        "friction_exact_ratio": f_ex_ratio,
+        **fr,
     }
     res["machine"]["mujoco"] = mujoco.__version__
     write_json(out / "bench.json", res)
@@ -340,11 +352,16 @@ def run(args) -> int:
         ("global search, discrete", f"{g_disc * 1e3:.0f} ms", f"{gm_disc:.2f} x m-PSO"),
         ("m-PSO run, MuJoCo", f"{m_mj:.2f} s", "1 (baseline)"),
         ("global search, MuJoCo", f"{g_mj:.2f} s", f"{gm_mj:.2f} x m-PSO"),
-        ("MuJoCo, 50 x 300 samples, no friction", f"{f_lin * 1e3:.0f} ms", "1 (baseline)"),
-        ("MuJoCo with friction (10 steps)", f"{f_mj * 1e3:.0f} ms",
-         f"{f_mj_ratio:.1f} x the frictionless run"),
-        ("exact friction engine (events)", f"{f_ex * 1e3:.0f} ms",
-         f"{f_ex_ratio:.2f} x the frictionless MuJoCo run"),
+        ("MuJoCo, 50 x 300 samples, no friction", f"{fr['friction_mujoco_linear_s'] * 1e3:.0f} ms",
+         "1 (baseline)"),
+        ("MuJoCo with friction (events)", f"{fr['friction_mujoco_s'] * 1e3:.0f} ms",
+         f"{fr['friction_mujoco_ratio']:.1f} x the frictionless run; ITAE within "
+         f"{fr['friction_mujoco_itae_error']:.1e} of exact"),
+        ("MuJoCo friction constraint (10 st.)", f"{fr['friction_constraint_s'] * 1e3:.0f} ms",
+         f"{fr['friction_constraint_ratio']:.1f} x the frictionless run; ITAE within "
+         f"{fr['friction_constraint_itae_error']:.1e} of exact"),
+        ("exact friction engine (events)", f"{fr['friction_exact_s'] * 1e3:.0f} ms",
+         f"{fr['friction_exact_ratio']:.2f} x the frictionless MuJoCo run"),
     ]
     for name, value, ratio in rows:
         print(f"{name:<34}{value:>18}   {ratio}")

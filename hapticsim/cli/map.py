@@ -6,8 +6,11 @@ pairs and any tune.py results. Prints the largest stable stiffness, the damping 
 and how far each analytic condition is from the exact boundary.
 
 With --coulomb F_C the root test no longer applies (friction makes the loop nonlinear): the
-stable region is drawn from rollouts, each grid point classified as settles, limit-cycle or
-diverges, with the largest settling stiffness at each damping beside the linear boundary.
+stable region is drawn from rollouts, each grid point's regime decided (docs/loop.md,
+"Regimes"; extended where undecided), with the largest stiffness that comes to rest at each
+damping beside the linear boundary. Without it, the rollouts are held against the root test, and
+where they part the map says why (for a --model device: saturation, a nonlinear arm, nearness to
+the boundary).
 """
 
 from __future__ import annotations
@@ -44,7 +47,7 @@ def add_arguments(p):
     p.add_argument("--engine", choices=("mujoco", "discrete"), default="mujoco",
                    help="engine of the rollouts (%(default)s; discrete is the exact reference)")
     p.add_argument("--friction-points", type=int, default=10, metavar="N",
-                   help="with --coulomb: dampings at which the largest settling stiffness is "
+                   help="with --coulomb: dampings at which the largest stiffness at rest is "
                         "searched by rollouts (%(default)s)")
     p.add_argument("--results", action="append", metavar="results.json",
                    help="tune.py results to mark on the map (repeatable)")
@@ -75,7 +78,7 @@ def _friction_summary(smap, args, params) -> dict:
 
         span = rollout_span(params)[0]
         top = fb.max_settling_stiffness >= 0.999 * span * fb.linear_max_stiffness
-        print(f"from rollouts: largest settling stiffness {fb.max_settling_stiffness:.5g} N/m at "
+        print(f"from rollouts: largest stiffness at rest {fb.max_settling_stiffness:.5g} N/m at "
               f"c = {fb.damping_at_max:.4g} N s/m ({fb.rollouts} rollouts), against "
               f"{fb.linear_max_stiffness:.5g} N/m for the linear part: x{gain:.3g}"
               + (f" (the top of the scanned range, {span:g} x the linear part's: "

@@ -14,12 +14,15 @@ import sys
 from hapticsim.io import json_ready, write_atomic, write_json
 from hapticsim.params import PASSIVITY_CONTROLS
 
+#: The outcome runs' horizon, s (hapticsim.passivity_report.DURATION, without importing mujoco).
+DURATION = 3.0
+
 from . import _common as _cli
 
 
 def add_arguments(p):
     """The subcommand's flags."""
-    _cli.add_report_args(p, duration=2.0, what="outcome", points=6)
+    _cli.add_report_args(p, duration=DURATION, what="outcome", points=6)
 
 
 def run(args) -> int:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from hapticsim import ENGINES, compute_metrics, simulate, stability
-from hapticsim.crosscheck import EXACT, compare, has_exact_reference
+from hapticsim.crosscheck import EXACT, compare, has_exact_reference, sensitivity
 from hapticsim.io import prepare_output, trajectory_csv, write_atomic, write_json
 
 from . import _common as _cli
@@ -97,7 +97,10 @@ def run(args) -> int:
         agreement = compare("mujoco", results["mujoco"]["metrics"]["itae"],
                             str(regimes["mujoco"].label[0]),
                             float(compute_metrics(exact).itae[0]),
-                            str(classify(exact).label[0]))
+                            str(classify(exact).label[0]),
+                            sensitivity=lambda: sensitivity(params, gains.stiffness,
+                                                            gains.damping,
+                                                            duration=args.duration))
     stab = stability(checked, gains).row(0)
     if device_doc is not None:
         stab["note"] = ("linearised prediction: the 1-DOF loop with the device's effective mass "
@@ -147,10 +150,14 @@ def run(args) -> int:
           f"{first_reg.horizon[0]:.4g} s horizon (its last quarter): settles = |e| within 2 % "
           f"of F_h = {0.02 * params.force:.3g} N there, with no ripple above it and no growth")
     if agreement is not None:
-        print("exact engine: " + ("agrees with mujoco (ITAE within "
-                                  f"{100 * abs(agreement['relative_difference']):.2g} %, same "
-                                  "regime)" if agreement["agree"] else
-                                  f"DISAGREES with mujoco: {agreement['why']}"))
+        if agreement["within_sensitivity"]:
+            words = f"agrees with mujoco: {agreement['why']}"
+        elif agreement["agree"]:
+            words = (f"agrees with mujoco (ITAE within "
+                     f"{100 * abs(agreement['relative_difference']):.2g} %, same regime)")
+        else:
+            words = f"DISAGREES with mujoco: {agreement['why']}"
+        print(f"exact engine: {words}")
 
     for engine, pa in passivity.items():
         what = {"tdpa": "observed energy", "eba": "reservoir"}.get(pa["control"],

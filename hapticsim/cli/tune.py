@@ -140,8 +140,16 @@ class Progress:
               f"  k = {best[0]:.5g} N/m, c = {best[1]:.5g} N s/m", file=sys.stderr, flush=True)
 
 
-def _fmt(v, spec=".4g", none="never"):
-    return none if v is None else format(v, spec)
+def _settling(r) -> str:
+    """t_s as the table prints it: its value, ``never`` where the regime says the run will not
+    settle, ``>X`` where it is undecided (a settling time would come after X s)."""
+    ts = r.metrics["settling_time"]
+    if ts is not None:
+        return f"{ts:.4g}"
+    reg = r.regime
+    if reg.get("regime") == "undecided" and reg.get("regime_horizon"):
+        return f">{reg['regime_horizon'] - reg['confirmation_window']:.3g}"
+    return "never"
 
 
 def _gap(r):
@@ -160,7 +168,7 @@ def table(study) -> str:
     head = (f"{'method':<11}{'k N/m':>10}{'c Ns/m':>10}{'K':>10}{'B':>9}{'F_h/k m':>9}"
             f"{'t_s s':>8}{'M_p %':>10}" + (f"{'ripple N':>10}" if show_ripple else "") +
             f"{name:>11}{'gap':>11}{'exact':>7}{'(5)':>6}{'(6)':>6}{'pass.':>6}{'allD':>6}"
-            + "".join(f"{'ITAE ' + e:>14}" for e in others) + "  verdict")
+            + "".join(f"{'ITAE ' + e:>14}" for e in others) + f"{'conf.':>7}  verdict")
     lines = [head, "-" * len(head)]
     # With friction the linear checks describe only the loop's linear part: shown as n/a.
     yn = ({True: "n/a", False: "n/a"} if friction else {True: "yes", False: "no"})
@@ -169,18 +177,23 @@ def table(study) -> str:
         cross = "".join(f"{'n/a':>14}" if r.cross_check[e] is None else
                         f"{r.cross_check[e]:>14.4g}" for e in others)
         word = r.verdict if friction else f"{r.verdict}, {r.regime.get('regime', '?')}"
+        conf = "-" if not r.feasible or r.check is None else ("yes" if r.confirmed else "NO")
         lines.append(
             f"{r.method:<11}{r.stiffness:>10.5g}{r.damping:>10.4g}{r.damping:>10.4g}"
-            f"{r.stiffness:>9.5g}{r.penetration:>9.3g}{_fmt(m['settling_time']):>8}"
+            f"{r.stiffness:>9.5g}{r.penetration:>9.3g}{_settling(r):>8}"
             f"{m['overshoot']:>10.4g}" + (f"{r.ripple:>10.3g}" if show_ripple else "") +
             f"{r.objective:>11.4g}{_gap(r):>11}{yn[s['exact_stable']]:>7}{yn[s['condition5']]:>6}"
             f"{yn[s['condition6']]:>6}{yn[s['passive']]:>6}{yn[r.stable_all_delta]:>6}"
-            + cross + f"  {word}"
+            + cross + f"{conf:>7}  {word}"
             + (f"; breaks {', '.join(r.violated)}" if r.violated else ""))
     if friction:
         from hapticsim.tuning.study import FRICTION_NOTE
 
         lines.append(f"n/a: {FRICTION_NOTE}")
+    ref = study.reference
+    cert = {} if ref is None or ref.result is None else ref.result.extra.get("certificate", {})
+    if cert.get("continued_from"):
+        lines.append(f"global: {cert['note']}")
     return "\n".join(lines)
 
 
@@ -367,13 +380,21 @@ def run(args) -> int:
           + (f"; constraints: {objective.constraints.describe()}"
              if objective.constraints.active else ""))
     print(table(study))
+    from hapticsim.tuning.confirm import LONG
+
+    long = LONG * objective.duration
+    conf_words = (f"conf.: confirmed over {long:g} s ({LONG} x the horizon)"
+                  + (" on mujoco and the exact engine, which agree within 1 % and on the regime"
+                     if args.engine == "mujoco" and not model else f" on {args.engine}")
+                  + " (NO: not recommended, the verdict says why); ")
     print("K and B are the paper's names (K = c, B = k); F_h/k: steady penetration; gap: "
           "objective against the global row; exact: root test of the sampled loop; pass.: exact "
-          "passivity test with delay; allD: stable for every Delta in [-1, 1]; "
+          "passivity test with delay; allD: stable for every Delta in [-1, 1]; " + conf_words +
+          "t_s: confirmed by the band holding over the last quarter of the horizon; "
           + ("ripple: the force's peak to peak over the last quarter; " if
              params.rollout_verdict or objective.constraints.max_ripple is not None else "")
           + ("global: the best of lattices on rollouts (not certified); stiffest: the stiffest "
-             "wall whose rollout settles" + (" or stays within the ripple bound"
+             "wall whose rollout comes to rest" + (" or stays within the ripple bound"
                                              if objective.constraints.max_ripple is not None
                                              else "") + " and meets the constraints"
              if params.rollout_verdict else "stiffest: the stiffest wall stable for every "
@@ -385,7 +406,8 @@ def run(args) -> int:
     if params.rollout_verdict:
         if not any(r.method == STIFFEST for r in study.rows) and not study.interrupted \
                 and args.objective != "stiffness":
-            print(f"{STIFFEST}: no wall of the box settles on rollouts and meets the constraints")
+            print(f"{STIFFEST}: no wall of the box comes to rest on rollouts and meets the "
+                  "constraints")
     elif not any(r.method == STIFFEST for r in study.rows) and not study.interrupted \
             and not (args.objective == "stiffness" and args.robust == "worst"):
         print(f"{STIFFEST}: no wall stable for every Delta in [-1, 1] meets the constraints")

@@ -93,6 +93,11 @@ class FrictionPlant:
         self._x = np.full(batch_size, float(params.initial_position))
         self._previous = self._x.copy()
         self._v = np.zeros(batch_size)
+        # A whole period of one stretch, the common case, is x_1 = x_0 + cx v_0 + cf net and
+        # v_1 = cv v_0 + cg net with the coefficients of held_segment at t = T.
+        (cx, cv), (cf, cg) = (held_segment(self._m, self._b, 0.0, 1.0, 0.0, self._h),
+                              held_segment(self._m, self._b, 0.0, 0.0, 1.0, self._h))
+        self._whole = (float(cx[0]), float(cf[0]), float(cv[0]), float(cg[0]))
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         return np.stack([self._previous, self._x]), self._v[None].copy()
@@ -101,36 +106,45 @@ class FrictionPlant:
         """Advance every run by one period under the held force ``applied`` (B,)."""
         m, b, fc, h = self._m, self._b, self._fc, self._h
         x, v = self._x, self._v
-        with np.errstate(over="ignore", invalid="ignore"):
-            # At rest: stay stuck while friction can hold the applied force, else break away.
-            rest = v == 0.0
-            s = np.where(rest, np.sign(applied), np.sign(v))
-            moving = ~rest | (np.abs(applied) > fc)
-            s = np.where(moving, s, 0.0)
-            net = applied - s * fc
-            t_stop = np.where(moving & ~rest, time_to_rest(m, b, v, net), np.inf)
-            stops = t_stop < h
-            # Runs that do not reach zero velocity in this period: one stretch.
-            go = moving & ~stops
-            if go.any():
-                x[go], v[go] = held_segment(m, b, x[go], v[go], net[go], h)
-            if stops.any():
-                t1 = t_stop[stops]
-                x1, _ = held_segment(m, b, x[stops], v[stops], net[stops], t1)
-                a = applied[stops]
-                s2 = np.where(np.abs(a) > fc, np.sign(a), 0.0)   # stick, or slide the other way
-                x2, v2 = held_segment(m, b, x1, 0.0, a - s2 * fc, h - t1)
-                x[stops] = np.where(s2 != 0.0, x2, x1)
-                v[stops] = np.where(s2 != 0.0, v2, 0.0)
+        # At rest: stay stuck while friction can hold the applied force, else break away.
+        rest = v == 0.0
+        moving = ~rest | (np.abs(applied) > fc)
+        if not moving.any():                   # every run stuck: nothing moves this period
+            return
+        s = np.where(rest, np.sign(applied), np.sign(v))
+        s[~moving] = 0.0
+        net = applied - s * fc
+        # Only a motion that the net force opposes can stop within the period.
+        t_stop = np.full(v.shape, np.inf)
+        slows = moving & ~rest & (v * net < 0.0)
+        if slows.any():
+            t_stop[slows] = time_to_rest(m, b, v[slows], net[slows])
+        stops = t_stop < h
+        # Runs that do not reach zero velocity in this period: one stretch of T.
+        go = moving & ~stops
+        if go.any():
+            cx, cf, cv, cg = self._whole
+            v0, f = v[go], net[go]
+            x[go] += cx * v0 + cf * f
+            v[go] = cv * v0 + cg * f
+        if stops.any():
+            t1 = t_stop[stops]
+            x1, _ = held_segment(m, b, x[stops], v[stops], net[stops], t1)
+            a = applied[stops]
+            s2 = np.where(np.abs(a) > fc, np.sign(a), 0.0)   # stick, or slide the other way
+            x2, v2 = held_segment(m, b, x1, 0.0, a - s2 * fc, h - t1)
+            x[stops] = np.where(s2 != 0.0, x2, x1)
+            v[stops] = np.where(s2 != 0.0, v2, 0.0)
 
     def advance(self, forces: np.ndarray, drive: np.ndarray, active: np.ndarray):
         n, batch = forces.shape
         xp = np.empty((n + 1, batch))
         vs = np.empty((n, batch))
         xp[0] = self._previous
-        for j in range(n):
-            xp[j + 1] = self._x
-            vs[j] = self._v
-            self._period(drive[j] - forces[j])
+        with np.errstate(over="ignore", invalid="ignore"):
+            for j in range(n):
+                xp[j + 1] = self._x
+                vs[j] = self._v
+                self._period(drive[j] - forces[j])
         self._previous = xp[n].copy()
         return xp, vs

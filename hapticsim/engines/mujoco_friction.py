@@ -28,6 +28,7 @@ not depend on the batch it shares (every run is its own rollout).
 from __future__ import annotations
 
 import copy
+import threading
 
 import mujoco
 import numpy as np
@@ -41,6 +42,25 @@ __all__ = ["EventFrictionPlant", "stretch_substeps", "RK4_STEP"]
 #: an exponential is about (h b / m)^5 / 120, below 1e-12 of the motion at this fraction.
 RK4_STEP = 0.01
 _CONTROL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_QFRC_APPLIED
+
+
+_local = threading.local()
+
+
+def _model_copies(model: mujoco.MjModel, n: int) -> list:
+    """``n`` copies of ``model`` whose timesteps a run may set, kept per calling thread (the
+    timestep is set before every rollout, so reusing them is safe within a thread)."""
+    cache = getattr(_local, "copies", None)
+    if cache is None:
+        cache = _local.copies = {}
+    key = id(model)
+    entry = cache.get(key)
+    if entry is None or entry[0] is not model:
+        entry = cache[key] = (model, [])
+    copies = entry[1]
+    while len(copies) < n:
+        copies.append(copy.copy(model))
+    return copies[:n]
 
 
 def stretch_substeps(params: Params) -> int:
@@ -69,8 +89,7 @@ class EventFrictionPlant:
         self._m = base.index.mass(base.model)
         self._b = base.index.damping(base.model)
         self._sub = stretch_substeps(params) if substeps is None else int(substeps)
-        batch = base._state.shape[0]
-        self._models = [copy.copy(base.model) for _ in range(batch)]
+        self._models = _model_copies(base.model, base._state.shape[0])
         self._nu, self._nv = base.model.nu, base.model.nv
         self._dof = base.index.qvel
         #: Largest |v| MuJoCo reached at a located velocity zero, relative to the stretch's
@@ -85,44 +104,47 @@ class EventFrictionPlant:
     def state(self):
         return self._base.state()
 
-    def _stretch(self, rows, duration, drive, coupling, friction) -> None:
+    def _stretch(self, rows, duration, drive: float, coupling, friction) -> None:
         """Roll out the runs ``rows`` by their own ``duration`` (s) under constant actuator
-        inputs and the friction force ``friction`` (N, on the joint)."""
+        inputs (the user's ``drive``, N, and the held ``coupling`` forces) and the friction
+        force ``friction`` (N, on the joint)."""
         base, sub = self._base, self._sub
         ctrl = np.zeros((rows.size, sub, self._nu + self._nv))
-        ctrl[:, :, self.index.hand] = drive[:, None]
+        ctrl[:, :, self.index.hand] = drive
         ctrl[:, :, self.index.coupling] = coupling[:, None]           # gear -1
         ctrl[:, :, self._nu + self._dof] = friction[:, None]
-        models = []
-        for i, t in zip(rows, duration):
-            mod = self._models[i]
-            mod.opt.timestep = t / sub
-            models.append(mod)
+        models = [self._models[i] for i in rows]
+        for mod, t in zip(models, (duration / sub).tolist()):
+            mod.opt.timestep = t
         states = np.empty((rows.size, sub, base._state.shape[1]))
-        base._runner.rollout(models, base._data, np.ascontiguousarray(base._state[rows]), ctrl,
+        base._runner.rollout(models, base._data, base._state[rows], ctrl,
                              control_spec=_CONTROL, nstep=sub, skip_checks=True, state=states,
                              sensordata=np.empty((rows.size, sub, self.model.nsensordata)))
         base._state[rows] = states[:, -1]
 
-    def _period(self, applied, coupling, drive, active) -> None:
+    def _period(self, applied, coupling, drive: float, active) -> None:
         """Advance the active runs by one period under the held force ``applied`` = drive -
         coupling (B,)."""
         base, fc, h = self._base, self._fc, self._h
         iv = base._iv
         v = base._state[:, iv].copy()
         rest = v == 0.0
-        s = np.where(rest, np.sign(applied), np.sign(v))
         moving = active & (~rest | (np.abs(applied) > fc))
-        s = np.where(moving, s, 0.0)
+        if not moving.any():                   # every run stuck: nothing moves this period
+            return
+        s = np.where(rest, np.sign(applied), np.sign(v))
+        s[~moving] = 0.0
         net = applied - s * fc
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            t_stop = np.where(moving & ~rest, time_to_rest(self._m, self._b, v, net), np.inf)
-        stops = moving & (t_stop < h)
+        # Only a motion that the net force opposes can stop within the period.
+        t_stop = np.full(v.shape, np.inf)
+        slows = moving & ~rest & (v * net < 0.0)
+        if slows.any():
+            t_stop[slows] = time_to_rest(self._m, self._b, v[slows], net[slows])
+        stops = t_stop < h
         first = np.where(stops, t_stop, h)
         rows = np.flatnonzero(moving & (first > 0.0))
         if rows.size:
-            self._stretch(rows, first[rows], np.broadcast_to(drive, applied.shape)[rows],
-                          coupling[rows], -s[rows] * fc)
+            self._stretch(rows, first[rows], drive, coupling[rows], -s[rows] * fc)
         if stops.any():
             at = np.flatnonzero(stops)
             # Relative to the stretch's starting speed, or to what friction changes the speed
@@ -132,15 +154,11 @@ class EventFrictionPlant:
             self.event_residual = max(self.event_residual, float(np.nanmax(resid)))
             self.events += at.size
             base._state[at, iv] = 0.0                    # the event: the device is at rest
-            a = applied[at]
-            slide = np.abs(a) > fc                       # else it sticks for the rest
-            rest_of = h - t_stop[at]
-            again = at[slide & (rest_of > 0.0)]
+            slide = np.abs(applied[at]) > fc             # else it sticks for the rest
+            again = at[slide & (t_stop[at] < h)]
             if again.size:
-                s2 = np.sign(applied[again])
-                self._stretch(again, h - t_stop[again],
-                              np.broadcast_to(drive, applied.shape)[again], coupling[again],
-                              -s2 * fc)
+                self._stretch(again, h - t_stop[again], drive, coupling[again],
+                              -np.sign(applied[again]) * fc)
 
     def advance(self, forces: np.ndarray, drive: np.ndarray, active: np.ndarray):
         base = self._base
@@ -148,9 +166,10 @@ class EventFrictionPlant:
         xp = np.empty((m + 1, b))
         vs = np.empty((m, b))
         xp[0] = base._previous
-        for j in range(m):
-            xp[j + 1] = base._state[:, base._ix]
-            vs[j] = base._state[:, base._iv]
-            self._period(drive[j] - forces[j], forces[j], drive[j], active)
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            for j in range(m):
+                xp[j + 1] = base._state[:, base._ix]
+                vs[j] = base._state[:, base._iv]
+                self._period(drive[j] - forces[j], forces[j], float(drive[j]), active)
         base._previous = xp[m].copy()
         return xp, vs
