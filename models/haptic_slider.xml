@@ -16,6 +16,11 @@
   and the normal +x, into the wall), "coupling" is the motor of the only joint and "hand" pushes
   the handle along the normal; so passing this file as a device model runs the same loop.
 
+  Coulomb friction (params.coulomb > 0) is not a property of the joint here: the engine locates
+  each stick and slip and applies -s f_c to the joint as its applied force (qfrc_applied) over
+  the smooth stretches between them (hapticsim/engines/mujoco_friction.py). MuJoCo's own
+  frictionloss is set only for the "constraint" form kept to measure against.
+
   Gravity is off: the slide is horizontal and the paper's model has no gravity term.
   Integrator RK4 at timestep T (set from the parameter set): within one sample period the input is
   constant and the plant's only time constant is m/b ~ 0.45 s, so one RK4 step per period matches

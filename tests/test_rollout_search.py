@@ -7,7 +7,7 @@ import pytest
 
 from hapticsim import Params, simulate
 from hapticsim.params import ParameterError
-from hapticsim.regime import classify
+from hapticsim.regime import STABLE, classify
 from hapticsim.tuning.constraints import Constraints, ripple
 from hapticsim.tuning.objective import Objective
 from hapticsim.tuning.result import as_bounds
@@ -62,8 +62,8 @@ def test_stiffest_on_rollouts_is_the_top_of_its_settling_run(p):
     assert res.success and res.extra["certificate"]["certified"] is False
     k, c = res.x
     tr = simulate(p, [(k, c), (1.01 * k, c)], engine="discrete", duration=0.3)
-    label = classify(tr).label                # the top of the run: 1 % stiffer does not settle
-    assert label[0] == "settles" and label[1] != "settles"
+    label = classify(tr).label    # the top of the run: 1 % stiffer does not come to rest
+    assert label[0] in STABLE and label[1] not in STABLE
 
 
 def test_a_ripple_bound_admits_a_quiet_limit_cycle_and_refuses_a_loud_one():

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..params import Params
 
-__all__ = ["FrictionPlant", "held_segment", "phi", "time_to_rest"]
+__all__ = ["FrictionPlant", "held_segment", "phi", "time_to_rest", "period_plan"]
 
 #: Below this u = t/tau, phi(u) = u - 1 + e^{-u} is summed from its series (the closed form
 #: loses digits to cancellation there).
@@ -79,6 +79,30 @@ def time_to_rest(mass: float, damping: float, v0, net) -> np.ndarray:
         return np.where(v0 * net < 0.0, t, np.inf)
 
 
+def period_plan(mass: float, damping: float, coulomb: float, v: np.ndarray,
+                applied: np.ndarray, active: np.ndarray | None = None):
+    """How each run's period begins under the held force ``applied`` (B,), from velocity ``v``:
+    ``(moving, s, net, t_stop)``, the runs that move (sliding, or at rest and broken away: at
+    rest a device stays stuck while |applied| <= f_c), their sliding direction s (0 for the
+    others), the net force applied - s f_c of the first stretch, and when it reaches zero
+    velocity (inf if not in this stretch; only a motion the net force opposes can stop). None
+    when no ``active`` run moves."""
+    rest = v == 0.0
+    moving = ~rest | (np.abs(applied) > coulomb)
+    if active is not None:
+        moving &= active
+    if not moving.any():
+        return None
+    s = np.where(rest, np.sign(applied), np.sign(v))
+    s[~moving] = 0.0
+    net = applied - s * coulomb
+    t_stop = np.full(v.shape, np.inf)
+    slows = moving & ~rest & (v * net < 0.0)
+    if slows.any():
+        t_stop[slows] = time_to_rest(mass, damping, v[slows], net[slows])
+    return moving, s, net, t_stop
+
+
 class FrictionPlant:
     """B copies of the device with Coulomb friction, advanced period by period by
     :func:`held_segment` with the velocity zeros located exactly (see the module docstring)."""
@@ -106,19 +130,10 @@ class FrictionPlant:
         """Advance every run by one period under the held force ``applied`` (B,)."""
         m, b, fc, h = self._m, self._b, self._fc, self._h
         x, v = self._x, self._v
-        # At rest: stay stuck while friction can hold the applied force, else break away.
-        rest = v == 0.0
-        moving = ~rest | (np.abs(applied) > fc)
-        if not moving.any():                   # every run stuck: nothing moves this period
+        plan = period_plan(m, b, fc, v, applied)
+        if plan is None:                       # every run stuck: nothing moves this period
             return
-        s = np.where(rest, np.sign(applied), np.sign(v))
-        s[~moving] = 0.0
-        net = applied - s * fc
-        # Only a motion that the net force opposes can stop within the period.
-        t_stop = np.full(v.shape, np.inf)
-        slows = moving & ~rest & (v * net < 0.0)
-        if slows.any():
-            t_stop[slows] = time_to_rest(m, b, v[slows], net[slows])
+        moving, s, net, t_stop = plan
         stops = t_stop < h
         # Runs that do not reach zero velocity in this period: one stretch of T.
         go = moving & ~stops

@@ -34,7 +34,7 @@ import mujoco
 import numpy as np
 
 from ..params import Params
-from .friction import time_to_rest
+from .friction import period_plan
 
 __all__ = ["EventFrictionPlant", "stretch_substeps", "RK4_STEP"]
 
@@ -128,18 +128,10 @@ class EventFrictionPlant:
         base, fc, h = self._base, self._fc, self._h
         iv = base._iv
         v = base._state[:, iv].copy()
-        rest = v == 0.0
-        moving = active & (~rest | (np.abs(applied) > fc))
-        if not moving.any():                   # every run stuck: nothing moves this period
+        plan = period_plan(self._m, self._b, fc, v, applied, active)
+        if plan is None:                       # every run stuck: nothing moves this period
             return
-        s = np.where(rest, np.sign(applied), np.sign(v))
-        s[~moving] = 0.0
-        net = applied - s * fc
-        # Only a motion that the net force opposes can stop within the period.
-        t_stop = np.full(v.shape, np.inf)
-        slows = moving & ~rest & (v * net < 0.0)
-        if slows.any():
-            t_stop[slows] = time_to_rest(self._m, self._b, v[slows], net[slows])
+        moving, s, _, t_stop = plan
         stops = t_stop < h
         first = np.where(stops, t_stop, h)
         rows = np.flatnonzero(moving & (first > 0.0))
