@@ -26,10 +26,10 @@ The regimes, in the order they are tested:
 - ``settles``: |e| within the band over the whole confirmation window, the force's ripple there
   within the band too, and no growth: what the settling time t_s confirms;
 - ``steady-error``: at rest over the whole confirmation window (x moves by at most ``rest``
-  times the run's largest |x - x_0|; e.g. a device stuck by friction) or converging steadily
-  (the amplitude never rises and the trend is below -``tolerance``), with e steady over the
-  window (peak to peak within the band) and outside the band at the end: the wall holds the
-  device with a steady force error, reported in N;
+  times the run's largest |x - x_0|; e.g. a device stuck by friction), with e outside the band
+  at the end: the wall holds the device with a steady force error, reported in N. A run still
+  converging outside the band is undecided: where it comes to rest, and with what error, the
+  horizon does not show;
 - ``limit-cycle``: an orbit whose amplitude is steady over at least :data:`CYCLES` periods:
   every window's RMS amplitude, or every window's envelope, within ``tolerance`` of the last's,
   with no steady trend beyond half of it;
@@ -173,7 +173,7 @@ def classify(traj: Trajectory, *, tolerance: float = 0.02, rest: float = 1e-7,
         From any engine; read at its sample instants.
     tolerance : float
         Relative change of amplitude between windows below which an oscillation counts as
-        steady, and above which a steady trend counts as growth or convergence, in (0, 1).
+        steady, in (0, 1).
     rest : float
         Amplitude, as a fraction of the run's largest excursion |x - x_0|, below which the
         device counts as at rest, in [0, 1).
@@ -205,7 +205,7 @@ def classify(traj: Trajectory, *, tolerance: float = 0.02, rest: float = 1e-7,
     half = x[:, n - half_n:]
     periods = np.array([_period(row) for row in half])
     scale = np.abs(x - x[:, :1]).max(axis=1)
-    # Rest, and slow convergence, from the half peak-to-peak over windows of an eighth to a
+    # Rest, and a slow motion's growth, from the half peak-to-peak over windows of an eighth to a
     # quarter of the horizon.
     amp = np.empty((b, 4))
     for i in range(b):
@@ -222,7 +222,6 @@ def classify(traj: Trajectory, *, tolerance: float = 0.02, rest: float = 1e-7,
     trend = np.zeros(b)
     steady = np.zeros(b, dtype=bool)
     up = np.zeros(b, dtype=bool)
-    down = np.zeros(b, dtype=bool)
     cycles = np.where(np.isfinite(periods), half_n / periods, 0.0)
     for i in np.flatnonzero(~at_rest & (cycles >= CYCLES)):
         per = periods[i]
@@ -234,7 +233,7 @@ def classify(traj: Trajectory, *, tolerance: float = 0.02, rest: float = 1e-7,
             continue
         step = np.diff(r)
         trend[i] = r[-1] / r[0] - 1.0
-        up[i], down[i] = (step >= 0).all(), (step <= 0).all()
+        up[i] = (step >= 0).all()
         # Steady: the RMS amplitude (a near-sinusoid) or the envelope, half the peak to peak
         # (an irregular buzz, whose waveform varies while its extremes repeat), within the
         # tolerance in every window, with no steady trend beyond half of it.
@@ -258,8 +257,6 @@ def classify(traj: Trajectory, *, tolerance: float = 0.02, rest: float = 1e-7,
     # late is not an oscillation that grows.)
     grows = (up & (trend >= DIVERGE - 1.0)) | (slow & (step >= 0).all(axis=1)
                                                & (a1 > rest * scale) & (am >= DIVERGE * a1))
-    converges = at_rest | (down & (trend < -tolerance)) | (
-        slow & (step <= 0).all(axis=1) & (am < (1.0 - tolerance) * a1))
     with np.errstate(divide="ignore", invalid="ignore"):
         growth = np.where(at_rest, 0.0, np.where(cycles >= CYCLES, 1.0 + trend, am / a1))
     # The confirmation window: the force error and the held force's ripple.
@@ -273,7 +270,7 @@ def classify(traj: Trajectory, *, tolerance: float = 0.02, rest: float = 1e-7,
     left = tr.diverged
     diverges = left | grows
     settles = ~diverges & in_band & quiet
-    offset = (~diverges & ~settles & (still | (converges & ~at_rest)) & e_steady & quiet
+    offset = (~diverges & ~settles & still & e_steady & quiet
               & (np.abs(tr.error[:, -1]) > tol))
     cycle = ~diverges & ~settles & ~offset & steady
     label = np.select([diverges, settles, offset, cycle],

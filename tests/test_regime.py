@@ -209,7 +209,7 @@ def test_a_verdict_on_a_short_horizon_is_the_long_horizons():
     long = classify(simulate(USER, gains, engine="discrete", duration=3.0))
     decided = short.decided
     assert decided.sum() >= 60 and (~decided).sum() >= 10
-    assert set(long.label) == {"settles", "steady-error", "diverges"}
+    assert set(long.label) >= {"settles", "steady-error", "diverges"}
     assert np.array_equal(short.label[decided], long.label[decided])
     # The diverged flag and the regime never contradict each other.
     for r in (short, long):

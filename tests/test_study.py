@@ -68,25 +68,30 @@ def test_friction_study_without_a_settling_pair_says_so():
                                    "steady error) on discrete with Coulomb")
 
 
-def test_a_reference_that_another_method_beats_goes_on_from_its_pair(monkeypatch):
-    # A lattice of 2 x 2 points and no zoom or polish: a poor reference, which GA beats. The
-    # global row must then go on from GA's pair, so that no row's gap is negative, and say so.
+@pytest.mark.parametrize("grid, beaten", [(3, False), (5, True)], ids=["none-feasible", "worse"])
+def test_a_reference_that_another_method_beats_goes_on_from_its_pair(monkeypatch, grid, beaten):
+    # A lattice of 3 x 3 (5 x 5) points and no zoom or polish: a poor reference, which finds no
+    # feasible pair (a worse one) while GA finds a better one. The global row must then go on
+    # from GA's pair, so that every feasible row has a reference and no gap is negative.
     import hapticsim.tuning.tuner as tuner
     from hapticsim.tuning.rollout_search import rollout_global
 
     monkeypatch.setattr(tuner, "rollout_global",
-                        lambda problem, **kw: rollout_global(problem, grid=2, zooms=0,
+                        lambda problem, **kw: rollout_global(problem, grid=grid, zooms=0,
                                                              polish=0, **kw))
     p = Params(mass=0.05, device_damping=0.05, delay=0.002, uncertainty=0.0, coulomb=0.2)
     obj = Objective(p, engine="discrete", duration=0.2)
-    study = run_study(obj, ["ga"], population=8, iterations={"ga": 4}, walls=False,
+    study = run_study(obj, ["ga"], population=10, iterations={"ga": 6}, walls=False,
                       baselines=False)
     ref = study.reference
+    assert ref is not None and study.rows[0] is ref
     cert = ref.result.extra["certificate"]
-    first = cert["first_answer"]["objective"]
     ga = next(r for r in study.rows if r.method == "ga")
-    assert ga.objective < first                              # GA did beat the lattice
-    assert cert["continued_from"] == "ga" and cert["certified"] is False
+    assert ga.feasible and cert["continued_from"] == "ga" and cert["certified"] is False
+    if beaten:
+        assert ga.objective < cert["first_answer"]["objective"]
+    else:
+        assert cert["first_answer"] is None
     assert ref.objective <= ga.objective and ga.gap >= 0.0
     assert all(r.gap >= 0.0 for r in study.rows if r.feasible)
 
@@ -96,16 +101,16 @@ def test_recommendation_needs_the_long_horizon_and_the_exact_engine():
     # Every row carries the exact engine's word and the 10-horizon confirmation; the
     # recommended row is confirmed on both engines, and the verdict says over how long.
     p = Params(mass=0.05, device_damping=0.05, delay=0.002, uncertainty=0.0, coulomb=0.2)
-    obj = Objective(p, engine="mujoco", duration=0.15)
+    obj = Objective(p, engine="mujoco", duration=0.2)
     study = run_study(obj, ["mpso"], population=4, iterations={"mpso": 2}, walls=False,
                       baselines=False)
     for r in study.rows:
-        assert r.check.horizon == pytest.approx(1.5)
+        assert r.check.horizon == pytest.approx(2.0)
         assert set(r.check.long) == {"mujoco", "discrete"}
         assert r.check.engines["agree"] and abs(r.check.engines["relative_difference"]) < 1e-6
     rec = study.recommended
     assert rec is not None and rec.confirmed
-    assert "over 1.5 s: " in study.verdict() and "the exact engine agrees" in study.verdict()
+    assert "over 2 s: " in study.verdict() and "the exact engine agrees" in study.verdict()
 
 
 def test_a_pair_the_long_horizon_refutes_is_not_recommended():

@@ -263,7 +263,7 @@ def test_tuning_with_coulomb_friction_on_rollouts(run_cli, tmp_path, engine):
 
     rc, out, err = run_cli("tune.py", "--engine", engine, "--coulomb", "0.5", "--method", "ga",
                            "--method", "mpso", "--population", "6", "--iterations", "2",
-                           "--duration", "0.2", "--quiet", "--out", "o")
+                           "--duration", "0.15", "--quiet", "--out", "o")
     assert rc == 0, err
     doc = json.loads((tmp_path / "o/results.json").read_text())
     names = [m["method"] for m in doc["methods"]]
@@ -279,14 +279,14 @@ def test_tuning_with_coulomb_friction_on_rollouts(run_cli, tmp_path, engine):
         # No row beats its reference: the global row goes on from any pair that would.
         assert m["gap"] == pytest.approx(m["objective"] / doc["methods"][0]["objective"] - 1)
         assert m["gap"] >= -1e-12
-        assert m["long_horizon"] == pytest.approx(2.0)
+        assert m["long_horizon"] == pytest.approx(1.5)
         assert (m["engines_agree"] is not None) == (engine == "mujoco")
     assert "n/a" in out and "not applicable" in out
     rec = doc["recommended"]
     assert rec["regime"] in STABLE and rec["confirmed"]
     last = out.strip().splitlines()[-1]
-    assert f"{rec['regime']} on {engine} with Coulomb friction f_c = 0.5 N" in last
-    assert "over 2 s:" in last
+    assert f"{rec['verdict'].split(';')[0]} on {engine} with Coulomb friction f_c = 0.5 N" in last
+    assert "over 1.5 s:" in last
     # The recommended pair comes to rest on the exact reference over 3 s (15 tuning horizons),
     # and MuJoCo agrees with it to round-off.
     p = Params(coulomb=0.5)

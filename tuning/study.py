@@ -374,6 +374,7 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
     iterations = {**DEFAULT_ITERATIONS, **(iterations or {})}
     state = resume or {"rows": [], "next": 0, "optimizer": None}
     rows, interrupted = list(state["rows"]), False
+    first_global = None
     for i, method in enumerate(methods):
         if i < state["next"] or search is None:
             continue
@@ -384,6 +385,8 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
                          population=population, iterations=iterations, budget=budget,
                          evaluator=evaluator, progress=progress, checkpoint=save,
                          optimizer=state["optimizer"] if i == state["next"] else None)
+        if method == "global":
+            first_global = res
         if res.x is not None and np.all(np.isfinite(res.x)):
             rows.append(describe(objective, method, res.x, nfev=res.nfev, result=res))
         if res.message == "interrupted":  # its last checkpoint stays, to resume it from there
@@ -400,7 +403,7 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
             g = row.gains
             rows.append(describe(objective, f"paper-{name}", [g.stiffness, g.damping]))
     if not interrupted and search is not None:
-        rows = _reference_holds(objective, search, rows, evaluator)
+        rows = _reference_holds(objective, search, rows, evaluator, first=first_global)
     if search is None:
         why = (f"the stiffness floor {floor:.6g} N/m (--min-stiffness or --max-penetration) is "
                f"above the box's largest stiffness {b.upper[0]:.6g} N/m"
@@ -421,25 +424,31 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
         stable_region_found=not why, interrupted=interrupted, variant=variant, why=why)
 
 
-def _reference_holds(objective: Objective, box, rows: list, evaluator) -> list:
+def _reference_holds(objective: Objective, box, rows: list, evaluator, first=None) -> list:
     """``rows`` with a global row that no other feasible row beats.
 
     Where another row is feasible and better than the global one (by more than the
-    certificate's gap bound when it is certified, by anything otherwise), the reference search
-    goes on from that row's pair: a Nelder-Mead on the tuning engine from its genes, whose best
-    point (that pair at worst) replaces the global row; its certificate then says so and is no
-    longer certified. So no row's gap is negative against its reference."""
+    certificate's gap bound when it is certified, by anything otherwise), or feasible where the
+    global search found no feasible pair (``first``: its result), the reference search goes on
+    from that row's pair: a Nelder-Mead on the tuning engine from its genes, whose best point
+    (that pair at worst) becomes the global row; its certificate then says so and is not
+    certified. So every feasible row has a reference, and no gap is negative against it."""
     from .global_search import polish
     from .rollout_search import POLISH
     from .tuner import make_problem
 
-    ref = next((r for r in rows if r.method == "global" and r.feasible), None)
-    if ref is None or ref.result is None or objective.metric == "stiffness":
+    if objective.metric == "stiffness":
         return rows
-    cert = ref.result.extra.get("certificate", {})
+    ref = next((r for r in rows if r.method == "global" and r.feasible), None)
+    first = ref.result if ref is not None else first
+    if first is None:           # resumed after a global search that found nothing feasible
+        first = OptimizeResult(x=np.full(2, np.nan), fun=float("inf"), nfev=0, nit=0,
+                               success=False, message="no feasible point", method="global")
+    cert = first.extra.get("certificate", {})
     slack = float(cert.get("gap_bound") or 0.0) if cert.get("certified") else 0.0
+    level = ref.objective * (1.0 - slack) if ref is not None else float("inf")
     rivals = [r for r in rows if r.method != "global" and r.feasible
-              and np.isfinite(r.objective) and r.objective < ref.objective * (1.0 - slack)]
+              and np.isfinite(r.objective) and r.objective < level]
     if not rivals:
         return rows
     best = min(rivals, key=lambda r: r.objective)
@@ -448,17 +457,21 @@ def _reference_holds(objective: Objective, box, rows: list, evaluator) -> list:
     f, genes, used = polish(problem, start, step=1e-3, budget=POLISH, evaluator=evaluator)
     x = problem.encoding.decode(np.asarray(genes)[None, :])[0] if f < best.objective else \
         np.array([best.stiffness, best.damping])
-    note = (f"the reference search went on from {best.method}'s pair, which beat its first "
-            f"answer ({best.objective:.6g} against {ref.objective:.6g}): a Nelder-Mead of "
-            f"{used} evaluations on {objective.engine}")
+    beaten = (f"which beat its first answer ({best.objective:.6g} against {ref.objective:.6g})"
+              if ref is not None else "where its first search found no feasible pair")
+    note = (f"the reference search went on from {best.method}'s pair, {beaten}: a Nelder-Mead "
+            f"of {used} evaluations on {objective.engine}")
     new_cert = {**cert, "certified": False, "continued_from": best.method, "note": note,
-                "first_answer": {"stiffness": ref.stiffness, "damping": ref.damping,
-                                 "objective": ref.objective}}
-    res = replace(ref.result, x=np.asarray(x, dtype=float), nfev=ref.result.nfev + used,
-                  fun=float(min(f, best.objective)),
-                  message=f"{ref.result.message}; continued from {best.method}",
-                  extra={**ref.result.extra, "certificate": new_cert})
+                "first_answer": None if ref is None else {
+                    "stiffness": ref.stiffness, "damping": ref.damping,
+                    "objective": ref.objective}}
+    res = replace(first, x=np.asarray(x, dtype=float), nfev=first.nfev + used,
+                  fun=float(min(f, best.objective)), success=True,
+                  message=f"{first.message}; continued from {best.method}",
+                  extra={**first.extra, "certificate": new_cert})
     row = describe(objective, "global", x, nfev=res.nfev, result=res)
+    if ref is None:
+        return [row] + rows
     return [row if r is ref else r for r in rows]
 
 
