@@ -52,11 +52,10 @@ from .metrics import BAND, CONFIRM, confirmation_samples
 from .params import ParameterError
 from .trajectory import Trajectory
 
-__all__ = ["REGIMES", "VERDICTS", "STABLE", "Regimes", "classify", "decide", "CYCLES", "DIVERGE"]
+__all__ = ["REGIMES", "STABLE", "Regimes", "classify", "decide", "settling_words", "CYCLES",
+           "DIVERGE"]
 
 REGIMES = ("settles", "steady-error", "limit-cycle", "diverges", "undecided")
-#: The regimes that are verdicts (a longer horizon would not change them).
-VERDICTS = REGIMES[:4]
 #: The regimes of a wall that comes to rest: what tuning counts as stable where the rollout
 #: decides.
 STABLE = ("settles", "steady-error")
@@ -143,6 +142,19 @@ class Regimes:
         if label == "undecided":
             return f"undecided within {self.horizon[i]:.4g} s"
         return label
+
+
+def settling_words(settling, row: dict, *, unit: str = "", digits: int = 4,
+                   bound_digits: int = 4) -> str:
+    """A settling time as the tables print it: its value, ``never`` where the run's regime
+    (``row``, from :meth:`Regimes.row`) says it will not settle, or ``>X`` where it is
+    undecided (a settling time would come after X, the start of its confirmation window)."""
+    if settling is not None:
+        return f"{settling:.{digits}g}{unit}"
+    if row.get("regime") == "undecided" and row.get("regime_horizon"):
+        start = row["regime_horizon"] - row["confirmation_window"]
+        return f">{start:.{bound_digits}g}{unit}"
+    return "never"
 
 
 def _period(x: np.ndarray) -> float:

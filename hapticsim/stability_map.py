@@ -249,19 +249,14 @@ def condition_errors(boundary: Boundary) -> dict[str, dict]:
 
 
 def empirical_stability(params: Params, stiffness, damping, *, engine: str = "mujoco",
-                        samples: int = 3000, regimes: bool = False, model=None):
-    """True where a long simulated run on ``engine`` does not grow (linear coupled loop); with
-    ``regimes``, also the runs' regime labels (:func:`rollout_regimes`, extended where
-    undecided), as a pair.
+                        samples: int = 3000, model=None):
+    """True where a long simulated run on ``engine`` does not grow (linear coupled loop).
     ``model``: a device MJCF (:mod:`hapticsim.device`) to simulate in place of the slider."""
     k, c = np.broadcast_arrays(np.asarray(stiffness, float), np.asarray(damping, float))
     p = params.with_(wall="coupled", force_limit=None, quantization=0.0, coulomb=0.0)
-    gains = np.column_stack([k.ravel(), c.ravel()])
-    traj = simulate(p, gains, engine=engine, duration=samples * p.period, model=model)
-    bounded = (oscillation_growth(traj) < 1.0).reshape(k.shape)
-    if regimes:
-        return bounded, rollout_regimes(p, k, c, engine=engine, samples=samples, model=model)
-    return bounded
+    traj = simulate(p, np.column_stack([k.ravel(), c.ravel()]), engine=engine,
+                    duration=samples * p.period, model=model)
+    return (oscillation_growth(traj) < 1.0).reshape(k.shape)
 
 
 #: A map's rollout that its horizon leaves undecided is extended up to this many horizons.

@@ -30,22 +30,16 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from hapticsim import simulate
-from hapticsim.crosscheck import AGREEMENT, EXACT, compare, has_exact_reference, sensitivity
-from hapticsim.metrics import ripple
+from hapticsim.crosscheck import EXACT, compare, has_exact_reference, sensitivity
+from hapticsim.metrics import METRIC_NAMES, compute_metrics, ripple
 from hapticsim.regime import STABLE, classify
 
-__all__ = ["LONG", "AGREEMENT", "Check", "check", "exact_engine", "worst"]
+__all__ = ["LONG", "Check", "check", "exact_engine"]
 
 #: The long horizon, in tuning horizons.
 LONG = 10
 #: Regimes from the worst to the best, to summarise several runs by the worst.
 _ORDER = ("diverges", "undecided", "limit-cycle", "steady-error", "settles")
-
-
-def worst(labels) -> str:
-    """The worst of regime labels (diverges, undecided, limit-cycle, steady-error, settles)."""
-    labels = list(labels)
-    return min(labels, key=_ORDER.index) if labels else "undecided"
 
 
 def exact_engine(objective) -> str | None:
@@ -163,8 +157,6 @@ def _long_rows(objective, engine: str, gains, horizon: float) -> list:
 def _objective_value(objective, engine: str, gains, trajectory) -> float:
     """The objective of ``gains`` on ``engine``: read off ``trajectory`` (its rollout at the
     tuning horizon) where one scenario is scored by a metric, else from the objective."""
-    from hapticsim.metrics import METRIC_NAMES, compute_metrics
-
     if objective.robust == "none" and objective.metric in METRIC_NAMES:
         return float(getattr(compute_metrics(trajectory), objective.metric)[0])
     o = replace(objective, engine=engine, engine_options={}, stability_penalty=False)

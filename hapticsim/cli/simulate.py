@@ -41,17 +41,6 @@ def _fmt(value, unit="", digits=4, none="never"):
     return f"{value:.{digits}g}{unit}"
 
 
-def settling_words(settling, regimes, i: int = 0) -> str:
-    """The settling time as a table prints it: its value, ``never`` where the regime says the
-    run will not settle, or ``>X s`` where it is undecided (a settling time after X would
-    need a longer horizon to confirm)."""
-    if settling is not None:
-        return f"{settling:.4g} s"
-    if regimes.label[i] == "undecided":
-        return f">{regimes.horizon[i] - regimes.window[i]:.4g} s"
-    return "never"
-
-
 def diverged_words(regimes, i: int = 0) -> str:
     """The ``diverged`` column: when the run left the bounds, ``growing`` for a run that grows
     within them (its regime ``diverges``), else ``no``."""
@@ -72,7 +61,7 @@ def run(args) -> int:
     tf_options = {"delay_model": args.delay_model, "pade_order": args.pade_order,
                   "zoh_delay": args.zoh_delay}
 
-    from hapticsim.regime import classify
+    from hapticsim.regime import classify, settling_words
 
     checked, model = _cli.model_params(args, params)    # the root test's loop
     device_doc = None
@@ -142,7 +131,7 @@ def run(args) -> int:
         m, reg = res["metrics"], regimes[engine]
         hint = " (--duration to extend)" if reg.label[0] == "undecided" else ""
         print(f"{engine:<9} {m['itae']:>11.5g} {m['iae']:>11.5g} "
-              f"{settling_words(m['settling_time'], reg):>9} {m['overshoot']:>9.4g} "
+              f"{settling_words(m['settling_time'], reg.row(0), unit=' s'):>9} {m['overshoot']:>9.4g} "
               f"{m['steady_state_error']:>10.3g}  {diverged_words(reg):<8}  "
               f"{reg.describe(0)}{hint}")
     first_reg = regimes[engines[0]]

@@ -21,6 +21,7 @@ from hapticsim.extras import require
 from hapticsim.io import prepare_output, write_atomic, write_json
 from hapticsim.paper import DEFAULT_ITERATIONS, TABLE4
 from hapticsim.params import ParameterError
+from hapticsim.regime import settling_words
 from hapticsim.tuning import checkpoint as checkpoints
 from hapticsim.tuning.bounds import named_bounds
 from hapticsim.tuning.evaluators import make_evaluator
@@ -140,18 +141,6 @@ class Progress:
               f"  k = {best[0]:.5g} N/m, c = {best[1]:.5g} N s/m", file=sys.stderr, flush=True)
 
 
-def _settling(r) -> str:
-    """t_s as the table prints it: its value, ``never`` where the regime says the run will not
-    settle, ``>X`` where it is undecided (a settling time would come after X s)."""
-    ts = r.metrics["settling_time"]
-    if ts is not None:
-        return f"{ts:.4g}"
-    reg = r.regime
-    if reg.get("regime") == "undecided" and reg.get("regime_horizon"):
-        return f">{reg['regime_horizon'] - reg['confirmation_window']:.3g}"
-    return "never"
-
-
 def _gap(r):
     if r.gap is None:
         return "-"
@@ -180,7 +169,7 @@ def table(study) -> str:
         conf = "-" if not r.feasible or r.check is None else ("yes" if r.confirmed else "NO")
         lines.append(
             f"{r.method:<11}{r.stiffness:>10.5g}{r.damping:>10.4g}{r.damping:>10.4g}"
-            f"{r.stiffness:>9.5g}{r.penetration:>9.3g}{_settling(r):>8}"
+            f"{r.stiffness:>9.5g}{r.penetration:>9.3g}{settling_words(r.metrics['settling_time'], r.regime, bound_digits=3):>8}"
             f"{m['overshoot']:>10.4g}" + (f"{r.ripple:>10.3g}" if show_ripple else "") +
             f"{r.objective:>11.4g}{_gap(r):>11}{yn[s['exact_stable']]:>7}{yn[s['condition5']]:>6}"
             f"{yn[s['condition6']]:>6}{yn[s['passive']]:>6}{yn[r.stable_all_delta]:>6}"
