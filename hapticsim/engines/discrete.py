@@ -122,7 +122,7 @@ class DiscretePlant:
 
 #: Largest delay (samples) that the closed-loop path takes. Its state has d + 4 entries while the
 #: block loop advances d periods a pass, so the closed-loop path gains most at small d and loses
-#: to the block loop beyond about a dozen samples (the README gives the timings).
+#: to the block loop beyond about a dozen samples (docs/measurements.md gives the timings).
 LINEAR_MAX_DELAY = 10
 #: Samples per product of the closed-loop path: units are doubled until they cover this (or the
 #: whole horizon).

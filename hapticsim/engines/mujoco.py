@@ -9,9 +9,10 @@ the whole batch (the GIL released, on ``threads`` threads), after which the cont
 joint name, from the returned states and computes the next d commands. Without delay a block is
 one period.
 
-Integrator choice (the README gives the measurements): within one period the force is constant and
-the plant's only time constant is m_D / b_D (0.45 s for Table 1), so RK4 at timestep T gives the
-exact ZOH solution to round-off (relative error ~1e-11 against :mod:`hapticsim.engines.discrete`).
+Integrator choice (docs/measurements.md gives the measurements): within one period the force is
+constant and the plant's only time constant is m_D / b_D (0.45 s for Table 1), so RK4 at timestep T
+gives the exact ZOH solution to round-off (relative error ~1e-11 against
+:mod:`hapticsim.engines.discrete`).
 MuJoCo's first-order integrators (Euler, implicitfast) are cheaper per step (about a third) but
 their position error is O(h): 2e-5 at 1000 substeps per period. One RK4 step per sample is the
 cheapest setting that meets 1e-6.
