@@ -4,20 +4,20 @@ The loop is the paper's 1-DOF haptic device pressing on a spring-damper virtual 
 sampling, hold, delay and parametric uncertainty (docs/loop.md). Typical use::
 
     from hapticsim import Params, simulate, compute_metrics, stability
-    from hapticsim.paper import paper_gains
+    from hapticsim.loop.paper import paper_gains
     traj = simulate(Params(), paper_gains("zn"), engine="mujoco", duration=0.2)
     print(compute_metrics(traj).row(0), stability(Params(), paper_gains("zn")).row(0))
 
 Importing the package does not import ``mujoco`` (only the mujoco engine, the model loader and
-the renderer do), so that :func:`hapticsim.render.select_gl_backend` can choose MuJoCo's OpenGL
-backend first: MuJoCo fixes it at import.
+the renderer do), so that :func:`hapticsim.output.render.select_gl_backend` can choose MuJoCo's
+OpenGL backend first: MuJoCo fixes it at import.
 """
 
-from .engines import ENGINES, simulate
-from .metrics import Metrics, compute_metrics
-from .params import Gains, ParameterError, Params
-from .stability import Stability, stability
-from .trajectory import Trajectory
+from hapticsim.analysis.metrics import Metrics, compute_metrics
+from hapticsim.analysis.stability import Stability, stability
+from hapticsim.engines import ENGINES, simulate
+from hapticsim.loop.params import Gains, ParameterError, Params
+from hapticsim.loop.trajectory import Trajectory
 
 __all__ = [
     "ENGINES", "Gains", "Metrics", "ParameterError", "Params", "Stability", "Trajectory",

@@ -7,7 +7,7 @@ import pytest
 
 # MuJoCo fixes its OpenGL backend at import: choose a headless one (EGL, else OSMesa) before any
 # test module imports mujoco. Without one, the rendering tests say why and skip.
-from hapticsim.render import GLUnavailable, select_gl_backend
+from hapticsim.output.render import GLUnavailable, select_gl_backend
 
 try:
     GL_BACKEND = select_gl_backend()

@@ -2,12 +2,17 @@
 
 import numpy as np
 import pytest
+from hapticsim.tuning.bounds import (
+    FALLBACK_BOX,
+    MARGIN,
+    named_bounds,
+    stable_region_exists,
+    wide_bounds,
+)
+from hapticsim.tuning.objective import Objective
 
 from hapticsim import Params
-from hapticsim.stability import spectral_radius, STABLE_RADIUS
-from hapticsim.tuning.bounds import (FALLBACK_BOX, MARGIN, named_bounds, stable_region_exists,
-                                     wide_bounds)
-from hapticsim.tuning.objective import Objective
+from hapticsim.analysis.stability import STABLE_RADIUS, spectral_radius
 
 SCENARIOS = {
     "case 1 (stable far beyond 1500 N/m)": Params(delay=0.0, uncertainty=0.0),

@@ -1,7 +1,6 @@
 import numpy as np
 import pytest
 from conftest import rosenbrock
-
 from hapticsim.tuning.comparators import minimize_cmaes, minimize_de
 
 

@@ -5,14 +5,14 @@ import json
 
 import numpy as np
 import pytest
-
-from hapticsim import Params
-from hapticsim.params import ParameterError
 from hapticsim.tuning.bounds import wide_bounds
 from hapticsim.tuning.constraints import Constraints
 from hapticsim.tuning.objective import Objective
 from hapticsim.tuning.problem import feasible
 from hapticsim.tuning.study import run_study
+
+from hapticsim import Params
+from hapticsim.loop.params import ParameterError
 
 CASE2 = Params()
 

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from hapticsim import ParameterError, Params
-from hapticsim.coupling import Coupling
+from hapticsim.loop.coupling import Coupling
 
 
 def drive(params, k, c, xs, vs=None):
@@ -113,7 +113,7 @@ def test_engines_share_the_coupling(monkeypatch, delay, calls_expected):
     call it."""
     from hapticsim import simulate
     from hapticsim.engines import discrete
-    from hapticsim.trajectory import Bounds
+    from hapticsim.loop.trajectory import Bounds
 
     seen = []
     original = Coupling.observe_rows

@@ -5,14 +5,14 @@ import importlib.metadata as md
 import inspect
 import subprocess
 import sys
-import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
+import tomllib
 from packaging.requirements import Requirement
 
-from hapticsim.extras import MissingExtra
+from hapticsim.loop.extras import MissingExtra
 
 ROOT = Path(__file__).resolve().parents[1]
 PROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
@@ -50,7 +50,7 @@ def test_floors_are_what_the_code_uses():
         lambda x: np.sum(x ** 2, axis=1), [(0, 1), (0, 1)], budget=20, population=4), "cmaes"),
     ("dask.distributed", lambda: __import__("hapticsim.tuning.evaluators", fromlist=["x"])
      .DaskEvaluator(local_workers=1), "dask"),
-    ("imageio_ffmpeg", lambda: __import__("hapticsim.render", fromlist=["x"]).write_video(
+    ("imageio_ffmpeg", lambda: __import__("hapticsim.output.render", fromlist=["x"]).write_video(
         "v.mp4", [np.zeros((16, 16, 3), np.uint8)], fps=10), "video"),
 ])
 def test_missing_extra_says_what_to_install(monkeypatch, tmp_path, module, call, extra):

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from hapticsim import Params, compute_metrics, simulate, stability
-from hapticsim.device import effective_dynamics, linearised, load_device
-from hapticsim.model import model_path
-from hapticsim.params import ParameterError
-from hapticsim.regime import classify
+from hapticsim.analysis.regime import classify
+from hapticsim.loop.params import ParameterError
+from hapticsim.plants.device import effective_dynamics, linearised, load_device
+from hapticsim.plants.mjcf import model_path
 
 ARM = Path(__file__).parent / "fixtures" / "planar_arm.xml"
 L1, L2 = 0.2, 0.15
@@ -72,7 +72,7 @@ def test_uncertainty_scales_inertia_and_damping():
 def test_linearised_prediction_against_rollouts_for_small_motions():
     # A 0.1 N push moves the end effector millimetres: the arm is linear there, and the 1-DOF
     # root test with m_eff and b_eff predicts every rollout away from the boundary.
-    from hapticsim.regime import decide
+    from hapticsim.analysis.regime import decide
 
     p = Params(uncertainty=0.0, force=0.1, delay=0.002)
     lp = linearised(p, ARM)

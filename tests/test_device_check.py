@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from hapticsim import Params, simulate
-from hapticsim.device import effective_dynamics, load_device
-from hapticsim.device_check import explain, mass_range, rollout_verdict, summary
-from hapticsim.model import model_path
-from hapticsim.stability_map import compare_rollouts
+from hapticsim.analysis.device_check import explain, mass_range, rollout_verdict, summary
+from hapticsim.analysis.stability_map import compare_rollouts
+from hapticsim.plants.device import effective_dynamics, load_device
+from hapticsim.plants.mjcf import model_path
 
 PHANTOM = model_path("phantom_premium.xml")
 ARM = Path(__file__).parent / "fixtures" / "planar_arm.xml"

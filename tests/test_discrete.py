@@ -1,7 +1,7 @@
 """The exact discrete engine's two methods: the closed-loop recurrence and the block loop.
 
-The block loop runs the law through :class:`hapticsim.coupling.Coupling` period by period (and is
-checked against MuJoCo and against dlsim in test_engines.py); the closed-loop method advances the
+The block loop runs the law through :class:`hapticsim.loop.coupling.Coupling` period by period (and
+is checked against MuJoCo and against dlsim in test_engines.py); the closed-loop method advances the
 linear loop ~32 samples per product. Here they are held to each other, to round-off, over the
 cases the closed-loop method takes, and its results to the same bits whatever the batch.
 """
@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from hapticsim import Params, stability
-from hapticsim.coupling import Coupling, linear_law
 from hapticsim.engines import discrete
-from hapticsim.params import ParameterError
-from hapticsim.trajectory import Bounds
+from hapticsim.loop.coupling import Coupling, linear_law
+from hapticsim.loop.params import ParameterError
+from hapticsim.loop.trajectory import Bounds
 
 CASES = [
     pytest.param({}, id="case2-td10ms"),

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from hapticsim.tuning.encoding import C_DECADES, K_DECADES, Encoding
 from hapticsim.tuning.result import as_bounds
 

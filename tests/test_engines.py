@@ -10,7 +10,7 @@ import pytest
 from scipy import signal
 
 from hapticsim import Gains, Params, compute_metrics, simulate, stability
-from hapticsim.paper import CASE1, CASE2, paper_gains
+from hapticsim.loop.paper import CASE1, CASE2, paper_gains
 
 # Agreement required of MuJoCo against the exact ZOH loop (issue 2, item 5).
 AGREEMENT = 1e-6

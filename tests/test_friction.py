@@ -10,10 +10,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from hapticsim import Params, compute_metrics, simulate
+from hapticsim.analysis.regime import classify
 from hapticsim.engines.friction import held_segment, phi
-from hapticsim.params import ParameterError
-from hapticsim.plant import zoh_plant
-from hapticsim.regime import classify
+from hapticsim.loop.params import ParameterError
+from hapticsim.plants.linear import zoh_plant
 
 
 def free_slide(p: Params, t):
@@ -196,7 +196,7 @@ def test_mujoco_events_land_on_mujocos_own_velocity_zero():
     from hapticsim.engines.mujoco import MujocoPlant, cached_model
     from hapticsim.engines.mujoco_friction import EventFrictionPlant
     from hapticsim.engines.sampled import run_sampled
-    from hapticsim.trajectory import Bounds
+    from hapticsim.loop.trajectory import Bounds
 
     p = Params(delay=0.002, **USER)
     base = MujocoPlant(p, 2, model=cached_model(p, 1, "events"))

@@ -7,10 +7,15 @@ import numpy as np
 import pytest
 
 from hapticsim import Params
-from hapticsim.regime import STABLE
-from hapticsim.friction_study import (REGIONS, abbott_okamura_passive, beta_sigma,
-                                      diolaiti_region, run_grid)
-from hapticsim.params import ParameterError
+from hapticsim.analysis.regime import STABLE
+from hapticsim.loop.params import ParameterError
+from hapticsim.studies.friction import (
+    REGIONS,
+    abbott_okamura_passive,
+    beta_sigma,
+    diolaiti_region,
+    run_grid,
+)
 
 
 @pytest.mark.parametrize("p, k", [(Params(coulomb=0.01, quantization=1e-5, uncertainty=0.0), 44.0),

@@ -1,7 +1,6 @@
 import numpy as np
 import pytest
 from conftest import rosenbrock, sphere
-
 from hapticsim.tuning.ga import GA, minimize_ga
 
 BOX = [(-5.0, 5.0), (-5.0, 5.0)]

@@ -5,9 +5,6 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from scipy.optimize import minimize
-
-from hapticsim import Params
 from hapticsim.tuning.bounds import wide_bounds
 from hapticsim.tuning.encoding import Encoding
 from hapticsim.tuning.global_search import TOL, global_search
@@ -15,6 +12,9 @@ from hapticsim.tuning.objective import Objective
 from hapticsim.tuning.problem import feasible
 from hapticsim.tuning.result import as_bounds
 from hapticsim.tuning.tuner import make_problem, run_method
+from scipy.optimize import minimize
+
+from hapticsim import Params
 
 
 class Analytic:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from hapticsim import Params, compute_metrics
-from hapticsim.trajectory import Trajectory
+from hapticsim.loop.trajectory import Trajectory
 
 
 def make(error, *, held=True, t=None, params=Params(), diverged=-1):

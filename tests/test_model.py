@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from hapticsim import Params
-from hapticsim.model import ModelIndex, load_model, model_path
+from hapticsim.plants.mjcf import ModelIndex, load_model, model_path
 
 # MJCF elements that have no name attribute in the schema, or are settings rather than things.
 UNNAMED = {"mujoco", "compiler", "option", "flag", "visual", "quality", "global", "headlight", "asset",
@@ -62,9 +62,9 @@ def test_mujoco_warnings_are_python_warnings_not_a_log_file(tmp_path):
     import subprocess
     import sys
 
-    code = ("import warnings, mujoco, hapticsim.model as hm\n"
+    code = ("import warnings, mujoco, hapticsim.plants.mjcf as hm\n"
             "from hapticsim import Params\n"
-            "from hapticsim.mujoco_warnings import MujocoWarning\n"
+            "from hapticsim.plants.mujoco_warnings import MujocoWarning\n"
             "m = hm.load_model(Params()); d = mujoco.MjData(m)\n"
             "d.qpos[0] = float('nan')\n"
             "with warnings.catch_warnings(record=True) as caught:\n"

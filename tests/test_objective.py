@@ -1,10 +1,10 @@
 import numpy as np
 import pytest
-
-from hapticsim import Params, compute_metrics, simulate, stability
-from hapticsim.params import ParameterError
 from hapticsim.tuning.evaluators import Processes, Serial
 from hapticsim.tuning.objective import Objective, no_wall_score, stable_over_delta
+
+from hapticsim import Params, compute_metrics, simulate, stability
+from hapticsim.loop.params import ParameterError
 
 GAINS = np.array([[30.0, 0.8], [1.6, 0.7], [1000.0, 12.0], [60.0, 1.1], [400.0, 3.0],
                   [0.0, 0.0]])

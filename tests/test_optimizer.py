@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from hapticsim.tuning.ga import GA
 from hapticsim.tuning.optimizer import better, ranking, run
 from hapticsim.tuning.pso import MPSO

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 import hapticsim
-from hapticsim.model import model_path
+from hapticsim.plants.mjcf import model_path
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -49,7 +49,7 @@ def test_built_wheel_carries_and_finds_the_model(tmp_path):
     target = tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target",
                     str(target), str(wheel)], check=True, capture_output=True)
-    code = ("import hapticsim, hapticsim.model as m, hapticsim.tuning as t; "
+    code = ("import hapticsim, hapticsim.plants.mjcf as m, hapticsim.tuning as t; "
             "print(hapticsim.__file__); print(m.model_path()); print(t.__file__); "
             "print(m.load_model(hapticsim.Params()).body('handle').mass[0])")
     env = {**os.environ, "PYTHONPATH": str(target)}

@@ -3,7 +3,7 @@ import math
 import pytest
 
 from hapticsim import Gains, ParameterError, Params
-from hapticsim.paper import CASE1, TABLE5, paper_gains
+from hapticsim.loop.paper import CASE1, TABLE5, paper_gains
 
 
 def test_defaults_are_table1_case2():

@@ -3,13 +3,13 @@ epsilon-constraint grid cannot beat, and its files."""
 
 import numpy as np
 import pytest
-
-from hapticsim import Params
-from hapticsim.stability import stable_over_uncertainty
 from hapticsim.tuning.bounds import wide_bounds
 from hapticsim.tuning.objective import Objective
 from hapticsim.tuning.pareto import non_dominated, pareto_front
 from hapticsim.tuning.problem import feasible
+
+from hapticsim import Params
+from hapticsim.analysis.stability import stable_over_uncertainty
 
 
 def test_non_dominated_by_hand():
@@ -34,8 +34,9 @@ def test_front_is_stable_non_dominated_and_unbeaten(params, robust):
     assert stable_over_uncertainty(params, k, front.damping, o.check_deltas()).all()
     assert np.all(front.spectral_radius < 1)
     # The last point is the stiffest stable wall; the first the objective's optimum.
-    from hapticsim.tuning.stiffest import stiffest_wall
     from dataclasses import replace
+
+    from hapticsim.tuning.stiffest import stiffest_wall
     top = stiffest_wall(replace(o, metric="stiffness"), box)
     assert k[-1] == pytest.approx(top.x[0], rel=1e-9)
     # Brute-force epsilon constraint: no grid pair at least as stiff as a front point does

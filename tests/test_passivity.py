@@ -5,8 +5,13 @@ import numpy as np
 import pytest
 
 from hapticsim import Params, stability
-from hapticsim.passivity import (colgate_quotient, passive, passive_stiffness_limit,
-                                 required_damping, worst_case_damping)
+from hapticsim.analysis.passivity import (
+    colgate_quotient,
+    passive,
+    passive_stiffness_limit,
+    required_damping,
+    worst_case_damping,
+)
 
 RNG = np.random.default_rng(7)
 

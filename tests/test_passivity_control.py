@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from hapticsim import Params, simulate
-from hapticsim.paper import TABLE5
-from hapticsim.params import ParameterError
-from hapticsim.passivity_control import TDPA
+from hapticsim.loop.paper import TABLE5
+from hapticsim.loop.params import ParameterError
+from hapticsim.loop.passivity_control import TDPA
 
 TABLE5_GAINS = [(r.gains.stiffness, r.gains.damping) for r in TABLE5.values()]
 
@@ -118,7 +118,7 @@ def test_passivity_report_command(run_cli, tmp_path):
 
 
 def test_free_travel_is_the_bare_device_on_the_exact_engine():
-    from hapticsim.passivity_report import free_travel
+    from hapticsim.reports.passivity import free_travel
 
     for p in (Params(), Params(mass=0.05, device_damping=0.0, force=2.0)):
         tr = simulate(p, [(0.0, 0.0)], engine="discrete", duration=0.02)  # no wall force
@@ -130,8 +130,8 @@ def test_free_travel_is_the_bare_device_on_the_exact_engine():
                                Params(passivity_control="local-damping", delay=0.003,
                                       local_damping=4.0, force_cutoff=80.0)])
 def test_law_impedance_is_what_the_controller_does_to_a_sinusoid(p):
-    from hapticsim.passivity_control import LocalDamping
-    from hapticsim.passivity_report import law_impedance
+    from hapticsim.loop.passivity_control import LocalDamping
+    from hapticsim.reports.passivity import law_impedance
 
     k, c, f, T, d = 1000.0, 12.0, 7.0, p.period, p.delay_samples
     n = 4000

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from hapticsim import Params, simulate, stability
-from hapticsim.device import effective_dynamics, linearised, load_device
-from hapticsim.model import model_path
-from hapticsim.regime import classify
+from hapticsim.analysis.regime import classify
+from hapticsim.plants.device import effective_dynamics, linearised, load_device
+from hapticsim.plants.mjcf import model_path
 
 PHANTOM = model_path("phantom_premium.xml")
 # Cavusoglu & Feygin (2001), the identified parameters (kg, kg m^2, m).

@@ -2,15 +2,21 @@
 
 import numpy as np
 import pytest
-
-from hapticsim import Params, stability
-from hapticsim.stability import CHECK_DELTAS, STABLE_RADIUS, spectral_radius
 from hapticsim.tuning.bounds import wide_bounds
 from hapticsim.tuning.encoding import Encoding
 from hapticsim.tuning.objective import Objective
-from hapticsim.tuning.problem import (SEED_SPREAD, Problem, feasible, pole_designs, pole_ratios,
-                                      violation)
+from hapticsim.tuning.problem import (
+    SEED_SPREAD,
+    Problem,
+    feasible,
+    pole_designs,
+    pole_ratios,
+    violation,
+)
 from hapticsim.tuning.result import as_bounds
+
+from hapticsim import Params, stability
+from hapticsim.analysis.stability import CHECK_DELTAS, STABLE_RADIUS, spectral_radius
 
 RNG = np.random.default_rng(11)
 GAINS = np.column_stack([10 ** RNG.uniform(-2, 2.5, 300), RNG.uniform(0, 3, 300)])

@@ -1,7 +1,6 @@
 import numpy as np
 import pytest
 from conftest import rosenbrock, sphere
-
 from hapticsim.tuning.pso import MPSO, inertia_weight, minimize_mpso
 
 BOX = [(-5.0, 5.0), (-5.0, 5.0)]

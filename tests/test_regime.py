@@ -5,10 +5,9 @@ import numpy as np
 import pytest
 
 from hapticsim import Params, compute_metrics, simulate, stability
-from hapticsim.params import ParameterError
-from hapticsim.regime import STABLE, classify, decide
-from hapticsim.trajectory import Trajectory
-
+from hapticsim.analysis.regime import STABLE, classify, decide
+from hapticsim.loop.params import ParameterError
+from hapticsim.loop.trajectory import Trajectory
 
 K_WALL, X_EQ = 500.0, 0.01          # a wall whose rest is x = F_h / k = 1 cm
 

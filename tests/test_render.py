@@ -7,7 +7,6 @@ import sys
 import imageio.v3 as iio
 import numpy as np
 import pytest
-
 from conftest import GL_BACKEND, SCRIPTS
 
 pytestmark = pytest.mark.skipif(GL_BACKEND is None, reason="no headless OpenGL backend here")
@@ -23,7 +22,7 @@ def handle_centroid(frame):
 
 def approach_panels():
     from hapticsim import Gains, Params, simulate
-    from hapticsim.render import Panel
+    from hapticsim.output.render import Panel
 
     p = Params(delay=0.001, uncertainty=0.0, wall="one-sided", initial_position=-0.01)
     traj = simulate(p, Gains(800.0, 4.0), engine="mujoco", duration=0.006)
@@ -31,7 +30,7 @@ def approach_panels():
 
 
 def test_handle_moves_with_the_simulated_position():
-    from hapticsim.render import render_panels
+    from hapticsim.output.render import render_panels
 
     panels, traj = approach_panels()
     frames = render_panels(panels, fps=30, slowmo=500, size=(160, 120), overlay=False)
@@ -54,7 +53,7 @@ def test_handle_moves_with_the_simulated_position():
 
 @pytest.mark.parametrize("ext", [".mp4", pytest.param(".gif", marks=pytest.mark.slow)])
 def test_video_decodes_with_expected_frames(tmp_path, ext):
-    from hapticsim.render import render_panels, write_video
+    from hapticsim.output.render import render_panels, write_video
 
     panels, _ = approach_panels()
     frames = render_panels(panels * 2, fps=10, slowmo=500, size=(96, 64))
@@ -107,9 +106,9 @@ def test_a_device_model_is_drawn_in_its_simulated_configuration():
     import mujoco
 
     from hapticsim import Params, simulate
-    from hapticsim.device import load_device
-    from hapticsim.model import model_path
-    from hapticsim.render import Panel, render_panels
+    from hapticsim.output.render import Panel, render_panels
+    from hapticsim.plants.device import load_device
+    from hapticsim.plants.mjcf import model_path
 
     phantom = model_path("phantom_premium.xml")
     p = Params(delay=0.001, uncertainty=0.0, force=3.0)
@@ -137,7 +136,7 @@ def handle_centroid_mask(frame):
 @pytest.mark.slow
 def test_video_of_a_device_model_from_a_fresh_interpreter(run_script, tmp_path):
     # A fresh process: loading the device must not import MuJoCo before the GL backend is set.
-    from hapticsim.model import model_path
+    from hapticsim.plants.mjcf import model_path
 
     rc, out, err = run_script("render_video.py", "--model", model_path("phantom_premium.xml"),
                               "--force", "0.5", "--gains", "300", "0.5", "--duration", "0.02",

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from hapticsim.tuning.reproduction import render_markdown
+from hapticsim.reports.paper import render_markdown
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "reports" / "paper_reproduction.json"

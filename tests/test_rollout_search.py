@@ -4,16 +4,16 @@ determinism, the stiffest settling wall as the top of its settling run, and the 
 
 import numpy as np
 import pytest
-
-from hapticsim import Params, simulate
-from hapticsim.params import ParameterError
-from hapticsim.regime import STABLE, classify
 from hapticsim.tuning.constraints import Constraints, ripple
 from hapticsim.tuning.objective import Objective
 from hapticsim.tuning.result import as_bounds
 from hapticsim.tuning.rollout_search import rollout_global
 from hapticsim.tuning.stiffest import stiffest_wall
 from hapticsim.tuning.tuner import make_problem, run_method
+
+from hapticsim import Params, simulate
+from hapticsim.analysis.regime import STABLE, classify
+from hapticsim.loop.params import ParameterError
 
 
 @pytest.mark.parametrize("p", [Params(), Params(delay=0.002, uncertainty=-0.5, mass=0.03,

@@ -6,8 +6,8 @@ import pytest
 from scipy import signal
 
 from hapticsim import Gains, Params, stability
-from hapticsim.paper import CASE1, CASE2, paper_gains
-from hapticsim.stability import closed_loop_matrix
+from hapticsim.analysis.stability import closed_loop_matrix
+from hapticsim.loop.paper import CASE1, CASE2, paper_gains
 
 
 def polynomial_radius(params, k, c):
@@ -33,7 +33,7 @@ def test_true_velocity_loop_matrix():
     # u_k = k x_k + c v_k with d = 0: A_cl = Ad - Bd [k, c] on (x, v); x_{k-1} is unused.
     p = Params(delay=0.0, velocity="true")
     a = closed_loop_matrix(p, 100.0, 2.0)
-    from hapticsim.plant import plant_matrices
+    from hapticsim.plants.linear import plant_matrices
 
     ad, bd = plant_matrices(p)
     np.testing.assert_allclose(a[:2, :2], ad - np.outer(bd, [100.0, 2.0]))
@@ -91,8 +91,14 @@ def test_paper_gains_verdicts():
 
 # --- The Schur-Cohn test on the closed-form characteristic polynomial ----------------------
 
-from hapticsim.stability import (STABLE_RADIUS, characteristic_polynomial, schur_stable,  # noqa: E402
-                                 spectral_radius, stable, stable_over_uncertainty)
+from hapticsim.analysis.stability import (  # noqa: E402
+    STABLE_RADIUS,
+    characteristic_polynomial,
+    schur_stable,
+    spectral_radius,
+    stable,
+    stable_over_uncertainty,
+)
 
 SCHUR_CASES = {
     "case1 d=0": CASE1,

@@ -4,11 +4,17 @@ import numpy as np
 import pytest
 
 from hapticsim import Params, stability
-from hapticsim.regime import REGIMES
-from hapticsim.stability import STABLE_RADIUS, spectral_radius
-from hapticsim.paper import CASE1, CASE2
-from hapticsim.stability_map import (analytic_boundaries, boundary_stiffness, compute_map,
-                                     condition_errors, empirical_stability, trace_boundary)
+from hapticsim.analysis.regime import REGIMES
+from hapticsim.analysis.stability import STABLE_RADIUS, spectral_radius
+from hapticsim.analysis.stability_map import (
+    analytic_boundaries,
+    boundary_stiffness,
+    compute_map,
+    condition_errors,
+    empirical_stability,
+    trace_boundary,
+)
+from hapticsim.loop.paper import CASE1, CASE2
 
 CASES = [pytest.param(CASE2, id="case2"), pytest.param(CASE1, id="case1"),
          pytest.param(Params(delay=0.002, uncertainty=-1.0), id="td2ms-delta-1")]

@@ -5,16 +5,16 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-
-from hapticsim import Params
-from hapticsim.passivity import passive
-from hapticsim.stability import spectral_radius, stable_over_uncertainty
-from hapticsim.stability_map import trace_boundary
 from hapticsim.tuning.bounds import wide_bounds
 from hapticsim.tuning.constraints import Constraints
 from hapticsim.tuning.objective import Objective
 from hapticsim.tuning.stiffest import stiffest_wall
 from hapticsim.tuning.tuner import run_method
+
+from hapticsim import Params
+from hapticsim.analysis.passivity import passive
+from hapticsim.analysis.stability import spectral_radius, stable_over_uncertainty
+from hapticsim.analysis.stability_map import trace_boundary
 
 SCENARIOS = {
     "case2": Params(),

@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
-
-from hapticsim import Params
-from hapticsim.stability import STABLE_RADIUS, spectral_radius
 from hapticsim.tuning.objective import Objective
 from hapticsim.tuning.study import run_study, verdict
+
+from hapticsim import Params
+from hapticsim.analysis.stability import STABLE_RADIUS, spectral_radius
 
 
 @pytest.fixture(scope="module")

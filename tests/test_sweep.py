@@ -1,10 +1,10 @@
 import csv
 
 import pytest
+from hapticsim.tuning.sweep import COLUMNS, cells
 
 from hapticsim import Params
-from hapticsim.stability_map import trace_boundary
-from hapticsim.tuning.sweep import COLUMNS, cells
+from hapticsim.analysis.stability_map import trace_boundary
 
 
 def test_cells_cover_the_grid():
@@ -67,7 +67,7 @@ def test_script_bit_identical_through_workers(run_cli, tmp_path):
 
 
 def test_sweep_with_friction_marks_the_linear_columns(run_cli, tmp_path):
-    from hapticsim.regime import REGIMES
+    from hapticsim.analysis.regime import REGIMES
 
     rc, out, err = run_cli("sweep.py", "--delays", "0.002", "--population", "4", "--iterations",
                            "2", "--coulomb", "0.5", "--quiet", "--csv", "f.csv", "--png", "f.png",
@@ -86,7 +86,8 @@ def test_script_bad_input(run_cli):
 @pytest.mark.parametrize("period", [0.0005, 0.001, 0.002])
 def test_zwidth_columns_against_closed_forms(period):
     from hapticsim.tuning.sweep import stiffest_robust
-    from hapticsim.stability_map import trace_boundary
+
+    from hapticsim.analysis.stability_map import trace_boundary
 
     p = Params(period=period, delay=0.0, uncertainty=1.0)
     # Passive for every Delta without delay: k < 2 (b (1 - Omega) - |c|) / T, largest at c = 0.

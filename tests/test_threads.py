@@ -4,11 +4,11 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
-
-from hapticsim import Params, simulate
 from hapticsim.tuning.bounds import wide_bounds
 from hapticsim.tuning.objective import Objective
 from hapticsim.tuning.tuner import run_method
+
+from hapticsim import Params, simulate
 
 GAINS = np.column_stack([np.linspace(1, 60, 12), np.linspace(0.2, 1.5, 12)])
 

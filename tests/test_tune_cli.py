@@ -7,12 +7,11 @@ import sys
 
 import numpy as np
 import pytest
-
-from hapticsim import Params
+from conftest import SCRIPTS
 from hapticsim.tuning.objective import Objective
 from hapticsim.tuning.study import run_study
 
-from conftest import SCRIPTS
+from hapticsim import Params
 
 SMALL = ["--population", "6", "--iterations", "3", "--quiet"]
 
@@ -259,7 +258,7 @@ def test_dask_local_cluster_tuning(run_cli, tmp_path):
 @pytest.mark.parametrize("engine", ["discrete", pytest.param("mujoco", marks=pytest.mark.slow)])
 def test_tuning_with_coulomb_friction_on_rollouts(run_cli, tmp_path, engine):
     from hapticsim import Params, simulate
-    from hapticsim.regime import REGIMES, STABLE, classify
+    from hapticsim.analysis.regime import REGIMES, STABLE, classify
 
     rc, out, err = run_cli("tune.py", "--engine", engine, "--coulomb", "0.5", "--method", "ga",
                            "--method", "mpso", "--population", "6", "--iterations", "2",
@@ -298,8 +297,9 @@ def test_tuning_with_coulomb_friction_on_rollouts(run_cli, tmp_path, engine):
 
 @pytest.mark.slow
 def test_tuning_with_passivity_control_and_a_ripple_bound(run_cli, tmp_path):
-    from hapticsim import Params, simulate
     from hapticsim.tuning.constraints import ripple
+
+    from hapticsim import Params, simulate
 
     rc, out, err = run_cli("tune.py", "--engine", "mujoco", "--passivity-control",
                            "local-damping", "--max-ripple", "1", "--max-penetration", "0.005",

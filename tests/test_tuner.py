@@ -5,13 +5,13 @@ import functools
 
 import numpy as np
 import pytest
-
-from hapticsim import Params
 from hapticsim.tuning.bounds import wide_bounds
 from hapticsim.tuning.objective import Objective
 from hapticsim.tuning.problem import feasible
 from hapticsim.tuning.result import as_bounds
 from hapticsim.tuning.tuner import SEEDED, make_problem, run_method
+
+from hapticsim import Params
 
 #: name: (params, metric, robust, duration, box or None for ``wide``)
 SCENARIOS = {

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from hapticsim import Params, simulate
-from hapticsim.device import at_contact, effective_dynamics, load_device
-from hapticsim.model import model_path
-from hapticsim.params import ParameterError
-from hapticsim.workspace import study_workspace
+from hapticsim.loop.params import ParameterError
+from hapticsim.plants.device import at_contact, effective_dynamics, load_device
+from hapticsim.plants.mjcf import model_path
+from hapticsim.studies.workspace import study_workspace
 
 PHANTOM = model_path("phantom_premium.xml")
 POINTS = [((0.0, 0.1, 0.3), (0, -1, 0)), ((0.4, 0.3, 0.5), (0, -1, 0)),

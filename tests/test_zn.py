@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
+from hapticsim.tuning.zn import ultimate_gain, ziegler_nichols
 
 from hapticsim import Params, stability
-from hapticsim.stability import closed_loop_matrix
-from hapticsim.tuning.zn import ultimate_gain, ziegler_nichols
+from hapticsim.analysis.stability import closed_loop_matrix
 
 
 def exact_ultimate(params):

@@ -15,10 +15,24 @@ The one call most users need is :func:`tune`; the layers under it:
   constraint, the search boxes, the batch objective; :mod:`~hapticsim.tuning.evaluators`: serial,
   processes, Dask;
 - :mod:`~hapticsim.tuning.study`, :mod:`~hapticsim.tuning.sweep`,
-  :mod:`~hapticsim.tuning.reproduction`: what the command line runs.
+  :mod:`~hapticsim.reports.paper`: what the command line runs.
 """
 
 from __future__ import annotations
+
+if __name__ != "hapticsim.tuning":
+    # Imported as the top-level ``tuning`` (the repository root on sys.path, as under
+    # ``python -m`` there): hand back the installed package and its modules, so that one copy of
+    # each exists and ``tuning.study is hapticsim.tuning.study``.
+    import importlib as _importlib
+    import pkgutil as _pkgutil
+    import sys as _sys
+
+    _package = _importlib.import_module("hapticsim.tuning")
+    for _module in _pkgutil.iter_modules(_package.__path__):
+        _sys.modules[f"{__name__}.{_module.name}"] = _importlib.import_module(
+            f"hapticsim.tuning.{_module.name}")
+    _sys.modules[__name__] = _package
 
 __all__ = ["tune"]
 
@@ -83,12 +97,12 @@ def tune(params=None, *, methods=("global", "ga", "mpso", "zn"), engine: str = "
     >>> study.verdict().startswith("recommended: k = ")
     True
     """
-    from hapticsim import Params
-    from hapticsim.paper import TABLE4
+    from hapticsim.tuning.evaluators import make_evaluator
+    from hapticsim.tuning.objective import Objective
+    from hapticsim.tuning.study import run_study
 
-    from .evaluators import make_evaluator
-    from .objective import Objective
-    from .study import run_study
+    from hapticsim import Params
+    from hapticsim.loop.paper import TABLE4
 
     objective = Objective(Params() if params is None else params, engine=engine, metric=metric,
                           duration=duration, robust=robust,

@@ -2,27 +2,26 @@
 
 ``wide`` (the default) is derived from the scenario: k in [0, k_max] and c in [0, c_max], where
 k_max is the largest exactly stable stiffness and c_max the largest damping at which some
-stiffness is stable (:func:`hapticsim.stability_map.trace_boundary`), both widened by
+stiffness is stable (:func:`hapticsim.analysis.stability_map.trace_boundary`), both widened by
 :data:`MARGIN`. For a robust objective the box holds the pairs stable at every scored Delta (the
 smallest extents over them), which contains the pairs stable for every Delta in [-1, 1]. The
 root test is of the loop's linear part (coupled wall, no saturation or quantisation), the loop a
 one-sided, saturated or quantised wall behaves as while in contact and small. With Coulomb
 friction or passivity control the extent is widened by
-:func:`hapticsim.stability_map.rollout_span` (three times in stiffness; 30 times in stiffness
-and 6 in damping with ``local-damping``, so that the box holds the paper's Table 5 pairs): both
+:func:`hapticsim.analysis.stability_map.rollout_span` (three times in stiffness; 30 times in
+stiffness and 6 in damping with ``local-damping``, so that the box holds the paper's Table 5 pairs): both
 can hold walls the linear part cannot, and the rollouts decide there.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from hapticsim.tuning.problem import feasible
+from hapticsim.tuning.result import SearchBounds, as_bounds
 
-from hapticsim.paper import TABLE3_DAMPING_BOUNDS, TABLE3_STIFFNESS_BOUNDS
-from hapticsim.params import ParameterError
-from hapticsim.stability_map import rollout_span, trace_boundary
-
-from .problem import feasible
-from .result import SearchBounds, as_bounds
+from hapticsim.analysis.stability_map import rollout_span, trace_boundary
+from hapticsim.loop.paper import TABLE3_DAMPING_BOUNDS, TABLE3_STIFFNESS_BOUNDS
+from hapticsim.loop.params import ParameterError
 
 __all__ = ["BOX_NAMES", "MARGIN", "linear_part", "stable_extent", "wide_bounds", "named_bounds",
            "stable_region_exists", "FALLBACK_BOX"]

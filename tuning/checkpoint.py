@@ -16,14 +16,13 @@ import json
 from pathlib import Path
 
 import numpy as np
+from hapticsim.tuning.confirm import Check
+from hapticsim.tuning.ga import GA
+from hapticsim.tuning.pso import MPSO
+from hapticsim.tuning.result import OptimizeResult, SearchBounds
 
-from hapticsim.io import write_atomic
-from hapticsim.params import ParameterError
-
-from .confirm import Check
-from .ga import GA
-from .pso import MPSO
-from .result import OptimizeResult, SearchBounds
+from hapticsim.loop.params import ParameterError
+from hapticsim.output.io import write_atomic
 
 __all__ = ["save", "load", "exists", "remove", "CheckpointError", "OPTIMIZERS", "FORMAT"]
 
@@ -155,7 +154,7 @@ def save(folder, *, settings: dict, state: dict) -> None:
     rename; :func:`load` checks that the two match, so a run killed between the two writes
     leaves a checkpoint that is refused, not one that is read wrong.
     """
-    from .study import Row
+    from hapticsim.tuning.study import Row
 
     w = _Writer()
     rows = [{f: w.value(getattr(r, f)) for f in Row.__dataclass_fields__} for r in state["rows"]]
@@ -176,7 +175,7 @@ def load(folder) -> tuple[dict, dict]:
     CheckpointError
         If there is none, or it cannot be read, or it is not a checkpoint of this program.
     """
-    from .study import Row
+    from hapticsim.tuning.study import Row
 
     path = Path(folder) / _JSON
     if not path.is_file():

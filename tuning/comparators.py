@@ -9,12 +9,11 @@ every method reports the same :class:`~hapticsim.tuning.result.OptimizeResult`.
 from __future__ import annotations
 
 import numpy as np
+from hapticsim.tuning.result import OptimizeResult, as_bounds
 from scipy.optimize import differential_evolution
 
-from hapticsim.extras import require
-from hapticsim.paper import TABLE4
-
-from .result import OptimizeResult, as_bounds
+from hapticsim.loop.extras import require
+from hapticsim.loop.paper import TABLE4
 
 __all__ = ["minimize_de", "minimize_cmaes"]
 

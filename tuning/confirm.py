@@ -6,15 +6,15 @@ divergence. So every row of a study is checked twice (:func:`check`):
 - **engines**: where the tuning engine is MuJoCo on the shipped slider, the row is rerun on the
   exact discrete engine (:mod:`hapticsim.engines.discrete`, event-driven with friction) at the
   tuning horizon; the engines agree when the objectives differ by at most
-  :data:`hapticsim.crosscheck.AGREEMENT` (1 %), or by no more than twice the loop's own
-  sensitivity to round-off (:func:`hapticsim.crosscheck.sensitivity`), and the regimes are the
-  same. Against the exact engine there is no other reference to agree with; a device model's
+  :data:`hapticsim.analysis.crosscheck.AGREEMENT` (1 %), or by no more than twice the loop's own
+  sensitivity to round-off (:func:`hapticsim.analysis.crosscheck.sensitivity`), and the regimes are
+  the same. Against the exact engine there is no other reference to agree with; a device model's
   discrete engine simulates its linearisation, not the device (the arm is nonlinear), and is
   not required to agree.
 - **long horizon**: the pair is rerun for :data:`LONG` (10) times the tuning horizon, at every
   Delta the objective scores, on the tuning engine and on the exact engine, and classified
-  (:func:`hapticsim.regime.classify`). It is confirmed when every one of those runs comes to
-  rest (``settles`` or ``steady-error``), or, under a ripple bound, holds a limit cycle within
+  (:func:`hapticsim.analysis.regime.classify`). It is confirmed when every one of those runs comes
+  to rest (``settles`` or ``steady-error``), or, under a ripple bound, holds a limit cycle within
   it. Where the root test is the verdict (the linear loop) it decides stability: the long run,
   at the scenario's own Delta, is shown beside it and must not contradict it (a stable pair
   that diverges, an unstable one that comes to rest).
@@ -30,9 +30,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from hapticsim import simulate
-from hapticsim.crosscheck import EXACT, compare, has_exact_reference, sensitivity
-from hapticsim.metrics import METRIC_NAMES, compute_metrics, ripple
-from hapticsim.regime import STABLE, classify
+from hapticsim.analysis.crosscheck import EXACT, compare, has_exact_reference, sensitivity
+from hapticsim.analysis.metrics import METRIC_NAMES, compute_metrics, ripple
+from hapticsim.analysis.regime import STABLE, classify
 
 __all__ = ["LONG", "Check", "check", "exact_engine"]
 
@@ -64,7 +64,8 @@ class Check:
         The long horizon, s.
     long : dict
         ``{engine: [regime row per scored Delta]}`` over the long horizon, each row
-        :meth:`hapticsim.regime.Regimes.row` with ``"describe"`` and ``"ripple"`` (N) added.
+        :meth:`hapticsim.analysis.regime.Regimes.row` with ``"describe"`` and ``"ripple"`` (N)
+        added.
     confirmed : bool
         Every long run comes to rest (or holds a limit cycle within the ripple bound), and the
         engines agree where they are checked.

@@ -7,11 +7,12 @@ breaks none, whatever their objectives. Two kinds:
 - **checked without a rollout**: exact stability (at every Delta the objective must hold), a
   stability margin (every closed-loop root inside ``max_spectral_radius``), a stiffness floor
   (``min_stiffness``, or a steady penetration F_h / k of at most ``max_penetration``) and
-  passivity (the exact Colgate-Schenkel test of the delayed wall, :mod:`hapticsim.passivity`;
-  for a robust objective at the smallest device damping, so for every Delta in [-1, 1]);
+  passivity (the exact Colgate-Schenkel test of the delayed wall,
+  :mod:`hapticsim.analysis.passivity`; for a robust objective at the smallest device damping, so for
+  every Delta in [-1, 1]);
 - **read from the rollout**: the peak overshoot M_p and the 2 % settling time t_s of the force
-  (:mod:`hapticsim.metrics`), and its **ripple**, the held force's peak to peak over the last
-  quarter of the run (:func:`hapticsim.metrics.ripple`; a run that diverged has infinite
+  (:mod:`hapticsim.analysis.metrics`), and its **ripple**, the held force's peak to peak over the last
+  quarter of the run (:func:`hapticsim.analysis.metrics.ripple`; a run that diverged has infinite
   ripple); each the largest over the scored Delta values of a robust objective. Where the rollout's regime is the verdict
   (friction, passivity control) a pair must settle, unless ``max_ripple`` is set: then a limit
   cycle whose ripple is within it is feasible too (a wall that buzzes below what the user is
@@ -28,8 +29,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from hapticsim.metrics import ripple
-from hapticsim.params import ParameterError
+from hapticsim.analysis.metrics import ripple
+from hapticsim.analysis.passivity import required_damping, worst_case_damping
+from hapticsim.loop.params import ParameterError
 
 __all__ = ["Constraints", "NONE", "ripple"]
 
@@ -62,7 +64,7 @@ class Constraints:
         Every closed-loop root inside this radius (a stability margin), in (0, 1].
     max_ripple : float, optional
         The held force's peak to peak over the last quarter of the rollout <= this, N
-        (:func:`hapticsim.metrics.ripple`).
+        (:func:`hapticsim.analysis.metrics.ripple`).
     """
 
     min_stiffness: float = 0.0
@@ -100,7 +102,6 @@ class Constraints:
 
     def gain_violation(self, params, gains, *, robust: bool) -> np.ndarray:
         """Violation of the stiffness floor and of passivity by each (k, c) row."""
-        from hapticsim.passivity import required_damping, worst_case_damping
 
         gains = np.atleast_2d(np.asarray(gains, dtype=float))
         k, c = gains[:, 0], gains[:, 1]

@@ -26,10 +26,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from hapticsim.tuning.result import SearchBounds
 
-from hapticsim.params import ParameterError
-
-from .result import SearchBounds
+from hapticsim.loop.params import ParameterError
 
 __all__ = ["Encoding", "ENCODINGS", "K_DECADES", "C_DECADES"]
 

@@ -12,8 +12,8 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from hapticsim.extras import require
-from hapticsim.params import ParameterError
+from hapticsim.loop.extras import require
+from hapticsim.loop.params import ParameterError
 
 __all__ = ["Serial", "Processes", "DaskEvaluator", "make_evaluator"]
 

@@ -23,13 +23,12 @@ violations (:mod:`hapticsim.tuning.optimizer`); the initial population may be gi
 from __future__ import annotations
 
 import numpy as np
+from hapticsim.tuning.optimizer import AskTell, better, ranking, run
+from hapticsim.tuning.pso import _initial_array
+from hapticsim.tuning.result import OptimizeResult
 
-from hapticsim.paper import TABLE3_GENERATIONS, TABLE4
-from hapticsim.params import ParameterError
-
-from .optimizer import AskTell, better, ranking, run
-from .pso import _initial_array
-from .result import OptimizeResult
+from hapticsim.loop.paper import TABLE3_GENERATIONS, TABLE4
+from hapticsim.loop.params import ParameterError
 
 __all__ = ["GA", "minimize_ga"]
 

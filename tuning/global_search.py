@@ -39,11 +39,10 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from hapticsim.tuning.result import OptimizeResult
 from scipy.optimize import minimize
 
-from hapticsim.params import ParameterError
-
-from .result import OptimizeResult
+from hapticsim.loop.params import ParameterError
 
 __all__ = ["Certificate", "global_search", "polish", "GRID", "TOL", "SAFETY"]
 

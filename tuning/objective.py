@@ -5,7 +5,7 @@ engine: every candidate is a rollout. Two rules keep a population that starts mo
 moving into the stable region, which for the paper's device is a small corner of any sensible box:
 
 - a run that diverges has its signals held at the divergence bound from then on
-  (:mod:`hapticsim.trajectory`), so its metric is finite and grows the earlier it diverges;
+  (:mod:`hapticsim.loop.trajectory`), so its metric is finite and grows the earlier it diverges;
 - on the coupled wall, where the exact root test applies, a candidate whose spectral radius rho is
   >= 1 gets a penalty ``P (1 + 10 (rho - 1))`` added, where P is the metric of the error e = F_h
   held over the whole horizon (no wall at all). Any stable candidate that does better than no wall
@@ -16,7 +16,7 @@ stability as a constraint instead (:mod:`hapticsim.tuning.problem`) and scores w
 
 Robust tuning scores each candidate over several Delta values (``robust="worst"`` takes the
 largest score, ``"mean"`` the average) and, as a constraint, asks for exact stability at every
-Delta of :data:`hapticsim.stability.CHECK_DELTAS` (:meth:`Objective.check_deltas`).
+Delta of :data:`hapticsim.analysis.stability.CHECK_DELTAS` (:meth:`Objective.check_deltas`).
 
 ``metric="stiffness"`` asks for the stiffest wall: the score is the wall's compliance 1 / k (m/N),
 so that minimising it maximises k and a row's gap, compliance over the best compliance less 1, is
@@ -25,8 +25,8 @@ k_best / k - 1. It needs no rollout unless a constraint is read from one
 
 With Coulomb friction (``params.coulomb > 0``) or passivity control the root test describes only
 the loop's linear part, so the rollout decides: every pair is simulated, its regime read
-(:func:`hapticsim.regime.classify`), and a pair that does not come to rest within the horizon
-(``settles`` or ``steady-error``) is infeasible, graded by :func:`regime_violation`; there is no
+(:func:`hapticsim.analysis.regime.classify`), and a pair that does not come to rest within the
+horizon (``settles`` or ``steady-error``) is infeasible, graded by :func:`regime_violation`; there is no
 spectral-radius penalty then. A limit cycle is feasible under a ripple bound that admits it.
 """
 
@@ -35,14 +35,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from hapticsim.tuning.constraints import NONE, Constraints
+from hapticsim.tuning.evaluators import Serial
 
 from hapticsim import Params, compute_metrics, simulate
-from hapticsim.metrics import METRIC_NAMES, ripple
-from hapticsim.params import ParameterError
-from hapticsim.stability import CHECK_DELTAS, spectral_radius, stable_over_uncertainty
-
-from .constraints import NONE, Constraints
-from .evaluators import Serial
+from hapticsim.analysis.metrics import METRIC_NAMES, ripple
+from hapticsim.analysis.regime import STABLE, classify
+from hapticsim.analysis.stability import CHECK_DELTAS, spectral_radius, stable_over_uncertainty
+from hapticsim.loop.params import ParameterError
 
 __all__ = ["Objective", "OBJECTIVES", "ROBUST_MODES", "DEFAULT_DELTAS", "no_wall_score",
            "stable_over_delta", "regime_violation", "RESPONSE_COLUMNS"]
@@ -61,10 +61,9 @@ DEFAULT_DELTAS = (-1.0, -0.5, 0.0, 0.5, 1.0)
 
 def regime_violation(regimes, penetration) -> np.ndarray:
     """How far each run is from coming to rest: 0 where it settles or holds a steady error
-    (:data:`hapticsim.regime.STABLE`); for a limit cycle or an undecided run, its last window's
-    amplitude over the steady penetration F_h / k (capped below 1, at least 1e-12); 1 + growth - 1
+    (:data:`hapticsim.analysis.regime.STABLE`); for a limit cycle or an undecided run, its last
+    window's amplitude over the steady penetration F_h / k (capped below 1, at least 1e-12); 1 + growth - 1
     (capped at 2) for a run that grows, 2 for one that left the bounds."""
-    from hapticsim.regime import STABLE
 
     label = regimes.label
     out = np.zeros(label.shape)
@@ -172,7 +171,7 @@ class Objective:
 
     def check_deltas(self) -> tuple:
         """The Delta values a feasible candidate must be exactly stable at: the scenario's, or
-        every one of :data:`~hapticsim.stability.CHECK_DELTAS` for a robust objective."""
+        every one of :data:`~hapticsim.analysis.stability.CHECK_DELTAS` for a robust objective."""
         return (self.params.uncertainty,) if self.robust == "none" else CHECK_DELTAS
 
     def check_scenarios(self) -> list[Params]:
@@ -198,7 +197,6 @@ class Objective:
             m = compute_metrics(traj)
             out[:, 1], out[:, 2], out[:, 4] = m.overshoot, m.settling_time, ripple(traj)
             if params.rollout_verdict:
-                from hapticsim.regime import classify
 
                 regimes = classify(traj)
                 with np.errstate(divide="ignore"):

@@ -14,10 +14,9 @@ candidate is feasible and the ranking is the objective's.
 from __future__ import annotations
 
 import numpy as np
+from hapticsim.tuning.result import OptimizeResult, as_bounds
 
-from hapticsim.params import ParameterError
-
-from .result import OptimizeResult, as_bounds
+from hapticsim.loop.params import ParameterError
 
 __all__ = ["AskTell", "run", "better", "ranking"]
 

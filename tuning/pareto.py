@@ -18,14 +18,13 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+from hapticsim.tuning.problem import feasible, refuse_friction
+from hapticsim.tuning.result import as_bounds
+from hapticsim.tuning.stiffest import stiffest_wall
 
-from hapticsim.params import ParameterError
-from hapticsim.passivity import passive
-from hapticsim.stability import spectral_radius
-
-from .problem import feasible, refuse_friction
-from .result import as_bounds
-from .stiffest import stiffest_wall
+from hapticsim.analysis.passivity import passive
+from hapticsim.analysis.stability import spectral_radius
+from hapticsim.loop.params import ParameterError
 
 __all__ = ["ParetoFront", "pareto_front", "non_dominated"]
 
@@ -100,7 +99,7 @@ def pareto_front(objective, bounds, *, points: int = 16, evaluator=None, progres
     progress : callable, optional
         ``progress(i, n, k, metric)`` after each point.
     """
-    from .tuner import run_method  # the tuner imports this module's neighbours
+    from hapticsim.tuning.tuner import run_method  # the tuner imports this module's neighbours
 
     if objective.metric == "stiffness":
         raise ParameterError("the Pareto front needs a transparency metric as objective, "

@@ -3,8 +3,8 @@
 :class:`Problem` is what GA, m-PSO and the global search see: a batch of genes in [0, 1]^2 maps to
 gains (:mod:`hapticsim.tuning.encoding`), and each gain pair gets an objective value and a
 constraint violation, 0 where the pair is feasible: exactly stable at every Delta the objective
-must hold (the scenario's own, or every value of :data:`hapticsim.stability.CHECK_DELTAS` for a
-robust objective), else the largest ``spectral radius - STABLE_RADIUS`` over the Delta values where
+must hold (the scenario's own, or every value of :data:`hapticsim.analysis.stability.CHECK_DELTAS`
+for a robust objective), else the largest ``spectral radius - STABLE_RADIUS`` over the Delta values where
 it is not. The Schur-Cohn test decides; eigenvalues are computed only for the pairs that fail it.
 
 The objective's other constraints (:mod:`hapticsim.tuning.constraints`) add to the violation:
@@ -26,11 +26,16 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+from hapticsim.tuning.encoding import Encoding
 
-from hapticsim.params import ParameterError
-from hapticsim.stability import STABLE_RADIUS, spectral_radius, stable, stable_over_uncertainty
-
-from .encoding import Encoding
+from hapticsim.analysis.stability import (
+    STABLE_RADIUS,
+    closed_loop_matrix,
+    spectral_radius,
+    stable,
+    stable_over_uncertainty,
+)
+from hapticsim.loop.params import ParameterError
 
 __all__ = ["Problem", "feasible", "violation", "rollout_violation", "pole_ratios",
            "pole_designs", "FRICTION_REFUSAL", "refuse_friction"]
@@ -141,7 +146,6 @@ def pole_designs(objective, encoding, *, points: int = 256) -> np.ndarray:
     """
     from scipy.optimize import minimize_scalar
 
-    from hapticsim.stability import closed_loop_matrix
 
     scenarios = objective.scenarios()
     lo, hi = np.log10(encoding.c_floor), np.log10(encoding.bounds.upper[1])

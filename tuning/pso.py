@@ -21,12 +21,11 @@
 from __future__ import annotations
 
 import numpy as np
+from hapticsim.tuning.optimizer import AskTell, better, ranking, run
+from hapticsim.tuning.result import OptimizeResult
 
-from hapticsim.paper import TABLE4, VELOCITY_FRACTION
-from hapticsim.params import ParameterError
-
-from .optimizer import AskTell, better, ranking, run
-from .result import OptimizeResult
+from hapticsim.loop.paper import TABLE4, VELOCITY_FRACTION
+from hapticsim.loop.params import ParameterError
 
 __all__ = ["MPSO", "inertia_weight", "minimize_mpso", "INERTIA_SCHEDULES", "BOUNDARY_POLICIES"]
 

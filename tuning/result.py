@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hapticsim.params import ParameterError
+from hapticsim.loop.params import ParameterError
 
 __all__ = ["OptimizeResult", "SearchBounds", "as_bounds"]
 

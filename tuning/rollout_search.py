@@ -23,10 +23,10 @@ result says so (``extra["certificate"]["certified"]`` is False).
 from __future__ import annotations
 
 import numpy as np
+from hapticsim.tuning.global_search import polish as nelder_mead
+from hapticsim.tuning.result import OptimizeResult
 
-from hapticsim.params import ParameterError
-
-from .result import OptimizeResult
+from hapticsim.loop.params import ParameterError
 
 __all__ = ["rollout_global", "GRID", "ZOOMS", "ZOOM_GRID", "POLISH"]
 
@@ -72,7 +72,6 @@ def rollout_global(problem, *, grid: int = GRID, zooms: int = ZOOMS, zoom_grid: 
     if grid < 2 or zoom_grid < 3 or zooms < 0 or polish < 0:
         raise ParameterError(f"the rollout lattice needs grid >= 2, zoom_grid >= 3, zooms >= 0 "
                              f"and polish >= 0; got {grid}, {zoom_grid}, {zooms}, {polish}")
-    from .global_search import polish as nelder_mead
 
     axis = np.linspace(0.0, 1.0, grid)
     genes = np.array(np.meshgrid(axis, axis, indexing="ij")).reshape(2, -1).T

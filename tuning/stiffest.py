@@ -4,8 +4,8 @@ Maximising k subject to feasibility (exact stability at every Delta the objectiv
 the objective's constraints, :mod:`hapticsim.tuning.constraints`) is a one-dimensional question at
 each damping: how far up in k does the feasible set reach? The answer is computed exactly as the
 stability map computes its largest stable stiffness, by the same routine
-(:func:`hapticsim.stability_map.maximise_stiffness`): on a grid of damping values over the box, a
-geometric scan of k finds the highest feasible stiffness, bisection locates the top of that
+(:func:`hapticsim.analysis.stability_map.maximise_stiffness`): on a grid of damping values over the
+box, a geometric scan of k finds the highest feasible stiffness, bisection locates the top of that
 feasible run to ``rtol``, and three finer grids around the best damping refine the maximum.
 
 Where the rollout's regime is the verdict (Coulomb friction, passivity control) the same routine
@@ -19,11 +19,10 @@ certified, since feasibility need not be one run of stiffness at each damping.
 from __future__ import annotations
 
 import numpy as np
+from hapticsim.tuning.problem import feasible, rollout_violation
+from hapticsim.tuning.result import OptimizeResult
 
-from hapticsim.stability_map import maximise_stiffness
-
-from .problem import feasible, rollout_violation
-from .result import OptimizeResult
+from hapticsim.analysis.stability_map import maximise_stiffness
 
 __all__ = ["stiffest_wall", "POINTS", "RTOL", "ROLLOUT_POINTS", "ROLLOUT_SCAN", "ROLLOUT_RTOL"]
 

@@ -16,19 +16,22 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from hapticsim.tuning.bounds import BOX_NAMES, named_bounds, stable_region_exists
+from hapticsim.tuning.confirm import Check, check
+from hapticsim.tuning.global_search import polish
+from hapticsim.tuning.objective import Objective, no_wall_score, stable_over_delta
+from hapticsim.tuning.problem import stable_enough
+from hapticsim.tuning.result import OptimizeResult, as_bounds
+from hapticsim.tuning.rollout_search import POLISH
+from hapticsim.tuning.stiffest import stiffest_wall
+from hapticsim.tuning.tuner import METHODS, VARIANTS, make_problem, run_method
 
 from hapticsim import ENGINES, compute_metrics, simulate, stability
-from hapticsim.io import json_ready
-from hapticsim.stability import stable_over_uncertainty
-from hapticsim.paper import DEFAULT_ITERATIONS, TABLE4, TABLE5
-from hapticsim.params import ParameterError
-
-from .bounds import BOX_NAMES, named_bounds, stable_region_exists
-from .confirm import Check, check
-from .objective import Objective, no_wall_score, stable_over_delta
-from .problem import stable_enough
-from .result import OptimizeResult, as_bounds
-from .tuner import METHODS, VARIANTS, run_method
+from hapticsim.analysis.regime import classify
+from hapticsim.analysis.stability import stable_over_uncertainty
+from hapticsim.loop.paper import DEFAULT_ITERATIONS, TABLE4, TABLE5
+from hapticsim.loop.params import ParameterError
+from hapticsim.output.io import json_ready
 
 __all__ = ["METHODS", "DEFAULT_METHODS", "BOX_NAMES", "VARIANTS", "Study", "Row", "run_study",
            "describe", "verdict"]
@@ -228,7 +231,6 @@ def describe(objective: Objective, method: str, x, *, nfev=0, result=None) -> Ro
     the linear part only (``stability["applies"]`` is False) and the tf cross-check is None.
     Where the exact engine or the long horizon disagrees, the verdict says how.
     """
-    from hapticsim.regime import classify
 
     p = objective.params
     x = np.asarray(x, dtype=float)
@@ -433,9 +435,6 @@ def _reference_holds(objective: Objective, box, rows: list, evaluator, first=Non
     from that row's pair: a Nelder-Mead on the tuning engine from its genes, whose best point
     (that pair at worst) becomes the global row; its certificate then says so and is not
     certified. So every feasible row has a reference, and no gap is negative against it."""
-    from .global_search import polish
-    from .rollout_search import POLISH
-    from .tuner import make_problem
 
     if objective.metric == "stiffness":
         return rows
@@ -484,7 +483,6 @@ def _stiffest_robust(objective: Objective, box, evaluator) -> list:
     the constraints), described with ``objective``. Where the rollout's regime is the verdict,
     the stiffest whose rollouts settle (or stay within the ripple bound) at the objective's own
     Delta values, on rollouts."""
-    from .stiffest import stiffest_wall
 
     walls = replace(objective, metric="stiffness",
                     robust=objective.robust if objective.params.rollout_verdict else "worst")

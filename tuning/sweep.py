@@ -2,15 +2,15 @@
 of every cell.
 
 Each cell is a parameter set. For each: the exact boundary's largest stable stiffness and the
-damping where it occurs (:func:`hapticsim.stability_map.trace_boundary`), what eq. (5) predicts at
-that damping, and the m-PSO gains minimising the objective (and, on request, the worst case over
+damping where it occurs (:func:`hapticsim.analysis.stability_map.trace_boundary`), what eq. (5)
+predicts at that damping, and the m-PSO gains minimising the objective (and, on request, the worst case over
 Delta), every population evaluated through the given evaluator (the improved m-PSO of
 :mod:`hapticsim.tuning.tuner`, in the cell's own ``wide`` box unless one is given).
 
 Beside them, the device's Z-width as a wall designer reads it: the stiffest wall stable for every
 Delta in [-1, 1] (:func:`hapticsim.tuning.stiffest.stiffest_wall`, root test at the 41 Delta
-values of :data:`hapticsim.stability.CHECK_DELTAS`), and, on request, the stiffest that is also
-passive for every Delta (the exact test with delay, :mod:`hapticsim.passivity`).
+values of :data:`hapticsim.analysis.stability.CHECK_DELTAS`), and, on request, the stiffest that is
+also passive for every Delta (the exact test with delay, :mod:`hapticsim.analysis.passivity`).
 
 With Coulomb friction the boundary, eq. (5) and the stiffest walls are of the linear part (the
 root test does not see friction); the tuned pair's regime on the engine (``itae_regime``) is then
@@ -22,16 +22,15 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+from hapticsim.tuning.bounds import linear_part, named_bounds, wide_bounds
+from hapticsim.tuning.constraints import Constraints
+from hapticsim.tuning.objective import Objective, stable_over_delta
+from hapticsim.tuning.stiffest import stiffest_wall
+from hapticsim.tuning.tuner import run_method
 
 from hapticsim import Params, simulate, stability
-from hapticsim.regime import classify
-from hapticsim.stability_map import analytic_boundaries, trace_boundary
-
-from .bounds import linear_part, named_bounds, wide_bounds
-from .constraints import Constraints
-from .stiffest import stiffest_wall
-from .objective import Objective, stable_over_delta
-from .tuner import run_method
+from hapticsim.analysis.regime import classify
+from hapticsim.analysis.stability_map import analytic_boundaries, trace_boundary
 
 __all__ = ["cells", "sweep_cell", "stiffest_robust", "COLUMNS"]
 

@@ -30,22 +30,21 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+from hapticsim.tuning.comparators import minimize_cmaes, minimize_de
+from hapticsim.tuning.encoding import Encoding
+from hapticsim.tuning.ga import GA
+from hapticsim.tuning.global_search import global_search, polish
+from hapticsim.tuning.objective import no_wall_score
+from hapticsim.tuning.optimizer import run
+from hapticsim.tuning.problem import Problem
+from hapticsim.tuning.pso import MPSO
+from hapticsim.tuning.result import OptimizeResult
+from hapticsim.tuning.rollout_search import rollout_global
+from hapticsim.tuning.stiffest import stiffest_wall
+from hapticsim.tuning.zn import ziegler_nichols
 
-from hapticsim.paper import DEFAULT_ITERATIONS, TABLE4
-from hapticsim.params import ParameterError
-
-from .comparators import minimize_cmaes, minimize_de
-from .encoding import Encoding
-from .ga import GA
-from .global_search import global_search, polish
-from .objective import no_wall_score
-from .optimizer import run
-from .problem import Problem
-from .rollout_search import rollout_global
-from .pso import MPSO
-from .result import OptimizeResult
-from .stiffest import stiffest_wall
-from .zn import ziegler_nichols
+from hapticsim.loop.paper import DEFAULT_ITERATIONS, TABLE4
+from hapticsim.loop.params import ParameterError
 
 __all__ = ["METHODS", "VARIANTS", "SEEDED", "Status", "make_problem", "run_method"]
 

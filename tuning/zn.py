@@ -15,11 +15,10 @@ per sample; K_u is bracketed by batched bisection on that growth.
 from __future__ import annotations
 
 import numpy as np
+from hapticsim.tuning.result import OptimizeResult
 
 from hapticsim import Params, simulate
-from hapticsim.metrics import oscillation_growth
-
-from .result import OptimizeResult
+from hapticsim.analysis.metrics import oscillation_growth
 
 __all__ = ["ultimate_gain", "ziegler_nichols", "growth_per_sample"]
 
@@ -27,7 +26,7 @@ __all__ = ["ultimate_gain", "ziegler_nichols", "growth_per_sample"]
 def growth_per_sample(params: Params, dampings, *, engine: str = "mujoco",
                       samples: int = 2000) -> tuple[np.ndarray, object]:
     """Growth factor per sample of the k = 0 loop's oscillation for each damping in the batch
-    (see :func:`hapticsim.metrics.oscillation_growth`), and the trajectory."""
+    (see :func:`hapticsim.analysis.metrics.oscillation_growth`), and the trajectory."""
     c = np.atleast_1d(np.asarray(dampings, dtype=float))
     traj = simulate(params, np.column_stack([np.zeros_like(c), c]), engine=engine,
                     duration=samples * params.period)

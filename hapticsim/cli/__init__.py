@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import importlib
 
-from .. import __version__
-from ._common import Parser, configure, guarded
+from hapticsim import __version__
+from hapticsim.cli._common import Parser, configure, guarded
 
 __all__ = ["main", "SUBCOMMANDS"]
 

@@ -14,10 +14,10 @@ import importlib
 import sys
 
 from hapticsim import Gains, ParameterError, Params
-from hapticsim.params import FORCE_CUTOFF, PASSIVITY_CONTROLS
-from hapticsim.io import OutputError, prepare_output
-from hapticsim.paper import TABLE5
-from hapticsim.render import GLUnavailable
+from hapticsim.loop.paper import TABLE5
+from hapticsim.loop.params import FORCE_CUTOFF, PASSIVITY_CONTROLS
+from hapticsim.output.io import OutputError, prepare_output
+from hapticsim.output.render import GLUnavailable
 
 EXIT_USAGE = 2
 
@@ -122,7 +122,7 @@ def check_report_args(args, names: tuple, out_dir: str) -> "Path":
 
 
 def add_model_arg(parser: argparse.ArgumentParser) -> None:
-    """``--model PATH``: a device MJCF that follows hapticsim.device's convention."""
+    """``--model PATH``: a device MJCF that follows hapticsim.plants.device's convention."""
     parser.add_argument(
         "--model", metavar="PATH",
         help="a device MJCF that follows the device convention (docs/loop.md, 'Bring your own "
@@ -133,11 +133,12 @@ def add_model_arg(parser: argparse.ArgumentParser) -> None:
 
 def model_params(args, params: Params) -> tuple[Params, str | None]:
     """(the loop the analysis sees, the model path): with ``--model``, ``params`` with the
-    device's effective mass and damping along the wall normal (hapticsim.device.linearised)."""
+    device's effective mass and damping along the wall normal
+    (hapticsim.plants.device.linearised)."""
     model = getattr(args, "model", None)
     if not model:
         return params, None
-    from hapticsim.device import linearised
+    from hapticsim.plants.device import linearised
 
     return linearised(params, model), str(model)
 

@@ -34,9 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hapticsim.io import prepare_output, write_atomic, write_json
-
-from . import _common as _cli
+from hapticsim.cli import _common as _cli
+from hapticsim.output.io import prepare_output, write_atomic, write_json
 
 
 def add_arguments(p):
@@ -87,7 +86,7 @@ def population(n, params=None, seed=0):
     """n gain pairs drawn from the stable region of ``params`` (default: the paper's case 2), so
     that no run stops early at a divergence and every sample costs a full MuJoCo step."""
     from hapticsim import Params
-    from hapticsim.stability import stable
+    from hapticsim.analysis.stability import stable
 
     params = params or Params()
     rng = np.random.default_rng(seed)
@@ -102,8 +101,8 @@ def discrete_vs_dlsim(params, gains, samples, repeats):
     from scipy import signal
 
     from hapticsim import simulate
-    from hapticsim.plant import plant_matrices
-    from hapticsim.stability import closed_loop_matrix
+    from hapticsim.analysis.stability import closed_loop_matrix
+    from hapticsim.plants.linear import plant_matrices
 
     _, bd = plant_matrices(params)
 
@@ -164,7 +163,7 @@ def tune_run(out, quick):
 
 def schur_vs_eigenvalues(params, rounds, n=20000):
     """(Schur s, eigenvalue s, median of eigenvalue/Schur per round) on n random gain pairs."""
-    from hapticsim.stability import spectral_radius, stable
+    from hapticsim.analysis.stability import spectral_radius, stable
 
     rng = np.random.default_rng(0)
     k, c = 10 ** rng.uniform(-3, 4, n), rng.uniform(0, 30, n)
@@ -314,7 +313,7 @@ def run(args) -> int:
     res["machine"]["mujoco"] = mujoco.__version__
     write_json(out / "bench.json", res)
 
-    from hapticsim.plotting import figure_png, plt
+    from hapticsim.output.plotting import figure_png, plt
 
     fig, axes = plt.subplots(1, 3, figsize=(10, 3.2))
     for ax, vary, unit in zip(axes, ("population", "horizon_s", "delay_s"),

@@ -10,9 +10,8 @@ from __future__ import annotations
 
 import sys
 
-from hapticsim.io import json_ready, write_atomic, write_json
-
-from . import _common as _cli
+from hapticsim.cli import _common as _cli
+from hapticsim.output.io import json_ready, write_atomic, write_json
 
 
 def add_arguments(p):
@@ -22,7 +21,7 @@ def add_arguments(p):
 
 def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
-    from hapticsim.friction_report import render_markdown, reproduce  # imports mujoco
+    from hapticsim.reports.friction import render_markdown, reproduce  # imports mujoco
 
     out = _cli.check_report_args(
         args, ("friction_reproduction.md", "friction_reproduction.json", "figures/x.png"),

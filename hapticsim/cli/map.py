@@ -17,16 +17,23 @@ from __future__ import annotations
 
 import numpy as np
 
-from hapticsim.io import json_ready, prepare_output, write_atomic, write_json
-from hapticsim.paper import TABLE5
-from hapticsim.params import ParameterError
-from hapticsim.regime import REGIMES
-from hapticsim.stability_map import (ROLLOUT_CAP, analytic_boundaries, compute_map,
-                                     condition_errors)
+from hapticsim import stability
+from hapticsim.analysis.regime import REGIMES
+from hapticsim.analysis.stability_map import (
+    ROLLOUT_CAP,
+    analytic_boundaries,
+    compute_map,
+    condition_errors,
+    rollout_regimes,
+    rollout_span,
+)
+from hapticsim.cli import _common as _cli
+from hapticsim.loop.paper import TABLE5
+from hapticsim.loop.params import ParameterError
+from hapticsim.output.io import json_ready, prepare_output, write_atomic, write_json
+from hapticsim.tuning.study import nonlinear_words
 
-from . import _common as _cli
-
-#: The causes of :mod:`hapticsim.device_check`, in words.
+#: The causes of :mod:`hapticsim.analysis.device_check`, in words.
 _CAUSES = {"saturation": "the motors saturate", "nonlinear arm": "the arm leaves its "
            "linearisation", "near boundary": "near the boundary", "unexplained": "no cause found"}
 
@@ -74,7 +81,6 @@ def _friction_summary(smap, args, params) -> dict:
     if fb is not None:
         gain = (fb.max_settling_stiffness / fb.linear_max_stiffness
                 if fb.linear_max_stiffness > 0 else float("nan"))
-        from hapticsim.stability_map import rollout_span
 
         span = rollout_span(params)[0]
         top = fb.max_settling_stiffness >= 0.999 * span * fb.linear_max_stiffness
@@ -124,7 +130,7 @@ def run(args) -> int:
     outputs = {f: prepare_output(getattr(args, f), what=f"--{f}")
                for f in ("png", "csv", "json") if getattr(args, f)}
     if model:
-        from hapticsim.device import describe_device
+        from hapticsim.plants.device import describe_device
 
         device_doc = describe_device(model, params_list[0])
         _cli.print_device(device_doc)
@@ -136,7 +142,6 @@ def run(args) -> int:
                        friction_points=args.friction_points, model=model)
     first_params = params_list[0]
     if first_params.rollout_verdict:
-        from hapticsim.tuning.study import nonlinear_words
 
         print(f"{nonlinear_words(first_params)}: the boundaries below are of the linear part (the "
               f"root test does not apply); the stable region is drawn from {args.engine} "
@@ -185,13 +190,11 @@ def run(args) -> int:
         friction_doc = _friction_summary(smap, args, params_list[0])
     first = smap.boundaries[0]
     pts_stab = []
-    from hapticsim import stability
 
     regimes = None
     if points and first_params.rollout_verdict:
         # With friction a pair's verdict is its rollout's regime; the root test's is shown as
         # the linear part's.
-        from hapticsim.stability_map import rollout_regimes
 
         regimes = rollout_regimes(first_params, [k for _, k, _ in points],
                                   [c for _, _, c in points], engine=args.engine,
@@ -226,7 +229,7 @@ def run(args) -> int:
                                                           repr(float(v)) for v in vals]))
         write_atomic(outputs["csv"], "\n".join(lines) + "\n")
     if "png" in outputs:
-        from hapticsim.plotting import plot_stability_map
+        from hapticsim.output.plotting import plot_stability_map
 
         c_line = np.linspace(*smap.damping_range, 200)
         an = analytic_boundaries(first.params, c_line)

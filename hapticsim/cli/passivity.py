@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import sys
 
-from hapticsim.io import json_ready, write_atomic, write_json
-from hapticsim.params import PASSIVITY_CONTROLS
+from hapticsim.loop.params import PASSIVITY_CONTROLS
+from hapticsim.output.io import json_ready, write_atomic, write_json
 
-#: The outcome runs' horizon, s (hapticsim.passivity_report.DURATION, without importing mujoco).
+#: The outcome runs' horizon, s (hapticsim.reports.passivity.DURATION, without importing mujoco).
 DURATION = 3.0
 
-from . import _common as _cli
+from hapticsim.cli import _common as _cli
 
 
 def add_arguments(p):
@@ -27,7 +27,7 @@ def add_arguments(p):
 
 def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
-    from hapticsim.passivity_report import render_markdown, reproduce  # imports mujoco
+    from hapticsim.reports.passivity import render_markdown, reproduce  # imports mujoco
 
     out = _cli.check_report_args(
         args, ("passivity_reproduction.md", "passivity_reproduction.json"), args.out)

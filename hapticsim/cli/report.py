@@ -13,11 +13,10 @@ import json
 import sys
 from pathlib import Path
 
-from hapticsim.io import prepare_output, write_atomic, write_json
-from hapticsim.paper import TABLE4
-from hapticsim.params import ParameterError
-
-from . import _common as _cli
+from hapticsim.cli import _common as _cli
+from hapticsim.loop.paper import TABLE4
+from hapticsim.loop.params import ParameterError
+from hapticsim.output.io import prepare_output, write_atomic, write_json
 
 
 def add_arguments(p):
@@ -37,7 +36,7 @@ def add_arguments(p):
 
 def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
-    from hapticsim.tuning.reproduction import (  # imports mujoco
+    from hapticsim.reports.paper import (  # imports mujoco
         render_markdown,
         reproduce,
     )

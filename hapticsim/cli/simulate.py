@@ -9,10 +9,10 @@ from __future__ import annotations
 import numpy as np
 
 from hapticsim import ENGINES, compute_metrics, simulate, stability
-from hapticsim.crosscheck import EXACT, compare, has_exact_reference, sensitivity
-from hapticsim.io import prepare_output, trajectory_csv, write_atomic, write_json
-
-from . import _common as _cli
+from hapticsim.analysis.crosscheck import EXACT, compare, has_exact_reference, sensitivity
+from hapticsim.analysis.regime import classify, settling_words
+from hapticsim.cli import _common as _cli
+from hapticsim.output.io import prepare_output, trajectory_csv, write_atomic, write_json
 
 
 def add_arguments(p):
@@ -61,12 +61,11 @@ def run(args) -> int:
     tf_options = {"delay_model": args.delay_model, "pade_order": args.pade_order,
                   "zoh_delay": args.zoh_delay}
 
-    from hapticsim.regime import classify, settling_words
 
     checked, model = _cli.model_params(args, params)    # the root test's loop
     device_doc = None
     if model:
-        from hapticsim.device import describe_device
+        from hapticsim.plants.device import describe_device
 
         device_doc = describe_device(model, params)
     runs, results, regimes = {}, {}, {}
@@ -183,13 +182,13 @@ def run(args) -> int:
             "tf_options": tf_options,
         })
     if "plot" in outputs:
-        from hapticsim.plotting import plot_responses
+        from hapticsim.output.plotting import plot_responses
 
         title = (f"{label}: k = {gains.stiffness:g} N/m, c = {gains.damping:g} N s/m; "
                  f"T = {params.period} s, td = {params.delay} s, Delta = {params.uncertainty}")
         write_atomic(outputs["plot"], plot_responses(runs, title=title))
         if passivity:
-            from hapticsim.plotting import plot_energy
+            from hapticsim.output.plotting import plot_energy
 
             path = outputs["plot"]
             write_atomic(path.with_name(f"{path.stem}_energy{path.suffix}"),

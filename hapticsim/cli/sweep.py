@@ -13,12 +13,12 @@ import time
 
 import numpy as np
 
-from hapticsim.io import prepare_output, write_atomic
-from hapticsim.params import ParameterError
+from hapticsim.cli import _common as _cli
+from hapticsim.loop.params import ParameterError
+from hapticsim.output.io import prepare_output, write_atomic
 from hapticsim.tuning.evaluators import make_evaluator
+from hapticsim.tuning.study import nonlinear_words
 from hapticsim.tuning.sweep import COLUMNS, cells, sweep_cell
-
-from . import _common as _cli
 
 
 def add_arguments(p):
@@ -58,7 +58,7 @@ def _bar(done, total, width=30):
 
 
 def _plot(rows) -> bytes:
-    from hapticsim.plotting import figure_png, plt
+    from hapticsim.output.plotting import figure_png, plt
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
     groups = sorted({(r["period"], r["uncertainty"]) for r in rows})
@@ -106,7 +106,7 @@ def zwidth_table(rows, passive: bool) -> str:
 
 
 def _zwidth_plot(rows, passive: bool) -> bytes:
-    from hapticsim.plotting import plot_zwidth
+    from hapticsim.output.plotting import plot_zwidth
 
     periods, delays, k = _zwidth_grid(rows, "robust_max_stiffness")
     curves = {"stable for every Delta": k}
@@ -165,7 +165,6 @@ def run(args) -> int:
               f"{r['itae_damping']:>8.4g} "
               f"{'n/a' if base.rollout_verdict else str(r['itae_stable']):>7}  {r['itae_regime']}")
     if base.rollout_verdict:
-        from hapticsim.tuning.study import nonlinear_words
 
         print(f"{nonlinear_words(base)}: k_max, eq. 5 and the Z-width columns are of the "
               "linear part (the root test sees neither friction nor passivity control), and "

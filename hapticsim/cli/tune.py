@@ -16,24 +16,31 @@ import sys
 import time
 from pathlib import Path
 
-from hapticsim import ENGINES
-from hapticsim.extras import require
-from hapticsim.io import prepare_output, write_atomic, write_json
-from hapticsim.paper import DEFAULT_ITERATIONS, TABLE4
-from hapticsim.params import ParameterError
-from hapticsim.regime import settling_words
+from hapticsim import ENGINES, simulate
+from hapticsim.analysis.regime import settling_words
+from hapticsim.cli import _common as _cli
+from hapticsim.loop.extras import require
+from hapticsim.loop.paper import DEFAULT_ITERATIONS, TABLE4
+from hapticsim.loop.params import ParameterError
+from hapticsim.output.io import prepare_output, write_atomic, write_json
 from hapticsim.tuning import checkpoint as checkpoints
 from hapticsim.tuning.bounds import named_bounds
-from hapticsim.tuning.evaluators import make_evaluator
+from hapticsim.tuning.confirm import LONG
 from hapticsim.tuning.constraints import Constraints
+from hapticsim.tuning.evaluators import make_evaluator
 from hapticsim.tuning.objective import OBJECTIVES, ROBUST_MODES, Objective
+from hapticsim.tuning.pareto import pareto_front
 from hapticsim.tuning.problem import FRICTION_REFUSAL
 from hapticsim.tuning.result import as_bounds
-from hapticsim.tuning.pareto import pareto_front
-from hapticsim.tuning.study import (BOX_NAMES, DEFAULT_METHODS, METHODS, STIFFEST, VARIANTS,
-                                   run_study)
-
-from . import _common as _cli
+from hapticsim.tuning.study import (
+    BOX_NAMES,
+    DEFAULT_METHODS,
+    FRICTION_NOTE,
+    METHODS,
+    STIFFEST,
+    VARIANTS,
+    run_study,
+)
 
 #: Exit status when no method found an exactly stable pair.
 EXIT_NO_STABLE_PAIR = 3
@@ -176,7 +183,6 @@ def table(study) -> str:
             + cross + f"{conf:>7}  {word}"
             + (f"; breaks {', '.join(r.violated)}" if r.violated else ""))
     if friction:
-        from hapticsim.tuning.study import FRICTION_NOTE
 
         lines.append(f"n/a: {FRICTION_NOTE}")
     ref = study.reference
@@ -200,8 +206,7 @@ def history_csv(study) -> str:
 
 
 def write_outputs(out: Path, study, params, args) -> None:
-    from hapticsim import simulate
-    from hapticsim.plotting import plot_bars, plot_convergence, plot_responses
+    from hapticsim.output.plotting import plot_bars, plot_convergence, plot_responses
 
     rec = study.recommended
     ref = study.reference
@@ -218,12 +223,11 @@ def write_outputs(out: Path, study, params, args) -> None:
         "verdict": study.verdict(),
     }
     if params.rollout_verdict:
-        from hapticsim.tuning.study import FRICTION_NOTE
 
         doc["linear_checks"] = {"applies": False, "why": FRICTION_NOTE}
     model = study.objective.engine_options.get("model")
     if model:
-        from hapticsim.device import describe_device
+        from hapticsim.plants.device import describe_device
 
         doc["device"] = describe_device(model, params)
         doc["device"]["note"] = ("the root test, eqs. (5)-(6), passivity, the global search's "
@@ -354,7 +358,7 @@ def run(args) -> int:
         evaluator.close()
 
     if model:
-        from hapticsim.device import describe_device
+        from hapticsim.plants.device import describe_device
 
         _cli.print_device(describe_device(model, params))
     print(f"scenario: m = {params.mass} kg, b = {params.device_damping} N s/m"
@@ -369,7 +373,6 @@ def run(args) -> int:
           + (f"; constraints: {objective.constraints.describe()}"
              if objective.constraints.active else ""))
     print(table(study))
-    from hapticsim.tuning.confirm import LONG
 
     long = LONG * objective.duration
     conf_words = (f"conf.: confirmed over {long:g} s ({LONG} x the horizon)"
@@ -437,7 +440,7 @@ def pareto_table(front) -> str:
 def write_pareto(out: Path, front, study) -> None:
     """pareto.csv and pareto.png (the Table 5 pairs, the objective's optimum and the stiffest
     wall marked)."""
-    from hapticsim.plotting import plot_pareto
+    from hapticsim.output.plotting import plot_pareto
 
     write_atomic(out / "pareto.csv", front.csv())
     marks = {}

@@ -15,12 +15,17 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from hapticsim.extras import require
-from hapticsim.io import prepare_output
-from hapticsim.paper import TABLE5
-from hapticsim.params import ParameterError
-
-from . import _common as _cli
+from hapticsim import Gains, simulate, stability
+from hapticsim.analysis.regime import classify
+from hapticsim.cli import _common as _cli
+from hapticsim.engines import MEMORY_LIMIT
+from hapticsim.loop.extras import require
+from hapticsim.loop.paper import TABLE5
+from hapticsim.loop.params import ParameterError
+from hapticsim.output.io import prepare_output
+from hapticsim.tuning.bounds import named_bounds
+from hapticsim.tuning.objective import Objective
+from hapticsim.tuning.tuner import run_method
 
 #: The video's scenario: Table 1 mass and damping, one period of delay, a one-sided wall at
 #: x = 0 that the handle reaches from 10 mm away, and a 20 N force limit so that an unstable
@@ -85,9 +90,6 @@ def _pairs(args, params):
 def _tuned_pair(params):
     """The certified global ITAE optimum of the coupled loop of this device and delay, on the
     exact discrete engine (well under a second)."""
-    from hapticsim.tuning.bounds import named_bounds
-    from hapticsim.tuning.objective import Objective
-    from hapticsim.tuning.tuner import run_method
 
     loop = params.with_(wall="coupled", force_limit=None, initial_position=0.0)
     objective = Objective(loop, engine="discrete")
@@ -113,13 +115,11 @@ def run(args) -> int:
         require(module, "video", "hapticsim video")
     out = prepare_output(args.out, what="--out")
 
-    from hapticsim.render import select_gl_backend
+    from hapticsim.output.render import select_gl_backend
 
     backend = select_gl_backend()  # before anything imports mujoco
     params, model = _cli.model_params(args, params)   # (loading a device imports mujoco)
-    from hapticsim import Gains, simulate, stability
-    from hapticsim.engines import MEMORY_LIMIT
-    from hapticsim.render import Panel, render_panels, write_video
+    from hapticsim.output.render import Panel, render_panels, write_video
 
     pairs = _pairs(args, params)
     frames_each = max(1.0, args.duration * args.fps * args.slowmo)
@@ -134,7 +134,6 @@ def run(args) -> int:
             f"{frames_each:.4g} frames of {size[0]}x{size[1]} x {panels_count} panels"
             f"{'' if side else ' in sequence'}: {pixels / 2 ** 30:.3g} GiB, more than the "
             f"{MEMORY_LIMIT / 2 ** 30:g} GiB limit (hapticsim.engines.MEMORY_LIMIT)")
-    from hapticsim.regime import classify
 
     panels = []
     for label, k, c in pairs:

@@ -14,10 +14,9 @@ import io
 
 import numpy as np
 
-from hapticsim.io import json_ready, prepare_output, write_atomic, write_json
-from hapticsim.params import ParameterError
-
-from . import _common as _cli
+from hapticsim.cli import _common as _cli
+from hapticsim.loop.params import ParameterError
+from hapticsim.output.io import json_ready, prepare_output, write_atomic, write_json
 
 
 def add_arguments(p):
@@ -52,8 +51,8 @@ def _parse_point(text: str, nq: int):
 
 def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
-    from hapticsim.device import load_device
-    from hapticsim.workspace import study_workspace
+    from hapticsim.plants.device import load_device
+    from hapticsim.studies.workspace import study_workspace
 
     params = _cli.params_from_args(args)
     dev = load_device(args.model, params)
@@ -95,7 +94,7 @@ def run(args) -> int:
     write_atomic(outputs["csv"], buf.getvalue())
     write_json(outputs["json"], json_ready({**study.to_dict(), "params": params.to_dict(),
                                             "max_penetration": args.max_penetration}))
-    from hapticsim.plotting import plot_workspace
+    from hapticsim.output.plotting import plot_workspace
 
     write_atomic(outputs["png"], plot_workspace(
         [f"{i + 1}" for i in range(len(study.points))],

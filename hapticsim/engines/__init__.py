@@ -11,12 +11,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..params import Gains, ParameterError, Params
-from ..trajectory import Bounds, Trajectory, sample_count
-from . import discrete, tf
+from hapticsim.engines import discrete, tf
+from hapticsim.loop.params import Gains, ParameterError, Params
+from hapticsim.loop.trajectory import Bounds, Trajectory, sample_count
 
 # The mujoco engine module is imported on first use: importing mujoco fixes its OpenGL backend,
-# which hapticsim.render must be able to choose first.
+# which hapticsim.output.render must be able to choose first.
 
 __all__ = ["ENGINES", "simulate", "split_gains", "MEMORY_LIMIT", "check_memory"]
 
@@ -103,12 +103,13 @@ def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "muj
         Grid points per sample period (``tf`` only).
     progress : callable, optional
         ``progress(done, total)`` as the simulation advances.
-    model : str, path or hapticsim.device.Device, optional
-        A device MJCF file that follows :mod:`hapticsim.device`'s convention (or a loaded
+    model : str, path or hapticsim.plants.device.Device, optional
+        A device MJCF file that follows :mod:`hapticsim.plants.device`'s convention (or a loaded
         device, compiled with this ``params`` and timestep): the ``mujoco``
         engine simulates that device against its Cartesian wall; ``discrete`` and ``tf``
-        simulate its linearisation along the wall normal (:func:`hapticsim.device.linearised`),
-        which the returned trajectory's ``params`` carry.
+        simulate its linearisation along the wall normal
+        (:func:`hapticsim.plants.device.linearised`), which the returned trajectory's ``params``
+        carry.
     friction : {"events", "constraint"}
         Coulomb friction on the ``mujoco`` slider: the engine's stick-slip events with MuJoCo
         integrating between them (default; the exact reference's accuracy), or MuJoCo's own
@@ -134,18 +135,17 @@ def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "muj
     bounds = Bounds.for_params(params, position=position_bound, force=force_bound)
     device = None
     if model is not None:
-        from ..device import Device, linearised, load_device
-
-        from .mujoco import default_substeps
+        from hapticsim.engines.mujoco import default_substeps
+        from hapticsim.plants.device import Device, linearised, load_device
         sub = default_substeps(params) if substeps is None else substeps
         if engine == "mujoco":
-            # A Device (e.g. one placed by hapticsim.device.at_contact) is taken as it is.
+            # A Device (e.g. one placed by hapticsim.plants.device.at_contact) is taken as it is.
             device = model if isinstance(model, Device) else load_device(model, params,
                                                                          substeps=sub)
         else:
             params = linearised(params, model)
     if engine == "mujoco":
-        from . import mujoco
+        from hapticsim.engines import mujoco
 
         return mujoco.simulate(params, k, c, duration=duration, bounds=bounds,
                                substeps=substeps, threads=threads, progress=progress,

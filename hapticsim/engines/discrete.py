@@ -2,18 +2,19 @@
 
 Between samples the force is constant, so the plant m x'' + b x' = F of eq. (1) (with the
 uncertainty of eq. 4, and a hand's mass, damping and spring when one is modelled) advances exactly
-by its ZOH discretisation (Ad, Bd) of :mod:`hapticsim.plant`, the same plant the root test uses.
+by its ZOH discretisation (Ad, Bd) of :mod:`hapticsim.plants.linear`, the same plant the root test
+uses.
 
 Two methods, which agree to round-off (tested):
 
 - the block loop (any law): the loop of :mod:`hapticsim.engines.sampled` with the coupling of
-  :mod:`hapticsim.coupling`, the same code the MuJoCo engine calls. A block of m periods under
+  :mod:`hapticsim.loop.coupling`, the same code the MuJoCo engine calls. A block of m periods under
   known held forces w_0 .. w_{m-1} is one pass over the whole batch:
   s_i = Ad^i s_0 + sum_{l<i} Ad^(i-1-l) Bd w_l for i = 0 .. m, with the coefficients computed
   once; the pass is a matrix product in fixed-size chunks (see :data:`CHUNK`);
 - the closed-loop recurrence (the default where it applies: a linear law, a step force, a delay
   of at most :data:`LINEAR_MAX_DELAY` samples): the same loop written as the linear map it then is,
-  with the law's coefficients from :func:`hapticsim.coupling.linear_law`, advanced ~32 samples
+  with the law's coefficients from :func:`hapticsim.loop.coupling.linear_law`, advanced ~32 samples
   per product instead of d (:func:`_simulate_linear`); see :data:`LINEAR_MAX_DELAY` for where
   it pays.
 
@@ -28,12 +29,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..coupling import as_gain_arrays, is_linear, linear_law
-from ..params import ParameterError, Params
-from ..plant import zoh_plant
-from ..trajectory import Bounds, Trajectory, sample_count
-from .friction import FrictionPlant
-from .sampled import finish, run_sampled
+from hapticsim.engines.friction import FrictionPlant
+from hapticsim.engines.sampled import finish, run_sampled
+from hapticsim.loop.coupling import as_gain_arrays, is_linear, linear_law
+from hapticsim.loop.params import ParameterError, Params
+from hapticsim.loop.trajectory import Bounds, Trajectory, sample_count
+from hapticsim.plants.linear import zoh_plant
 
 __all__ = ["DiscretePlant", "simulate"]
 
@@ -246,7 +247,7 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
 
     ``closed_loop`` picks the method: True the linear recurrence of :func:`_simulate_linear`
     (the law linear, a step force, d <= :data:`LINEAR_MAX_DELAY`), False the block loop with
-    :class:`hapticsim.coupling.Coupling`; None (default) the first where it applies. The two
+    :class:`hapticsim.loop.coupling.Coupling`; None (default) the first where it applies. The two
     agree to round-off (tested).
     """
     k, c = as_gain_arrays(stiffness, damping)

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..params import Params
+from hapticsim.loop.params import Params
 
 __all__ = ["FrictionPlant", "held_segment", "phi", "time_to_rest", "period_plan"]
 

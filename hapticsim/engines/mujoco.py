@@ -1,12 +1,12 @@
 """The MuJoCo engine: full rollouts of the MJCF slider, the coupling closed at every sample.
 
-The handle's mass is m_D and its joint damping b_D (:mod:`hapticsim.model`), so MuJoCo integrates
-eq. (1) itself; the engine only writes the actuators: ``hand`` carries the user's force and
+The handle's mass is m_D and its joint damping b_D (:mod:`hapticsim.plants.mjcf`), so MuJoCo
+integrates eq. (1) itself; the engine only writes the actuators: ``hand`` carries the user's force and
 ``coupling`` the held force F_f. Because F_f over [t_k, t_{k+1}) is u_{k-d}, the forces of the
 next d periods are known in advance: each block of d periods is one ``mujoco.rollout`` call for
 the whole batch (the GIL released, on ``threads`` threads), after which the controller callback
-(:meth:`hapticsim.coupling.Coupling.observe_rows`) reads the sampled positions and velocities, by
-joint name, from the returned states and computes the next d commands. Without delay a block is
+(:meth:`hapticsim.loop.coupling.Coupling.observe_rows`) reads the sampled positions and velocities,
+by joint name, from the returned states and computes the next d commands. Without delay a block is
 one period.
 
 Integrator choice (docs/measurements.md gives the measurements): within one period the force is
@@ -25,8 +25,8 @@ With Coulomb friction (``params.coulomb > 0``) the engine locates the stick and 
 itself and MuJoCo integrates the smooth stretches between them
 (:mod:`hapticsim.engines.mujoco_friction`): the loop then agrees with the exact reference of
 :mod:`hapticsim.engines.friction` to round-off. ``friction="constraint"`` runs MuJoCo's own dry
-friction instead (the joint's ``frictionloss``, :mod:`hapticsim.model`), where a stick or a slip
-can begin only at a MuJoCo step, with :data:`FRICTION_SUBSTEPS` RK4 steps per period; it is kept
+friction instead (the joint's ``frictionloss``, :mod:`hapticsim.plants.mjcf`), where a stick or a
+slip can begin only at a MuJoCo step, with :data:`FRICTION_SUBSTEPS` RK4 steps per period; it is kept
 to measure against (``hapticsim bench`` gives its error and cost).
 """
 
@@ -40,13 +40,13 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from .. import mujoco_warnings
-from ..coupling import as_gain_arrays
-from ..model import FRICTION_FORMS, ModelIndex, load_model
-from ..params import ParameterError, Params
-from ..trajectory import Bounds, Trajectory
-from .mujoco_friction import EventFrictionPlant, stretch_substeps
-from .sampled import run_sampled
+from hapticsim.engines.mujoco_friction import EventFrictionPlant, stretch_substeps
+from hapticsim.engines.sampled import run_sampled
+from hapticsim.loop.coupling import as_gain_arrays
+from hapticsim.loop.params import ParameterError, Params
+from hapticsim.loop.trajectory import Bounds, Trajectory
+from hapticsim.plants import mujoco_warnings
+from hapticsim.plants.mjcf import FRICTION_FORMS, ModelIndex, load_model
 
 __all__ = ["MujocoPlant", "simulate", "cached_model", "default_substeps", "FRICTION_SUBSTEPS"]
 
@@ -158,7 +158,8 @@ class MujocoPlant:
 
 
 class DevicePlant:
-    """B MuJoCo instances of a user's device (:mod:`hapticsim.device`) against a Cartesian wall.
+    """B MuJoCo instances of a user's device (:mod:`hapticsim.plants.device`) against a Cartesian
+    wall.
 
     The loop's coordinate is the penetration x = n . (p_ee - p_wall) of the end-effector site.
     At each sample k the controller's force u_k along the normal becomes the joint torques
@@ -297,7 +298,7 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
     """Simulate B gain pairs on MuJoCo; see :func:`hapticsim.simulate`.
 
     ``substeps`` None takes :func:`default_substeps`. ``device`` (a
-    :class:`hapticsim.device.Device`) runs the user's device against its Cartesian wall
+    :class:`hapticsim.plants.device.Device`) runs the user's device against its Cartesian wall
     (:class:`DevicePlant`) in place of the shipped slider. ``friction`` (with Coulomb friction
     on the slider): ``events``, the engine's stick-slip events with MuJoCo integrating between
     them (:mod:`hapticsim.engines.mujoco_friction`), or ``constraint``, MuJoCo's own dry

@@ -33,8 +33,8 @@ import threading
 import mujoco
 import numpy as np
 
-from ..params import Params
-from .friction import period_plan
+from hapticsim.engines.friction import period_plan
+from hapticsim.loop.params import Params
 
 __all__ = ["EventFrictionPlant", "stretch_substeps", "RK4_STEP"]
 

@@ -1,7 +1,7 @@
 """The sampled-data loop shared by the MuJoCo and exact discrete engines.
 
 Both engines advance a plant over whole sample periods under held forces and let
-:class:`hapticsim.coupling.Coupling` close the loop at the sample instants; only the plant
+:class:`hapticsim.loop.coupling.Coupling` close the loop at the sample instants; only the plant
 differs. Because the force over [t_k, t_{k+1}) is u_{k-d}, the next d forces are known before the
 plant gets there, so with a delay the loop runs in blocks of d periods: one call integrates the
 whole block for the whole batch (one ``mujoco.rollout`` call, or one pass of the exact
@@ -25,9 +25,9 @@ from typing import Protocol
 
 import numpy as np
 
-from ..coupling import Coupling, quantised, velocity_estimates
-from ..params import Params
-from ..trajectory import Bounds, Trajectory, sample_count
+from hapticsim.loop.coupling import Coupling, quantised, velocity_estimates
+from hapticsim.loop.params import Params
+from hapticsim.loop.trajectory import Bounds, Trajectory, sample_count
 
 __all__ = ["Plant", "run_sampled", "finish", "MAX_BLOCK"]
 
@@ -85,7 +85,7 @@ def run_sampled(engine: str, params: Params, stiffness, damping, plant: Plant, *
     checked = active if stop_diverged else None
     # Passivity control acts on the force about to be held, from the state at that sample: the
     # loop then goes one period at a time, and records the forces it applied.
-    from ..passivity_control import controller
+    from hapticsim.loop.passivity_control import controller
 
     pc = controller(params, b)
     if pc is not None:

@@ -27,9 +27,9 @@ import numpy as np
 from numpy.polynomial import polynomial as P
 from scipy import signal
 
-from ..coupling import as_gain_arrays
-from ..params import ParameterError, Params
-from ..trajectory import Bounds, Trajectory, sample_count
+from hapticsim.loop.coupling import as_gain_arrays
+from hapticsim.loop.params import ParameterError, Params
+from hapticsim.loop.trajectory import Bounds, Trajectory, sample_count
 
 __all__ = ["DELAY_MODELS", "delay_polynomials", "closed_loop", "simulate"]
 

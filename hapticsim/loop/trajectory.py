@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .params import ParameterError, Params
+from hapticsim.loop.params import ParameterError, Params
 
 __all__ = ["Trajectory", "Bounds", "sample_count"]
 
@@ -128,7 +128,7 @@ class Trajectory:
         The joint positions at the samples, for a device model run on MuJoCo (None otherwise).
     energy : ndarray, shape (B, N), optional
         With passivity control: the observed energy E(k) that has flowed from the device into
-        the wall up to sample k, J (:mod:`hapticsim.passivity_control`).
+        the wall up to sample k, J (:mod:`hapticsim.loop.passivity_control`).
     pc_damping : ndarray, shape (B, N), optional
         With passivity control, its correction per sample: TDPA's damper alpha_k, N s/m;
         energy bounding's force taken back, N; local damping's F_f,k - u_{k-d}, N.

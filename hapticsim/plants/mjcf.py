@@ -14,8 +14,8 @@ from importlib import resources
 import mujoco
 import numpy as np
 
-from . import mujoco_warnings
-from .params import ParameterError, Params
+from hapticsim.loop.params import ParameterError, Params
+from hapticsim.plants import mujoco_warnings
 
 mujoco_warnings.route()
 

@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .engines import simulate
-from .friction_study import CAP, REGIONS, run_grid
-from .regime import REGIMES as LABELS
-from .regime import STABLE
-from .params import Params
-from .stability_map import boundary_stiffness, settling_boundary, trace_boundary
+from hapticsim.analysis.metrics import compute_metrics
+from hapticsim.analysis.regime import REGIMES as LABELS
+from hapticsim.analysis.regime import STABLE, classify
+from hapticsim.analysis.stability_map import boundary_stiffness, settling_boundary, trace_boundary
+from hapticsim.engines import simulate
+from hapticsim.loop.params import Params
+from hapticsim.studies.friction import CAP, REGIONS, run_grid
 
 __all__ = ["MATCH_CASES", "GRID", "ZWIDTH_FRICTION", "match_engines", "reproduce",
            "render_markdown"]
@@ -51,8 +52,6 @@ def match_engines(*, forms=MATCH_FORMS, duration: float = 0.3) -> list[dict]:
     ``forms``: the largest |x_mujoco - x_exact| / max |x_exact| (absolute, m, where the reference
     never moves), the largest relative ITAE difference and whether every regime is the same;
     with the share of periods stuck."""
-    from .metrics import compute_metrics
-    from .regime import classify
 
     out = []
     for label, p, gains in MATCH_CASES:
@@ -109,7 +108,7 @@ def _zwidth(engine: str, samples: int, points: int) -> tuple[list[dict], list]:
 def reproduce(*, engine: str = "mujoco", duration: float = 1.0, samples: int = 1500,
               points: int = 8, progress=None) -> tuple[dict, dict]:
     """Every number and figure of the report: (data, {file name: PNG bytes})."""
-    from .plotting import plot_beta_sigma, plot_zwidth_friction
+    from hapticsim.output.plotting import plot_beta_sigma, plot_zwidth_friction
 
     say = progress or (lambda text: None)
     say("engine match")
@@ -195,7 +194,7 @@ def render_markdown(data: dict) -> str:
         "device at Delta = 0 (b = 0.022 N s/m, T = 1 ms, so 2b/T = 44 N/m), the coupled wall, "
         "the user's 5 N step. beta = b/(K T), sigma = f_c/(K q), tau = td/T. Regions are "
         "Diolaiti et al.'s read as quadrants of beta* = 1/2 + tau and sigma* = 1/2 "
-        "(hapticsim.friction_study): their published boundaries between the regions are curves "
+        "(hapticsim.studies.friction): their published boundaries between the regions are curves "
         "from a describing-function analysis, and the quadrants are the straight-line reading "
         "of them compared with here.",
         "",
@@ -270,7 +269,7 @@ def render_markdown(data: dict) -> str:
         "friction is drawn from rollouts: at each of a grid of dampings the largest stiffness "
         f"whose {data['samples']}-sample rollout comes to rest (extended up to 4 x where "
         "undecided; scan and bisection, "
-        "hapticsim.stability_map.settling_boundary). Case 2 device at Delta = 0 with "
+        "hapticsim.analysis.stability_map.settling_boundary). Case 2 device at Delta = 0 with "
         "td = 2 ms:",
         "",
         "![Z-width with friction](figures/fig_zwidth_friction.png)",

@@ -3,8 +3,8 @@
 Between samples the force is constant, so the plant m x'' + b x' + k_h x = F (the device's m_D
 and b_D of eq. (4), plus a hand's mass, damping and spring when one is modelled) advances
 exactly by (Ad, Bd), computed once per parameter set by ``scipy.signal.cont2discrete``. The
-discrete engine integrates with it and the root test of :mod:`hapticsim.stability` builds its
-characteristic polynomial and closed-loop matrix from it, so both work on one plant.
+discrete engine integrates with it and the root test of :mod:`hapticsim.analysis.stability` builds
+its characteristic polynomial and closed-loop matrix from it, so both work on one plant.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import functools
 import numpy as np
 from scipy import signal
 
-from .params import Params
+from hapticsim.loop.params import Params
 
 __all__ = ["plant_matrices", "zoh_plant"]
 

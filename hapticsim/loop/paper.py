@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .params import Gains, ParameterError, Params
+from hapticsim.loop.params import Gains, ParameterError, Params
 
 __all__ = [
     "TABLE1",

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .trajectory import Trajectory
+from hapticsim.loop.trajectory import Trajectory
 
 __all__ = ["OutputError", "prepare_output", "write_atomic", "write_json", "json_ready",
            "trajectory_csv"]

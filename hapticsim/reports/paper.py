@@ -18,7 +18,15 @@ import numpy as np
 
 import hapticsim
 from hapticsim import Params, compute_metrics, simulate, stability
-from hapticsim.paper import (
+from hapticsim.analysis.passivity import passive, passive_stiffness_limit
+from hapticsim.analysis.stability import stable
+from hapticsim.analysis.stability_map import (
+    analytic_boundaries,
+    compute_map,
+    condition_errors,
+    trace_boundary,
+)
+from hapticsim.loop.paper import (
     CASE1,
     CASE2,
     DEFAULT_ITERATIONS,
@@ -27,24 +35,18 @@ from hapticsim.paper import (
     TABLE4,
     TABLE5,
 )
-from hapticsim.plotting import (
+from hapticsim.output.plotting import (
     plot_bars,
     plot_landscape,
     plot_responses,
     plot_stability_map,
 )
-from hapticsim.stability import stable
-from hapticsim.stability_map import (
-    analytic_boundaries,
-    compute_map,
-    condition_errors,
-    trace_boundary,
-)
-
-from .bounds import named_bounds, stable_region_exists
-from .objective import Objective, stable_over_delta
-from .study import run_study
-from .tuner import run_method
+from hapticsim.tuning.bounds import named_bounds, stable_region_exists, wide_bounds
+from hapticsim.tuning.objective import Objective, stable_over_delta
+from hapticsim.tuning.pareto import pareto_front
+from hapticsim.tuning.study import run_study
+from hapticsim.tuning.sweep import stiffest_robust
+from hapticsim.tuning.tuner import run_method
 
 __all__ = ["reproduce", "render_markdown", "CASES"]
 
@@ -223,12 +225,8 @@ def _landscape(params: Params, block: dict, duration: float, n: int = 160) -> by
 def _walls(engine: str, duration: float) -> tuple[dict, bytes]:
     """What a wall designer gets for the Table 1 device: the stiffest walls stable (and
     passive) for every Delta at the paper's delay and at 1 ms and 0, and case 2's Pareto front."""
-    from hapticsim.passivity import passive, passive_stiffness_limit
-    from hapticsim.plotting import plot_pareto
+    from hapticsim.output.plotting import plot_pareto
 
-    from .bounds import wide_bounds
-    from .pareto import pareto_front
-    from .sweep import stiffest_robust
 
     out = {"stiffest": {}}
     for td in (0.01, 0.001, 0.0):
@@ -490,7 +488,8 @@ def _render_walls(data: dict, a) -> None:
           f"{r['robust']:.5g} N/m ({r['robust_damping']:.4g}) | {5.0 / r['robust']:.3g} m | "
           f"{_yn(r['robust_is_passive'])} | {kp} | {r['passive_limit_at_c0']:.4g} N/m |")
     a("")
-    a("Passivity (the exact Colgate-Schenkel test of the delayed wall, hapticsim.passivity) is "
+    a("Passivity (the exact Colgate-Schenkel test of the delayed wall, "
+      "hapticsim.analysis.passivity) is "
       "far more conservative than stability: it needs |c| < b and, for a pure spring with d "
       "delayed samples, k < 2 b / ((2d + 1) T). The stiffest stable walls are not passive.")
     a("")

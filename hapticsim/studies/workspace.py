@@ -2,9 +2,9 @@
 
 A point is a contact configuration q and a wall normal n (the wall through the end effector
 there). At each point the device is, to first order along n, a mass m_eff(q, n) and a damper
-b_eff(q, n) (:func:`hapticsim.device.effective_dynamics`), so the 1-DOF analysis gives the point's
-largest stable stiffness (:func:`hapticsim.stability_map.trace_boundary`) and its ITAE-optimal
-gains among the walls stiff enough to hold the user's force within ``max_penetration``
+b_eff(q, n) (:func:`hapticsim.plants.device.effective_dynamics`), so the 1-DOF analysis gives the
+point's largest stable stiffness (:func:`hapticsim.analysis.stability_map.trace_boundary`) and its
+ITAE-optimal gains among the walls stiff enough to hold the user's force within ``max_penetration``
 (k >= F_h / max_penetration: the certified global search on the exact model of that
 linearisation, the floor as the box's lower bound). Without the floor a device with little
 damping has a pure damper as its ITAE optimum, which lets the arm drift far out of the
@@ -23,13 +23,18 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from .device import at_contact, effective_dynamics, linearised, load_device
-from .engines import simulate
-from .metrics import compute_metrics
-from .params import ParameterError, Params
-from .regime import classify
-from .stability import stable
-from .stability_map import trace_boundary
+from hapticsim.analysis.metrics import compute_metrics
+from hapticsim.analysis.regime import classify
+from hapticsim.analysis.stability import stable
+from hapticsim.analysis.stability_map import trace_boundary
+from hapticsim.engines import simulate
+from hapticsim.loop.params import ParameterError, Params
+from hapticsim.plants.device import at_contact, effective_dynamics, linearised, load_device
+from hapticsim.tuning.bounds import wide_bounds
+from hapticsim.tuning.constraints import Constraints
+from hapticsim.tuning.objective import Objective
+from hapticsim.tuning.result import as_bounds
+from hapticsim.tuning.tuner import run_method
 
 __all__ = ["WorkspacePoint", "WorkspaceStudy", "study_workspace"]
 
@@ -100,11 +105,7 @@ def study_workspace(model, params: Params, points, *, duration: float = 0.3, gri
     ParameterError
         Without points, for a bad point, or when no pair is stable at every point.
     """
-    from .tuning.bounds import wide_bounds
-    from .tuning.objective import Objective
-    from .tuning.tuner import run_method
 
-    from .tuning.constraints import Constraints
 
     if not points:
         raise ParameterError("a workspace study needs at least one (configuration, normal) point")
@@ -125,7 +126,6 @@ def study_workspace(model, params: Params, points, *, duration: float = 0.3, gri
             raise ParameterError(f"at point {i + 1} no stable wall holds F_h within "
                                  f"{max_penetration:g} m (needs k >= {floor:.4g} N/m, the "
                                  f"largest stable is {b.max_stable_stiffness:.4g} N/m)")
-        from .tuning.result import as_bounds
 
         box = as_bounds([(floor, wide.upper[0]), (wide.lower[1], wide.upper[1])])
         res = run_method("global", obj, box)

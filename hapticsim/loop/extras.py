@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import importlib
 
-from .params import ParameterError
+from hapticsim.loop.params import ParameterError
 
 __all__ = ["MissingExtra", "require", "EXTRAS"]
 

@@ -11,8 +11,8 @@ Two results of the haptics literature that a linear model cannot check:
   devices run stably while violating passivity.
 
 :func:`run_grid` simulates a pure-spring wall (c = 0, the coupled wall, the user's step force) over
-a grid of K, f_c, q and td on an engine, classifies every rollout (:mod:`hapticsim.regime`) and
-places it on the plane. :func:`diolaiti_region` is the region the two lines give, read as the
+a grid of K, f_c, q and td on an engine, classifies every rollout (:mod:`hapticsim.analysis.regime`)
+and places it on the plane. :func:`diolaiti_region` is the region the two lines give, read as the
 quadrants of beta* = 1/2 + tau (the viscous condition b > K (T/2 + td), Colgate's with the delay)
 and sigma* = 1/2 (friction able to hold the force of half a quantum, K q / 2): globally stable
 (beta > beta*, sigma > sigma*), limit cycles (beta > beta*, sigma < sigma*), locally stable
@@ -28,10 +28,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .engines import simulate
-from .params import ParameterError, Params
-from .regime import REGIMES as LABELS
-from .regime import STABLE, decide
+from hapticsim.analysis.regime import REGIMES as LABELS
+from hapticsim.analysis.regime import STABLE, decide
+from hapticsim.engines import simulate
+from hapticsim.loop.params import ParameterError, Params
 
 __all__ = ["GridPoint", "FrictionGrid", "beta_sigma", "abbott_okamura_passive",
            "diolaiti_region", "REGIONS", "EXPECTED", "run_grid"]
@@ -142,7 +142,7 @@ class FrictionGrid:
 def run_grid(base: Params, stiffness, coulomb, quantization, delays, *, engine: str = "mujoco",
              duration: float = 1.0, cap: float | None = None, progress=None) -> FrictionGrid:
     """Roll out a pure-spring wall (c = 0) at every combination of the grids and classify it,
-    extending the rollouts the horizon leaves undecided (:func:`hapticsim.regime.decide`).
+    extending the rollouts the horizon leaves undecided (:func:`hapticsim.analysis.regime.decide`).
 
     Parameters
     ----------

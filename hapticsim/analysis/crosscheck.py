@@ -18,6 +18,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from hapticsim.analysis.metrics import compute_metrics
+from hapticsim.engines import simulate
+
 __all__ = ["AGREEMENT", "EXACT", "PERTURBATIONS", "compare", "has_exact_reference",
            "sensitivity"]
 
@@ -34,8 +37,6 @@ def sensitivity(params, stiffness: float, damping: float, *, duration: float,
     """The largest relative change of ``metric`` on the exact engine when k moves by the
     :data:`PERTURBATIONS`: how much the loop itself amplifies round-off (0 for a loop that
     does not)."""
-    from .engines import simulate
-    from .metrics import compute_metrics
 
     k = float(stiffness) * (1.0 + np.array((0.0,) + PERTURBATIONS))
     tr = simulate(params, np.column_stack([k, np.full(k.size, float(damping))]), engine=EXACT,

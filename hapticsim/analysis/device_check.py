@@ -2,8 +2,8 @@
 
 The root test, the analytic conditions and the ``discrete`` and ``tf`` engines see a device model
 through its linearisation along the wall normal at the contact configuration
-(:func:`hapticsim.device.linearised`). The MuJoCo rollouts simulate the device itself, and three
-things can make them part from that prediction; :func:`explain` names those that held in a run:
+(:func:`hapticsim.plants.device.linearised`). The MuJoCo rollouts simulate the device itself, and
+three things can make them part from that prediction; :func:`explain` names those that held in a run:
 
 - **the motors saturate**: the wall asks the motors for more than their torque limits
   (``ctrlrange`` / ``forcerange``), so the force that reaches the end effector is not the
@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .regime import STABLE
+from hapticsim.analysis.regime import STABLE
 
 __all__ = ["MASS_CHANGE", "NEAR", "mass_range", "explain", "rollout_verdict", "summary"]
 

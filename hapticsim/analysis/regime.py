@@ -6,9 +6,9 @@ friction can stop a linearly unstable wall (the device sticks), quantisation can
 stable one buzzing, and friction with quantisation or delay gives the stick-slip limit cycles of
 Diolaiti et al. (docs/loop.md, "Regimes"). :func:`classify` reads two things off a run:
 
-- the **confirmation window**, the last quarter of the horizon (:data:`hapticsim.metrics.CONFIRM`):
-  the force error e = F_h - F_f there, against the settling band of 2 % of |F_h|, and the held
-  force's peak to peak (its ripple);
+- the **confirmation window**, the last quarter of the horizon
+  (:data:`hapticsim.analysis.metrics.CONFIRM`): the force error e = F_h - F_f there, against
+  the settling band of 2 % of |F_h|, and the held force's peak to peak (its ripple);
 - the **trend** of the motion over the last half. An oscillation that shows at least
   :data:`CYCLES` periods there (the period read from the crossings of the last half's
   mid-line) is cut into m >= 3 windows of whole periods, and its amplitude in each is the RMS
@@ -48,9 +48,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .metrics import BAND, CONFIRM, confirmation_samples
-from .params import ParameterError
-from .trajectory import Trajectory
+from hapticsim.analysis.metrics import BAND, CONFIRM, confirmation_samples
+from hapticsim.loop.params import ParameterError
+from hapticsim.loop.trajectory import Trajectory
 
 __all__ = ["REGIMES", "STABLE", "Regimes", "classify", "decide", "settling_words", "CYCLES",
            "DIVERGE"]

@@ -59,7 +59,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .params import PASSIVITY_CONTROLS, Params
+from hapticsim.loop.params import PASSIVITY_CONTROLS, Params
 
 __all__ = ["PASSIVITY_CONTROLS", "TDPA", "EnergyBounding", "LocalDamping", "controller"]
 

@@ -7,7 +7,7 @@ without brute force over the whole plane. The largest stable stiffness is then r
 best grid point by a fine local grid and the same bisection.
 
 Beside it, the boundaries that the analytic conditions of eq. (5), eq. (6) and passivity draw in
-the same plane (:func:`hapticsim.stability.analytic_limits`).
+the same plane (:func:`hapticsim.analysis.stability.analytic_limits`).
 
 :func:`empirical_stability` classifies gain pairs from long simulated runs (growing or not), to
 show that an engine agrees with the analysis.
@@ -15,8 +15,8 @@ show that an engine agrees with the analysis.
 With Coulomb friction the root test describes only the loop's linear part (friction can hold a
 linearly unstable wall still, and with quantisation or delay keep it in a limit cycle), so the
 stable region is drawn from rollouts instead: :func:`rollout_regimes` classifies grid points
-(:mod:`hapticsim.regime`) and :func:`settling_boundary` finds, for each damping, the largest
-stiffness whose rollout settles, by the same scan and bisection as the exact boundary.
+(:mod:`hapticsim.analysis.regime`) and :func:`settling_boundary` finds, for each damping, the
+largest stiffness whose rollout settles, by the same scan and bisection as the exact boundary.
 """
 
 from __future__ import annotations
@@ -26,11 +26,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .engines import simulate
-from .metrics import oscillation_growth
-from .params import Params
-from .regime import STABLE, decide
-from .stability import STABLE_RADIUS, analytic_limits, spectral_radius, stable
+from hapticsim.analysis.device_check import explain, mass_range, summary
+from hapticsim.analysis.metrics import oscillation_growth
+from hapticsim.analysis.regime import STABLE, decide
+from hapticsim.analysis.stability import STABLE_RADIUS, analytic_limits, spectral_radius, stable
+from hapticsim.engines import simulate
+from hapticsim.loop.params import Params
 
 __all__ = ["Boundary", "StabilityMap", "trace_boundary", "top_of_feasible", "maximise_stiffness",
            "analytic_boundaries",
@@ -220,7 +221,7 @@ def trace_boundary(params: Params, *, damping_max: float | None = None, points: 
 
 def analytic_boundaries(params: Params, damping) -> dict[str, np.ndarray]:
     """The stiffness limit each analytic condition draws at each c
-    (:func:`hapticsim.stability.analytic_limits`), NaN where it admits no stiffness."""
+    (:func:`hapticsim.analysis.stability.analytic_limits`), NaN where it admits no stiffness."""
     limits = analytic_limits(params, damping)
     limits["passive"] = np.where(limits["passive"] > 0, limits["passive"], np.nan)
     return limits
@@ -251,7 +252,7 @@ def condition_errors(boundary: Boundary) -> dict[str, dict]:
 def empirical_stability(params: Params, stiffness, damping, *, engine: str = "mujoco",
                         samples: int = 3000, model=None):
     """True where a long simulated run on ``engine`` does not grow (linear coupled loop).
-    ``model``: a device MJCF (:mod:`hapticsim.device`) to simulate in place of the slider."""
+    ``model``: a device MJCF (:mod:`hapticsim.plants.device`) to simulate in place of the slider."""
     k, c = np.broadcast_arrays(np.asarray(stiffness, float), np.asarray(damping, float))
     p = params.with_(wall="coupled", force_limit=None, quantization=0.0, coulomb=0.0)
     traj = simulate(p, np.column_stack([k.ravel(), c.ravel()]), engine=engine,
@@ -266,9 +267,9 @@ ROLLOUT_CAP = 4
 def rollout_regimes(params: Params, stiffness, damping, *, engine: str = "mujoco",
                     samples: int = 3000, model=None, cap: float = ROLLOUT_CAP,
                     runs: bool = False):
-    """The regime (:data:`hapticsim.regime.REGIMES`) of a run of ``samples`` periods at each
-    (k, c), with every nonlinearity of ``params`` kept, extended up to ``cap`` times that
-    horizon where it is undecided (:func:`hapticsim.regime.decide`); an array of the gains'
+    """The regime (:data:`hapticsim.analysis.regime.REGIMES`) of a run of ``samples`` periods at
+    each (k, c), with every nonlinearity of ``params`` kept, extended up to ``cap`` times that
+    horizon where it is undecided (:func:`hapticsim.analysis.regime.decide`); an array of the gains'
     shape. With ``runs``, also each run's trajectory at the horizon that decided it (a list in
     the gains' flat order)."""
     k, c = np.broadcast_arrays(np.asarray(stiffness, float), np.asarray(damping, float))
@@ -284,18 +285,17 @@ def rollout_regimes(params: Params, stiffness, damping, *, engine: str = "mujoco
 def compare_rollouts(params: Params, stiffness, damping, *, engine: str = "mujoco",
                      samples: int = 3000, model=None) -> dict:
     """The rollouts' regimes at each (k, c) of a linear coupled loop against the root test,
-    and where they part, why (:mod:`hapticsim.device_check`: for the shipped slider only
+    and where they part, why (:mod:`hapticsim.analysis.device_check`: for the shipped slider only
     nearness to the boundary can; for a device ``model`` its motors' saturation and its
     nonlinear arm too).
 
     Returns
     -------
     dict
-        :func:`hapticsim.device_check.summary` of the points, with ``points``: one
-        :func:`hapticsim.device_check.explain` row per point (plus its ``stiffness``,
+        :func:`hapticsim.analysis.device_check.summary` of the points, with ``points``: one
+        :func:`hapticsim.analysis.device_check.explain` row per point (plus its ``stiffness``,
         ``damping`` and ``regime``), in the gains' flat order.
     """
-    from .device_check import explain, mass_range, summary
 
     k, c = np.broadcast_arrays(np.asarray(stiffness, float), np.asarray(damping, float))
     p = params.with_(wall="coupled", force_limit=None, quantization=0.0, coulomb=0.0)
@@ -304,7 +304,7 @@ def compare_rollouts(params: Params, stiffness, damping, *, engine: str = "mujoc
     rho = spectral_radius(p, k, c).ravel()
     device = None
     if model is not None and engine == "mujoco":
-        from .device import Device, load_device
+        from hapticsim.plants.device import Device, load_device
 
         device = model if isinstance(model, Device) else load_device(model, p)
     rows = []
@@ -417,7 +417,7 @@ def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
     the stable region from rollouts (``friction``).
 
     ``model``: a device MJCF whose rollouts the empirical grid is (the parameter sets are then
-    its linearisation, :func:`hapticsim.device.linearised`).
+    its linearisation, :func:`hapticsim.plants.device.linearised`).
     """
     boundaries = [trace_boundary(p) for p in params_list]
     friction = params_list[0].rollout_verdict

@@ -9,7 +9,7 @@ the loop is stable when the spectral radius is below 1.
 
 Beside it, the analytic conditions of eq. (5) (Hulin et al.) and eq. (6) (Gil et al.), written
 once in :func:`analytic_limits`, and the exact Colgate-Schenkel passivity test of the delayed wall
-(:mod:`hapticsim.passivity`).
+(:mod:`hapticsim.analysis.passivity`).
 
 Everything is vectorised over gain arrays of any (broadcastable) shape, so a whole (k, c) grid is
 one call. Two ways to the same verdict:
@@ -31,9 +31,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .coupling import law_coefficients
-from .plant import plant_matrices
-from .params import ParameterError, Params
+from hapticsim.analysis.passivity import (
+    passive_stiffness_limit,
+    required_damping,
+    worst_case_damping,
+)
+from hapticsim.engines import split_gains
+from hapticsim.loop.coupling import law_coefficients
+from hapticsim.loop.params import ParameterError, Params
+from hapticsim.plants.linear import plant_matrices
 
 __all__ = ["Stability", "closed_loop_matrix", "spectral_radius", "stability",
            "STABLE_RADIUS", "characteristic_polynomial", "schur_stable", "stable",
@@ -196,7 +202,7 @@ class Stability:
         Eq. (5), eq. (6).
     passive : ndarray of bool
         The exact Colgate-Schenkel test of the delayed wall at the scenario's Delta
-        (:func:`hapticsim.passivity.passive`).
+        (:func:`hapticsim.analysis.passivity.passive`).
     passive_all_delta : ndarray of bool
         The same for every Delta in [-1, 1] (at the smallest device damping).
     required_damping : ndarray
@@ -246,12 +252,10 @@ def stability(params: Params, gains=None, *, stiffness=None, damping=None) -> St
     Stability
     """
     if gains is not None:
-        from .engines import split_gains
 
         stiffness, damping = split_gains(gains)
     if stiffness is None or damping is None:
         raise ParameterError("give gains, or both stiffness and damping")
-    from .passivity import required_damping, worst_case_damping
 
     k, c = _gain_grids(stiffness, damping)
     rho = spectral_radius(params, k, c)
@@ -279,8 +283,8 @@ def analytic_limits(params: Params, damping, *, passivity: bool = True
     - ``condition5``, eq. (5), Hulin et al.: k < (b + c) / (T/2 + td);
     - ``condition6``, eq. (6), Gil et al.: b + c > k T / 2, i.e. k < 2 (b + c) / T;
     - ``passive`` (when ``passivity``): the exact Colgate-Schenkel limit of the delayed wall,
-      :func:`hapticsim.passivity.passive_stiffness_limit` (2 (b - |c|) / T without delay), NaN
-      where no k >= 0 is passive.
+      :func:`hapticsim.analysis.passivity.passive_stiffness_limit` (2 (b - |c|) / T without delay),
+      NaN where no k >= 0 is passive.
 
     The one place eqs. (5) and (6) are written; the verdicts of :func:`stability` and the lines
     of the stability map both come from here.
@@ -289,7 +293,6 @@ def analytic_limits(params: Params, damping, *, passivity: bool = True
     b, T, td = params.effective_damping, params.period, params.delay
     out = {"condition5": (b + c) / (T / 2 + td), "condition6": 2.0 * (b + c) / T}
     if passivity:
-        from .passivity import passive_stiffness_limit
 
         out["passive"] = passive_stiffness_limit(params, c)
     return out

@@ -1,8 +1,8 @@
 """MuJoCo's warnings as Python warnings, instead of lines in a ``MUJOCO_LOG.TXT`` that MuJoCo
 would otherwise write into the user's working folder.
 
-:func:`route` installs the handler once; :mod:`hapticsim.model` and the MuJoCo engine call it on
-import, so every MuJoCo call the project makes reports through :class:`MujocoWarning` (shown on
+:func:`route` installs the handler once; :mod:`hapticsim.plants.mjcf` and the MuJoCo engine call it
+on import, so every MuJoCo call the project makes reports through :class:`MujocoWarning` (shown on
 stderr by Python's default filters, or turned into errors with ``-W error::...``).
 """
 

@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .params import ParameterError, Params
+from hapticsim.loop.params import ParameterError, Params
 
 __all__ = ["colgate_quotient", "required_damping", "passive", "passive_stiffness_limit",
            "worst_case_damping", "POINTS_PER_DEGREE"]

@@ -18,7 +18,7 @@ __all__ = ["ParameterError", "Params", "Gains", "VELOCITY_ESTIMATES", "WALL_MODE
 VELOCITY_ESTIMATES = ("backward", "true")
 WALL_MODES = ("coupled", "one-sided")
 FORCE_PROFILES = ("step", "ramp")
-#: Passivity control of the wall (:mod:`hapticsim.passivity_control`).
+#: Passivity control of the wall (:mod:`hapticsim.loop.passivity_control`).
 PASSIVITY_CONTROLS = ("none", "tdpa", "eba", "local-damping")
 #: Default cut-off of the ``local-damping`` controller's filter on the delayed wall force, Hz.
 FORCE_CUTOFF = 30.0
@@ -104,12 +104,12 @@ class Params:
         Coulomb (dry) friction f_c of the device joint, N: m x'' + b x' + f_c sgn(x') = F_h - F_f,
         and the device sticks while |F_h - F_f| <= f_c at rest; 0 for none. It makes the loop
         nonlinear: the root test then describes only its linear part, and the rollouts' regime
-        (:mod:`hapticsim.regime`) is the verdict. Not scaled by the uncertainty Delta.
+        (:mod:`hapticsim.analysis.regime`) is the verdict. Not scaled by the uncertainty Delta.
     passivity_control : {"none", "tdpa", "eba", "local-damping"}
         ``tdpa``: the time-domain passivity observer and controller on the device side of the
         delay; ``eba``: energy bounding by the device's damping; ``local-damping``: a damper on
         the device side of the delay and a low-pass filter on the delayed wall force (all in
-        :mod:`hapticsim.passivity_control`). The rollouts' regime is then the verdict.
+        :mod:`hapticsim.loop.passivity_control`). The rollouts' regime is then the verdict.
     local_damping : float or None
         ``local-damping`` only: the device-side damper c_L, N s/m, >= 0; None for m_D / T (the
         plant's mass over the period: half the 2 m_D / T past which a damper on the

@@ -10,7 +10,7 @@ import numpy as np
 matplotlib.use("Agg")  # files only: no display is needed or used
 import matplotlib.pyplot as plt  # noqa: E402
 
-from .trajectory import Trajectory  # noqa: E402
+from hapticsim.loop.trajectory import Trajectory  # noqa: E402
 
 __all__ = ["plot_responses", "plot_convergence", "plot_bars", "plot_stability_map", "figure_png",
            "plot_pareto", "plot_zwidth"]
@@ -128,7 +128,7 @@ def plot_stability_map(boundaries: list, *, field=None, analytic=None, empirical
         Boundaries of the analytic conditions.
     empirical : (k, c, stable), optional
         Classified simulation points: filled stable, hollow growing; or regime labels
-        (:data:`hapticsim.regime.REGIMES`), one marker each.
+        (:data:`hapticsim.analysis.regime.REGIMES`), one marker each.
     points : list of (label, k, c), optional
         Labelled gain pairs.
     friction : (damping, stiffness), optional
@@ -291,7 +291,7 @@ def plot_beta_sigma(points, *, title: str = "") -> bytes:
 
     Parameters
     ----------
-    points : sequence of :class:`hapticsim.friction_study.GridPoint`
+    points : sequence of :class:`hapticsim.studies.friction.GridPoint`
         Each drawn at (beta, sigma) with its regime's marker.
     """
     delays = sorted({p.delay for p in points})

@@ -15,13 +15,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from .crosscheck import EXACT, compare, has_exact_reference, sensitivity
-from .engines import simulate
-from .metrics import compute_metrics, ripple
-from .paper import TABLE5
-from .params import PASSIVITY_CONTROLS, Params
-from .regime import STABLE, classify
-from .stability_map import settling_boundary, trace_boundary
+from hapticsim.analysis.crosscheck import EXACT, compare, has_exact_reference, sensitivity
+from hapticsim.analysis.metrics import compute_metrics, ripple
+from hapticsim.analysis.regime import STABLE, classify
+from hapticsim.analysis.stability_map import settling_boundary, trace_boundary
+from hapticsim.engines import simulate
+from hapticsim.loop.paper import TABLE5
+from hapticsim.loop.params import PASSIVITY_CONTROLS, Params
+from hapticsim.tuning.constraints import Constraints
+from hapticsim.tuning.objective import Objective
+from hapticsim.tuning.study import run_study
 
 __all__ = ["SPRINGS", "outcome_rows", "outcomes", "reproduce", "render_markdown"]
 
@@ -52,7 +55,7 @@ def outcome_rows(params: Params, gains, *, engine: str = "mujoco", duration: flo
     """One dict per gain pair under ``params``' own controller: bounded, regime, largest |x|
     (m), F_h / k (m), ripple (N, peak to peak over the last quarter; None once diverged),
     ITAE; on MuJoCo also the exact engine's regime and ITAE over the same horizon and whether
-    the two agree (:func:`hapticsim.crosscheck.compare`)."""
+    the two agree (:func:`hapticsim.analysis.crosscheck.compare`)."""
     g = np.asarray(gains, dtype=float).reshape(-1, 2)
     tr = simulate(params, g, engine=engine, duration=duration)
     reg, m, rp = classify(tr), compute_metrics(tr), ripple(tr)
@@ -164,9 +167,6 @@ def _tuning(engine: str, progress) -> list:
     stiffest wall, both with a ripple of at most TUNE_RIPPLE F_h, by GA, m-PSO and the global
     method on rollouts of ``engine`` (case 2); each answer checked by the study on the exact
     engine and over ten tuning horizons (:func:`hapticsim.tuning.confirm.check`)."""
-    from hapticsim.tuning.constraints import Constraints
-    from hapticsim.tuning.objective import Objective
-    from hapticsim.tuning.study import run_study
 
     rows = []
     base = Params()

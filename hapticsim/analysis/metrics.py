@@ -10,12 +10,12 @@ Over the horizon [0, t_end]:
   t_end, confirmed: it counts only when the error stays in the band over the whole confirmation
   window at the end of the horizon (its last quarter, :data:`CONFIRM`), so t_s <= 3 t_end / 4; it
   is infinite otherwise (never in the band at the end, or in it too briefly to tell). The regime
-  of :mod:`hapticsim.regime` reads the same window.
+  of :mod:`hapticsim.analysis.regime` reads the same window.
 - Peak overshoot M_p = 100 max(0, max F_f - F_h) / F_h, percent.
 - Steady-state error: e at the end of the horizon, N.
 
-A diverged run's signals are held at the divergence bounds (see :mod:`hapticsim.trajectory`), so
-its metrics are finite and large; ``diverged`` flags it.
+A diverged run's signals are held at the divergence bounds (see :mod:`hapticsim.loop.trajectory`),
+so its metrics are finite and large; ``diverged`` flags it.
 """
 
 from __future__ import annotations
@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import trapezoid
 
-from .params import ParameterError
-from .trajectory import Trajectory
+from hapticsim.loop.params import ParameterError
+from hapticsim.loop.trajectory import Trajectory
 
 __all__ = ["Metrics", "compute_metrics", "oscillation_growth", "ripple", "METRIC_NAMES",
            "CONFIRM", "BAND", "confirmation_samples"]

@@ -27,7 +27,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .params import ParameterError, Params
+from hapticsim.loop.params import ParameterError, Params
 
 __all__ = ["Coupling", "Sample", "LinearLaw", "as_gain_arrays", "linear_law", "law_coefficients",
            "is_linear", "velocity_estimates", "quantised"]
@@ -93,7 +93,7 @@ def linear_law(params: Params, stiffness, damping) -> LinearLaw:
     With the backward difference v_k = (x_k - x_{k-1}) / T this is
     (k + c/T) x_k - (c/T) x_{k-1} - k x_w; with the true velocity, k x_k + c v_k - k x_w.
     The same law as :meth:`Coupling.observe_rows` (tested), in the form that the closed-loop
-    matrices of :mod:`hapticsim.stability` and the discrete engine need.
+    matrices of :mod:`hapticsim.analysis.stability` and the discrete engine need.
 
     Raises
     ------
@@ -108,7 +108,7 @@ def linear_law(params: Params, stiffness, damping) -> LinearLaw:
 
 def law_coefficients(params: Params, stiffness, damping) -> LinearLaw:
     """:func:`linear_law` without the linearity check: the law's linear part (what the root
-    test of :mod:`hapticsim.stability` linearises about)."""
+    test of :mod:`hapticsim.analysis.stability` linearises about)."""
     k = np.asarray(stiffness, dtype=float)
     c = np.asarray(damping, dtype=float)
     zero = np.zeros(np.broadcast_shapes(k.shape, c.shape))

@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .extras import require
-from .params import ParameterError
+from hapticsim.loop.extras import require
+from hapticsim.loop.params import ParameterError
 
 __all__ = ["GLUnavailable", "select_gl_backend", "Panel", "render_panels", "write_video",
            "BACKENDS", "INSTALL_HINT"]
@@ -136,18 +136,18 @@ def render_panels(panels: list[Panel], *, fps: int = 30, slowmo: float = 20.0,
     Each frame shows the handle where the MuJoCo trajectory had it at that instant (the sample
     at or before it); the readout gives simulated time, the wall force F_f and the penetration
     x - x_w, and the bar the force as a fraction of the panel's ``force_scale``. With ``model``
-    (a device MJCF, :mod:`hapticsim.device`) the device is drawn in the joint positions its
+    (a device MJCF, :mod:`hapticsim.plants.device`) the device is drawn in the joint positions its
     trajectories carry.
     """
     import mujoco
 
-    from .model import ModelIndex, load_model
+    from hapticsim.plants.mjcf import ModelIndex, load_model
 
     width, height = size
     first = panels[0].trajectory
     params = first.params
     if model is not None:
-        from .device import load_device
+        from hapticsim.plants.device import load_device
 
         if any(p.trajectory.qpos is None for p in panels):
             raise ParameterError("a device video needs MuJoCo trajectories of that device")

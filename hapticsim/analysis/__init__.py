@@ -1,0 +1,13 @@
+"""Analysis: what a run or a gain pair means.
+
+- :mod:`~hapticsim.analysis.metrics`: ITAE and the other force-error metrics, overshoot,
+  settling, ripple;
+- :mod:`~hapticsim.analysis.regime`: a run's regime (settles, steady-error, limit-cycle,
+  diverges, undecided), confirmed over a long horizon;
+- :mod:`~hapticsim.analysis.stability`: the root test and conditions (5)-(6);
+- :mod:`~hapticsim.analysis.passivity`: Colgate's passivity condition;
+- :mod:`~hapticsim.analysis.stability_map`: the stable (k, c) plane, traced by roots or
+  rollouts;
+- :mod:`~hapticsim.analysis.crosscheck`: the exact discrete model beside a rollout;
+- :mod:`~hapticsim.analysis.device_check`: what a multi-DOF device's verdict rests on.
+"""

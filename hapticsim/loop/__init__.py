@@ -1,0 +1,12 @@
+"""The loop: the scenario and the records every layer above reads.
+
+- :mod:`~hapticsim.loop.params`: the device, loop, input, hand and friction parameters, the
+  gains (``Params``, ``Gains``, ``ParameterError``) and whether the loop is linear;
+- :mod:`~hapticsim.loop.paper`: the paper's tables and presets;
+- :mod:`~hapticsim.loop.coupling`: the sampled, delayed, held spring-damper law (eq. (2));
+- :mod:`~hapticsim.loop.passivity_control`: the passivity controllers on the coupling force;
+- :mod:`~hapticsim.loop.trajectory`: the simulated runs (``Trajectory``);
+- :mod:`~hapticsim.loop.extras`: the optional packages and the message when one is missing.
+
+Nothing here imports a plant, an engine or MuJoCo.
+"""

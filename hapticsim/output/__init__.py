@@ -1,0 +1,6 @@
+"""Output: files, figures and videos.
+
+- :mod:`~hapticsim.output.io`: the output folder, atomic writes, JSON and CSV;
+- :mod:`~hapticsim.output.plotting`: the figures (matplotlib, headless);
+- :mod:`~hapticsim.output.render`: off-screen MuJoCo rendering (EGL, OSMesa fallback) and video.
+"""

@@ -1,0 +1,6 @@
+"""The reports: the paper reproduction, friction and passivity-control reports.
+
+- :mod:`~hapticsim.reports.paper`: the paper's tables and figures reproduced;
+- :mod:`~hapticsim.reports.friction`: the friction report;
+- :mod:`~hapticsim.reports.passivity`: the passivity-control report.
+"""

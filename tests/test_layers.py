@@ -1,0 +1,78 @@
+"""The package's layers: every import points down (or sideways within a folder), and the
+top-level ``tuning`` and ``models`` of the repository root are the installed packages."""
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: Each layer's rank: a module may import its own layer and the layers below it, never above.
+#: ``hapticsim`` itself is the public facade over loop, engines and analysis.
+LAYERS = {"loop": 0, "models": 0, "plants": 1, "engines": 2, "analysis": 3, "output": 4,
+          "hapticsim": 4, "tuning": 5, "studies": 6, "reports": 7, "cli": 8}
+
+
+def _layer(module: str) -> str:
+    parts = module.split(".")
+    if parts[0] != "hapticsim":
+        raise ValueError(module)
+    if len(parts) == 1 or parts[1] in ("__init__", "__main__"):
+        return "cli" if parts[-1] == "__main__" else "hapticsim"
+    return parts[1]
+
+
+def _sources():
+    for path in sorted((ROOT / "hapticsim").rglob("*.py")):
+        rel = path.relative_to(ROOT).with_suffix("")
+        yield path, ".".join(p for p in rel.parts if p != "__init__")
+    for path in sorted((ROOT / "tuning").glob("*.py")):
+        yield path, "hapticsim.tuning" + ("" if path.stem == "__init__" else f".{path.stem}")
+
+
+def _imports(path: Path):
+    """Every hapticsim module ``path`` imports, at its top or inside a function."""
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.level:
+            raise AssertionError(f"{path}: relative import (the layers read absolute names)")
+        names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                 else [node.module] if isinstance(node, ast.ImportFrom) else [])
+        for name in names:
+            if name and name.split(".")[0] == "hapticsim":
+                yield node.lineno, name
+
+
+def test_every_module_sits_in_a_layer_folder():
+    loose = [p.name for p in (ROOT / "hapticsim").glob("*.py")
+             if p.name not in ("__init__.py", "__main__.py")]
+    assert loose == []
+    folders = {p.name for p in (ROOT / "hapticsim").iterdir()
+               if p.is_dir() and p.name != "__pycache__"}
+    assert folders == set(LAYERS) - {"hapticsim", "tuning", "models"}
+
+
+@pytest.mark.parametrize("path, module", list(_sources()), ids=lambda v: str(v).split("/")[-1])
+def test_imports_point_down(path, module):
+    rank = LAYERS[_layer(module)]
+    upward = [f"line {line}: {name}" for line, name in _imports(path)
+              if LAYERS[_layer(name)] > rank]
+    assert upward == [], f"{module} ({_layer(module)}) imports a layer above it"
+
+
+def test_the_check_sees_an_upward_import(tmp_path):
+    bad = tmp_path / "bad.py"
+    bad.write_text("def f():\n    from hapticsim.tuning.study import run_study\n")
+    assert [n for _, n in _imports(bad)] == ["hapticsim.tuning.study"]
+    assert LAYERS[_layer("hapticsim.tuning.study")] > LAYERS[_layer("hapticsim.analysis.x")]
+
+
+def test_root_packages_are_the_installed_ones():
+    code = ("import tuning, tuning.study, models, hapticsim.tuning, hapticsim.tuning.study, "
+            "hapticsim.models; print(tuning is hapticsim.tuning, "
+            "tuning.study is hapticsim.tuning.study, models is hapticsim.models)")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == ["True", "True", "True"]
