@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from hapticsim import Params, simulate
-from hapticsim.analysis.device_check import explain, mass_range, rollout_verdict, summary
+from hapticsim.analysis.device_check import explain, mass_range, summary, verdict_of
 from hapticsim.analysis.stability_map import compare_rollouts
 from hapticsim.plants.device import effective_dynamics, load_device
 from hapticsim.plants.mjcf import model_path
@@ -27,7 +27,7 @@ ARM = Path(__file__).parent / "fixtures" / "planar_arm.xml"
 def test_explain_names_the_causes_that_held(root, rho, label, load, masses, agree, causes):
     row = explain(root_stable=root, rho=rho, label=label, motor_load=load, masses=masses)
     assert row["agree"] is agree and row["causes"] == causes
-    assert row["rollout"] == rollout_verdict(label)
+    assert row["rollout"] == verdict_of(label)
     if agree is False and not causes:
         assert row["why"] == "no cause found"
     s = summary([row, row])

@@ -104,7 +104,7 @@ def test_friction_makes_the_rollout_the_constraint():
     np.testing.assert_array_equal(r[:, 0], itae)
 
 
-def test_the_pareto_front_refuses_rollout_verdicts():
+def test_the_pareto_front_refuses_where_rollouts_decide():
     # The front sweeps the certified search over the root test's stable set, which does not
     # apply with friction or passivity control (the global method and the stiffest wall run
     # on rollouts there: tests/test_rollout_search.py).

@@ -73,3 +73,38 @@ def test_table5_mapping(name, K, B):
     g = paper_gains(name)
     assert (g.damping, g.stiffness) == (K, B)
     assert TABLE5[name].gains == Gains.from_paper(K=K, B=B)
+
+
+# The loop's linearity, decided once (hapticsim.loop.linearity): each element alone, and the
+# linear part the root test describes.
+@pytest.mark.parametrize("changes, element, decides", [
+    ({"coulomb": 0.1}, "Coulomb friction", True),
+    ({"passivity_control": "tdpa"}, "passivity control", True),
+    ({"quantization": 1e-5}, "quantisation", False),
+    ({"force_limit": 2.0}, "force limit", False),
+    ({"wall": "one-sided"}, "one-sided wall", False),
+])
+def test_each_nonlinear_element_is_named_once(changes, element, decides):
+    p = Params(**changes)
+    assert [n.element for n in p.nonlinearities] == [element]
+    assert not p.linear and p.rollouts_decide is decides
+    assert (p.rollout_reason != "") is decides
+    lin = p.linear_part()
+    assert lin.linear and lin == Params()
+    assert p.linear_part(keep=(element,)) == p
+
+
+def test_the_paper_loop_is_linear_and_its_own_linear_part():
+    p = Params()
+    assert p.linear and not p.rollouts_decide and p.nonlinearities == ()
+    assert p.linear_part() == p
+
+
+def test_linear_part_keeps_only_what_it_is_told():
+    p = Params(coulomb=0.2, passivity_control="local-damping", local_damping=3.0,
+               quantization=1e-5)
+    kept = p.linear_part(keep=("passivity control",))
+    assert kept == Params(passivity_control="local-damping", local_damping=3.0)
+    assert p.rollout_reason == "Coulomb friction f_c = 0.2 N and passivity control local-damping"
+    with pytest.raises(ParameterError, match="keep must name elements of"):
+        p.linear_part(keep=("friction",))

@@ -23,7 +23,7 @@ from hapticsim.analysis.stability_map import rollout_span, trace_boundary
 from hapticsim.loop.paper import TABLE3_DAMPING_BOUNDS, TABLE3_STIFFNESS_BOUNDS
 from hapticsim.loop.params import ParameterError
 
-__all__ = ["BOX_NAMES", "MARGIN", "linear_part", "stable_extent", "wide_bounds", "named_bounds",
+__all__ = ["BOX_NAMES", "MARGIN", "stable_extent", "wide_bounds", "named_bounds",
            "stable_region_exists", "FALLBACK_BOX"]
 
 BOX_NAMES = ("wide", "table3")
@@ -34,17 +34,10 @@ FALLBACK_BOX = ((0.0, 1500.0), (0.0, 15.0))
 _NAMES = ("stiffness bounds", "damping bounds")
 
 
-def linear_part(params):
-    """The coupled, unsaturated, unquantised, frictionless loop without passivity control, whose
-    root test decides stability."""
-    return params.with_control("none").with_(wall="coupled", force_limit=None, quantization=0.0,
-                                             coulomb=0.0)
-
-
 def stable_extent(params) -> tuple[float, float]:
     """(largest stable stiffness in N/m, largest damping with a stable stiffness in N s/m);
     (0, 0) when no pair is stable."""
-    b = trace_boundary(linear_part(params))
+    b = trace_boundary(params.linear_part())
     if not b.max_stable_stiffness > 0:
         return 0.0, 0.0
     # trace_boundary's c grid ends 15 % beyond the largest c with a stable stiffness.
@@ -58,7 +51,7 @@ def wide_bounds(objective) -> SearchBounds:
     k_max, c_max = min(e[0] for e in ext), min(e[1] for e in ext)
     if not (k_max > 0 and c_max > 0):
         return as_bounds(FALLBACK_BOX, _NAMES)
-    if objective.params.rollout_verdict:
+    if objective.params.rollouts_decide:
         k_span, c_span = rollout_span(objective.params)
         k_max, c_max = k_max * k_span, c_max * c_span
     return as_bounds([(0.0, MARGIN * k_max), (0.0, MARGIN * c_max)], _NAMES)

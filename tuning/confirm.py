@@ -143,7 +143,7 @@ def _long_rows(objective, engine: str, gains, horizon: float) -> list:
     out = []
     # Where the rollout decides, every Delta the objective scores; else the scenario's own,
     # beside the root test.
-    scenarios = objective.scenarios() if objective.params.rollout_verdict else [objective.params]
+    scenarios = objective.scenarios() if objective.params.rollouts_decide else [objective.params]
     for p in scenarios:
         tr = simulate(p, gains, duration=horizon, engine=engine,
                       **(objective.engine_options if engine == objective.engine else {}))
@@ -205,11 +205,11 @@ def check(objective, x, *, trajectory=None, exact_trajectory=None,
     if exact is not None:
         long[exact] = _long_rows(objective, exact, gains, horizon)
     bound = objective.constraints.max_ripple
-    if p.rollout_verdict or exact_stable is None:
+    if p.rollouts_decide or exact_stable is None:
         held = all(_accepted_rows(rows, bound) for rows in long.values())
     else:                               # the root test decides; the long runs must not disagree
         held = not any(_contradicts(rows, exact_stable) for rows in long.values())
     return Check(engines=engines, horizon=horizon, long=long,
                  confirmed=bool(held and (engines is None or engines["agree"])),
                  ripple_bound=bound,
-                 exact_stable=None if p.rollout_verdict else exact_stable)
+                 exact_stable=None if p.rollouts_decide else exact_stable)

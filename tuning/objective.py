@@ -183,7 +183,7 @@ class Objective:
         """True when scoring a pair simulates it (always, except the stiffness objective
         without a constraint read from the rollout and without friction)."""
         return (self.metric != "stiffness" or self.constraints.needs_response
-                or self.params.rollout_verdict)
+                or self.params.rollouts_decide)
 
     def _score_one(self, params: Params, gains: np.ndarray) -> np.ndarray:
         """(score, overshoot %, settling s, unsettled, ripple N) of each pair in one scenario,
@@ -196,7 +196,7 @@ class Objective:
                             **self.engine_options)
             m = compute_metrics(traj)
             out[:, 1], out[:, 2], out[:, 4] = m.overshoot, m.settling_time, ripple(traj)
-            if params.rollout_verdict:
+            if params.rollouts_decide:
 
                 regimes = classify(traj)
                 with np.errstate(divide="ignore"):
@@ -211,7 +211,7 @@ class Objective:
                 score = 1.0 / gains[:, 0]
         else:
             score = getattr(m, self.metric).copy()
-        if self.stability_penalty and params.wall == "coupled" and not params.rollout_verdict:
+        if self.stability_penalty and params.wall == "coupled" and not params.rollouts_decide:
             rho = spectral_radius(params, gains[:, 0], gains[:, 1])
             worst = no_wall_score(params, self.metric, self.duration)
             unstable = rho >= 1.0 - 1e-9

@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from hapticsim.tuning.problem import feasible, refuse_friction
+from hapticsim.tuning.problem import feasible, require_root_test
 from hapticsim.tuning.result import as_bounds
 from hapticsim.tuning.stiffest import stiffest_wall
 
@@ -106,7 +106,7 @@ def pareto_front(objective, bounds, *, points: int = 16, evaluator=None, progres
                              "not stiffness")
     if int(points) < 2:
         raise ParameterError(f"pareto points must be >= 2, got {points!r}")
-    refuse_friction(objective, "the Pareto front")
+    require_root_test(objective, "the Pareto front")
     search = objective.on_search_engine()
     bounds = as_bounds(bounds)
     top = stiffest_wall(replace(search, metric="stiffness"), bounds, evaluator=evaluator)

@@ -38,20 +38,20 @@ from hapticsim.analysis.stability import (
 from hapticsim.loop.params import ParameterError
 
 __all__ = ["Problem", "feasible", "violation", "rollout_violation", "pole_ratios",
-           "pole_designs", "FRICTION_REFUSAL", "refuse_friction"]
+           "pole_designs", "ROOT_TEST_REFUSAL", "require_root_test"]
 
 #: The error of a search that needs the root test's stable set, asked for with friction.
-FRICTION_REFUSAL = ("{what} searches the root test's stable set, which does not apply with "
+ROOT_TEST_REFUSAL = ("{what} searches the root test's stable set, which does not apply with "
                     "Coulomb friction or passivity control: use GA, m-PSO or the global "
                     "method, which score rollouts there, or stability_map.py for the stable "
                     "region from rollouts")
 
 
-def refuse_friction(objective, what: str) -> None:
-    """Raise :class:`ParameterError` with :data:`FRICTION_REFUSAL` when ``objective``'s verdict
+def require_root_test(objective, what: str) -> None:
+    """Raise :class:`ParameterError` with :data:`ROOT_TEST_REFUSAL` when ``objective``'s verdict
     is the rollout's (Coulomb friction, passivity control)."""
-    if objective.params.rollout_verdict:
-        raise ParameterError(FRICTION_REFUSAL.format(what=what))
+    if objective.params.rollouts_decide:
+        raise ParameterError(ROOT_TEST_REFUSAL.format(what=what))
 
 #: Relative spread of the seeds' corner frequencies about each pole.
 SEED_SPREAD = 0.05
@@ -68,7 +68,7 @@ def stable_enough(objective, gains) -> np.ndarray:
     friction the root test does not apply (the rollout's regime decides, in
     :meth:`Problem.evaluate`) and every row passes here."""
     gains = np.atleast_2d(np.asarray(gains, dtype=float))
-    if objective.params.rollout_verdict:
+    if objective.params.rollouts_decide:
         return np.ones(gains.shape[0], dtype=bool)
     return stable_over_uncertainty(objective.params, gains[:, 0], gains[:, 1],
                                    objective.check_deltas(), radius=_radius(objective))

@@ -61,7 +61,7 @@ def stiffest_wall(objective, bounds, *, evaluator=None, points: int = POINTS,
     rollout on the objective's engine, on coarser grids, and the answer is not certified
     (module docstring).
     """
-    on_rollouts = objective.params.rollout_verdict
+    on_rollouts = objective.params.rollouts_decide
     search = objective if on_rollouts else objective.on_search_engine()
     if on_rollouts:
         points, scan, grid_rtol = ROLLOUT_POINTS, ROLLOUT_SCAN, 1e-2

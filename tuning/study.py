@@ -145,25 +145,25 @@ class Study:
         why."""
         r = self.recommended
         o = self.objective
-        if r is not None and o.params.rollout_verdict:
+        if r is not None and o.params.rollouts_decide:
             none = no_wall_score(o.params, o.metric, o.duration)
             score = ("the stiffest wall found" if o.metric == "stiffness" else
                      f"{o.metric.upper()} {r.objective:.6g} against {none:.6g} with no wall")
             return (f"recommended: k = {r.stiffness:.6g} N/m, c = {r.damping:.6g} N s/m "
-                    f"({r.method}): {r.verdict} on {o.engine} with {nonlinear_words(o.params)} "
-                    f"({FRICTION_NOTE}); {_confirmed_words(r)}; {score}, steady penetration "
+                    f"({r.method}): {r.verdict} on {o.engine} with {o.params.rollout_reason} "
+                    f"({ROLLOUT_NOTE}); {_confirmed_words(r)}; {score}, steady penetration "
                     f"F_h / k = {r.penetration:.4g} m")
         if r is None and self.unconfirmed:
             bad = "; ".join(f"{u.method}: {u.check.words()}" for u in self.unconfirmed)
             return (f"no pair recommended: every feasible row fails its confirmation on the "
                     f"exact engine or over the long horizon ({bad})")
-        if r is None and o.params.rollout_verdict and not self.why:
+        if r is None and o.params.rollouts_decide and not self.why:
             cons = o.constraints
             goal = ("comes to rest or stays within the ripple bound"
                     if cons.max_ripple is not None else "comes to rest (settles or holds a "
                     "steady error)")
             return (f"no pair found that {goal} on {o.engine} with "
-                    f"{nonlinear_words(o.params)} (every row's rollout keeps oscillating or "
+                    f"{o.params.rollout_reason} (every row's rollout keeps oscillating or "
                     "diverges" + (f", or breaks the constraints ({cons.describe()})"
                                   if cons.active else "")
                     + "; widen --stiffness-bounds and --damping-bounds, or raise --population "
@@ -208,18 +208,10 @@ def _confirmed_words(r: Row) -> str:
             + (f" (objective within {100 * abs(diff):.2g} %)" if diff is not None else ""))
 
 
-#: Why the linear checks do not decide with Coulomb friction (the tables and JSON say it).
-FRICTION_NOTE = ("root test, eqs. (5)-(6), passivity and the tf cross-check not applicable: "
-                 "Coulomb friction or passivity control makes the loop nonlinear, and they "
-                 "describe its linear part only; the verdict is the rollout's regime")
-
-
-def nonlinear_words(params) -> str:
-    """What makes the loop nonlinear, in words."""
-    parts = ([f"Coulomb friction f_c = {params.coulomb:g} N"] if params.has_friction else [])
-    if params.passivity_control != "none":
-        parts.append(f"passivity control {params.passivity_control}")
-    return " and ".join(parts)
+#: Why the linear checks are not the verdict where rollouts decide (the tables and JSON say it).
+ROLLOUT_NOTE = ("root test, eqs. (5)-(6), passivity and the tf cross-check not applicable: "
+                "Coulomb friction or passivity control makes the loop nonlinear, and they "
+                "describe its linear part only; the verdict is the rollout's regime")
 
 
 def describe(objective: Objective, method: str, x, *, nfev=0, result=None) -> Row:
@@ -244,24 +236,24 @@ def describe(objective: Objective, method: str, x, *, nfev=0, result=None) -> Ro
     for engine in ENGINES:
         if engine == objective.engine:
             continue
-        if engine == "tf" and p.rollout_verdict:
+        if engine == "tf" and p.rollouts_decide:
             cross[engine] = None                    # the linear model has no friction
             continue
         others[engine] = simulate(p, gains, duration=objective.duration, engine=engine)
         cross[engine] = float(compute_metrics(others[engine]).itae[0])
     st = stability(p, gains).row(0)
-    if p.rollout_verdict:
+    if p.rollouts_decide:
         st["applies"] = False
-        st["note"] = FRICTION_NOTE
+        st["note"] = ROLLOUT_NOTE
     all_delta = bool(stable_over_delta(p, gains)[0])
     resp = replace(objective, stability_penalty=False).responses(gains)[0]
     broken = violated(objective, gains[0], resp)
     stable_ok = bool(stable_enough(objective, gains)[0]) and bool(resp[3] == 0)
-    word = (regimes.describe(0) if p.rollout_verdict else
+    word = (regimes.describe(0) if p.rollouts_decide else
             verdict(st["exact_stable"], all_delta, objective.robust != "none"))
     checked = check(objective, x, trajectory=traj,
                     exact_trajectory=None if objective.engine_options else others.get("discrete"),
-                    exact_stable=None if p.rollout_verdict else bool(st["exact_stable"]))
+                    exact_stable=None if p.rollouts_decide else bool(st["exact_stable"]))
     feasible = stable_ok and not broken
     if checked.words(long=feasible):
         word += f"; {checked.words(long=feasible)}"
@@ -359,7 +351,7 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
     for m in methods:
         if m not in METHODS:
             raise ParameterError(f"method must be one of {', '.join(METHODS)}; got {m!r}")
-    friction = objective.params.rollout_verdict
+    on_rollouts = objective.params.rollouts_decide
     # Every gap is measured against the global row: the certified search, or where the rollout
     # decides (friction, passivity control) the lattice search on rollouts, not certified.
     methods = ["global"] + [m for m in dict.fromkeys(methods) if m != "global"]
@@ -398,7 +390,7 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
             checkpoint({"rows": rows, "next": i + 1, "optimizer": None})
     # (the stiffness objective's own global row is already that wall when robust, or on rollouts)
     if walls and not interrupted and not (objective.metric == "stiffness" and (
-            objective.robust == "worst" or friction)):
+            objective.robust == "worst" or on_rollouts)):
         rows += _stiffest_robust(objective, search, evaluator) if search is not None else []
     if baselines and not interrupted:
         for name, row in TABLE5.items():
@@ -411,7 +403,7 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
                f"above the box's largest stiffness {b.upper[0]:.6g} N/m"
                + (" (the wide box ends just above the largest stable stiffness)"
                   if bounds == "wide" else ""))
-    elif not friction and not stable_region_exists(objective, search):
+    elif not on_rollouts and not stable_region_exists(objective, search):
         cons = objective.constraints
         why = ("the box holds no exactly stable pair"
                + (f" that meets the constraints ({cons.describe()})" if cons.active else "")
@@ -485,12 +477,12 @@ def _stiffest_robust(objective: Objective, box, evaluator) -> list:
     Delta values, on rollouts."""
 
     walls = replace(objective, metric="stiffness",
-                    robust=objective.robust if objective.params.rollout_verdict else "worst")
+                    robust=objective.robust if objective.params.rollouts_decide else "worst")
     res = stiffest_wall(walls, box, evaluator=evaluator)
     if not res.success:
         return []
     row = describe(objective, STIFFEST, res.x, nfev=res.nfev, result=res)
-    if row.feasible and not row.confirmed and objective.params.rollout_verdict:
+    if row.feasible and not row.confirmed and objective.params.rollouts_decide:
         row = _confirmed_below(objective, row)
     return [row]
 

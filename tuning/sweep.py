@@ -22,7 +22,7 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
-from hapticsim.tuning.bounds import linear_part, named_bounds, wide_bounds
+from hapticsim.tuning.bounds import named_bounds, wide_bounds
 from hapticsim.tuning.constraints import Constraints
 from hapticsim.tuning.objective import Objective, stable_over_delta
 from hapticsim.tuning.stiffest import stiffest_wall
@@ -55,7 +55,7 @@ def sweep_cell(params: Params, *, engine: str = "discrete", metric: str = "itae"
     ``robust``, passive Z-width entries None unless ``passive``). With ``model`` (a device
     MJCF), ``params`` is its linearisation and the tuning's rollouts simulate the device."""
     options = {"model": model} if model else {}
-    b = trace_boundary(params.with_(wall="coupled", force_limit=None), points=80)
+    b = trace_boundary(params.linear_part(), points=80)
     k5 = float(analytic_boundaries(params, [b.damping_at_max])["condition5"][0])
     row = {"delay": params.delay, "period": params.period, "uncertainty": params.uncertainty,
            "max_stable_stiffness": b.max_stable_stiffness, "damping_at_max": b.damping_at_max,
@@ -93,7 +93,7 @@ def sweep_cell(params: Params, *, engine: str = "discrete", metric: str = "itae"
 def stiffest_robust(params: Params, *, passive: bool = False) -> tuple:
     """(k, c) of the stiffest wall stable (and, with ``passive``, passive) for every Delta in
     [-1, 1], N/m and N s/m; (0, None) when there is none."""
-    walls = Objective(linear_part(params), engine="discrete", metric="stiffness", robust="worst",
+    walls = Objective(params.linear_part(), engine="discrete", metric="stiffness", robust="worst",
                       constraints=Constraints(passive=passive))
     res = stiffest_wall(walls, wide_bounds(walls))
     return (float(res.x[0]), float(res.x[1])) if res.success else (0.0, None)

@@ -145,7 +145,7 @@ def _global(objective, bounds, *, evaluator, report):
     :mod:`hapticsim.tuning.rollout_search` on the tuning engine, not certified."""
     if objective.metric == "stiffness":
         return stiffest_wall(objective, bounds, evaluator=evaluator)
-    if objective.params.rollout_verdict:             # the root test does not apply: lattices
+    if objective.params.rollouts_decide:             # the root test does not apply: lattices
         problem = make_problem(objective, bounds)
         res = rollout_global(problem, evaluator=evaluator, progress=report)
         return _in_gains(res, problem.encoding, search_engine=objective.engine)

@@ -54,7 +54,9 @@ def ultimate_gain(params: Params, *, engine: str = "mujoco", samples: int = 2000
     ValueError
         If no damping up to ``c_max`` makes the loop oscillate (no ultimate gain: e.g. no delay).
     """
-    params = params.with_(force_limit=None, quantization=0.0, wall="coupled", coulomb=0.0)
+    # The k = 0 loop of the user's controller: its other nonlinear elements would stop the
+    # growth that marks the ultimate gain.
+    params = params.linear_part(keep=("passivity control",))
     rollouts, rounds = 0, 0
     lo, hi = 0.0, 1.0
     while True:  # bracket: double until the loop grows

@@ -23,7 +23,7 @@ import numpy as np
 
 from hapticsim.analysis.regime import STABLE
 
-__all__ = ["MASS_CHANGE", "NEAR", "mass_range", "explain", "rollout_verdict", "summary"]
+__all__ = ["MASS_CHANGE", "NEAR", "mass_range", "explain", "verdict_of", "summary"]
 
 #: Relative change of the effective mass along a run beyond which the arm counts as having left
 #: its linearisation.
@@ -34,7 +34,7 @@ NEAR = 0.01
 _POINTS = 300
 
 
-def rollout_verdict(label: str) -> str:
+def verdict_of(label: str) -> str:
     """A regime as a stability verdict: ``stable`` (comes to rest), ``unstable`` (diverges or
     keeps oscillating: a linear loop's mode that neither grows nor decays is not stable), or
     ``undecided``."""
@@ -84,7 +84,7 @@ def explain(*, root_stable: bool, rho: float, label: str, motor_load: float,
         ``root_test`` (``stable`` or ``unstable``), ``causes`` (names), ``why`` (in words),
         ``motor_load``, ``mass_range``, ``spectral_radius``.
     """
-    verdict = rollout_verdict(label)
+    verdict = verdict_of(label)
     root = "stable" if root_stable else "unstable"
     agree = None if verdict == "undecided" else verdict == root
     causes, words = [], []

@@ -36,12 +36,12 @@ from hapticsim.loop.params import Params
 __all__ = ["Boundary", "StabilityMap", "trace_boundary", "top_of_feasible", "maximise_stiffness",
            "analytic_boundaries",
            "empirical_stability", "condition_errors", "compute_map", "rollout_regimes",
-           "settling_boundary", "FrictionBoundary", "FRICTION_SPAN", "LOCAL_DAMPING_SPAN",
+           "settling_boundary", "FrictionBoundary", "ROLLOUT_SPAN", "LOCAL_DAMPING_SPAN",
            "rollout_span", "boundary_stiffness"]
 
 #: With Coulomb friction or passivity control the rollout grid and the settling boundary's scan
 #: reach this many times the linear part's largest stable stiffness.
-FRICTION_SPAN = 3.0
+ROLLOUT_SPAN = 3.0
 #: With ``local-damping``, which holds walls some 10-30 times stiffer on the paper's device
 #: (the passivity report): the factors on the linear part's (stiffness, damping) extent.
 LOCAL_DAMPING_SPAN = (30.0, 6.0)
@@ -49,11 +49,11 @@ LOCAL_DAMPING_SPAN = (30.0, 6.0)
 
 def rollout_span(params) -> tuple[float, float]:
     """(stiffness, damping) factors on the linear part's stable extent that rollouts of
-    ``params`` should scan: 1 where the root test decides, FRICTION_SPAN in stiffness with
+    ``params`` should scan: 1 where the root test decides, ROLLOUT_SPAN in stiffness with
     friction or passivity control, LOCAL_DAMPING_SPAN with ``local-damping``."""
     if params.passivity_control == "local-damping":
         return LOCAL_DAMPING_SPAN
-    return (FRICTION_SPAN, 1.0) if params.rollout_verdict else (1.0, 1.0)
+    return (ROLLOUT_SPAN, 1.0) if params.rollouts_decide else (1.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -254,7 +254,7 @@ def empirical_stability(params: Params, stiffness, damping, *, engine: str = "mu
     """True where a long simulated run on ``engine`` does not grow (linear coupled loop).
     ``model``: a device MJCF (:mod:`hapticsim.plants.device`) to simulate in place of the slider."""
     k, c = np.broadcast_arrays(np.asarray(stiffness, float), np.asarray(damping, float))
-    p = params.with_(wall="coupled", force_limit=None, quantization=0.0, coulomb=0.0)
+    p = params.linear_part()
     traj = simulate(p, np.column_stack([k.ravel(), c.ravel()]), engine=engine,
                     duration=samples * p.period, model=model)
     return (oscillation_growth(traj) < 1.0).reshape(k.shape)
@@ -298,7 +298,7 @@ def compare_rollouts(params: Params, stiffness, damping, *, engine: str = "mujoc
     """
 
     k, c = np.broadcast_arrays(np.asarray(stiffness, float), np.asarray(damping, float))
-    p = params.with_(wall="coupled", force_limit=None, quantization=0.0, coulomb=0.0)
+    p = params.linear_part()
     labels, trajs = rollout_regimes(p, k, c, engine=engine, samples=samples, model=model,
                                     runs=True)
     rho = spectral_radius(p, k, c).ravel()
@@ -420,8 +420,8 @@ def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
     its linearisation, :func:`hapticsim.plants.device.linearised`).
     """
     boundaries = [trace_boundary(p) for p in params_list]
-    friction = params_list[0].rollout_verdict
-    span, c_span = rollout_span(params_list[0]) if friction else (1.3, 1.0)
+    on_rollouts = params_list[0].rollouts_decide
+    span, c_span = rollout_span(params_list[0]) if on_rollouts else (1.3, 1.0)
     inc = np.array(list(include), dtype=float).reshape(-1, 2)
     if damping_range is None:
         top_c = c_span * max(float(b.damping[-1]) for b in boundaries)
@@ -443,7 +443,7 @@ def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
         ek = np.linspace(k_top / empirical_points, k_top, empirical_points)
         ec = np.linspace(c_top / empirical_points, c_top, empirical_points)
         EK, EC = np.meshgrid(ek, ec)
-        if friction:
+        if on_rollouts:
             labels = rollout_regimes(params_list[0], EK, EC, engine=engine, samples=samples)
             empirical = (EK, EC, labels)
         else:
@@ -452,7 +452,7 @@ def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
             labels = np.array([r["regime"] for r in agreement["points"]],
                               dtype=object).reshape(EK.shape)
             empirical = (EK, EC, labels)
-    if friction and friction_points and first.max_stable_stiffness > 0:
+    if on_rollouts and friction_points and first.max_stable_stiffness > 0:
         c_top = c_span * float(first.damping[-1])
         fc = np.linspace(c_top / friction_points, c_top, friction_points)
         fb = settling_boundary(params_list[0], fc, span * first.max_stable_stiffness,

@@ -31,7 +31,6 @@ from hapticsim.cli import _common as _cli
 from hapticsim.loop.paper import TABLE5
 from hapticsim.loop.params import ParameterError
 from hapticsim.output.io import json_ready, prepare_output, write_atomic, write_json
-from hapticsim.tuning.study import nonlinear_words
 
 #: The causes of :mod:`hapticsim.analysis.device_check`, in words.
 _CAUSES = {"saturation": "the motors saturate", "nonlinear arm": "the arm leaves its "
@@ -141,9 +140,9 @@ def run(args) -> int:
                        include=[(k, c) for _, k, c in points], engine=args.engine,
                        friction_points=args.friction_points, model=model)
     first_params = params_list[0]
-    if first_params.rollout_verdict:
+    if first_params.rollouts_decide:
 
-        print(f"{nonlinear_words(first_params)}: the boundaries below are of the linear part (the "
+        print(f"{first_params.rollout_reason}: the boundaries below are of the linear part (the "
               f"root test does not apply); the stable region is drawn from {args.engine} "
               f"rollouts of {args.samples} samples")
 
@@ -186,13 +185,13 @@ def run(args) -> int:
                          "regime": labels.tolist(), "counts": counts,
                          "points": ag["points"]}
     friction_doc = None
-    if first_params.rollout_verdict:
+    if first_params.rollouts_decide:
         friction_doc = _friction_summary(smap, args, params_list[0])
     first = smap.boundaries[0]
     pts_stab = []
 
     regimes = None
-    if points and first_params.rollout_verdict:
+    if points and first_params.rollouts_decide:
         # With friction a pair's verdict is its rollout's regime; the root test's is shown as
         # the linear part's.
 

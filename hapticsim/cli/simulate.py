@@ -93,7 +93,7 @@ def run(args) -> int:
     if device_doc is not None:
         stab["note"] = ("linearised prediction: the 1-DOF loop with the device's effective mass "
                         "and damping along the wall normal at its contact configuration")
-    if params.has_friction or params.passivity_control != "none":
+    if params.rollouts_decide:
         # The root test and the conditions are of the loop without friction or passivity
         # control: the rollout's regime is the verdict (docs/loop.md).
         stab["applies"] = False
@@ -118,7 +118,7 @@ def run(args) -> int:
         _cli.print_device(device_doc)
     print(f"gains ({label}): k = {gains.stiffness:g} N/m, c = {gains.damping:g} N s/m "
           f"(paper K = {gains.damping:g}, B = {gains.stiffness:g})")
-    nonlinear = params.has_friction or params.passivity_control != "none"
+    nonlinear = params.rollouts_decide
     lead = ("stability of the linear part (not applicable with Coulomb friction or passivity "
             "control; the regime column is the verdict): " if nonlinear else "stability: ")
     print(f"{lead}exact {'stable' if stab['exact_stable'] else 'UNSTABLE'} "

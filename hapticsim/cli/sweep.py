@@ -17,7 +17,6 @@ from hapticsim.cli import _common as _cli
 from hapticsim.loop.params import ParameterError
 from hapticsim.output.io import prepare_output, write_atomic
 from hapticsim.tuning.evaluators import make_evaluator
-from hapticsim.tuning.study import nonlinear_words
 from hapticsim.tuning.sweep import COLUMNS, cells, sweep_cell
 
 
@@ -163,10 +162,10 @@ def run(args) -> int:
               f"{r['max_stable_stiffness']:>10.4g} {r['damping_at_max']:>9.4g} "
               f"{r['condition5_stiffness']:>9.4g} {r['itae_stiffness']:>9.4g} "
               f"{r['itae_damping']:>8.4g} "
-              f"{'n/a' if base.rollout_verdict else str(r['itae_stable']):>7}  {r['itae_regime']}")
-    if base.rollout_verdict:
+              f"{'n/a' if base.rollouts_decide else str(r['itae_stable']):>7}  {r['itae_regime']}")
+    if base.rollouts_decide:
 
-        print(f"{nonlinear_words(base)}: k_max, eq. 5 and the Z-width columns are of the "
+        print(f"{base.rollout_reason}: k_max, eq. 5 and the Z-width columns are of the "
               "linear part (the root test sees neither friction nor passivity control), and "
               "'stable' is not applicable; the regime column, from the tuned pair's rollout, is "
               "the verdict")

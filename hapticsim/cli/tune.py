@@ -30,12 +30,12 @@ from hapticsim.tuning.constraints import Constraints
 from hapticsim.tuning.evaluators import make_evaluator
 from hapticsim.tuning.objective import OBJECTIVES, ROBUST_MODES, Objective
 from hapticsim.tuning.pareto import pareto_front
-from hapticsim.tuning.problem import FRICTION_REFUSAL
+from hapticsim.tuning.problem import ROOT_TEST_REFUSAL
 from hapticsim.tuning.result import as_bounds
 from hapticsim.tuning.study import (
     BOX_NAMES,
     DEFAULT_METHODS,
-    FRICTION_NOTE,
+    ROLLOUT_NOTE,
     METHODS,
     STIFFEST,
     VARIANTS,
@@ -158,21 +158,21 @@ def table(study) -> str:
     others = [e for e in ENGINES if e != study.objective.engine]
     name = ("1/k m/N" if study.objective.metric == "stiffness"
             else study.objective.metric.upper())
-    friction = study.objective.params.rollout_verdict
+    on_rollouts = study.objective.params.rollouts_decide
     # The ripple column where it matters: rollout verdicts, or a ripple bound.
-    show_ripple = friction or study.objective.constraints.max_ripple is not None
+    show_ripple = on_rollouts or study.objective.constraints.max_ripple is not None
     head = (f"{'method':<11}{'k N/m':>10}{'c Ns/m':>10}{'K':>10}{'B':>9}{'F_h/k m':>9}"
             f"{'t_s s':>8}{'M_p %':>10}" + (f"{'ripple N':>10}" if show_ripple else "") +
             f"{name:>11}{'gap':>11}{'exact':>7}{'(5)':>6}{'(6)':>6}{'pass.':>6}{'allD':>6}"
             + "".join(f"{'ITAE ' + e:>14}" for e in others) + f"{'conf.':>7}  verdict")
     lines = [head, "-" * len(head)]
     # With friction the linear checks describe only the loop's linear part: shown as n/a.
-    yn = ({True: "n/a", False: "n/a"} if friction else {True: "yes", False: "no"})
+    yn = ({True: "n/a", False: "n/a"} if on_rollouts else {True: "yes", False: "no"})
     for r in study.rows:
         m, s = r.metrics, r.stability
         cross = "".join(f"{'n/a':>14}" if r.cross_check[e] is None else
                         f"{r.cross_check[e]:>14.4g}" for e in others)
-        word = r.verdict if friction else f"{r.verdict}, {r.regime.get('regime', '?')}"
+        word = r.verdict if on_rollouts else f"{r.verdict}, {r.regime.get('regime', '?')}"
         conf = "-" if not r.feasible or r.check is None else ("yes" if r.confirmed else "NO")
         lines.append(
             f"{r.method:<11}{r.stiffness:>10.5g}{r.damping:>10.4g}{r.damping:>10.4g}"
@@ -182,9 +182,9 @@ def table(study) -> str:
             f"{yn[s['condition6']]:>6}{yn[s['passive']]:>6}{yn[r.stable_all_delta]:>6}"
             + cross + f"{conf:>7}  {word}"
             + (f"; breaks {', '.join(r.violated)}" if r.violated else ""))
-    if friction:
+    if on_rollouts:
 
-        lines.append(f"n/a: {FRICTION_NOTE}")
+        lines.append(f"n/a: {ROLLOUT_NOTE}")
     ref = study.reference
     cert = {} if ref is None or ref.result is None else ref.result.extra.get("certificate", {})
     if cert.get("continued_from"):
@@ -222,9 +222,9 @@ def write_outputs(out: Path, study, params, args) -> None:
         "recommended": None if rec is None else rec.to_dict(),
         "verdict": study.verdict(),
     }
-    if params.rollout_verdict:
+    if params.rollouts_decide:
 
-        doc["linear_checks"] = {"applies": False, "why": FRICTION_NOTE}
+        doc["linear_checks"] = {"applies": False, "why": ROLLOUT_NOTE}
     model = study.objective.engine_options.get("model")
     if model:
         from hapticsim.plants.device import describe_device
@@ -296,8 +296,8 @@ def run(args) -> int:
                              "is stiffness against it), not stiffness")
     if args.pareto_points < 2:
         raise ParameterError(f"--pareto-points must be >= 2, got {args.pareto_points}")
-    if args.pareto and params.rollout_verdict:
-        raise ParameterError(FRICTION_REFUSAL.format(what="--pareto"))
+    if args.pareto and params.rollouts_decide:
+        raise ParameterError(ROOT_TEST_REFUSAL.format(what="--pareto"))
     params, model = _cli.model_params(args, params)
     if model and params.has_friction:
         raise ParameterError("--coulomb cannot be used with --model: friction lives on the "
@@ -384,18 +384,18 @@ def run(args) -> int:
           "passivity test with delay; allD: stable for every Delta in [-1, 1]; " + conf_words +
           "t_s: confirmed by the band holding over the last quarter of the horizon; "
           + ("ripple: the force's peak to peak over the last quarter; " if
-             params.rollout_verdict or objective.constraints.max_ripple is not None else "")
+             params.rollouts_decide or objective.constraints.max_ripple is not None else "")
           + ("global: the best of lattices on rollouts (not certified); stiffest: the stiffest "
              "wall whose rollout comes to rest" + (" or stays within the ripple bound"
                                              if objective.constraints.max_ripple is not None
                                              else "") + " and meets the constraints"
-             if params.rollout_verdict else "stiffest: the stiffest wall stable for every "
+             if params.rollouts_decide else "stiffest: the stiffest wall stable for every "
              "Delta"))
     if model:
         print(f"--model {model}: the root test, eqs. (5)-(6), passivity, the global search's "
               "certificate and the ITAE discrete / tf columns are of the device's linearisation "
               "along the wall normal; the mujoco objective simulates the device")
-    if params.rollout_verdict:
+    if params.rollouts_decide:
         if not any(r.method == STIFFEST for r in study.rows) and not study.interrupted \
                 and args.objective != "stiffness":
             print(f"{STIFFEST}: no wall of the box comes to rest on rollouts and meets the "

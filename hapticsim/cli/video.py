@@ -142,7 +142,7 @@ def run(args) -> int:
             run_params = params.with_control(control)
             traj = simulate(run_params, [[k, c]], engine="mujoco", duration=args.duration,
                             model=model)
-            if control == "none" and not run_params.rollout_verdict:
+            if control == "none" and not run_params.rollouts_decide:
                 linear = stability(params.with_(wall="coupled", force_limit=None), stiffness=k,
                                    damping=c).row()
                 verdict = "stable" if linear["exact_stable"] else "unstable"

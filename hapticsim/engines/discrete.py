@@ -31,7 +31,7 @@ import numpy as np
 
 from hapticsim.engines.friction import FrictionPlant
 from hapticsim.engines.sampled import finish, run_sampled
-from hapticsim.loop.coupling import as_gain_arrays, is_linear, linear_law
+from hapticsim.loop.coupling import as_gain_arrays, linear_law
 from hapticsim.loop.params import ParameterError, Params
 from hapticsim.loop.trajectory import Bounds, Trajectory, sample_count
 from hapticsim.plants.linear import zoh_plant
@@ -251,7 +251,7 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
     agree to round-off (tested).
     """
     k, c = as_gain_arrays(stiffness, damping)
-    applies = (is_linear(params) and not params.has_friction and params.force_profile == "step"
+    applies = (params.linear and params.force_profile == "step"
                and params.delay_samples <= LINEAR_MAX_DELAY)
     if closed_loop and not applies:
         raise ParameterError("the closed-loop method needs a linear law, no Coulomb friction, a "

@@ -30,7 +30,7 @@ import numpy as np
 from hapticsim.loop.params import ParameterError, Params
 
 __all__ = ["Coupling", "Sample", "LinearLaw", "as_gain_arrays", "linear_law", "law_coefficients",
-           "is_linear", "velocity_estimates", "quantised"]
+           "velocity_estimates", "quantised"]
 
 
 def as_gain_arrays(stiffness, damping) -> tuple[np.ndarray, np.ndarray]:
@@ -80,13 +80,6 @@ class LinearLaw(NamedTuple):
     offset: np.ndarray
 
 
-def is_linear(params: Params) -> bool:
-    """True when the law is linear in the samples: no quantisation, no force limit, coupled
-    wall, no passivity control."""
-    return (params.quantization == 0 and params.force_limit is None and params.wall == "coupled"
-            and params.passivity_control == "none")
-
-
 def linear_law(params: Params, stiffness, damping) -> LinearLaw:
     """Eq. (2), u_k = k (x_k - x_w) + c v_k, as the coefficients of :class:`LinearLaw`.
 
@@ -98,11 +91,11 @@ def linear_law(params: Params, stiffness, damping) -> LinearLaw:
     Raises
     ------
     ParameterError
-        If the law is not linear for ``params`` (see :func:`is_linear`).
+        If the loop is not linear (:attr:`hapticsim.loop.params.Params.linear`).
     """
-    if not is_linear(params):
-        raise ParameterError("the coupling law is linear only without quantisation, without a "
-                             "force limit and on the coupled wall")
+    if not params.linear:
+        raise ParameterError("the coupling law is linear only without "
+                             + ", ".join(n.element for n in params.nonlinearities))
     return law_coefficients(params, stiffness, damping)
 
 

@@ -12,6 +12,8 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
+from hapticsim.loop import linearity
+
 __all__ = ["ParameterError", "Params", "Gains", "VELOCITY_ESTIMATES", "WALL_MODES", "FORCE_CUTOFF",
            "FORCE_PROFILES", "PASSIVITY_CONTROLS"]
 
@@ -254,10 +256,32 @@ class Params:
         return self.coulomb > 0.0
 
     @property
-    def rollout_verdict(self) -> bool:
-        """True when only a rollout can say what the loop does: Coulomb friction or passivity
-        control make it nonlinear, and the root test then describes its linear part only."""
-        return self.coulomb > 0.0 or self.passivity_control != "none"
+    def nonlinearities(self) -> tuple:
+        """The loop's nonlinear elements present, as :class:`hapticsim.loop.linearity.Nonlinearity`
+        records (empty when the loop is linear)."""
+        return linearity.nonlinearities(self)
+
+    @property
+    def linear(self) -> bool:
+        """True when the loop is linear: the root test, the closed-loop recurrence and the
+        transfer function describe it exactly (:mod:`hapticsim.loop.linearity`)."""
+        return not self.nonlinearities
+
+    @property
+    def rollouts_decide(self) -> bool:
+        """True when only a rollout says whether the wall is stable: Coulomb friction or
+        passivity control is present, and the root test describes the linear part only."""
+        return any(n.decides for n in self.nonlinearities)
+
+    @property
+    def rollout_reason(self) -> str:
+        """The elements that make :attr:`rollouts_decide` true, in words ("" when it is false)."""
+        return " and ".join(n.words for n in self.nonlinearities if n.decides)
+
+    def linear_part(self, *, keep: tuple[str, ...] = ()) -> "Params":
+        """This loop without its nonlinear elements (but those named in ``keep``): what the root
+        test describes (:func:`hapticsim.loop.linearity.linear_part`)."""
+        return linearity.linear_part(self, keep=keep)
 
     def user_force(self, t):
         """F_h(t), N, of the force profile (the hand spring's part is in the plant)."""

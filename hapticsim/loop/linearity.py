@@ -1,0 +1,105 @@
+"""Whether the loop is linear, decided once for every layer that asks.
+
+The loop of docs/loop.md is linear in its samples when none of five elements is present:
+Coulomb friction on the device, passivity control on the coupling force, position quantisation,
+a force limit, a one-sided wall. Where it is linear the root test (eqs. (5)-(6) and the spectral
+radius of :mod:`hapticsim.analysis.stability`), the exact discrete model's closed-loop recurrence
+and the transfer-function model describe it exactly. Where it is not, two cases differ:
+
+- **Coulomb friction and passivity control** change what the loop does beyond its linear part (a
+  device that sticks, a controller that dissipates or clips the force), so the root test is not
+  the verdict: only a rollout's regime (:mod:`hapticsim.analysis.regime`) says whether the wall
+  comes to rest (:attr:`Nonlinearity.decides`);
+- **quantisation, a force limit and a one-sided wall** leave the loop equal to its linear part
+  about rest (signals beyond one count, forces below F_max, the handle in contact), so the root
+  test of the linear part stays the verdict, and the long rollouts of the tuner's confirmation
+  say where the element changes it (a quantised wall that buzzes is not confirmed).
+
+:attr:`hapticsim.loop.params.Params.nonlinearities`, ``linear``, ``rollouts_decide`` and
+:meth:`~hapticsim.loop.params.Params.linear_part` read this module; nothing else decides it.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, NamedTuple
+
+if TYPE_CHECKING:
+    from hapticsim.loop.params import Params
+
+__all__ = ["Nonlinearity", "ELEMENTS", "nonlinearities", "linear_part"]
+
+#: The loop's nonlinear elements, in the order they are listed.
+ELEMENTS = ("Coulomb friction", "passivity control", "quantisation", "force limit",
+            "one-sided wall")
+
+
+class Nonlinearity(NamedTuple):
+    """One nonlinear element present in a loop.
+
+    Attributes
+    ----------
+    element : str
+        One of :data:`ELEMENTS`.
+    words : str
+        The element with its setting, e.g. ``"Coulomb friction f_c = 0.1 N"``.
+    decides : bool
+        True when the element takes the verdict from the root test of the linear part: only a
+        rollout then says whether the wall is stable.
+    """
+
+    element: str
+    words: str
+    decides: bool
+
+
+def nonlinearities(params: Params) -> tuple[Nonlinearity, ...]:
+    """The nonlinear elements present in ``params``'s loop, in the order of :data:`ELEMENTS`
+    (empty for a linear loop)."""
+    present = []
+    if params.coulomb > 0.0:
+        present.append(Nonlinearity("Coulomb friction", f"Coulomb friction f_c = "
+                                    f"{params.coulomb:g} N", True))
+    if params.passivity_control != "none":
+        present.append(Nonlinearity("passivity control", "passivity control "
+                                    f"{params.passivity_control}", True))
+    if params.quantization > 0.0:
+        present.append(Nonlinearity("quantisation", f"quantisation q = {params.quantization:g} m",
+                                    False))
+    if params.force_limit is not None:
+        present.append(Nonlinearity("force limit", f"force limit F_max = {params.force_limit:g} N",
+                                    False))
+    if params.wall != "coupled":
+        present.append(Nonlinearity("one-sided wall", "one-sided wall", False))
+    return tuple(present)
+
+
+def linear_part(params: Params, *, keep: tuple[str, ...] = ()) -> Params:
+    """``params`` with every nonlinear element removed but those named in ``keep``: the loop
+    the root test describes.
+
+    Parameters
+    ----------
+    params : Params
+    keep : tuple of str
+        Elements of :data:`ELEMENTS` to leave in place.
+
+    Raises
+    ------
+    ParameterError
+        If ``keep`` names something that is not one of :data:`ELEMENTS`.
+    """
+    from hapticsim.loop.params import ParameterError  # params imports this module
+
+    unknown = [k for k in keep if k not in ELEMENTS]
+    if unknown:
+        raise ParameterError(f"keep must name elements of {', '.join(ELEMENTS)}; got {unknown[0]!r}")
+    p = params
+    if "passivity control" not in keep:
+        p = p.with_control("none")
+    resets = {"Coulomb friction": {"coulomb": 0.0}, "quantisation": {"quantization": 0.0},
+              "force limit": {"force_limit": None}, "one-sided wall": {"wall": "coupled"}}
+    changes = {}
+    for element, reset in resets.items():
+        if element not in keep:
+            changes.update(reset)
+    return p.with_(**changes)
