@@ -8,6 +8,12 @@ sampling, hold, delay and parametric uncertainty (docs/loop.md). Typical use::
     traj = simulate(Params(), paper_gains("zn"), engine="mujoco", duration=0.2)
     print(compute_metrics(traj).row(0), stability(Params(), paper_gains("zn")).row(0))
 
+The package is built in layers, each a folder that imports only those before it:
+:mod:`hapticsim.loop` (parameters, the coupling law, trajectories), :mod:`hapticsim.plants`,
+:mod:`hapticsim.engines`, :mod:`hapticsim.analysis`, :mod:`hapticsim.output`,
+:mod:`hapticsim.tuning`, :mod:`hapticsim.studies`, :mod:`hapticsim.reports` and
+:mod:`hapticsim.cli`. This module is the facade over the first four.
+
 Importing the package does not import ``mujoco`` (only the mujoco engine, the model loader and
 the renderer do), so that :func:`hapticsim.output.render.select_gl_backend` can choose MuJoCo's
 OpenGL backend first: MuJoCo fixes it at import.

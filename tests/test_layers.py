@@ -76,3 +76,17 @@ def test_root_packages_are_the_installed_ones():
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
                          check=True).stdout.split()
     assert out == ["True", "True", "True"]
+
+
+def test_the_facade_shadows_no_module():
+    # ``hapticsim.stability`` is the function; the module it comes from keeps its own name, so
+    # importing that module does not rebind the function, nor the function the module.
+    code = ("import hapticsim, hapticsim.analysis.stability as m; "
+            "print(callable(hapticsim.stability), m.stable is not None, "
+            "hapticsim.stability is m.stability)")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == ["True", "True", "True"]
+    public = set(__import__("hapticsim").__all__)
+    submodules = {p.stem for p in (ROOT / "hapticsim").iterdir()}
+    assert public.isdisjoint(submodules)

@@ -14,8 +14,9 @@ The one call most users need is :func:`tune`; the layers under it:
   :mod:`~hapticsim.tuning.bounds`, :mod:`~hapticsim.tuning.objective`: genes, the stable set as a
   constraint, the search boxes, the batch objective; :mod:`~hapticsim.tuning.evaluators`: serial,
   processes, Dask;
-- :mod:`~hapticsim.tuning.study`, :mod:`~hapticsim.tuning.sweep`,
-  :mod:`~hapticsim.reports.paper`: what the command line runs.
+- :mod:`~hapticsim.tuning.study`, :mod:`~hapticsim.tuning.sweep`: what the command line runs
+  (the reports of :mod:`hapticsim.reports` and the studies of :mod:`hapticsim.studies` run
+  above this layer).
 """
 
 from __future__ import annotations
