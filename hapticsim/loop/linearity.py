@@ -92,7 +92,8 @@ def linear_part(params: Params, *, keep: tuple[str, ...] = ()) -> Params:
 
     unknown = [k for k in keep if k not in ELEMENTS]
     if unknown:
-        raise ParameterError(f"keep must name elements of {', '.join(ELEMENTS)}; got {unknown[0]!r}")
+        raise ParameterError(f"keep must name elements of {', '.join(ELEMENTS)}; "
+                             f"got {unknown[0]!r}")
     p = params
     if "passivity control" not in keep:
         p = p.with_control("none")
