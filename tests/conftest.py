@@ -20,21 +20,18 @@ ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = ROOT / "scripts"
 
 
-#: scripts/<name> -> the hapticsim.cli module it runs.
-SCRIPT_MODULES = {"simulate.py": "simulate", "tune.py": "tune", "stability_map.py": "map",
-                  "render_video.py": "video", "sweep.py": "sweep", "bench.py": "bench",
-                  "reproduce_paper.py": "report", "friction_study.py": "friction",
-                  "workspace.py": "workspace", "passivity_study.py": "passivity"}
-
 
 @pytest.fixture
 def run_cli(tmp_path, monkeypatch, capsys):
     """Run ``scripts/<name>``'s entry point in this process, in ``tmp_path``: (rc, stdout,
-    stderr). The same code as :func:`run_script` without a fresh interpreter per call."""
+    stderr). The same code as :func:`run_script` without a fresh interpreter per call
+    (``scripts/<command>.py`` runs the subcommand ``<command>``, tests/test_cli.py)."""
     import importlib
 
+    from hapticsim.cli import SUBCOMMANDS
+
     def run(name, *args):
-        module = importlib.import_module(f"hapticsim.cli.{SCRIPT_MODULES[name]}")
+        module = importlib.import_module(SUBCOMMANDS[Path(name).stem])
         monkeypatch.chdir(tmp_path)
         capsys.readouterr()
         try:

@@ -1,6 +1,9 @@
 """The ``hapticsim`` command: subcommands, help, version, and one error contract for all."""
 
+import ast
+import importlib
 import re
+import runpy
 import subprocess
 import sys
 from pathlib import Path
@@ -11,6 +14,7 @@ import hapticsim
 from hapticsim.cli import SUBCOMMANDS
 
 BIN = Path(sys.executable).with_name("hapticsim")
+SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
 
 
 def hapticsim_cmd(*args, cwd):
@@ -34,6 +38,28 @@ def test_console_command_is_installed_with_every_subcommand(tmp_path):
 def test_every_subcommand_has_help(tmp_path, monkeypatch, capsys, name):
     rc, out, err = _in_process(name, ["--help"], tmp_path, monkeypatch, capsys)
     assert rc == 0 and out.startswith(f"usage: hapticsim {name}") and not err
+
+
+@pytest.mark.parametrize("name", list(SUBCOMMANDS))
+def test_each_subcommand_has_a_script_that_runs_exactly_it(monkeypatch, capsys, name):
+    path = SCRIPTS / f"{name}.py"
+    tree = ast.parse(path.read_text())
+    imports = [ast.unparse(n) for n in ast.walk(tree) if isinstance(n, (ast.Import,
+                                                                         ast.ImportFrom))]
+    assert imports == ["import sys", f"from {SUBCOMMANDS[name]} import main"]
+    assert ast.unparse(tree.body[-1]) == "if __name__ == '__main__':\n    sys.exit(main())"
+    monkeypatch.setattr(sys, "argv", [str(path), "--help"])
+    with pytest.raises(SystemExit) as done:
+        runpy.run_path(str(path), run_name="__main__")
+    out = " ".join(capsys.readouterr().out.split())
+    summary = " ".join(importlib.import_module(SUBCOMMANDS[name]).__doc__.split("\n\n")[0]
+                       .split())
+    assert done.value.code == 0 and out.startswith(f"usage: {name}.py ") and summary in out
+
+
+def test_no_script_without_a_subcommand():
+    scripts = sorted(p.name for p in SCRIPTS.iterdir() if p.name != "__pycache__")
+    assert scripts == sorted(f"{name}.py" for name in SUBCOMMANDS)
 
 
 def test_building_the_command_does_not_import_mujoco():

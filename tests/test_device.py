@@ -209,7 +209,7 @@ def test_tune_map_and_sweep_take_the_model(run_cli, tmp_path):
                   model=ARM)
     assert rec["metrics"]["itae"] == pytest.approx(compute_metrics(tr).itae[0], rel=1e-12)
     assert "linearisation along the wall normal" in out
-    rc, out, err = run_cli("stability_map.py", *common, "--empirical", "3", "--samples", "1500",
+    rc, out, err = run_cli("map.py", *common, "--empirical", "3", "--samples", "1500",
                            "--json", "m.json")
     assert rc == 0, err
     m = json.loads((tmp_path / "m.json").read_text())

@@ -80,7 +80,7 @@ def test_grid_rejects_bad_grids():
 
 @pytest.mark.slow
 def test_friction_report_command(run_cli, tmp_path):
-    rc, out, err = run_cli("friction_study.py", "--engine", "discrete", "--duration", "0.4",
+    rc, out, err = run_cli("friction.py", "--engine", "discrete", "--duration", "0.4",
                            "--samples", "300", "--points", "3", "--quiet")
     assert rc == 0, err
     doc = json.loads((tmp_path / "reports" / "friction_reproduction.json").read_text())

@@ -103,7 +103,7 @@ def test_simulate_cli_energy_outputs(run_cli, tmp_path):
 
 @pytest.mark.slow
 def test_passivity_report_command(run_cli, tmp_path):
-    rc, out, err = run_cli("passivity_study.py", "--engine", "discrete", "--duration", "0.5",
+    rc, out, err = run_cli("passivity.py", "--engine", "discrete", "--duration", "0.5",
                            "--samples", "300", "--points", "3", "--quiet")
     assert rc == 0, err
     doc = json.loads((tmp_path / "reports" / "passivity_reproduction.json").read_text())

@@ -68,7 +68,7 @@ def test_video_decodes_with_expected_frames(tmp_path, ext):
 
 
 def test_script_default_comparison(run_cli, tmp_path):
-    rc, out, err = run_cli("render_video.py", "--out", "c.gif", "--duration", "0.02",
+    rc, out, err = run_cli("video.py", "--out", "c.gif", "--duration", "0.02",
                               "--fps", "10", "--slowmo", "10", "--size", "96x64")
     assert rc == 0, err
     assert out.count("stable") >= 4 and "paper zn" in out and "ITAE optimum" in out
@@ -82,7 +82,7 @@ def test_script_default_comparison(run_cli, tmp_path):
 def test_no_backend_is_a_clear_error(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
     env["HAPTICSIM_GL_CANDIDATES"] = "nogl1,nogl2"
-    proc = subprocess.run([sys.executable, str(SCRIPTS / "render_video.py"), "--out", "x.mp4",
+    proc = subprocess.run([sys.executable, str(SCRIPTS / "video.py"), "--out", "x.mp4",
                            "--duration", "0.01"], cwd=tmp_path, env=env, capture_output=True,
                           text=True, timeout=300)
     assert proc.returncode == 2
@@ -96,7 +96,7 @@ def test_no_backend_is_a_clear_error(tmp_path):
                                         (["--gains", "nan", "1"], "stiffness"),
                                         (["--camera", "front"], "--camera")])
 def test_bad_input(run_cli, args, word):
-    rc, _, err = run_cli("render_video.py", *args)
+    rc, _, err = run_cli("video.py", *args)
     assert rc == 2 and len(err.strip().splitlines()) == 1 and word in err
 
 
@@ -138,7 +138,7 @@ def test_video_of_a_device_model_from_a_fresh_interpreter(run_script, tmp_path):
     # A fresh process: loading the device must not import MuJoCo before the GL backend is set.
     from hapticsim.plants.mjcf import model_path
 
-    rc, out, err = run_script("render_video.py", "--model", model_path("phantom_premium.xml"),
+    rc, out, err = run_script("video.py", "--model", model_path("phantom_premium.xml"),
                               "--force", "0.5", "--gains", "300", "0.5", "--duration", "0.02",
                               "--fps", "10", "--slowmo", "10", "--size", "96x64",
                               "--out", "p.gif")
@@ -148,7 +148,7 @@ def test_video_of_a_device_model_from_a_fresh_interpreter(run_script, tmp_path):
 
 
 def test_video_compares_the_passivity_controls(run_cli, tmp_path):
-    rc, out, err = run_cli("render_video.py", "--paper-gains", "zn", "--compare-controls",
+    rc, out, err = run_cli("video.py", "--paper-gains", "zn", "--compare-controls",
                            "--duration", "0.02", "--fps", "10", "--slowmo", "10", "--size",
                            "96x64", "--out", "c.gif")
     assert rc == 0, err

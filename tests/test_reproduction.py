@@ -18,7 +18,7 @@ def regenerated(tmp_path_factory):
 
     out = tmp_path_factory.mktemp("report")
     proc = subprocess.run(
-        [sys.executable, str(ROOT / "scripts" / "reproduce_paper.py"), "--out", str(out),
+        [sys.executable, str(ROOT / "scripts" / "report.py"), "--out", str(out),
          "--population", "6", "--iterations", "2", "--budget", "12", "--empirical", "3",
          "--samples", "600", "--quiet"], capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr

@@ -112,7 +112,7 @@ def test_boundary_stiffness_is_the_traced_boundary(params):
 
 
 def test_script(run_cli, tmp_path):
-    rc, out, err = run_cli("stability_map.py", "--delay", "0.01", "--delay", "0.001",
+    rc, out, err = run_cli("map.py", "--delay", "0.01", "--delay", "0.001",
                               "--empirical", "3", "--samples", "600", "--png", "m.png",
                               "--json", "m.json", "--csv", "m.csv")
     assert rc == 0, err
@@ -129,12 +129,12 @@ def test_script(run_cli, tmp_path):
                                         (["--delay", "0.0005", "--period", "0.001"], "delay"),
                                         (["--results", "missing.json"], "--results")])
 def test_script_bad_input(run_cli, args, word):
-    rc, _, err = run_cli("stability_map.py", "--empirical", "0", *args)
+    rc, _, err = run_cli("map.py", "--empirical", "0", *args)
     assert rc == 2 and len(err.strip().splitlines()) == 1 and word in err
 
 
 def test_map_with_coulomb_friction_from_rollouts(run_cli, tmp_path):
-    rc, out, err = run_cli("stability_map.py", "--delay", "0.002", "--uncertainty", "0",
+    rc, out, err = run_cli("map.py", "--delay", "0.002", "--uncertainty", "0",
                            "--coulomb", "2", "--engine", "discrete", "--empirical", "4",
                            "--samples", "600", "--friction-points", "4", "--json", "m.json",
                            "--png", "m.png")

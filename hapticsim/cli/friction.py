@@ -11,7 +11,8 @@ from __future__ import annotations
 import sys
 
 from hapticsim.cli import _common as _cli
-from hapticsim.output.io import json_ready, write_atomic, write_json
+from hapticsim.output.io import json_ready, json_text
+from hapticsim.output.report import ReportFiles
 
 
 def add_arguments(p):
@@ -34,15 +35,13 @@ def run(args) -> int:
     data, figures = reproduce(engine=args.engine, duration=args.duration, samples=args.samples,
                               points=args.points, progress=say)
     data = json_ready(data)
-    text = render_markdown(data)          # before writing anything: all the files or none
-    for name, png in figures.items():
-        write_atomic(out / "figures" / name, png)
-    write_json(out / "friction_reproduction.json", data)
-    write_atomic(out / "friction_reproduction.md", text)
+    ReportFiles({**{f"figures/{name}": png for name, png in figures.items()},
+                 "friction_reproduction.json": json_text(data),
+                 "friction_reproduction.md": render_markdown(data)}).write(out)
     ok, total = data["grid"]["consistent"]
     print(f"wrote {out}/friction_reproduction.md, .json and figures/"
           f"{', '.join(figures)}; {ok} of {total} grid rollouts in a regime their region allows")
     return 0
 
 
-main = _cli.standalone(__name__, prog="friction_study.py")
+main = _cli.standalone(__name__, prog="friction.py")

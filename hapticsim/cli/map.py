@@ -250,4 +250,4 @@ def run(args) -> int:
                   f"{first.params.period * 1e3:g} ms"))
 
 
-main = _cli.standalone(__name__, prog="stability_map.py")
+main = _cli.standalone(__name__, prog="map.py")

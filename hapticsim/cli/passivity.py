@@ -12,7 +12,8 @@ from __future__ import annotations
 import sys
 
 from hapticsim.loop.params import PASSIVITY_CONTROLS
-from hapticsim.output.io import json_ready, write_atomic, write_json
+from hapticsim.output.io import json_ready, json_text
+from hapticsim.output.report import ReportFiles
 
 #: The outcome runs' horizon, s (hapticsim.reports.passivity.DURATION, without importing mujoco).
 DURATION = 3.0
@@ -39,9 +40,8 @@ def run(args) -> int:
     data = reproduce(engine=args.engine, duration=args.duration, samples=args.samples,
                      points=args.points, progress=say)
     data = json_ready(data)
-    text = render_markdown(data)          # before writing either file: both or neither
-    write_json(out / "passivity_reproduction.json", data)
-    write_atomic(out / "passivity_reproduction.md", text)
+    ReportFiles({"passivity_reproduction.json": json_text(data),
+                 "passivity_reproduction.md": render_markdown(data)}).write(out)
     bounded = {c: sum(r["bounded"] for r in data["table5"] if r["control"] == c)
                for c in PASSIVITY_CONTROLS}
     print(f"wrote {out}/passivity_reproduction.md and .json; Table 5 pairs bounded: "
@@ -49,4 +49,4 @@ def run(args) -> int:
     return 0
 
 
-main = _cli.standalone(__name__, prog="passivity_study.py")
+main = _cli.standalone(__name__, prog="passivity.py")

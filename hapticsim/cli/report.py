@@ -16,7 +16,8 @@ from pathlib import Path
 from hapticsim.cli import _common as _cli
 from hapticsim.loop.paper import TABLE4
 from hapticsim.loop.params import ParameterError
-from hapticsim.output.io import prepare_output, write_atomic, write_json
+from hapticsim.output.io import json_text, prepare_output
+from hapticsim.output.report import ReportFiles
 
 
 def add_arguments(p):
@@ -58,10 +59,9 @@ def run(args) -> int:
                               iterations=iterations, budget=args.budget,
                               empirical_points=args.empirical, samples=args.samples,
                               progress=progress)
-    for name, png in figures.items():
-        write_atomic(out / "figures" / name, png)
-    write_json(out / "paper_reproduction.json", data)
-    write_atomic(out / "paper_reproduction.md", render_markdown(data))
+    ReportFiles({**{f"figures/{name}": png for name, png in figures.items()},
+                 "paper_reproduction.json": json_text(data),
+                 "paper_reproduction.md": render_markdown(data)}).write(out)
     print(f"wrote {out}/paper_reproduction.md, paper_reproduction.json and "
           f"{len(figures)} figures")
     t5 = data["table5"]["case2"]
@@ -71,4 +71,4 @@ def run(args) -> int:
     print(json.dumps({c: round(m["max_stable_stiffness"], 4) for c, m in data["maps"].items()}))
 
 
-main = _cli.standalone(__name__, prog="reproduce_paper.py")
+main = _cli.standalone(__name__, prog="report.py")

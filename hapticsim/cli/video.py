@@ -172,4 +172,4 @@ def run(args) -> int:
           f"(OpenGL backend {backend})")
 
 
-main = _cli.standalone(__name__, prog="render_video.py")
+main = _cli.standalone(__name__, prog="video.py")

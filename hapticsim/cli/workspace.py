@@ -16,7 +16,8 @@ import numpy as np
 
 from hapticsim.cli import _common as _cli
 from hapticsim.loop.params import ParameterError
-from hapticsim.output.io import json_ready, prepare_output, write_atomic, write_json
+from hapticsim.output.io import json_ready, json_text, prepare_output
+from hapticsim.output.report import ReportFiles
 
 
 def add_arguments(p):
@@ -91,16 +92,17 @@ def run(args) -> int:
                 "max_stable_stiffness", "damping_at_max", "itae_stiffness", "itae_damping",
                 "itae_linearised", "itae_mujoco", "regime_mujoco"])
     w.writerows(rows)
-    write_atomic(outputs["csv"], buf.getvalue())
-    write_json(outputs["json"], json_ready({**study.to_dict(), "params": params.to_dict(),
-                                            "max_penetration": args.max_penetration}))
+    doc = json_ready({**study.to_dict(), "params": params.to_dict(),
+                      "max_penetration": args.max_penetration})
     from hapticsim.output.plotting import plot_workspace
 
-    write_atomic(outputs["png"], plot_workspace(
+    png = plot_workspace(
         [f"{i + 1}" for i in range(len(study.points))],
         [p.max_stable_stiffness for p in study.points], [p.itae_gains[0] for p in study.points],
         [p.effective_mass for p in study.points], robust=k,
-        title=f"{args.model}: T = {params.period} s, td = {params.delay} s"))
+        title=f"{args.model}: T = {params.period} s, td = {params.delay} s")
+    ReportFiles({outputs["csv"]: buf.getvalue(), outputs["json"]: json_text(doc),
+                 outputs["png"]: png}).write()
     print(f"wrote {outputs['json']}, {outputs['csv']} and {outputs['png']}")
     return 0
 

@@ -12,8 +12,8 @@ import numpy as np
 
 from hapticsim.loop.trajectory import Trajectory
 
-__all__ = ["OutputError", "prepare_output", "write_atomic", "write_json", "json_ready",
-           "trajectory_csv"]
+__all__ = ["OutputError", "prepare_output", "stage", "remove_quietly", "write_atomic",
+           "write_json", "json_text", "json_ready", "trajectory_csv"]
 
 
 class OutputError(OSError):
@@ -48,9 +48,22 @@ def prepare_output(path, *, what: str = "output") -> Path:
     return path
 
 
-def write_atomic(path, data: str | bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file and a rename, so that ``path`` either
-    keeps its old content or has all of the new one."""
+def stage(path, data: str | bytes) -> Path:
+    """Write ``data`` to a new hidden temporary file beside ``path`` and return its path; renaming
+    it onto ``path`` (``os.replace``) then puts all of ``data`` there in one step.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file the data is for; its folder must exist.
+    data : str or bytes
+        Text (written in text mode) or bytes.
+
+    Raises
+    ------
+    OSError
+        If the temporary file cannot be written; none is left behind.
+    """
     path = Path(path)
     mode = "wb" if isinstance(data, bytes) else "w"
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
@@ -58,12 +71,28 @@ def write_atomic(path, data: str | bytes) -> None:
         with os.fdopen(fd, mode) as fh:
             fh.write(data)
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; results are ordinary files
+    except BaseException:
+        remove_quietly(tmp)
+        raise
+    return Path(tmp)
+
+
+def remove_quietly(path) -> None:
+    """Remove the file ``path`` if it is there."""
+    try:
+        os.unlink(path)
+    except FileNotFoundError:
+        pass
+
+
+def write_atomic(path, data: str | bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file and a rename, so that ``path`` either
+    keeps its old content or has all of the new one."""
+    tmp = stage(path, data)
+    try:
         os.replace(tmp, path)
     except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
+        remove_quietly(tmp)
         raise
 
 
@@ -93,9 +122,15 @@ def json_ready(obj):
     return obj
 
 
+def json_text(obj) -> str:
+    """``obj`` as indented JSON text with a final newline; NaN or infinity in it is an error
+    (ValueError), not invalid JSON."""
+    return json.dumps(obj, indent=2, allow_nan=False) + "\n"
+
+
 def write_json(path, obj) -> None:
-    """Atomically write ``obj`` as JSON; NaN or infinity in it is an error, not invalid JSON."""
-    write_atomic(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
+    """Atomically write ``obj`` as JSON (:func:`json_text`)."""
+    write_atomic(path, json_text(obj))
 
 
 def trajectory_csv(traj: Trajectory, i: int = 0) -> str:

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""``hapticsim video`` as a program of its own (``render_video.py --help``): a thin shell over
+"""``hapticsim video`` as a program of its own (``video.py --help``): a thin shell over
 :mod:`hapticsim.cli.video`."""
 
 import sys

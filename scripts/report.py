@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""``hapticsim report`` as a program of its own (``reproduce_paper.py --help``): a thin shell over
+"""``hapticsim report`` as a program of its own (``report.py --help``): a thin shell over
 :mod:`hapticsim.cli.report`."""
 
 import sys

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""``hapticsim map`` as a program of its own (``stability_map.py --help``): a thin shell over
+"""``hapticsim map`` as a program of its own (``map.py --help``): a thin shell over
 :mod:`hapticsim.cli.map`."""
 
 import sys
