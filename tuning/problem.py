@@ -40,11 +40,11 @@ from hapticsim.loop.params import ParameterError
 __all__ = ["Problem", "feasible", "violation", "rollout_violation", "pole_ratios",
            "pole_designs", "ROOT_TEST_REFUSAL", "require_root_test"]
 
-#: The error of a search that needs the root test's stable set, asked for with friction.
+#: The error of a search that needs the root test's stable set, asked for where rollouts decide.
 ROOT_TEST_REFUSAL = ("{what} searches the root test's stable set, which does not apply with "
-                    "Coulomb friction or passivity control: use GA, m-PSO or the global "
-                    "method, which score rollouts there, or stability_map.py for the stable "
-                    "region from rollouts")
+                     "Coulomb friction or passivity control: use GA, m-PSO or the global "
+                     "method, which score rollouts there, or the stability map's rollouts for "
+                     "the stable region")
 
 
 def require_root_test(objective, what: str) -> None:
