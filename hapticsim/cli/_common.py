@@ -14,12 +14,18 @@ import importlib
 import sys
 
 from hapticsim import Gains, ParameterError, Params
+from hapticsim.cli import _options
+from hapticsim.loop.options import declared
 from hapticsim.loop.paper import TABLE5
-from hapticsim.loop.params import FORCE_CUTOFF, PASSIVITY_CONTROLS
+from hapticsim.loop.params import CONCERNS
 from hapticsim.output.io import OutputError, prepare_output
 from hapticsim.output.render import GLUnavailable
 
 EXIT_USAGE = 2
+
+#: How the library's messages name a setting the command line takes as a flag, and the flag:
+#: :func:`guarded` prints the flag, so that a user reads what they typed.
+_FLAGS_OF = (("device model ", "--model "),)
 
 
 class Parser(argparse.ArgumentParser):
@@ -31,66 +37,18 @@ class Parser(argparse.ArgumentParser):
 
 def add_scenario_args(parser: argparse.ArgumentParser, *, repeatable: tuple = (),
                       defaults: dict | None = None) -> None:
-    """The device, loop and input flags (defaults: Table 1, case 2, unless ``defaults`` says).
+    """The scenario's flags, a group per concern of :class:`Params` (its field declarations:
+    help, unit, choices; defaults: Table 1, case 2, unless ``defaults`` says).
 
     Flags named in ``repeatable`` (``delay``, ``uncertainty``) may be given several times; see
     :func:`params_list_from_args`.
     """
-    d = Params(**(defaults or {}))
-    g = parser.add_argument_group("scenario (defaults: the paper's Table 1, case 2)")
-    g.add_argument("--mass", type=float, default=d.mass, help="device mass m, kg (%(default)s)")
-    g.add_argument("--device-damping", type=float, default=d.device_damping,
-                   help="physical damping b, N s/m (%(default)s)")
-    g.add_argument("--period", type=float, default=d.period,
-                   help="sampling period T, s (%(default)s)")
-    many = {name: {"action": "append", "default": None} for name in repeatable}
-    g.add_argument("--delay", type=float, **many.get("delay", {"default": d.delay}),
-                   help="loop delay td, s, a whole number of periods (%s)"
-                   % ("repeatable; 0.01" if "delay" in many else "%(default)s"))
-    g.add_argument("--uncertainty", type=float,
-                   **many.get("uncertainty", {"default": d.uncertainty}),
-                   help="Delta of eq. (4) in [-1, 1]; 1 is case 2, 0 nominal (%s)"
-                   % ("repeatable; 1" if "uncertainty" in many else "%(default)s"))
-    g.add_argument("--psi", type=float, default=d.psi, help="mass uncertainty weight (%(default)s)")
-    g.add_argument("--omega", type=float, default=d.omega,
-                   help="damping uncertainty weight (%(default)s)")
-    g.add_argument("--force", type=float, default=d.force,
-                   help="user's step force F_h, N (%(default)s)")
-    g.add_argument("--velocity", choices=("backward", "true"), default=d.velocity,
-                   help="velocity estimate (%(default)s)")
-    g.add_argument("--wall", choices=("coupled", "one-sided"), default=d.wall,
-                   help="coupling acts both ways, or pushes only inside the wall (%(default)s)")
-    g.add_argument("--wall-position", type=float, default=d.wall_position,
-                   help="wall surface x_w, m (%(default)s)")
-    g.add_argument("--initial-position", type=float, default=d.initial_position,
-                   help="x(0), m (%(default)s)")
-    g.add_argument("--quantization", type=float, default=d.quantization,
-                   help="position resolution q, m; 0 for exact reads (%(default)s)")
-    g.add_argument("--coulomb", type=float, default=d.coulomb, metavar="F_C",
-                   help="Coulomb friction f_c of the device joint, N; 0 for none (%(default)s)")
-    g.add_argument("--passivity-control", choices=PASSIVITY_CONTROLS,
-                   default=d.passivity_control,
-                   help="the time-domain passivity observer/controller, energy bounding by "
-                        "the device's damping, or a device-side damper with a low-passed "
-                        "delayed force (%(default)s; docs/loop.md)")
-    g.add_argument("--local-damping", type=float, default=None, metavar="C_L",
-                   help="local-damping: the device-side damper, N s/m (default m_D / T)")
-    g.add_argument("--force-cutoff", type=float, default=None, metavar="HZ",
-                   help=f"local-damping: cut-off of the low-pass on the delayed force, Hz "
-                        f"(default {FORCE_CUTOFF:g})")
-    g.add_argument("--force-limit", type=float, default=d.force_limit,
-                   help="saturation F_max of the applied force, N (%(default)s)")
-    g.add_argument("--force-profile", choices=("step", "ramp"), default=d.force_profile,
-                   help="user's force: a step, or a ramp to F_h over --ramp-time (%(default)s)")
-    g.add_argument("--ramp-time", type=float, default=d.ramp_time,
-                   help="ramp rise time, s (%(default)s)")
-    g.add_argument("--hand-mass", type=float, default=d.hand_mass,
-                   help="hand impedance: mass moving with the handle, kg (%(default)s)")
-    g.add_argument("--hand-damping", type=float, default=d.hand_damping,
-                   help="hand impedance: damping, N s/m (%(default)s)")
-    g.add_argument("--hand-stiffness", type=float, default=d.hand_stiffness,
-                   help="hand impedance: spring; the hand pushes F_h + k_h (x_w - x), N/m "
-                        "(%(default)s)")
+    options = declared(Params)
+    changed = ", ".join(f"{_options.flag(n, options[n])} {v}" for n, v in (defaults or {}).items())
+    _options.add_fields(
+        parser, Params, repeatable=repeatable, defaults=defaults,
+        groups={c: (f"scenario, {c}", words) for c, words in CONCERNS.items()},
+        intro="defaults: the paper's Table 1, case 2" + (f", here {changed}" if changed else ""))
 
 
 def add_report_args(parser: argparse.ArgumentParser, *, duration: float, what: str,
@@ -152,17 +110,8 @@ def print_device(doc: dict) -> None:
 
 
 def params_from_args(args) -> Params:
-    return Params(
-        mass=args.mass, device_damping=args.device_damping, period=args.period,
-        delay=args.delay, psi=args.psi, omega=args.omega, uncertainty=args.uncertainty,
-        force=args.force, velocity=args.velocity, quantization=args.quantization,
-        force_limit=args.force_limit, wall=args.wall, wall_position=args.wall_position,
-        initial_position=args.initial_position, force_profile=args.force_profile,
-        ramp_time=args.ramp_time, hand_mass=args.hand_mass, hand_damping=args.hand_damping,
-        hand_stiffness=args.hand_stiffness, coulomb=args.coulomb,
-        passivity_control=args.passivity_control, local_damping=args.local_damping,
-        force_cutoff=args.force_cutoff,
-    )
+    """The :class:`Params` of the scenario flags of :func:`add_scenario_args`."""
+    return _options.from_args(args, Params)
 
 
 def params_list_from_args(args) -> list[Params]:
@@ -178,8 +127,7 @@ def params_list_from_args(args) -> list[Params]:
     out = []
     for td in delays:
         for delta in deltas:
-            args_one = argparse.Namespace(**{**vars(args), "delay": td, "uncertainty": delta})
-            out.append(params_from_args(args_one))
+            out.append(_options.from_args(args, Params, delay=td, uncertainty=delta))
     return out
 
 
@@ -239,6 +187,14 @@ def configure(parser: argparse.ArgumentParser, module) -> argparse.ArgumentParse
     return parser
 
 
+def flag_words(text: str, flags) -> str:
+    """``text`` with each library phrase of the (phrase, flag) pairs ``flags`` replaced by its
+    flag."""
+    for words, flag in flags:
+        text = text.replace(words, flag)
+    return text
+
+
 def guarded(run, args) -> int:
     """``run(args)``, with input and output errors as one line on stderr and exit 2.
 
@@ -247,7 +203,7 @@ def guarded(run, args) -> int:
     try:
         return run(args) or 0
     except (ParameterError, OutputError, GLUnavailable) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {flag_words(str(exc), _FLAGS_OF)}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

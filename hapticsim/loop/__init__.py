@@ -2,6 +2,8 @@
 
 - :mod:`~hapticsim.loop.params`: the device, loop, input, hand and friction parameters, the
   gains (``Params``, ``Gains``, ``ParameterError``) and whether the loop is linear;
+- :mod:`~hapticsim.loop.options`: a record's fields declared once (concern, unit, help, flag,
+  choices), from which the command line builds its flags;
 - :mod:`~hapticsim.loop.paper`: the paper's tables and presets;
 - :mod:`~hapticsim.loop.coupling`: the sampled, delayed, held spring-damper law (eq. (2));
 - :mod:`~hapticsim.loop.passivity_control`: the passivity controllers on the coupling force;

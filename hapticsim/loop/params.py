@@ -12,8 +12,10 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
+from hapticsim.loop.options import concerns, declared, option
+
 __all__ = ["ParameterError", "Params", "Gains", "VELOCITY_ESTIMATES", "WALL_MODES", "FORCE_CUTOFF",
-           "FORCE_PROFILES", "PASSIVITY_CONTROLS"]
+           "FORCE_PROFILES", "PASSIVITY_CONTROLS", "CONCERNS"]
 
 VELOCITY_ESTIMATES = ("backward", "true")
 WALL_MODES = ("coupled", "one-sided")
@@ -22,6 +24,15 @@ FORCE_PROFILES = ("step", "ramp")
 PASSIVITY_CONTROLS = ("none", "tdpa", "eba", "local-damping")
 #: Default cut-off of the ``local-damping`` controller's filter on the delayed wall force, Hz.
 FORCE_CUTOFF = 30.0
+#: The concerns of a scenario, each field's ``concern`` (:meth:`Params.groups`), in words.
+CONCERNS = {
+    "device": "the haptic device and its uncertainty W(s) = psi m s + Omega b, eq. (4)",
+    "loop": "the sampled-data loop and the virtual wall",
+    "input": "the user's force and the start",
+    "hand": "a simple hand impedance, moving with the handle (the sampled engines only)",
+    "friction": "dry friction of the device",
+    "controller": "passivity control of the wall",
+}
 
 # A delay is a whole number of periods when td / T is within this of an integer; the slack only
 # absorbs binary round-off (0.01 / 0.001 = 10.000000000000002), never a real fraction of a period.
@@ -123,29 +134,49 @@ class Params:
         is at the wall surface, less as it goes in (the sampled engines only).
     """
 
-    mass: float = 0.01
-    device_damping: float = 0.022
-    period: float = 0.001
-    delay: float = 0.01
-    psi: float = 0.5
-    omega: float = 0.5
-    uncertainty: float = 1.0
-    force: float = 5.0
-    velocity: str = "backward"
-    quantization: float = 0.0
-    force_limit: float | None = None
-    wall: str = "coupled"
-    wall_position: float = 0.0
-    initial_position: float = 0.0
-    force_profile: str = "step"
-    ramp_time: float = 0.05
-    hand_mass: float = 0.0
-    hand_damping: float = 0.0
-    hand_stiffness: float = 0.0
-    coulomb: float = 0.0
-    passivity_control: str = "none"
-    local_damping: float | None = None
-    force_cutoff: float | None = None
+    mass: float = option(0.01, concern="device", help="device mass m", unit="kg")
+    device_damping: float = option(0.022, concern="device", help="physical damping b",
+                                   unit="N s/m")
+    period: float = option(0.001, concern="loop", help="sampling period T", unit="s")
+    delay: float = option(0.01, concern="loop", help="loop delay td", unit="s",
+                          note="a whole number of periods")
+    psi: float = option(0.5, concern="device", help="mass uncertainty weight psi of eq. (4)")
+    omega: float = option(0.5, concern="device",
+                          help="damping uncertainty weight Omega of eq. (4)")
+    uncertainty: float = option(1.0, concern="device", help="Delta of eq. (4) in [-1, 1]",
+                                note="1 is case 2, 0 nominal")
+    force: float = option(5.0, concern="input", help="user's step force F_h", unit="N")
+    velocity: str = option("backward", concern="loop", help="velocity estimate",
+                           choices=VELOCITY_ESTIMATES)
+    quantization: float = option(0.0, concern="loop", help="position resolution q", unit="m",
+                                 note="0 for exact reads")
+    force_limit: float | None = option(None, concern="loop", unit="N", none="no limit",
+                                       help="saturation F_max of the applied force")
+    wall: str = option("coupled", concern="loop", choices=WALL_MODES,
+                       help="coupling acts both ways, or pushes only inside the wall")
+    wall_position: float = option(0.0, concern="loop", help="wall surface x_w", unit="m")
+    initial_position: float = option(0.0, concern="input", help="x(0)", unit="m",
+                                     note="the initial velocity is 0")
+    force_profile: str = option("step", concern="input", choices=FORCE_PROFILES,
+                                help="user's force: a step, or a ramp to F_h over the ramp time")
+    ramp_time: float = option(0.05, concern="input", help="ramp rise time", unit="s")
+    hand_mass: float = option(0.0, concern="hand", unit="kg", help="mass moving with the handle")
+    hand_damping: float = option(0.0, concern="hand", help="damping", unit="N s/m")
+    hand_stiffness: float = option(0.0, concern="hand", help="spring k_h", unit="N/m",
+                                   note="the hand pushes F_h + k_h (x_w - x)")
+    coulomb: float = option(0.0, concern="friction", unit="N", note="0 for none", metavar="F_C",
+                            help="Coulomb friction f_c of the device joint")
+    passivity_control: str = option(
+        "none", concern="controller", choices=PASSIVITY_CONTROLS,
+        help="the time-domain passivity observer/controller, energy bounding by the device's "
+             "damping, or a device-side damper with a low-passed delayed force",
+        note="docs/loop.md")
+    local_damping: float | None = option(None, concern="controller", unit="N s/m",
+                                         help="local-damping: the device-side damper",
+                                         none="m_D / T", metavar="C_L")
+    force_cutoff: float | None = option(
+        None, concern="controller", unit="Hz", none=f"{FORCE_CUTOFF:g}", metavar="HZ",
+        help="local-damping: cut-off of the low-pass on the delayed force")
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__  # frozen: normalise the validated values in place
@@ -170,10 +201,9 @@ class Params:
                 "coulomb friction and hand_stiffness cannot be combined: the exact friction "
                 "model integrates m x'' + b x' + f_c sgn(x') = F without a spring; set "
                 "hand_stiffness to 0 or coulomb to 0")
-        _choice("force_profile", self.force_profile, FORCE_PROFILES)
-        _choice("velocity", self.velocity, VELOCITY_ESTIMATES)
-        _choice("wall", self.wall, WALL_MODES)
-        _choice("passivity_control", self.passivity_control, PASSIVITY_CONTROLS)
+        for name, opt in declared(type(self)).items():     # the tuples the flags offer
+            if opt.choices is not None:
+                _choice(name, getattr(self, name), opt.choices)
         for name in ("local_damping", "force_cutoff"):
             if getattr(self, name) is not None and self.passivity_control != "local-damping":
                 raise ParameterError(f"{name} applies only with passivity_control "
@@ -281,6 +311,11 @@ class Params:
     def to_dict(self) -> dict:
         """The fields as a plain dict (JSON-ready)."""
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @classmethod
+    def groups(cls) -> dict:
+        """Concern -> the names of its fields (the keys of :data:`CONCERNS`, in that order)."""
+        return concerns(cls)
 
 
 @dataclass(frozen=True)
