@@ -159,7 +159,7 @@ def test_convention_errors_name_what_is_missing(tmp_path, old, new, words):
                                       ({"initial_position": 0.01}, "initial_position"),
                                       ({"hand_mass": 0.1}, "hand_mass")])
 def test_loop_options_the_model_path_does_not_take(kw, name):
-    with pytest.raises(ParameterError, match=f"{name} must be 0 with --model"):
+    with pytest.raises(ParameterError, match=f"{name} must be 0 with device model"):
         load_device(ARM, Params(**kw))
 
 
@@ -177,7 +177,9 @@ def test_simulate_cli_reports_the_device(run_cli, tmp_path):
     assert dev["contact_configuration"] == [0.3, 1.2] and dev["wall_normal"] == [0.6, 0.8, 0.0]
     assert "linearised prediction" in doc["stability"]["note"] and doc["regime"] == "settles"
     rc, _, err = run_cli("simulate.py", "--model", tmp_path / "missing.xml")
-    assert rc == 2 and "no such file" in err and len(err.strip().splitlines()) == 1
+    assert rc == 2 and len(err.strip().splitlines()) == 1
+    # The library names the device model; the command line, the flag the user typed.
+    assert f"--model {tmp_path / 'missing.xml'}: no such file" in err
 
 
 def test_linearised_is_the_slider_itself_and_idempotent():

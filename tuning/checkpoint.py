@@ -179,7 +179,7 @@ def load(folder) -> tuple[dict, dict]:
 
     path = Path(folder) / _JSON
     if not path.is_file():
-        raise CheckpointError(f"--resume: no checkpoint ({_JSON}) in {folder}")
+        raise CheckpointError(f"no checkpoint ({_JSON}) in {folder}")
     try:
         doc = json.loads(path.read_text())
         if not isinstance(doc, dict) or doc.get("format") != FORMAT:
@@ -200,5 +200,5 @@ def load(folder) -> tuple[dict, dict]:
     except CheckpointError:
         raise
     except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
-        raise CheckpointError(f"--resume: {path} is not a readable hapticsim tune checkpoint "
+        raise CheckpointError(f"{path} is not a readable hapticsim tune checkpoint "
                               f"({exc})") from None

@@ -34,12 +34,22 @@ from hapticsim.loop.params import ParameterError
 from hapticsim.output.io import json_ready
 
 __all__ = ["METHODS", "DEFAULT_METHODS", "BOX_NAMES", "VARIANTS", "Study", "Row", "run_study",
-           "describe", "verdict"]
+           "describe", "verdict", "ADVICE"]
 
 #: What ``tune.py`` runs when no method is named: the paper's study and its reference.
 DEFAULT_METHODS = ("global", "ga", "mpso", "zn")
 _STREAM = {"ga": 1, "mpso": 2, "de": 3, "cmaes": 4}   # one rng stream per method and seed
 _NAMES = ("stiffness bounds", "damping bounds")
+#: The settings a verdict may advise changing, named as :func:`run_study`'s, the objective's and
+#: the constraints' keywords; a front end that names them otherwise (the command line: its
+#: flags) puts its own words for each phrase.
+ADVICE = {
+    "robust": "robust='worst'",
+    "box": "the box (bounds=)",
+    "budget": "population= and iterations=",
+    "floor": "Constraints.min_stiffness",
+    "wide": "bounds='wide'",
+}
 
 
 def verdict(exact_stable: bool, stable_all_delta: bool, robust: bool) -> str:
@@ -166,8 +176,8 @@ class Study:
                     f"{nonlinear_words(o.params)} (every row's rollout keeps oscillating or "
                     "diverges" + (f", or breaks the constraints ({cons.describe()})"
                                   if cons.active else "")
-                    + "; widen --stiffness-bounds and --damping-bounds, or raise --population "
-                    "and --iterations" + (", or relax the constraints" if cons.active else "")
+                    + f"; widen {ADVICE['box']}, or raise {ADVICE['budget']}"
+                    + (", or relax the constraints" if cons.active else "")
                     + ")")
         if r is None:
             why = self.why or "the box holds feasible pairs, but no method ended on one"
@@ -175,7 +185,7 @@ class Study:
                     f"{why}")
         s = r.stability
         held = ("stable for every Delta in [-1, 1]" if r.stable_all_delta else
-                "not stable for every Delta in [-1, 1] (--robust worst tunes for that)")
+                f"not stable for every Delta in [-1, 1] ({ADVICE['robust']} tunes for that)")
         cert = ""
         ref = self.reference
         if ref is not None and ref.result is not None and "certificate" in ref.result.extra:
@@ -407,7 +417,7 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
     if not interrupted and search is not None:
         rows = _reference_holds(objective, search, rows, evaluator, first=first_global)
     if search is None:
-        why = (f"the stiffness floor {floor:.6g} N/m (--min-stiffness or --max-penetration) is "
+        why = (f"the stiffness floor {floor:.6g} N/m ({ADVICE['floor']}) is "
                f"above the box's largest stiffness {b.upper[0]:.6g} N/m"
                + (" (the wide box ends just above the largest stable stiffness)"
                   if bounds == "wide" else ""))
@@ -417,7 +427,7 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
                + (f" that meets the constraints ({cons.describe()})" if cons.active else "")
                + " (root test on a grid over it"
                + (", at every Delta in [-1, 1]" if objective.robust != "none" else "")
-               + "): widen --stiffness-bounds and --damping-bounds, or use --bounds wide"
+               + f"): widen {ADVICE['box']}, or use {ADVICE['wide']}"
                + (", or relax the constraints" if cons.active else ""))
     else:
         why = ""

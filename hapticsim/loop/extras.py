@@ -2,9 +2,9 @@
 
 The core (simulation, stability, the global search, GA, m-PSO, Ziegler-Nichols, DE, plots) needs
 only the base install. Three parts are extras: ``video`` (imageio, imageio-ffmpeg and Pillow, for
-``hapticsim video``), ``dask`` (the Dask evaluator, ``--scheduler`` / ``--dask-local``) and
-``cmaes`` (the ``cmaes`` comparator). :func:`require` imports a module of an extra or says, in
-one line, which extra to install.
+``hapticsim video``), ``dask`` (the Dask evaluator: ``scheduler`` or ``dask_local`` of
+:func:`hapticsim.tuning.evaluators.make_evaluator`) and ``cmaes`` (the ``cmaes`` comparator).
+:func:`require` imports a module of an extra or says, in one line, which extra to install.
 """
 
 from __future__ import annotations

@@ -51,7 +51,8 @@ _HINGE_SLIDE = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLID
 
 
 def _fail(path, what: str):
-    raise ParameterError(f"--model {path}: {what} (see docs/loop.md, 'Bring your own device')")
+    raise ParameterError(f"device model {path}: {what} (see docs/loop.md, 'Bring your own "
+                         f"device')")
 
 
 def _numeric(spec: mujoco.MjSpec, name: str, path) -> np.ndarray:
@@ -180,18 +181,19 @@ def _check_loop_options(params: Params, path) -> None:
             ("hand_damping", params.hand_damping, "the hand model is the slider's only"),
             ("hand_stiffness", params.hand_stiffness, "the hand model is the slider's only")):
         if value:
-            raise ParameterError(f"{name} must be 0 with --model {path} ({rule}); got {value!r}")
+            raise ParameterError(f"{name} must be 0 with device model {path} ({rule}); "
+                                 f"got {value!r}")
 
 
 @functools.lru_cache(maxsize=16)
 def _load(path: str, params: Params, substeps: int) -> Device:
     p = Path(path)
     if not p.is_file():
-        raise ParameterError(f"--model {path}: no such file")
+        raise ParameterError(f"device model {path}: no such file")
     try:
         spec = mujoco.MjSpec.from_file(str(p))
     except Exception as exc:  # MuJoCo's parser error, in one line
-        raise ParameterError(f"--model {path}: not a valid MJCF file: "
+        raise ParameterError(f"device model {path}: not a valid MJCF file: "
                              f"{' '.join(str(exc).split())}") from None
     point = _numeric(spec, "wall_point", path)
     normal = _numeric(spec, "wall_normal", path)
@@ -215,7 +217,7 @@ def _load(path: str, params: Params, substeps: int) -> Device:
     try:
         model = spec.compile()
     except Exception as exc:
-        raise ParameterError(f"--model {path}: MuJoCo cannot compile it: "
+        raise ParameterError(f"device model {path}: MuJoCo cannot compile it: "
                              f"{' '.join(str(exc).split())}") from None
     for j in range(model.njnt):
         if model.jnt_type[j] not in _HINGE_SLIDE:
@@ -308,8 +310,8 @@ def effective_dynamics(device: Device, qpos=None) -> tuple[float, float, np.ndar
     w = np.linalg.solve(m, j)                      # M^-1 j^T
     inv = float(j @ w)
     if not inv > 0:
-        raise ParameterError(f"--model {device.path}: the end effector cannot move along "
-                             f"wall_normal at this configuration (singular)")
+        raise ParameterError(f"device model {device.path}: the end effector cannot move "
+                             f"along wall_normal at this configuration (singular)")
     m_eff = 1.0 / inv
     b_eff = m_eff ** 2 * float(w @ (_damping_matrix(model, q) @ w))
     return m_eff, b_eff, j
