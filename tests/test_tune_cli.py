@@ -1,6 +1,7 @@
 """scripts/tune.py end to end on small budgets, and the study it runs."""
 
 import json
+import re
 import signal
 import subprocess
 import sys
@@ -8,8 +9,11 @@ import sys
 import numpy as np
 import pytest
 from conftest import SCRIPTS
+from hapticsim.cli import _common as _cli
+from hapticsim.cli import tune
+from hapticsim.cli.tune import ADVICE_FLAGS
 from hapticsim.tuning.objective import Objective
-from hapticsim.tuning.study import run_study
+from hapticsim.tuning.study import ADVICE, run_study
 
 from hapticsim import Params
 
@@ -108,8 +112,27 @@ def test_no_stable_pair_in_table3_bounds(run_cli, tmp_path):
     assert doc["verdict"] == last
     for m in doc["methods"]:
         assert m["stability"]["exact_stable"] is False and m["verdict"] == "UNSTABLE"
+    # The advice names the flags (the library's own words are checked below).
+    assert last.endswith("widen --stiffness-bounds and --damping-bounds, or use --bounds wide")
     rc, usage, _ = run_cli("tune.py", "--help")
     assert rc == 0 and "exit status" in usage and "3    done, but no method" in usage
+
+
+def test_the_library_advises_in_its_own_words_and_the_cli_in_flags():
+    study = run_study(Objective(Params(), engine="discrete", duration=0.05), ["mpso"],
+                      bounds="table3", population=6, iterations={"mpso": 3})
+    words = study.verdict()
+    assert words.startswith("no stable pair found: the box holds no exactly stable pair")
+    assert "--" not in words
+    assert words.endswith(f"widen {ADVICE['box']}, or use {ADVICE['wide']}")
+    assert tune.verdict_words(study) == words.replace(ADVICE["box"], ADVICE_FLAGS["box"]).replace(
+        ADVICE["wide"], ADVICE_FLAGS["wide"])
+    # Every phrase the library may advise has a flag, and every such flag is one tune.py takes.
+    assert set(ADVICE_FLAGS) == set(ADVICE)
+    parser = _cli.configure(_cli.Parser(prog="tune.py"), tune)
+    taken = {s for a in parser._actions for s in a.option_strings}
+    for flags in ADVICE_FLAGS.values():
+        assert set(re.findall(r"--[a-z-]+", flags)) <= taken, flags
 
 
 @pytest.mark.parametrize("args, words", [
@@ -166,14 +189,41 @@ def _tune_cmd(out, *extra):
             "--out", out, *extra]
 
 
+# tune.py as a user runs it, but killed (os._exit, as SIGKILL would: no cleanup, nothing more
+# written) right after the checkpoint of GA or m-PSO iteration N: resuming is tested without a
+# race against the clock, and the program itself has no such hook.
+_KILLED_AFTER = """
+import os
+import sys
+
+from hapticsim.cli import tune
+from hapticsim.tuning import checkpoint
+
+save = checkpoint.save
+
+
+def save_then_die(folder, *, settings, state):
+    save(folder, settings=settings, state=state)
+    if state["optimizer"] is not None and state["optimizer"].nit == int(sys.argv[1]):
+        os._exit(137)
+
+
+checkpoint.save = save_then_die
+sys.exit(tune.main(sys.argv[2:]))
+"""
+
+
 @pytest.mark.slow
 def test_killed_run_resumes_bit_identical(tmp_path):
     from hapticsim.tuning import checkpoint
 
     subprocess.run(_tune_cmd("full"), cwd=tmp_path, check=True, capture_output=True,
                    timeout=300)
-    # Killed (os._exit, as SIGKILL: no cleanup) right after m-PSO's 7th checkpoint.
-    cut = subprocess.run(_tune_cmd("cut", "--kill-after-iteration", "7"), cwd=tmp_path,
+    # Killed right after m-PSO's 7th checkpoint.
+    killer = tmp_path / "killed_after.py"
+    killer.write_text(_KILLED_AFTER)
+    cmd = _tune_cmd("cut")
+    cut = subprocess.run([sys.executable, str(killer), "7", *cmd[2:]], cwd=tmp_path,
                          capture_output=True, text=True, timeout=300)
     assert cut.returncode == 137, cut.stderr
     settings, state = checkpoint.load(tmp_path / "cut")

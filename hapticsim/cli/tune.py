@@ -11,9 +11,9 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import os
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from hapticsim import ENGINES, simulate
@@ -21,7 +21,7 @@ from hapticsim.analysis.regime import settling_words
 from hapticsim.cli import _common as _cli
 from hapticsim.loop.extras import require
 from hapticsim.loop.paper import DEFAULT_ITERATIONS, TABLE4
-from hapticsim.loop.params import ParameterError
+from hapticsim.loop.params import ParameterError, Params
 from hapticsim.output.io import prepare_output, write_atomic, write_json
 from hapticsim.tuning import checkpoint as checkpoints
 from hapticsim.tuning.bounds import named_bounds
@@ -31,8 +31,9 @@ from hapticsim.tuning.evaluators import make_evaluator
 from hapticsim.tuning.objective import OBJECTIVES, ROBUST_MODES, Objective
 from hapticsim.tuning.pareto import pareto_front
 from hapticsim.tuning.problem import FRICTION_REFUSAL
-from hapticsim.tuning.result import as_bounds
+from hapticsim.tuning.result import SearchBounds, as_bounds
 from hapticsim.tuning.study import (
+    ADVICE,
     BOX_NAMES,
     DEFAULT_METHODS,
     FRICTION_NOTE,
@@ -121,9 +122,6 @@ def add_arguments(p):
                    help="continue the interrupted run in DIR (its checkpoint.json and .npz) "
                         "with its own settings; the result is bit-identical to an uninterrupted "
                         "run")
-    # For tests: end the process at once after the checkpoint of GA or m-PSO iteration N, as a
-    # kill would, so that resuming can be tested without a race against the clock.
-    p.add_argument("--kill-after-iteration", type=int, metavar="N", help=argparse.SUPPRESS)
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     _cli.add_scenario_args(p)
     _cli.add_model_arg(p)
@@ -220,7 +218,7 @@ def write_outputs(out: Path, study, params, args) -> None:
                                                "objective": ref.objective},
         "methods": [r.to_dict() for r in study.rows],
         "recommended": None if rec is None else rec.to_dict(),
-        "verdict": study.verdict(),
+        "verdict": verdict_words(study),
     }
     if params.rollout_verdict:
 
@@ -253,8 +251,23 @@ def write_outputs(out: Path, study, params, args) -> None:
 
 
 #: Flags a resumed run may change: where and how it computes, not what.
-_FREE_ON_RESUME = ("workers", "scheduler", "dask_local", "quiet", "resume",
-                   "kill_after_iteration")
+_FREE_ON_RESUME = ("workers", "scheduler", "dask_local", "quiet", "resume")
+
+#: The files a run writes in --out.
+_OUTPUTS = ("results.json", "history.csv", "responses.png", "convergence.png", "bars.png",
+            "pareto.csv", "pareto.png")
+
+#: The flag of each setting a study's verdict may advise changing (its library words:
+#: hapticsim.tuning.study.ADVICE).
+ADVICE_FLAGS = {"robust": "--robust worst", "box": "--stiffness-bounds and --damping-bounds",
+                "budget": "--population and --iterations",
+                "floor": "--min-stiffness or --max-penetration", "wide": "--bounds wide"}
+
+
+def verdict_words(study) -> str:
+    """The study's verdict with the settings it advises changing named by their flags."""
+    return _cli.flag_words(study.verdict(),
+                           [(ADVICE[key], ADVICE_FLAGS[key]) for key in ADVICE])
 
 
 def constraints_from_args(args, params) -> Constraints:
@@ -279,18 +292,41 @@ def constraints_from_args(args, params) -> Constraints:
         raise ParameterError(msg) from None
 
 
-def run(args) -> int:
-    """Run the subcommand on parsed flags; returns the exit status."""
-    resume_state = None
-    if args.resume:
-        saved, resume_state = checkpoints.load(args.resume)
-        free = {k: getattr(args, k) for k in _FREE_ON_RESUME}
-        args = argparse.Namespace(**{**saved, **free, "out": args.resume})
-    params = _cli.params_from_args(args)
+@dataclass(frozen=True)
+class Job:
+    """A tune run, its flags checked: what to search, on what loop, and where to write."""
+
+    args: argparse.Namespace
+    params: Params
+    model: str | None
+    methods: list
+    objective: Objective
+    bounds: SearchBounds
+    out: Path
+
+
+def resumed(args) -> tuple[argparse.Namespace, dict | None]:
+    """(the flags, the checkpoint's state): with --resume, the interrupted run's own flags
+    (but those of :data:`_FREE_ON_RESUME`) and where it stopped; else ``args`` and None."""
+    if not args.resume:
+        return args, None
+    try:
+        saved, state = checkpoints.load(args.resume)
+    except checkpoints.CheckpointError as exc:
+        raise ParameterError(f"--resume: {exc}") from None
+    free = {k: getattr(args, k) for k in _FREE_ON_RESUME}
+    return argparse.Namespace(**{**saved, **free, "out": args.resume}), state
+
+
+def _methods(args) -> list:
     methods = args.method or list(DEFAULT_METHODS)
     methods = list(METHODS) if "all" in methods else list(dict.fromkeys(methods))
     if "cmaes" in methods:
         require("cma", "cmaes", "CMA-ES")         # before any work is done or written
+    return methods
+
+
+def _check_pareto(args, params) -> None:
     if args.pareto and args.objective == "stiffness":
         raise ParameterError("--pareto needs a transparency metric as --objective (the front "
                              "is stiffness against it), not stiffness")
@@ -298,14 +334,11 @@ def run(args) -> int:
         raise ParameterError(f"--pareto-points must be >= 2, got {args.pareto_points}")
     if args.pareto and params.rollout_verdict:
         raise ParameterError(FRICTION_REFUSAL.format(what="--pareto"))
-    params, model = _cli.model_params(args, params)
-    if model and params.has_friction:
-        raise ParameterError("--coulomb cannot be used with --model: friction lives on the "
-                             "model's joints (frictionloss)")
-    objective = Objective(params, engine=args.engine, metric=args.objective,
-                          duration=args.duration, robust=args.robust,
-                          constraints=constraints_from_args(args, params),
-                          engine_options={"model": model} if model else {})
+
+
+def bounds_from_args(args, objective) -> SearchBounds:
+    """The search box: --stiffness-bounds and --damping-bounds, and the named box (--bounds)
+    for a gain whose flag is not given."""
     flags = ("--stiffness-bounds", "--damping-bounds")
     given = [args.stiffness_bounds, args.damping_bounds]
     for pair, flag in zip(given, flags):
@@ -318,45 +351,112 @@ def run(args) -> int:
         named = named_bounds(args.bounds, objective)
         given = [g if g is not None else [named.lower[i], named.upper[i]]
                  for i, g in enumerate(given)]
-    bounds = as_bounds(given, list(flags))
+    return as_bounds(given, list(flags))
+
+
+def _check_sizes(args) -> None:
     for name, value in (("--population", args.population), ("--iterations", args.iterations),
                         ("--budget", args.budget)):
         if value is not None and value < (2 if name == "--population" else 1):
             raise ParameterError(f"{name} must be >= {2 if name == '--population' else 1}, "
                                  f"got {value}")
+
+
+def job_from_args(args) -> Job:
+    """The run the flags ask for, every flag checked and the output files prepared, in the
+    order a user reads the errors: nothing is computed or written before all are checked."""
+    params = _cli.params_from_args(args)
+    methods = _methods(args)
+    _check_pareto(args, params)
+    params, model = _cli.model_params(args, params)
+    if model and params.has_friction:
+        raise ParameterError("--coulomb cannot be used with --model: friction lives on the "
+                             "model's joints (frictionloss)")
+    objective = Objective(params, engine=args.engine, metric=args.objective,
+                          duration=args.duration, robust=args.robust,
+                          constraints=constraints_from_args(args, params),
+                          engine_options={"model": model} if model else {})
+    bounds = bounds_from_args(args, objective)
+    _check_sizes(args)
     out = Path(args.out)
-    for name in ("results.json", "history.csv", "responses.png", "convergence.png", "bars.png",
-                 "pareto.csv", "pareto.png"):
+    for name in _OUTPUTS:
         prepare_output(out / name, what="--out")
+    return Job(args=args, params=params, model=model, methods=methods, objective=objective,
+               bounds=bounds, out=out)
+
+
+def search(job: Job, resume: dict | None):
+    """(the study, the Pareto front or None): the methods run with progress lines and a
+    checkpoint after every iteration, from ``resume`` (a checkpoint's state) when given."""
+    args = job.args
     iterations = ({"mpso": args.iterations, "ga": args.iterations} if args.iterations else None)
     totals = {m: args.iterations or n for m, n in DEFAULT_ITERATIONS.items()}
-    saved_args = {k: v for k, v in vars(args).items()
-                  if k not in _FREE_ON_RESUME and not k.startswith("_") and k != "command"}
+    settings = {k: v for k, v in vars(args).items()
+                if k not in _FREE_ON_RESUME and not k.startswith("_") and k != "command"}
 
     def checkpoint(state):
         # Written whole after every iteration: a killed run loses at most the one in progress.
-        checkpoints.save(out, settings=saved_args, state=state)
-        opt = state["optimizer"]
-        if args.kill_after_iteration is not None and opt is not None \
-                and opt.nit == args.kill_after_iteration:
-            os._exit(137)             # as SIGKILL would: no cleanup, nothing more written
+        checkpoints.save(job.out, settings=settings, state=state)
 
     evaluator = make_evaluator(workers=args.workers, scheduler=args.scheduler,
                                dask_local=args.dask_local)
     try:
-        study = run_study(objective, methods, bounds=bounds, seed=args.seed,
+        study = run_study(job.objective, job.methods, bounds=job.bounds, seed=args.seed,
                           variant=args.variant, population=args.population,
                           iterations=iterations, budget=args.budget,
                           evaluator=evaluator, progress=Progress(args.quiet, totals),
-                          checkpoint=checkpoint, resume=resume_state)
+                          checkpoint=checkpoint, resume=resume)
         front = None
         if args.pareto and not study.interrupted and study.stable_region_found:
-            front = pareto_front(objective, as_bounds([list(x) for x in study.bounds]),
+            front = pareto_front(job.objective, as_bounds([list(x) for x in study.bounds]),
                                  points=args.pareto_points, evaluator=evaluator,
                                  progress=None if args.quiet else _pareto_progress)
     finally:
         evaluator.close()
+    return study, front
 
+
+def _legend(job: Job) -> str:
+    """The line under the table that says what its columns mean."""
+    args, params, cons = job.args, job.params, job.objective.constraints
+    long = LONG * job.objective.duration
+    conf_words = (f"conf.: confirmed over {long:g} s ({LONG} x the horizon)"
+                  + (" on mujoco and the exact engine, which agree within 1 % and on the regime"
+                     if args.engine == "mujoco" and not job.model else f" on {args.engine}")
+                  + " (NO: not recommended, the verdict says why); ")
+    return ("K and B are the paper's names (K = c, B = k); F_h/k: steady penetration; gap: "
+            "objective against the global row; exact: root test of the sampled loop; pass.: "
+            "exact passivity test with delay; allD: stable for every Delta in [-1, 1]; "
+            + conf_words +
+            "t_s: confirmed by the band holding over the last quarter of the horizon; "
+            + ("ripple: the force's peak to peak over the last quarter; " if
+               params.rollout_verdict or cons.max_ripple is not None else "")
+            + ("global: the best of lattices on rollouts (not certified); stiffest: the "
+               "stiffest wall whose rollout comes to rest"
+               + (" or stays within the ripple bound" if cons.max_ripple is not None else "")
+               + " and meets the constraints"
+               if params.rollout_verdict else "stiffest: the stiffest wall stable for every "
+               "Delta"))
+
+
+def _no_stiffest_words(job: Job, study) -> str | None:
+    """Why the table has no stiffest row, or None when it has one or needs none."""
+    args = job.args
+    if any(r.method == STIFFEST for r in study.rows) or study.interrupted:
+        return None
+    if job.params.rollout_verdict:
+        if args.objective != "stiffness":
+            return (f"{STIFFEST}: no wall of the box comes to rest on rollouts and meets the "
+                    "constraints")
+        return None
+    if not (args.objective == "stiffness" and args.robust == "worst"):
+        return f"{STIFFEST}: no wall stable for every Delta in [-1, 1] meets the constraints"
+    return None
+
+
+def print_study(job: Job, study, front) -> None:
+    """The scenario, the box, the table and what its columns mean, and the front."""
+    args, params, model, objective = job.args, job.params, job.model, job.objective
     if model:
         from hapticsim.plants.device import describe_device
 
@@ -373,39 +473,22 @@ def run(args) -> int:
           + (f"; constraints: {objective.constraints.describe()}"
              if objective.constraints.active else ""))
     print(table(study))
-
-    long = LONG * objective.duration
-    conf_words = (f"conf.: confirmed over {long:g} s ({LONG} x the horizon)"
-                  + (" on mujoco and the exact engine, which agree within 1 % and on the regime"
-                     if args.engine == "mujoco" and not model else f" on {args.engine}")
-                  + " (NO: not recommended, the verdict says why); ")
-    print("K and B are the paper's names (K = c, B = k); F_h/k: steady penetration; gap: "
-          "objective against the global row; exact: root test of the sampled loop; pass.: exact "
-          "passivity test with delay; allD: stable for every Delta in [-1, 1]; " + conf_words +
-          "t_s: confirmed by the band holding over the last quarter of the horizon; "
-          + ("ripple: the force's peak to peak over the last quarter; " if
-             params.rollout_verdict or objective.constraints.max_ripple is not None else "")
-          + ("global: the best of lattices on rollouts (not certified); stiffest: the stiffest "
-             "wall whose rollout comes to rest" + (" or stays within the ripple bound"
-                                             if objective.constraints.max_ripple is not None
-                                             else "") + " and meets the constraints"
-             if params.rollout_verdict else "stiffest: the stiffest wall stable for every "
-             "Delta"))
+    print(_legend(job))
     if model:
         print(f"--model {model}: the root test, eqs. (5)-(6), passivity, the global search's "
               "certificate and the ITAE discrete / tf columns are of the device's linearisation "
               "along the wall normal; the mujoco objective simulates the device")
-    if params.rollout_verdict:
-        if not any(r.method == STIFFEST for r in study.rows) and not study.interrupted \
-                and args.objective != "stiffness":
-            print(f"{STIFFEST}: no wall of the box comes to rest on rollouts and meets the "
-                  "constraints")
-    elif not any(r.method == STIFFEST for r in study.rows) and not study.interrupted \
-            and not (args.objective == "stiffness" and args.robust == "worst"):
-        print(f"{STIFFEST}: no wall stable for every Delta in [-1, 1] meets the constraints")
+    missing = _no_stiffest_words(job, study)
+    if missing:
+        print(missing)
     if front is not None:
         print(pareto_table(front))
-    write_outputs(out, study, params, args)
+
+
+def finish(job: Job, study, front) -> int:
+    """Write the outputs, say what was written and the verdict; returns the exit status."""
+    out = job.out
+    write_outputs(out, study, job.params, job.args)
     wrote = "results.json, history.csv, responses.png, convergence.png, bars.png"
     if front is not None:
         write_pareto(out, front, study)
@@ -416,8 +499,17 @@ def run(args) -> int:
               f"--resume {out}", file=sys.stderr)
         return 130
     checkpoints.remove(out)
-    print(study.verdict())
+    print(verdict_words(study))
     return 0 if study.recommended is not None else EXIT_NO_STABLE_PAIR
+
+
+def run(args) -> int:
+    """Run the subcommand on parsed flags; returns the exit status."""
+    args, state = resumed(args)
+    job = job_from_args(args)
+    study, front = search(job, state)
+    print_study(job, study, front)
+    return finish(job, study, front)
 
 
 def _pareto_progress(i, n, k, metric):
