@@ -2,19 +2,29 @@ import numpy as np
 import pytest
 
 from hapticsim import ParameterError, Params
-from hapticsim.loop.coupling import Coupling
+from hapticsim.loop.coupling import Coupling, velocity_estimates
+
+
+def observe(cp, block, previous, velocities=None):
+    """Hand the positions ``block`` (B, n) to ``cp.observe_rows`` as the engines' loop does,
+    after the sample ``previous`` (B,); the commands (n, B)."""
+    rows = np.vstack([np.asarray(previous, float)[None, :], np.asarray(block, float).T])
+    return cp.observe_rows(rows, None if velocities is None else np.asarray(velocities).T)[1]
 
 
 def drive(params, k, c, xs, vs=None):
     """Feed a position sequence to a coupling sample by sample; (velocity, command, force)."""
+    xs = np.asarray(xs, float)
     cp = Coupling(params, k, c, samples=len(xs))
-    out, forces = [], []
+    commands, forces = [], []
     for i, x in enumerate(xs):
-        out.append(cp.observe([[x]], None if vs is None else [[vs[i]]]))
-        forces.append(cp.forces(i, 1)[0, 0])
+        u = observe(cp, [[x]], [xs[max(i - 1, 0)]],          # x_{-1} = x_0
+                    None if vs is None else [[vs[i]]])
+        commands.append(u[0, 0])
+        forces.append(cp.forces_rows(i, 1)[0, 0])
     velocity = (np.asarray(vs, float) if params.velocity == "true"
-                else cp.velocity_estimates(np.array([xs], float))[0])
-    return velocity, np.array([s.command[0, 0] for s in out]), np.array(forces)
+                else velocity_estimates(params, xs[None, :])[0])
+    return velocity, np.array(commands), np.array(forces)
 
 
 @pytest.mark.parametrize("d", [0, 1, 3, 10])
@@ -70,10 +80,12 @@ def test_one_sided_wall_pushes_only_inside():
 def test_batched_gains_are_independent():
     p = Params(delay=0.002)
     cp = Coupling(p, [0.0, 10.0, 20.0], [1.0, 0.0, 2.0], samples=3)
+    previous = np.zeros(3)
     for x in (0.0, 0.1, 0.3):
-        s = cp.observe(np.full((3, 1), x))
-    np.testing.assert_allclose(s.command[:, 0], [1.0 * 200, 10 * 0.3, 20 * 0.3 + 2.0 * 200])
-    np.testing.assert_allclose(cp.forces(2, 1)[:, 0], 0.0)  # u_0, all zero at x = 0
+        u = observe(cp, np.full((3, 1), x), previous)
+        previous = np.full(3, x)
+    np.testing.assert_allclose(u[0], [1.0 * 200, 10 * 0.3, 20 * 0.3 + 2.0 * 200])
+    np.testing.assert_allclose(cp.forces_rows(2, 1)[0], 0.0)  # u_0, all zero at x = 0
 
 
 @pytest.mark.parametrize("d, block", [(3, 3), (5, 2), (4, 4)])
@@ -81,22 +93,32 @@ def test_blocks_equal_single_samples(d, block):
     """Observing d samples at a time gives the commands of observing them one by one."""
     p = Params(delay=d * 0.001, uncertainty=0)
     xs = np.sin(np.arange(12.0))[None, :] * 1e-3
+    before = np.concatenate([xs[:, :1], xs[:, :-1]], axis=1)     # x_{k-1}, x_{-1} = x_0
     one = Coupling(p, 300.0, 2.0, samples=12)
     for i in range(12):
-        one.observe(xs[:, i:i + 1])
+        observe(one, xs[:, i:i + 1], before[:, i])
     many = Coupling(p, 300.0, 2.0, samples=12)
     for i in range(0, 12, block):
-        ahead = many.forces(i, min(block, 12 - i))      # known before the block is observed
-        np.testing.assert_array_equal(ahead, one.forces(i, min(block, 12 - i)))
-        many.observe(xs[:, i:i + block])
-    np.testing.assert_array_equal(many.forces(0, 12), one.forces(0, 12))
+        ahead = many.forces_rows(i, min(block, 12 - i))   # known before the block is observed
+        np.testing.assert_array_equal(ahead, one.forces_rows(i, min(block, 12 - i)))
+        observe(many, xs[:, i:i + block], before[:, i])
+    np.testing.assert_array_equal(many.forces_rows(0, 12), one.forces_rows(0, 12))
+    np.testing.assert_array_equal(many.commands, one.commands)
 
 
 def test_forces_ahead_of_the_delay_are_refused():
     cp = Coupling(Params(delay=0.002), 1.0, 1.0, samples=5)
-    cp.forces(0, 2)
+    cp.forces_rows(0, 2)
     with pytest.raises(ValueError, match="observed"):
-        cp.forces(0, 3)
+        cp.forces_rows(0, 3)
+
+
+def test_velocity_estimates_of_quantised_reads():
+    """The estimates the engines record are the law's: backward differences of the positions
+    as read, rounded to q."""
+    p = Params(delay=0.0, quantization=1e-3)
+    v = velocity_estimates(p, np.array([[0.0004, 0.0006, 0.00149, 0.0021]]))
+    np.testing.assert_allclose(v[0], [0.0, 1.0, 0.0, 1.0], atol=1e-9)      # m/s at T = 1 ms
 
 
 @pytest.mark.parametrize("k, c", [([1.0, np.nan], 1.0), (1.0, [-1.0]), ([[1.0]], [[1.0]])])

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from hapticsim import Gains, Params, compute_metrics, simulate, stability
+from hapticsim import Gains, ParameterError, Params, compute_metrics, simulate, stability
+from hapticsim.engines import ENGINE_OPTIONS
 from hapticsim.loop.paper import CASE1, CASE2, paper_gains
 
 # Agreement required of MuJoCo against the exact ZOH loop (issue 2, item 5).
@@ -183,8 +184,9 @@ def test_tf_converges_to_discrete(velocity, zoh, order):
     for T in (4e-4, 2e-4, 1e-4):
         p = Params(period=T, delay=2 * T, uncertainty=0.0, velocity=velocity)
         ex = simulate(p, g, engine="discrete", duration=0.2)
-        tf = simulate(p, g, engine="tf", duration=0.2, delay_model="pade", pade_order=4,
-                      zoh_delay=zoh).at_samples()
+        tf = simulate(p, g, engine="tf", duration=0.2,
+                      options={"delay_model": "pade", "pade_order": 4,
+                               "zoh_delay": zoh}).at_samples()
         assert tf.t.size == ex.t.size
         errs.append(np.max(np.abs(tf.x - ex.x)) / np.max(np.abs(ex.x)))
     rates = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
@@ -197,9 +199,11 @@ def test_tf_delay_models_approach_the_exact_delay(model, order):
     or less, a small fraction of the delay's own O(omega td) effect. Reference: Pade order 8."""
     p = Params(delay=0.0001, period=0.0001, uncertainty=0.0)
     g = Gains(300.0, 3.0)
-    ref = simulate(p, g, engine="tf", delay_model="pade", pade_order=8, duration=0.1)
-    undelayed = simulate(p, g, engine="tf", delay_model="none", duration=0.1)
-    tr = simulate(p, g, engine="tf", delay_model=model, pade_order=order, duration=0.1)
+    ref = simulate(p, g, engine="tf", options={"delay_model": "pade", "pade_order": 8},
+                   duration=0.1)
+    undelayed = simulate(p, g, engine="tf", options={"delay_model": "none"}, duration=0.1)
+    tr = simulate(p, g, engine="tf", options={"delay_model": model, "pade_order": order},
+                  duration=0.1)
     effect = np.max(np.abs(undelayed.x - ref.x))
     assert np.max(np.abs(tr.x - ref.x)) < 0.02 * effect
 
@@ -272,3 +276,25 @@ def test_earlier_divergence_costs_more():
     early = np.argmin(traj.diverged_index)
     itae = compute_metrics(traj).itae
     assert itae[early] > itae[1 - early]
+
+
+def test_engine_options_go_in_one_argument_and_unknown_ones_are_refused():
+    g = Gains(300.0, 3.0)
+    p = Params(delay=0.002)
+    # An option given is the engine's own keyword: the tf grid follows ``oversample``, and the
+    # defaults of ENGINE_OPTIONS are what a call without options runs.
+    # 20 periods of 4 grid points each, and the end point.
+    assert simulate(p, g, engine="tf", options={"oversample": 4}, duration=0.02).t.size == 81
+    plain = simulate(p, g, engine="tf", duration=0.05)
+    default = simulate(p, g, engine="tf", duration=0.05, options=ENGINE_OPTIONS["tf"])
+    assert np.array_equal(plain.x, default.x)
+    for engine, options, words in (
+            ("mujoco", {"delay_model": "pade"}, "mujoco engine takes only substeps, threads, "
+                                                "friction; got delay_model"),
+            ("discrete", {"substeps": 2}, "discrete engine takes no options; got substeps"),
+            ("tf", {"friction": "events", "threads": 2}, "tf engine takes only delay_model, "
+                                                         "pade_order, zoh_delay, oversample; "
+                                                         "got friction, threads"),
+            ("tf", [("oversample", 4)], "options must be a mapping")):
+        with pytest.raises(ParameterError, match=words):
+            simulate(p, g, engine=engine, options=options, duration=0.02)

@@ -214,7 +214,7 @@ def test_mujocos_friction_constraint_is_the_baseline_it_replaces():
     ref = compute_metrics(simulate(p, g, engine="discrete", duration=0.3)).itae[0]
     events = compute_metrics(simulate(p, g, engine="mujoco", duration=0.3)).itae[0]
     constraint = compute_metrics(simulate(p, g, engine="mujoco", duration=0.3,
-                                          friction="constraint")).itae[0]
+                                          options={"friction": "constraint"})).itae[0]
     assert events == pytest.approx(ref, rel=1e-8)
     assert abs(constraint / ref - 1.0) > 0.05
 

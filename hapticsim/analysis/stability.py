@@ -207,8 +207,6 @@ class Stability:
         The same for every Delta in [-1, 1] (at the smallest device damping).
     required_damping : ndarray
         The device damping passivity needs, N s/m (NaN where the test does not apply).
-    stiffness_limit5 : ndarray
-        (b + c) / (T/2 + td), N/m: the largest k that eq. (5) admits at each c.
     """
 
     spectral_radius: np.ndarray
@@ -218,7 +216,6 @@ class Stability:
     passive: np.ndarray
     passive_all_delta: np.ndarray
     required_damping: np.ndarray
-    stiffness_limit5: np.ndarray
 
     def row(self, i=0) -> dict:
         """Entry ``i`` (flat index) as a JSON-ready dict."""
@@ -270,7 +267,6 @@ def stability(params: Params, gains=None, *, stiffness=None, damping=None) -> St
             passive=params.effective_damping > need,
             passive_all_delta=worst_case_damping(params) > need,
             required_damping=need,
-            stiffness_limit5=limits["condition5"],
         )
 
 

@@ -196,7 +196,8 @@ def friction_costs(rounds):
     pf = p.with_(coulomb=0.5)
     runs = [lambda: simulate(p, g, engine="mujoco", duration=0.3),
             lambda: simulate(pf, g, engine="mujoco", duration=0.3),
-            lambda: simulate(pf, g, engine="mujoco", duration=0.3, friction="constraint"),
+            lambda: simulate(pf, g, engine="mujoco", duration=0.3,
+                             options={"friction": "constraint"}),
             lambda: simulate(pf, g, engine="discrete", duration=0.3)]
     lin, ev, con, ex = interleaved(runs, rounds)
     ref = compute_metrics(runs[3]()).itae

@@ -70,10 +70,8 @@ def run(args) -> int:
         device_doc = describe_device(model, params)
     runs, results, regimes = {}, {}, {}
     for engine in engines:
-        options = tf_options if engine == "tf" else {}
-        if args.model:
-            options = {**options, "model": args.model}
-        traj = simulate(params, gains, duration=args.duration, engine=engine, **options)
+        traj = simulate(params, gains, duration=args.duration, engine=engine,
+                        options=tf_options if engine == "tf" else None, model=args.model or None)
         runs[engine] = traj
         regimes[engine] = classify(traj)
         results[engine] = {"metrics": compute_metrics(traj).row(0),

@@ -7,7 +7,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -18,9 +18,16 @@ from hapticsim.loop.trajectory import Bounds, Trajectory, sample_count
 # The mujoco engine module is imported on first use: importing mujoco fixes its OpenGL backend,
 # which hapticsim.output.render must be able to choose first.
 
-__all__ = ["ENGINES", "simulate", "split_gains", "MEMORY_LIMIT", "check_memory"]
+__all__ = ["ENGINES", "ENGINE_OPTIONS", "simulate", "engine_options", "split_gains",
+           "MEMORY_LIMIT", "check_memory"]
 
 ENGINES = ("mujoco", "discrete", "tf")
+#: The options each engine takes in :func:`simulate`'s ``options``, with their defaults.
+ENGINE_OPTIONS = {
+    "mujoco": {"substeps": None, "threads": 1, "friction": "events"},
+    "discrete": {},
+    "tf": {"delay_model": "taylor", "pade_order": 3, "zoh_delay": False, "oversample": 10},
+}
 #: The most memory one :func:`simulate` call may ask for, bytes; larger calls are refused.
 MEMORY_LIMIT = 4 * 1024 ** 3
 #: Arrays of one value per run and grid point that a call holds at once (the trajectory's
@@ -42,6 +49,26 @@ def check_memory(points: int, runs: int, *, what: str) -> None:
         raise ParameterError(
             f"{what}: {points:.4g} points x {runs} runs would take {need / 2 ** 30:.3g} GiB, "
             f"more than the {MEMORY_LIMIT / 2 ** 30:g} GiB limit (hapticsim.engines.MEMORY_LIMIT)")
+
+
+def engine_options(engine: str, options: Mapping | None) -> dict:
+    """``options`` for ``engine`` completed with the defaults of :data:`ENGINE_OPTIONS`.
+
+    Raises
+    ------
+    ParameterError
+        If ``options`` is not a mapping or names an option the engine does not take.
+    """
+    allowed = ENGINE_OPTIONS[engine]
+    options = {} if options is None else options
+    if not isinstance(options, Mapping):
+        raise ParameterError(f"options must be a mapping of option names to values, got "
+                             f"{type(options).__name__}")
+    unknown = [name for name in options if name not in allowed]
+    if unknown:
+        takes = (f"takes only {', '.join(allowed)}" if allowed else "takes no options")
+        raise ParameterError(f"the {engine} engine {takes}; got {', '.join(map(str, unknown))}")
+    return {**allowed, **options}
 
 
 def split_gains(gains) -> tuple[np.ndarray, np.ndarray]:
@@ -68,11 +95,8 @@ def split_gains(gains) -> tuple[np.ndarray, np.ndarray]:
 
 
 def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "mujoco",
-             position_bound: float = 1e3, force_bound: float | None = None,
-             substeps: int | None = None, threads: int = 1, delay_model: str = "taylor",
-             pade_order: int = 3,
-             zoh_delay: bool = False, oversample: int = 10, progress=None,
-             model=None, friction: str = "events") -> Trajectory:
+             options: Mapping | None = None, position_bound: float = 1e3,
+             force_bound: float | None = None, progress=None, model=None) -> Trajectory:
     """Simulate the user's step force against the virtual wall for one or many gain pairs.
 
     Parameters
@@ -85,22 +109,27 @@ def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "muj
         Horizon, s, rounded up to whole sample periods.
     engine : {"mujoco", "discrete", "tf"}
         Which model integrates the loop.
+    options : mapping, optional
+        The engine's own options (:data:`ENGINE_OPTIONS`), e.g. ``{"friction": "constraint"}``
+        on ``mujoco``; those not given take their defaults. ``mujoco``:
+
+        - ``substeps`` (int): RK4 steps per sample period, or per stretch between friction
+          events; by default 1 unless the period is long against the device's time constant
+          (exact, see the engine), ``FRICTION_SUBSTEPS`` with ``friction="constraint"``;
+        - ``threads`` (int, 1): threads of ``mujoco.rollout``;
+        - ``friction`` ({"events", "constraint"}): Coulomb friction on the slider: the
+          engine's stick-slip events with MuJoCo integrating between them (default; the exact
+          reference's accuracy), or MuJoCo's own dry-friction constraint (``frictionloss``;
+          kept to measure against).
+
+        ``discrete`` takes none. ``tf``:
+
+        - ``delay_model`` ({"taylor", "lag", "pade", "none"}): the delay approximation;
+        - ``pade_order`` (int, 3): order of the Pade approximation (with ``"pade"``);
+        - ``zoh_delay`` (bool, False): add the hold's T/2 to the delay;
+        - ``oversample`` (int, 10): grid points per sample period.
     position_bound, force_bound : float
         Divergence bounds on |x| (m) and |F_f| (N); ``force_bound`` defaults to 1000 |F_h|.
-    substeps : int, optional
-        RK4 steps per sample period, or per stretch between friction events (``mujoco`` only):
-        by default 1 unless the period is long against the device's time constant (exact, see
-        the engine), ``FRICTION_SUBSTEPS`` with ``friction="constraint"``.
-    threads : int
-        Threads of ``mujoco.rollout`` (``mujoco`` only).
-    delay_model : {"taylor", "lag", "pade", "none"}
-        Delay approximation (``tf`` only).
-    pade_order : int
-        Order of the Pade approximation (``tf`` with ``delay_model="pade"``).
-    zoh_delay : bool
-        Add the hold's T/2 to the delay (``tf`` only).
-    oversample : int
-        Grid points per sample period (``tf`` only).
     progress : callable, optional
         ``progress(done, total)`` as the simulation advances.
     model : str, path or hapticsim.plants.device.Device, optional
@@ -110,10 +139,6 @@ def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "muj
         simulate its linearisation along the wall normal
         (:func:`hapticsim.plants.device.linearised`), which the returned trajectory's ``params``
         carry.
-    friction : {"events", "constraint"}
-        Coulomb friction on the ``mujoco`` slider: the engine's stick-slip events with MuJoCo
-        integrating between them (default; the exact reference's accuracy), or MuJoCo's own
-        dry-friction constraint (``frictionloss``; kept to measure against).
 
     Returns
     -------
@@ -123,21 +148,22 @@ def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "muj
     Raises
     ------
     ParameterError
-        For invalid gains, duration or bounds, or a call that would need more memory than
-        :data:`MEMORY_LIMIT`.
+        For invalid gains, duration, bounds or options, or a call that would need more memory
+        than :data:`MEMORY_LIMIT`.
     """
     if engine not in ENGINES:
         raise ParameterError(f"engine must be one of {', '.join(ENGINES)}; got {engine!r}")
+    opts = engine_options(engine, options)
     k, c = split_gains(gains)
     n = sample_count(duration, params.period)
-    check_memory(n * (int(oversample) if engine == "tf" else 1), k.size,
+    check_memory(n * (int(opts["oversample"]) if engine == "tf" else 1), k.size,
                  what=f"duration {duration:g} s ({n} periods of {params.period:g} s)")
     bounds = Bounds.for_params(params, position=position_bound, force=force_bound)
     device = None
     if model is not None:
         from hapticsim.engines.mujoco import default_substeps
         from hapticsim.plants.device import Device, linearised, load_device
-        sub = default_substeps(params) if substeps is None else substeps
+        sub = default_substeps(params) if opts.get("substeps") is None else opts["substeps"]
         if engine == "mujoco":
             # A Device (e.g. one placed by hapticsim.plants.device.at_contact) is taken as it is.
             device = model if isinstance(model, Device) else load_device(model, params,
@@ -148,11 +174,9 @@ def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "muj
         from hapticsim.engines import mujoco
 
         return mujoco.simulate(params, k, c, duration=duration, bounds=bounds,
-                               substeps=substeps, threads=threads, progress=progress,
-                               device=device, friction=friction)
+                               progress=progress, device=device, **opts)
     if engine == "discrete":
         return discrete.simulate(params, k, c, duration=duration, bounds=bounds,
-                                 progress=progress)
-    return tf.simulate(params, k, c, duration=duration, bounds=bounds, delay_model=delay_model,
-                       pade_order=pade_order, zoh_delay=zoh_delay, oversample=oversample,
-                       progress=progress)
+                                 progress=progress, **opts)
+    return tf.simulate(params, k, c, duration=duration, bounds=bounds, progress=progress,
+                       **opts)

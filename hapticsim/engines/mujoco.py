@@ -33,13 +33,12 @@ to measure against (``hapticsim bench`` gives its error and cost).
 from __future__ import annotations
 
 import functools
-import threading
-from dataclasses import replace
 
 import mujoco
 import numpy as np
 from mujoco import rollout
 
+from hapticsim.engines.model_cache import PerThread
 from hapticsim.engines.mujoco_friction import EventFrictionPlant, stretch_substeps
 from hapticsim.engines.sampled import run_sampled
 from hapticsim.loop.coupling import as_gain_arrays
@@ -67,14 +66,20 @@ def cached_model(params: Params, substeps: int = 1, friction: str = "events") ->
     return load_model(params, substeps=substeps, friction=friction)
 
 
+def _full_state(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    """The full-physics state vector of ``data``."""
+    state = np.empty(mujoco.mj_stateSize(model, _SPEC))
+    mujoco.mj_getState(model, data, state, _SPEC)
+    return state
+
+
 @functools.lru_cache(maxsize=32)
 def _state_offsets(model: mujoco.MjModel) -> tuple[int, int]:
     """Where qpos and qvel start in a full-physics state vector."""
     data = mujoco.MjData(model)
     data.qpos[0] = 1234.5
     data.qvel[0] = -678.25
-    state = np.empty(mujoco.mj_stateSize(model, _SPEC))
-    mujoco.mj_getState(model, data, state, _SPEC)
+    state = _full_state(model, data)
     return int(np.flatnonzero(state == 1234.5)[0]), int(np.flatnonzero(state == -678.25)[0])
 
 
@@ -84,80 +89,111 @@ def _initial_state(model: mujoco.MjModel, index: ModelIndex, x0: float) -> np.nd
     data = mujoco.MjData(model)
     data.qpos[index.qpos] = x0
     mujoco.mj_forward(model, data)
-    state = np.empty(mujoco.mj_stateSize(model, _SPEC))
-    mujoco.mj_getState(model, data, state, _SPEC)
+    state = _full_state(model, data)
     state.flags.writeable = False
     return state
 
 
-_local = threading.local()
+#: The rollout threads' MjData per calling thread and model (:mod:`~hapticsim.engines.model_cache`;
+#: the compiled model, which rollout only reads, is shared).
+_SCRATCH = PerThread()
 
 
 def _scratch(model: mujoco.MjModel, threads: int) -> list:
-    """The rollout threads' MjData, allocated once per calling thread and model (rollout sets
-    their state, so two threads simulating at once must not share them; the compiled model,
-    which rollout only reads, is shared)."""
-    cache = getattr(_local, "scratch", None)
-    if cache is None:
-        cache = _local.scratch = {}
-    key = (id(model), threads)
-    if key not in cache:     # the model is kept in the entry, so its id is not reused
-        cache[key] = (model, [mujoco.MjData(model) for _ in range(threads)])
-    return cache[key][1]
+    """The calling thread's ``threads`` MjData for rolling out ``model``."""
+    return _SCRATCH.get(model, threads, lambda: [mujoco.MjData(model) for _ in range(threads)])
 
 
-class MujocoPlant:
-    """B MuJoCo instances of the slider, rolled out together block by block."""
+class _Rollouts:
+    """B MuJoCo instances of one compiled model, rolled out together block by block.
 
-    def __init__(self, params: Params, batch_size: int, *, substeps: int = 1, threads: int = 1,
-                 model: mujoco.MjModel | None = None):
-        self.model = cached_model(params, substeps) if model is None else model
-        self.index = ModelIndex.of(self.model)
+    Holds what the slider and a device share: the full-physics states, the runner and its
+    MjData, and the sample before the next block (x_{-1} = x_0 at the start, docs/loop.md). A
+    subclass reads its coordinate from the states (``_sample``: x and v of the current sample,
+    (B,) each) and builds each block's controls.
+    """
+
+    def __init__(self, model: mujoco.MjModel, state: np.ndarray, batch_size: int, *,
+                 substeps: int, threads: int):
+        self.model = model
         self._substeps = int(substeps)
-        iq, iv = _state_offsets(self.model)
-        self._ix, self._iv = iq + self.index.qpos, iv + self.index.qvel
-        state = _initial_state(self.model, self.index, float(params.initial_position))
         self._state = np.tile(state, (batch_size, 1))
-        self._previous = self._state[:, self._ix].copy()   # x_{-1} = x_0 (docs/loop.md)
         self._threads = int(threads)
-        self._data = _scratch(self.model, self._threads)
+        self._data = _scratch(model, self._threads)
         self._runner = rollout.Rollout(nthread=self._threads if self._threads > 1 else 0)
 
     def close(self) -> None:
         self._runner.close()
 
+    def _sample(self) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
     def state(self) -> tuple[np.ndarray, np.ndarray]:
-        xp = np.stack([self._previous, self._state[:, self._ix]])
-        return xp, self._state[None, :, self._iv].copy()
+        x, v = self._sample()
+        return np.stack([self._previous, x]), v[None].copy()
+
+    def _block(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """The positions (m + 1, B) and velocities (m, B) of a block of m periods before it is
+        integrated: row 0 of the positions the sample before it, every other row the current
+        sample (runs not integrated stay put)."""
+        x, v = self._sample()
+        xp = np.empty((m + 1, x.size))
+        vs = np.empty((m, x.size))
+        xp[0], xp[1:], vs[:] = self._previous, x, v
+        return xp, vs
+
+    def _roll(self, rows: np.ndarray, ctrl: np.ndarray) -> np.ndarray:
+        """Roll out the runs ``rows`` under ``ctrl`` (rows, m substeps, nu) and keep their last
+        states; returns the states at the end of each period, (rows, m, size)."""
+        steps, sub = ctrl.shape[1], self._substeps
+        states = np.empty((rows.size, steps, self._state.shape[1]))
+        # skip_checks: the shapes are built right here, and the checks cost ~10 %.
+        self._runner.rollout([self.model] * rows.size, self._data,
+                             np.ascontiguousarray(self._state[rows]), ctrl,
+                             nstep=steps, skip_checks=True, state=states,
+                             sensordata=np.empty((rows.size, steps, self.model.nsensordata)))
+        ends = states[:, sub - 1::sub]
+        self._state[rows] = ends[:, -1]
+        return ends
+
+    def _done(self, xp: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The block's samples, its last position kept for the next block's difference."""
+        self._previous = xp[-1].copy()
+        return xp, v
+
+
+class MujocoPlant(_Rollouts):
+    """B MuJoCo instances of the slider, rolled out together block by block."""
+
+    def __init__(self, params: Params, batch_size: int, *, substeps: int = 1, threads: int = 1,
+                 model: mujoco.MjModel | None = None):
+        model = cached_model(params, substeps) if model is None else model
+        self.index = ModelIndex.of(model)
+        state = _initial_state(model, self.index, float(params.initial_position))
+        super().__init__(model, state, batch_size, substeps=substeps, threads=threads)
+        iq, iv = _state_offsets(model)
+        self._ix, self._iv = iq + self.index.qpos, iv + self.index.qvel
+        self._previous = self._state[:, self._ix].copy()   # x_{-1} = x_0 (docs/loop.md)
+
+    def _sample(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._state[:, self._ix], self._state[:, self._iv]
 
     def advance(self, forces: np.ndarray, drive: np.ndarray, active: np.ndarray):
-        m, b = forces.shape                                     # time-major, see run_sampled
+        m = forces.shape[0]                                     # time-major, see run_sampled
         sub = self._substeps
-        xp = np.empty((m + 1, b))
-        v = np.empty((m, b))
-        xp[0] = self._previous
-        xp[1:] = self._state[:, self._ix]                    # runs not integrated stay put
-        v[:] = self._state[:, self._iv]
+        xp, v = self._block(m)
         rows = np.flatnonzero(active)
         if rows.size:
             ctrl = np.empty((rows.size, m * sub, self.model.nu))
             ctrl[:, :, self.index.hand] = np.repeat(drive, sub)[None, :]
             ctrl[:, :, self.index.coupling] = np.repeat(forces[:, rows].T, sub, axis=1)  # gear -1
-            states = np.empty((rows.size, m * sub, self._state.shape[1]))
-            # skip_checks: the shapes are built right here, and the checks cost ~10 %.
-            self._runner.rollout([self.model] * rows.size, self._data,
-                                 np.ascontiguousarray(self._state[rows]), ctrl,
-                                 nstep=m * sub, skip_checks=True, state=states,
-                                 sensordata=np.empty((rows.size, m * sub, self.model.nsensordata)))
-            ends = states[:, sub - 1::sub]                  # the state after each period
+            ends = self._roll(rows, ctrl)                   # the state after each period
             xp[2:, rows] = ends[:, :-1, self._ix].T
             v[1:, rows] = ends[:, :-1, self._iv].T
-            self._state[rows] = ends[:, -1]
-        self._previous = xp[m].copy()
-        return xp, v
+        return self._done(xp, v)
 
 
-class DevicePlant:
+class DevicePlant(_Rollouts):
     """B MuJoCo instances of a user's device (:mod:`hapticsim.plants.device`) against a Cartesian
     wall.
 
@@ -173,15 +209,13 @@ class DevicePlant:
     def __init__(self, params: Params, batch_size: int, device, *, substeps: int = 1,
                  threads: int = 1):
         self.device = device
-        self.model = model = device.model
-        self._substeps = int(substeps)
+        model = device.model
         self._d = params.delay_samples
         data = mujoco.MjData(model)
         data.qpos[:] = device.q0
         mujoco.mj_forward(model, data)
-        state = np.empty(mujoco.mj_stateSize(model, _SPEC))
-        mujoco.mj_getState(model, data, state, _SPEC)
-        self._state = np.tile(state, (batch_size, 1))
+        super().__init__(model, _full_state(model, data), batch_size, substeps=substeps,
+                         threads=threads)
         self._iq, self._iv = _state_offsets(model)
         self._nq, self._nv = model.nq, model.nv
         self._kin = mujoco.MjData(model)
@@ -203,12 +237,6 @@ class DevicePlant:
         self._limit = limit
         #: The largest |ctrl| / limit each run's motors were asked for (> 1: they saturated).
         self.motor_load = np.zeros(batch_size)
-        self._threads = int(threads)
-        self._data = _scratch(model, self._threads)
-        self._runner = rollout.Rollout(nthread=self._threads if self._threads > 1 else 0)
-
-    def close(self) -> None:
-        self._runner.close()
 
     def qpos_history(self, n: int) -> np.ndarray:
         """Joint positions at the first ``n`` samples, (B, n, nq)."""
@@ -216,6 +244,11 @@ class DevicePlant:
         if q.shape[1] < n:                       # every run stopped early: hold the last
             q = np.concatenate([q, np.repeat(q[:, -1:], n - q.shape[1], axis=1)], axis=1)
         return q
+
+    def trajectory_fields(self, n: int) -> dict:
+        """The trajectory's device fields after a run of ``n`` samples: ``qpos`` and
+        ``motor_load``."""
+        return {"qpos": self.qpos_history(n), "motor_load": self.motor_load.copy()}
 
     def _read(self, states: np.ndarray):
         """(x, v along the normal, j) of full-physics states (n, B, size)."""
@@ -233,16 +266,14 @@ class DevicePlant:
                 x[idx] = dev.penetration(kin.site_xpos[dev.site])
         return x, np.einsum("...i,...i->...", j, qd), j
 
-    def state(self) -> tuple[np.ndarray, np.ndarray]:
-        return np.stack([self._previous, self._x]), self._v[None].copy()
+    def _sample(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._x, self._v
 
     def advance(self, forces: np.ndarray, drive: np.ndarray, active: np.ndarray):
         m, b = forces.shape
         sub, dev = self._substeps, self.device
         k = len(self._jac) - 1                     # the sample at the start of this block
-        xp = np.empty((m + 1, b))
-        v = np.empty((m, b))
-        xp[0], xp[1:], v[:] = self._previous, self._x, self._v
+        xp, v = self._block(m)
         rows = np.flatnonzero(active)
         jac_rows = []
         if rows.size:
@@ -258,17 +289,10 @@ class DevicePlant:
                 self.motor_load[rows], np.max(np.abs(asked) / self._limit, axis=(1, 2)))
             ctrl[:, :, dev.motors] = np.repeat(asked, sub, axis=1)
             ctrl[:, :, dev.hand] = np.repeat(drive, sub)[None, :]
-            states = np.empty((rows.size, m * sub, self._state.shape[1]))
-            self._runner.rollout([self.model] * rows.size, self._data,
-                                 np.ascontiguousarray(self._state[rows]), ctrl,
-                                 nstep=m * sub, skip_checks=True, state=states,
-                                 sensordata=np.empty((rows.size, m * sub,
-                                                      self.model.nsensordata)))
-            ends = states[:, sub - 1::sub].transpose(1, 0, 2)      # (m, rows, size)
+            ends = self._roll(rows, ctrl).transpose(1, 0, 2)      # (m, rows, size)
             x, vel, jac = self._read(ends)
             xp[2:, rows] = x[:-1]
             v[1:, rows] = vel[:-1]
-            self._state[rows] = ends[-1]
             self._x[rows], self._v[rows] = x[-1], vel[-1]
             jac_rows = jac
         # The Jacobian and joint positions of each new sample (runs that stopped keep theirs).
@@ -279,8 +303,7 @@ class DevicePlant:
                 q[rows] = ends[r][:, self._iq:self._iq + self._nq]
             self._jac.append(j)
             self._q.append(q)
-        self._previous = xp[m].copy()
-        return xp, v
+        return self._done(xp, v)
 
 
 def default_substeps(params: Params, friction: str = "events") -> int:
@@ -334,11 +357,8 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
         plant = MujocoPlant(params, batch, substeps=sub, threads=threads,
                             model=cached_model(params, sub, friction))
     try:
-        traj = run_sampled("mujoco", params, stiffness, damping, plant, duration=duration,
-                           bounds=bounds, progress=progress)
-        if device is not None:
-            traj = replace(traj, qpos=plant.qpos_history(traj.t.size),
-                           motor_load=plant.motor_load.copy())
-        return traj
+        return run_sampled("mujoco", params, stiffness, damping, plant, duration=duration,
+                           bounds=bounds, progress=progress,
+                           fields=plant.trajectory_fields if device is not None else None)
     finally:
         plant.close()

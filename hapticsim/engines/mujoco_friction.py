@@ -28,12 +28,12 @@ not depend on the batch it shares (every run is its own rollout).
 from __future__ import annotations
 
 import copy
-import threading
 
 import mujoco
 import numpy as np
 
 from hapticsim.engines.friction import period_plan
+from hapticsim.engines.model_cache import PerThread
 from hapticsim.loop.params import Params
 
 __all__ = ["EventFrictionPlant", "stretch_substeps", "RK4_STEP"]
@@ -44,20 +44,13 @@ RK4_STEP = 0.01
 _CONTROL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_QFRC_APPLIED
 
 
-_local = threading.local()
+_COPIES = PerThread()
 
 
 def _model_copies(model: mujoco.MjModel, n: int) -> list:
     """``n`` copies of ``model`` whose timesteps a run may set, kept per calling thread (the
     timestep is set before every rollout, so reusing them is safe within a thread)."""
-    cache = getattr(_local, "copies", None)
-    if cache is None:
-        cache = _local.copies = {}
-    key = id(model)
-    entry = cache.get(key)
-    if entry is None or entry[0] is not model:
-        entry = cache[key] = (model, [])
-    copies = entry[1]
+    copies = _COPIES.get(model, None, list)
     while len(copies) < n:
         copies.append(copy.copy(model))
     return copies[:n]

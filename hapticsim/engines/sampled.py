@@ -27,6 +27,7 @@ import numpy as np
 
 from hapticsim.loop.coupling import Coupling, quantised, velocity_estimates
 from hapticsim.loop.params import Params
+from hapticsim.loop.passivity_control import controller
 from hapticsim.loop.trajectory import Bounds, Trajectory, sample_count
 
 __all__ = ["Plant", "run_sampled", "finish", "MAX_BLOCK"]
@@ -43,7 +44,7 @@ class Plant(Protocol):
 
 
 def run_sampled(engine: str, params: Params, stiffness, damping, plant: Plant, *,
-                duration: float, bounds: Bounds, progress=None) -> Trajectory:
+                duration: float, bounds: Bounds, progress=None, fields=None) -> Trajectory:
     """Run the loop for ``duration`` seconds and collect the trajectory at the sample instants.
 
     Parameters
@@ -63,105 +64,180 @@ def run_sampled(engine: str, params: Params, stiffness, damping, plant: Plant, *
         held at their (clipped) values at that sample for the rest of the horizon.
     progress : callable, optional
         Called as ``progress(k, N)`` after each block.
+    fields : callable, optional
+        ``fields(N)``: more of the trajectory's fields (by name) that the plant knows after the
+        run, such as a device's joint positions.
     """
     n = sample_count(duration, params.period)
     coupling = Coupling(params, stiffness, damping, samples=n)
-    b, d = coupling.batch_size, params.delay_samples
-    block = max(1, min(d, MAX_BLOCK))
-    true_velocity = params.velocity == "true"
-    xs = np.zeros((n, b))                             # time-major while the loop fills them
-    vs = np.zeros((n, b)) if true_velocity else None  # else the estimates, from xs at the end
-    # A plant that must not run past the bounds (MuJoCo resets a state past 1e10) is checked
-    # every block and stops integrating a run that left them; one that may (the exact model)
-    # is checked once at the end, with the same result.
-    stop_diverged = getattr(plant, "stop_diverged", True)
-    diverged = np.full(b, -1, dtype=np.int64)
-    active = np.ones(b, dtype=bool)
-    t = np.arange(n) * params.period
-    user = params.user_force(t)                       # F_h(t_k), held over each period
-    drive = user + params.hand_stiffness * params.wall_position
-
-    advance, observe, forces_of = plant.advance, coupling.observe_rows, coupling.forces_rows
-    checked = active if stop_diverged else None
-    # Passivity control acts on the force about to be held, from the state at that sample: the
-    # loop then goes one period at a time, and records the forces it applied.
-    from hapticsim.loop.passivity_control import controller
-
-    pc = controller(params, b)
+    pc = controller(params, coupling.batch_size)
     if pc is not None:
-        block = 1
-        applied = np.zeros((n, b))
-        energy = np.zeros((n, b))
-        damper = np.zeros((n, b))
-    k = 0
-    while k < n:
-        m = min(block, n - k)
-        if pc is not None:                            # observe, correct, then step one period
-            xp, v = plant.state()
-            xq, _ = observe(xp, v)                    # u_k into the history; xq the read x_k
-            previous = quantised(params, xp[0])       # x_{k-1} as read (x_0 before the start)
-            if k:
-                pc.account(applied[k - 1], xq[0] - previous)
-            vel = v[0] if true_velocity else (xq[0] - previous) / params.period
-            energy[k] = pc.energy
-            applied[k], damper[k] = pc.force(forces_of(k, 1)[0], vel, xq[0])
-            forces = applied[k:k + 1]
-            if k + 1 < n:
-                advance(forces, drive[k:k + 1], checked)
-        elif d == 0:                                  # u_k acts at once: observe, then step
-            xp, v = plant.state()
-            observe(xp, v)
-            forces = forces_of(k, 1)
-            if k + 1 < n:
-                advance(forces, drive[k:k + 1], checked)
-        else:                                         # the block's forces are already known
-            forces = forces_of(k, m)
-            xp, v = advance(forces, drive[k:k + m], checked)
-            observe(xp, v)
-        x = xp[1:]
-        xs[k:k + m] = x                               # the true position, not the quantised one
-        if true_velocity:
-            vs[k:k + m] = v
-        if stop_diverged:
-            inside = np.abs(x) <= bounds.position     # NaN counts as outside
-            inside &= np.abs(forces) <= bounds.force
-            gone = active & ~inside.all(axis=0)
-            if gone.any():
-                bad = bounds.exceeded(x[:, gone].T, forces[:, gone].T)
-                diverged[gone] = k + np.argmax(bad, axis=1)
-                active &= ~gone
-                if not active.any():
-                    k += m
-                    break
-        k += m
-        if progress is not None:
-            progress(k, n)
-
-    force = np.zeros((n, b))  # a copy, not a view of the commands: the holds below edit it
-    if pc is not None:
-        force[:k] = applied[:k]
+        loop = _Controlled(params, coupling, plant, n, bounds, pc)
+    elif params.delay_samples == 0:
+        loop = _SampleFirst(params, coupling, plant, n, bounds)
     else:
-        force[:k] = coupling.forces_rows(0, k)  # k < n when every run diverged before the end
-    traj = finish(engine, params, coupling.stiffness, coupling.damping, x=xs.T,
-                  v=None if vs is None else vs.T, command=coupling.commands, force=force.T,
-                  bounds=bounds, diverged=None if not stop_diverged else diverged)
-    if pc is not None:
-        from dataclasses import replace
+        loop = _BlockAhead(params, coupling, plant, n, bounds)
+    k = loop.run(progress)
+    return finish(engine, params, coupling.stiffness, coupling.damping, x=loop.xs.T,
+                  v=None if loop.vs is None else loop.vs.T, command=coupling.commands,
+                  force=loop.held(k).T, bounds=bounds,
+                  diverged=loop.diverged if loop.stop_diverged else None,
+                  **loop.fields(), **(fields(n) if fields is not None else {}))
 
-        traj = replace(traj, energy=np.ascontiguousarray(energy.T),
-                       pc_damping=np.ascontiguousarray(damper.T))
-    return traj
+
+class _Loop:
+    """One sampled run: the plant, the coupling, the signals recorded at the samples (time-major
+    while the loop fills them) and which runs have left the bounds.
+
+    A subclass's ``step(k, m)`` advances samples k .. k + m - 1 and returns the positions (m + 1,
+    B) and velocities (m, B) the plant reported for them and the forces (m, B) held over them.
+    """
+
+    #: Samples per step.
+    block = 1
+
+    def __init__(self, params: Params, coupling: Coupling, plant: Plant, n: int,
+                 bounds: Bounds):
+        b = coupling.batch_size
+        self.params, self.coupling, self.plant, self.n, self.bounds = (params, coupling, plant,
+                                                                      n, bounds)
+        self.true_velocity = params.velocity == "true"
+        self.xs = np.zeros((n, b))
+        self.vs = np.zeros((n, b)) if self.true_velocity else None  # else estimated from xs
+        # A plant that must not run past the bounds (MuJoCo resets a state past 1e10) is checked
+        # every block and stops integrating a run that left them; one that may (the exact model)
+        # is checked once at the end, with the same result.
+        self.stop_diverged = getattr(plant, "stop_diverged", True)
+        self.diverged = np.full(b, -1, dtype=np.int64)
+        self.active = np.ones(b, dtype=bool)
+        self.checked = self.active if self.stop_diverged else None   # the plant's view of it
+        user = params.user_force(np.arange(n) * params.period)  # F_h(t_k), held over each period
+        self.drive = user + params.hand_stiffness * params.wall_position
+
+    def step(self, k: int, m: int):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def run(self, progress) -> int:
+        """Step to the horizon, or until every run has left the bounds; the samples done."""
+        k = 0
+        while k < self.n:
+            m = min(self.block, self.n - k)
+            xp, v, forces = self.step(k, m)
+            gone = self._record(k, xp[1:], v, forces)
+            k += m
+            if gone:
+                break
+            if progress is not None:
+                progress(k, self.n)
+        return k
+
+    def _record(self, k: int, x: np.ndarray, v: np.ndarray, forces: np.ndarray) -> bool:
+        """Keep samples k .. k + m - 1 and mark the runs they take out of the bounds; True when
+        no run is left inside."""
+        m = x.shape[0]
+        self.xs[k:k + m] = x                          # the true position, not the quantised one
+        if self.true_velocity:
+            self.vs[k:k + m] = v
+        if not self.stop_diverged:
+            return False
+        inside = np.abs(x) <= self.bounds.position    # NaN counts as outside
+        inside &= np.abs(forces) <= self.bounds.force
+        gone = self.active & ~inside.all(axis=0)
+        if not gone.any():
+            return False
+        bad = self.bounds.exceeded(x[:, gone].T, forces[:, gone].T)
+        self.diverged[gone] = k + np.argmax(bad, axis=1)
+        self.active &= ~gone
+        return not self.active.any()
+
+    def held(self, k: int) -> np.ndarray:
+        """The forces held over the whole horizon, (N, B): zero after the k samples run (k < N
+        when every run diverged before the end)."""
+        force = np.zeros((self.n, self.coupling.batch_size))  # a copy: the holds edit it
+        force[:k] = self.coupling.forces_rows(0, k)
+        return force
+
+    def fields(self) -> dict:
+        """The trajectory's fields this loop adds."""
+        return {}
+
+
+class _BlockAhead(_Loop):
+    """With a delay the block's forces are known before the plant reaches them: integrate the
+    block, then observe its samples."""
+
+    @property
+    def block(self) -> int:
+        return max(1, min(self.params.delay_samples, MAX_BLOCK))
+
+    def step(self, k: int, m: int):
+        forces = self.coupling.forces_rows(k, m)
+        xp, v = self.plant.advance(forces, self.drive[k:k + m], self.checked)
+        self.coupling.observe_rows(xp, v)
+        return xp, v, forces
+
+
+class _SampleFirst(_Loop):
+    """Without delay u_k acts at once: observe the sample, then step one period."""
+
+    def step(self, k: int, m: int):
+        xp, v = self.plant.state()
+        self.coupling.observe_rows(xp, v)
+        forces = self.coupling.forces_rows(k, 1)
+        if k + 1 < self.n:
+            self.plant.advance(forces, self.drive[k:k + 1], self.checked)
+        return xp, v, forces
+
+
+class _Controlled(_Loop):
+    """Passivity control acts on the force about to be held, from the state at that sample:
+    observe, correct, then step one period, recording the forces applied, the controller's
+    energy and its correction."""
+
+    def __init__(self, params, coupling, plant, n, bounds, pc):
+        super().__init__(params, coupling, plant, n, bounds)
+        self.pc = pc
+        b = coupling.batch_size
+        self.applied = np.zeros((n, b))
+        self.energy = np.zeros((n, b))
+        self.damper = np.zeros((n, b))
+
+    def step(self, k: int, m: int):
+        params, pc = self.params, self.pc
+        xp, v = self.plant.state()
+        xq, _ = self.coupling.observe_rows(xp, v)     # u_k into the history; xq the read x_k
+        previous = quantised(params, xp[0])           # x_{k-1} as read (x_0 before the start)
+        if k:
+            pc.account(self.applied[k - 1], xq[0] - previous)
+        vel = v[0] if self.true_velocity else (xq[0] - previous) / params.period
+        self.energy[k] = pc.energy
+        self.applied[k], self.damper[k] = pc.force(self.coupling.forces_rows(k, 1)[0], vel,
+                                                   xq[0])
+        forces = self.applied[k:k + 1]
+        if k + 1 < self.n:
+            self.plant.advance(forces, self.drive[k:k + 1], self.checked)
+        return xp, v, forces
+
+    def held(self, k: int) -> np.ndarray:
+        force = np.zeros((self.n, self.coupling.batch_size))
+        force[:k] = self.applied[:k]
+        return force
+
+    def fields(self) -> dict:
+        return {"energy": np.ascontiguousarray(self.energy.T),
+                "pc_damping": np.ascontiguousarray(self.damper.T)}
 
 
 def finish(engine: str, params: Params, stiffness: np.ndarray, damping: np.ndarray, *,
            x: np.ndarray, v: np.ndarray | None, command: np.ndarray, force: np.ndarray,
-           bounds: Bounds, diverged: np.ndarray | None = None) -> Trajectory:
+           bounds: Bounds, diverged: np.ndarray | None = None, **fields) -> Trajectory:
     """The trajectory of a sampled run from its signals (each (B, N), any memory layout).
 
     ``v`` None means the backward-difference estimates of ``x``. ``diverged`` holds the sample
     at which each run left the bounds (-1 for none) when the engine has checked as it went;
     None has it found here in one pass over the whole run. Diverged runs are then held at their
-    (clipped) values from that sample on.
+    (clipped) values from that sample on. ``fields`` are the trajectory's optional fields
+    (``qpos``, ``energy``, ``pc_damping``, ``motor_load``), taken as they are.
     """
     n = x.shape[1]
     if diverged is None:
@@ -183,5 +259,5 @@ def finish(engine: str, params: Params, stiffness: np.ndarray, damping: np.ndarr
         engine=engine, params=params, stiffness=stiffness, damping=damping,
         t=t, x=signals["x"], v=signals["v"], command=signals["command"],
         force=signals["force"], error=params.user_force(t) - signals["force"], held=True,
-        horizon=n * params.period, diverged_index=diverged,
+        horizon=n * params.period, diverged_index=diverged, **fields,
     )

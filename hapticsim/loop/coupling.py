@@ -29,7 +29,7 @@ import numpy as np
 
 from hapticsim.loop.params import ParameterError, Params
 
-__all__ = ["Coupling", "Sample", "LinearLaw", "as_gain_arrays", "linear_law", "law_coefficients",
+__all__ = ["Coupling", "LinearLaw", "as_gain_arrays", "linear_law", "law_coefficients",
            "is_linear", "velocity_estimates", "quantised"]
 
 
@@ -130,29 +130,12 @@ def quantised(params: Params, positions):
 def velocity_estimates(params: Params, positions: np.ndarray) -> np.ndarray:
     """The backward-difference estimates v_k = (x_k - x_{k-1}) / T of whole runs (B, N) of true
     positions, quantised first when ``params.quantization`` > 0; v_0 = 0."""
-    x = positions
-    if params.quantization > 0:
-        x = params.quantization * np.round(x / params.quantization)
+    x = quantised(params, positions)
     v = np.empty(x.shape)
     v[:, 0] = 0.0
     np.subtract(x[:, 1:], x[:, :-1], out=v[:, 1:])
     v /= params.period
     return v
-
-
-class Sample(NamedTuple):
-    """What the controller did over a block of n samples, for each of the B loops.
-
-    Attributes
-    ----------
-    position : ndarray, shape (B, n)
-        The sampled (and quantised) positions x_k, m.
-    command : ndarray, shape (B, n)
-        u_k, N (after saturation).
-    """
-
-    position: np.ndarray
-    command: np.ndarray
 
 
 class Coupling:
@@ -180,7 +163,6 @@ class Coupling:
         self._k_row, self._c_row = self.stiffness, self.damping    # broadcast over a block's rows
         self._c_over_t_row = self.damping / params.period
         self._seen = 0                                         # samples observed so far
-        self._previous = None                                  # x_{k-1} of the next sample
 
     @property
     def commands(self) -> np.ndarray:
@@ -190,20 +172,16 @@ class Coupling:
         """
         return self._ut.T
 
-    def forces(self, start: int, count: int) -> np.ndarray:
+    def forces_rows(self, start: int, count: int) -> np.ndarray:
         """F_f held over samples start .. start + count - 1: u_{k-d}, zero before u_0.
 
-        Returns an array of shape (B, count); :meth:`forces_rows` is the same, time-major.
+        Returns an array of shape (count, B), time-major as the engines' block loop uses it.
 
         Raises
         ------
         ValueError
             If a needed command has not been computed yet (count > d ahead of the samples seen).
         """
-        return self.forces_rows(start, count).T
-
-    def forces_rows(self, start: int, count: int) -> np.ndarray:
-        """:meth:`forces` time-major, shape (count, B): what the engines' block loop uses."""
         first = start - self.delay_samples
         last = first + count            # exclusive
         if last > self._seen:
@@ -215,30 +193,6 @@ class Coupling:
         if last > 0:
             out[-first:] = self._ut[:last]
         return out
-
-    def observe(self, position, velocity=None) -> Sample:
-        """Take the next block of samples and compute their commands.
-
-        Parameters
-        ----------
-        position : array_like, shape (B, n)
-            The device positions x(t_k) of the next n samples, m.
-        velocity : array_like, shape (B, n), optional
-            True velocities at those instants, m/s; required when ``params.velocity == "true"``.
-
-        Notes
-        -----
-        A convenience over :meth:`observe_rows`, which holds the law; this one remembers the
-        last sample itself for the next block's backward difference.
-        """
-        x = np.asarray(position, dtype=float)
-        rows = np.empty((x.shape[1] + 1, self.batch_size))
-        rows[1:] = x.T
-        rows[0] = rows[1] if self._previous is None else self._previous
-        self._previous = rows[-1].copy()
-        x, u = self.observe_rows(rows, None if velocity is None
-                                 else np.asarray(velocity, dtype=float).T)
-        return Sample(position=x.T, command=u.T)
 
     def observe_rows(self, positions: np.ndarray,
                      velocities: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -260,9 +214,7 @@ class Coupling:
             The quantised positions and the commands (a view of the command history).
         """
         p = self.params
-        xp = positions
-        if p.quantization > 0:
-            xp = p.quantization * np.round(xp / p.quantization)
+        xp = quantised(p, positions)
         x = xp[1:]
         n = x.shape[0]
         u = self._ut[self._seen:self._seen + n]
@@ -287,6 +239,3 @@ class Coupling:
         self._seen += n
         return x, u
 
-    def velocity_estimates(self, positions: np.ndarray) -> np.ndarray:
-        """The backward-difference estimates v_k of a whole run of true positions (B, N)."""
-        return velocity_estimates(self.params, positions)

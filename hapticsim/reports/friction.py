@@ -62,8 +62,8 @@ def match_engines(*, forms=MATCH_FORMS, duration: float = 0.3) -> list[dict]:
                "absolute_scale": bool(np.all(np.abs(ref.x).max(axis=1) == 0)), "errors": {},
                "itae_errors": {}, "same_regime": {}}
         for name, form, sub in forms:
-            tr = simulate(p, gains, engine="mujoco", duration=duration, substeps=sub,
-                          friction=form)
+            tr = simulate(p, gains, engine="mujoco", duration=duration,
+                          options={"substeps": sub, "friction": form})
             err = np.abs(tr.x - ref.x).max(axis=1)
             rel = err if row["absolute_scale"] else err / scale
             row["errors"][name] = float(rel.max())

@@ -66,7 +66,7 @@ def _evaluate(params: Params, k: float, c: float, duration: float) -> dict:
     out = {"stability": stability(params, stiffness=k, damping=c).row()}
     for label, engine, opts in (("mujoco", "mujoco", {}), ("tf_taylor", "tf", _TF),
                                 ("tf_lag", "tf", {"delay_model": "lag"})):
-        traj = simulate(params, g, engine=engine, duration=duration, **opts)
+        traj = simulate(params, g, engine=engine, duration=duration, options=opts)
         m = compute_metrics(traj).row(0)
         out[label] = {"settling_time": m["settling_time"], "overshoot": m["overshoot"],
                       "itae": m["itae"], "diverged_at": traj.diverged_at(0)}
@@ -157,8 +157,8 @@ def _misprints(seed, population, iterations, duration) -> dict:
 def _figures(table5: dict, tuned: dict, duration: float, smap) -> dict:
     figs = {}
 
-    def runs(params, pairs, engine="mujoco", **opts):
-        return {lbl: simulate(params, [[k, c]], engine=engine, duration=duration, **opts)
+    def runs(params, pairs, engine="mujoco", options=None):
+        return {lbl: simulate(params, [[k, c]], engine=engine, duration=duration, options=options)
                 for lbl, k, c in pairs}
 
     zn = TABLE5["zn"].gains
@@ -171,13 +171,13 @@ def _figures(table5: dict, tuned: dict, duration: float, smap) -> dict:
         {"MuJoCo": simulate(CASE2, [[ga.stiffness, ga.damping]], engine="mujoco",
                             duration=duration),
          "tf, Taylor delay": simulate(CASE2, [[ga.stiffness, ga.damping]], engine="tf",
-                                      duration=duration, **_TF)},
+                                      duration=duration, options=_TF)},
         title="Paper's GA gains (k = 810.3 N/m, c = 4.26 N s/m), case 2 (figs. 8-10)")
     paper = [(name, r.gains.stiffness, r.gains.damping) for name, r in TABLE5.items()]
     figs["fig_table5_case1_mujoco.png"] = plot_responses(
         runs(CASE1, paper), title="Table 5 gains on MuJoCo, case 1 (figs. 12-14, ideal system)")
     figs["fig_table5_case2_tf.png"] = plot_responses(
-        runs(CASE2, paper, engine="tf", **_TF),
+        runs(CASE2, paper, engine="tf", options=_TF),
         title="Table 5 gains on the tf model with Taylor delay, case 2 (figs. 12-14)")
     own = [(_label(r), r["stiffness"], r["damping"]) for r in tuned["case2"]["rows"]]
     figs["fig_tuned_case2_mujoco.png"] = plot_responses(
