@@ -26,9 +26,9 @@ def _brute_constrained(o, box, n=160):
     g = np.column_stack([K.ravel(), C.ravel()])
     ok = feasible(o, g)
     r = o.evaluate(g[ok])
-    good = o.constraints.response_violation(r[:, 1], r[:, 2]) == 0
-    i = np.argmin(np.where(good, r[:, 0], np.inf))
-    return r[i, 0], g[ok][i]
+    good = o.constraints.response_violation(r.overshoot, r.settling) == 0
+    i = np.argmin(np.where(good, r.score, np.inf))
+    return r.score[i], g[ok][i]
 
 
 @pytest.mark.parametrize("cons", [

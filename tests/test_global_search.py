@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from hapticsim.tuning.bounds import wide_bounds
 from hapticsim.tuning.encoding import Encoding
-from hapticsim.tuning.global_search import TOL, global_search
+from hapticsim.tuning.global_search import TOL, Certificate, global_search
 from hapticsim.tuning.objective import Objective
 from hapticsim.tuning.problem import feasible
 from hapticsim.tuning.result import as_bounds
@@ -49,7 +49,8 @@ LANDSCAPES = {
 @pytest.mark.parametrize("name", LANDSCAPES)
 def test_known_minimum_within_the_certified_gap(name):
     fn, ok, f_min = LANDSCAPES[name]
-    res, cert = global_search(Analytic(fn, ok))
+    res = global_search(Analytic(fn, ok))
+    cert = Certificate(**res.extra["certificate"])      # the result carries it, whole
     assert res.success and cert.best == res.fun
     assert f_min <= res.fun <= f_min * (1 + 1e-3)
     # The certificate's bound holds for the true minimum, and says how it was obtained.
@@ -62,8 +63,8 @@ def test_known_minimum_within_the_certified_gap(name):
 
 
 def test_no_feasible_point_is_no_answer_not_a_crash():
-    res, cert = global_search(Analytic(lambda u: u[:, 0], lambda u: u[:, 0] > 2))
-    assert not res.success and res.fun == np.inf and not cert.certified
+    res = global_search(Analytic(lambda u: u[:, 0], lambda u: u[:, 0] > 2))
+    assert not res.success and res.fun == np.inf and not res.extra["certificate"]["certified"]
     assert res.message == "no stable pair found"
 
 
@@ -124,13 +125,14 @@ def _check_against_brute_force(name, n):
     params, metric, robust, box = SCENARIOS[name]
     obj = Objective(params, engine="discrete", metric=metric, robust=robust)
     bounds = as_bounds(box) if box else wide_bounds(obj)
-    res, cert = global_search(make_problem(obj, bounds, graded=False))
+    res = global_search(make_problem(obj, bounds, graded=False))
+    cert = res.extra["certificate"]
     ref = brute_force(obj, bounds, n)
     # The global search is never worse than the reference by more than its tolerance, and the
     # reference never goes below the certified lower bound by more than round-off.
     assert res.fun <= ref * (1 + TOL)
-    assert ref >= cert.lower_bound * (1 - 1e-9)
-    assert cert.certified
+    assert ref >= cert["lower_bound"] * (1 - 1e-9)
+    assert cert["certified"]
 
 
 @pytest.mark.parametrize("name", FAST)

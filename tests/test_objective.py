@@ -1,9 +1,11 @@
 import numpy as np
 import pytest
 from hapticsim.tuning.evaluators import Processes, Serial
-from hapticsim.tuning.objective import Objective, no_wall_score, stable_over_delta
+from hapticsim.tuning.objective import (RESPONSE_COLUMNS, Objective, no_wall_score,
+                                       stable_over_delta)
 
 from hapticsim import Params, compute_metrics, simulate, stability
+from hapticsim.analysis.metrics import ripple
 from hapticsim.loop.params import ParameterError
 
 GAINS = np.array([[30.0, 0.8], [1.6, 0.7], [1000.0, 12.0], [60.0, 1.1], [400.0, 3.0],
@@ -73,6 +75,19 @@ def test_bit_identical_across_worker_counts(engine):
     assert np.concatenate([obj(g[:5]), obj(g[5:])]).tobytes() == serial.tobytes()
 
 
+def test_responses_are_the_rollouts_metrics_by_name_through_workers():
+    obj = Objective(Params(), engine="discrete", duration=0.2, stability_penalty=False)
+    traj = simulate(Params(), GAINS, engine="discrete", duration=0.2)
+    m = compute_metrics(traj)
+    with Processes(2) as ev:                      # gathered from two workers' parts
+        r = obj.evaluate(GAINS, evaluator=ev)
+    np.testing.assert_array_equal(r.score, m.itae)
+    np.testing.assert_array_equal(r.overshoot, m.overshoot)
+    np.testing.assert_array_equal(r.settling, m.settling_time)
+    np.testing.assert_array_equal(r.ripple, ripple(traj))
+    np.testing.assert_array_equal(r.unsettled, 0.0)  # the root test decides, not the regime
+
+
 @pytest.mark.parametrize("kw, word", [({"metric": "mse"}, "objective"), ({"robust": "max"}, "robust"),
                                       ({"robust": "worst", "deltas": (2.0,)}, "Delta")])
 def test_bad_options(kw, word):
@@ -92,16 +107,16 @@ def test_friction_makes_the_rollout_the_constraint():
     gains = np.array([[300.0, 0.3], [3000.0, 0.3], [20.0, 0.5]])
     assert stable_enough(obj, gains).all()           # the root test does not decide
     r = obj.responses(gains)
-    assert r.shape == (3, 5)
-    assert r[1, 4] == np.inf and np.isfinite(r[[0, 2], 4]).all()   # ripple: inf once diverged
-    assert r[0, 3] == 0 and r[2, 3] == 0 and r[1, 3] >= 1.0
+    assert all(getattr(r, name).shape == (3,) for name in RESPONSE_COLUMNS)
+    assert r.ripple[1] == np.inf and np.isfinite(r.ripple[[0, 2]]).all()  # inf once diverged
+    assert r.unsettled[0] == 0 and r.unsettled[2] == 0 and r.unsettled[1] >= 1.0
     enc = Encoding(as_bounds([(0.0, 4000.0), (0.0, 2.0)], ("k", "c")))
     f, v = Problem(obj, enc).evaluate(enc.encode(gains))
     assert np.isfinite(f[[0, 2]]).all() and f[1] == np.inf
     assert v[0] == v[2] == 0 and v[1] >= 1.0
     # No spectral-radius penalty with friction: the score is the rollout's ITAE.
     itae = compute_metrics(simulate(p, gains, engine="discrete", duration=0.5)).itae
-    np.testing.assert_array_equal(r[:, 0], itae)
+    np.testing.assert_array_equal(r.score, itae)
 
 
 def test_the_pareto_front_refuses_rollout_verdicts():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hapticsim.tuning.constraints import Constraints, ripple
 from hapticsim.tuning.objective import Objective
-from hapticsim.tuning.result import as_bounds
+from hapticsim.tuning.result import Status, as_bounds
 from hapticsim.tuning.rollout_search import rollout_global
 from hapticsim.tuning.stiffest import stiffest_wall
 from hapticsim.tuning.tuner import make_problem, run_method
@@ -107,3 +107,14 @@ def test_stiffest_within_a_ripple_bound_tightens_with_the_bound():
         assert ripple(tr)[0] <= bound and classify(tr).label[0] != "diverges"
         found[bound] = res.x[0]
     assert found[0.05] < found[1.0]
+
+
+def test_rollout_global_reports_a_status_per_lattice():
+    problem = make_problem(Objective(Params(delay=0.002, coulomb=0.5), engine="discrete",
+                                     duration=0.1), as_bounds([(0.0, 600.0), (0.0, 3.0)]))
+    seen = []
+    res = rollout_global(problem, grid=4, zooms=1, zoom_grid=3, polish=0, progress=seen.append)
+    assert res.success and [s.nit for s in seen] == [1, 2]
+    assert all(isinstance(s, Status) for s in seen)
+    assert seen[-1].nfev == res.nfev and seen[-1].best_f == res.fun
+    np.testing.assert_array_equal(seen[-1].best_x, res.x)         # genes, as the result's x

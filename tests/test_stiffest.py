@@ -113,8 +113,8 @@ def test_response_constraints_on_the_stiffest_wall():
     p = SCENARIOS["case2"]
     o = _objective(p, constraints=Constraints(max_overshoot=40.0))
     res = stiffest_wall(o, wide_bounds(o))
-    r = replace(o).evaluate(res.x[None, :])[0]
-    assert r[1] <= 40.0
+    r = replace(o).evaluate(res.x[None, :])
+    assert r.overshoot[0] <= 40.0
     # Just stiffer at the same damping breaks it or stability.
-    r2 = o.evaluate(np.array([[res.x[0] * 1.001, res.x[1]]]))[0]
-    assert r2[1] > 40.0 or spectral_radius(p, res.x[0] * 1.001, res.x[1]) >= 1
+    r2 = o.evaluate(np.array([[res.x[0] * 1.001, res.x[1]]]))
+    assert r2.overshoot[0] > 40.0 or spectral_radius(p, res.x[0] * 1.001, res.x[1]) >= 1

@@ -8,7 +8,7 @@ import pytest
 from hapticsim.tuning.bounds import wide_bounds
 from hapticsim.tuning.objective import Objective
 from hapticsim.tuning.problem import feasible
-from hapticsim.tuning.result import as_bounds
+from hapticsim.tuning.result import Status, as_bounds
 from hapticsim.tuning.tuner import SEEDED, make_problem, run_method
 
 from hapticsim import Params
@@ -122,3 +122,21 @@ def test_public_tune_docstring_example_runs():
 
     result = doctest.testmod(hapticsim.tuning)
     assert result.attempted >= 5 and result.failed == 0
+
+
+@pytest.mark.parametrize("method", ["global", "ga", "de"])
+def test_every_method_reports_its_progress_as_a_status_in_gains(method):
+    obj = Objective(Params(delay=0.002), engine="discrete")
+    box = wide_bounds(obj)
+    seen = []
+    res = run_method(method, obj, box, rng=0, population=10, iterations={"ga": 4}, budget=60,
+                     progress=lambda name, status: seen.append((name, status)))
+    assert seen and all(name == method and isinstance(s, Status) for name, s in seen)
+    best = [s.best_f for _, s in seen]
+    assert all(b >= a for a, b in zip(best[1:], best))           # the best so far never worsens
+    assert all(s.nfev <= t.nfev for (_, s), (_, t) in zip(seen, seen[1:]))
+    last = seen[-1][1]
+    # The reported point is in gains (inside the box), and its value is the objective there.
+    assert np.all((last.best_x >= box.lower) & (last.best_x <= box.upper))
+    assert last.best_f == pytest.approx(float(obj.scores(last.best_x[None, :])[0]), rel=1e-12)
+    assert res.fun <= last.best_f

@@ -31,6 +31,7 @@ class _Tracker:
         self.objective, self.budget, self.callback = objective, int(budget), callback
         self.nfev, self.nit = 0, 0
         self.best_f, self.best_x = np.inf, None
+        self.done = False                       # the budget ends the run by an exception
         self.history: list[dict] = []
 
     def __call__(self, x: np.ndarray) -> np.ndarray:

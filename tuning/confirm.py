@@ -161,7 +161,7 @@ def _objective_value(objective, engine: str, gains, trajectory) -> float:
     if objective.robust == "none" and objective.metric in METRIC_NAMES:
         return float(getattr(compute_metrics(trajectory), objective.metric)[0])
     o = replace(objective, engine=engine, engine_options={}, stability_penalty=False)
-    return float(o.responses(gains)[0, 0])
+    return float(o.responses(gains).score[0])
 
 
 def check(objective, x, *, trajectory=None, exact_trajectory=None,

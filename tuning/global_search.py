@@ -39,7 +39,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from hapticsim.tuning.result import OptimizeResult
+from hapticsim.tuning.result import OptimizeResult, Status
 from scipy.optimize import minimize
 
 from hapticsim.loop.params import ParameterError
@@ -165,7 +165,7 @@ def _first_grid_bounds(g, slope, half, safety):
 def global_search(problem, *, evaluator=None, grid: int = GRID, tol: float = TOL,
                   safety: float = SAFETY, min_width: float = 1e-7, boundary_levels: int = 3,
                   max_evaluations: int = 20000, polish_evaluations: int = 80, candidates=None,
-                  progress=None) -> tuple[OptimizeResult, Certificate]:
+                  progress=None) -> OptimizeResult:
     """Branch and bound for the global minimum of ``problem`` over its gene square.
 
     Parameters
@@ -196,14 +196,15 @@ def global_search(problem, *, evaluator=None, grid: int = GRID, tol: float = TOL
         as :meth:`hapticsim.tuning.problem.Problem.designs`); the best of them competes with the
         cells'.
     progress : callable, optional
-        ``progress(state)`` after every round, with ``nit``, ``nfev``, ``best_f``, ``best_x``.
+        ``progress(status)`` after every round, a :class:`~hapticsim.tuning.result.Status` whose
+        ``best_x`` is genes.
 
     Returns
     -------
-    (OptimizeResult, Certificate)
-        The result's ``x`` is the best gene pair (decode it with the problem's encoding),
-        ``fun`` its objective (+inf when no feasible pair was found), ``history`` one entry per
-        round.
+    OptimizeResult
+        ``x`` is the best gene pair (decode it with the problem's encoding), ``fun`` its
+        objective (+inf when no feasible pair was found), ``history`` one entry per round, and
+        ``extra["certificate"]`` the :class:`Certificate` (as :meth:`Certificate.to_dict`).
     """
     if int(grid) != grid or grid < 3:
         raise ParameterError(f"grid must be a whole number >= 3, got {grid!r}")
@@ -262,7 +263,7 @@ def global_search(problem, *, evaluator=None, grid: int = GRID, tol: float = TOL
         history.append({"nit": rounds, "nfev": nfev, "best": bf, "mean": float("nan"),
                         "x": bx.tolist()})
         if progress is not None:
-            progress({"nit": rounds, "nfev": nfev, "best_f": bf, "best_x": bx})
+            progress(Status(nit=rounds, nfev=nfev, best_f=bf, best_x=bx))
 
     def cuttable(thresh):
         stable_c = np.isfinite(g)
@@ -368,13 +369,12 @@ def global_search(problem, *, evaluator=None, grid: int = GRID, tol: float = TOL
     )
     history.append({"nit": rounds + 1, "nfev": nfev, "best": float(bf), "mean": float("nan"),
                     "x": np.asarray(bx).tolist()})
-    res = OptimizeResult(
+    return OptimizeResult(
         x=np.asarray(bx, dtype=float), fun=float(bf), nfev=int(nfev), nit=rounds,
         success=bool(np.isfinite(bf)),
         message=("no stable pair found" if not np.isfinite(bf) else
                  "certified" if cert.certified else f"{cert.open_cells} cells left open"),
         history=history, method="global", extra={"certificate": cert.to_dict()})
-    return res, cert
 
 
 def polish(problem, x0, *, step, budget: int, evaluator=None, restarts: int = 4):

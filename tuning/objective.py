@@ -32,7 +32,7 @@ spectral-radius penalty then. A limit cycle is feasible under a ripple bound tha
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 from hapticsim.tuning.constraints import NONE, Constraints
@@ -45,10 +45,49 @@ from hapticsim.analysis.stability import CHECK_DELTAS, spectral_radius, stable_o
 from hapticsim.loop.params import ParameterError
 
 __all__ = ["Objective", "OBJECTIVES", "ROBUST_MODES", "DEFAULT_DELTAS", "no_wall_score",
-           "stable_over_delta", "regime_violation", "RESPONSE_COLUMNS"]
+           "stable_over_delta", "regime_violation", "Responses", "RESPONSE_COLUMNS"]
 
-#: The columns of :meth:`Objective.responses`.
-RESPONSE_COLUMNS = ("score", "overshoot", "settling", "unsettled", "ripple")
+
+@dataclass(frozen=True)
+class Responses:
+    """What :class:`Objective` reads off the rollouts of n gain pairs; every field has shape
+    (n,).
+
+    Attributes
+    ----------
+    score : ndarray
+        The objective's value: the metric, or the compliance 1 / k (m/N) of the stiffness
+        objective, with the unstable-candidate penalty where it is on.
+    overshoot : ndarray
+        Peak overshoot, % (NaN without rollouts).
+    settling : ndarray
+        2 % settling time, s (NaN without rollouts).
+    unsettled : ndarray
+        :func:`regime_violation` where the rollout's regime is the verdict (limit cycles
+        excepted when a ripple bound is set), else 0.
+    ripple : ndarray
+        Ripple of the force error, N (NaN without rollouts).
+    """
+
+    score: np.ndarray
+    overshoot: np.ndarray
+    settling: np.ndarray
+    unsettled: np.ndarray
+    ripple: np.ndarray
+
+    @classmethod
+    def gather(cls, indices, parts, n: int) -> Responses:
+        """The responses of n pairs from ``parts``, the responses of the pairs ``indices`` (one
+        index array per part)."""
+        out = {name: np.empty(n) for name in RESPONSE_COLUMNS}
+        for idx, part in zip(indices, parts):
+            for name, values in out.items():
+                values[idx] = getattr(part, name)
+        return cls(**out)
+
+
+#: The fields of :class:`Responses`, in order.
+RESPONSE_COLUMNS = tuple(f.name for f in fields(Responses))
 
 ROBUST_MODES = ("none", "worst", "mean")
 #: What a tuning can minimise: a transparency metric of the rollout, or the compliance 1 / k.
@@ -95,7 +134,7 @@ def stable_over_delta(params: Params, gains: np.ndarray, deltas=CHECK_DELTAS) ->
     return stable_over_uncertainty(params, gains[:, 0], gains[:, 1], deltas)
 
 
-def _evaluate_chunk(task) -> np.ndarray:
+def _evaluate_chunk(task) -> Responses:
     """Score one chunk of candidates (module level, so worker processes can run it)."""
     objective, gains = task
     return objective.responses(gains)
@@ -119,7 +158,8 @@ class Objective:
     stability_penalty : bool
         Add the unstable-candidate penalty (coupled wall only).
     engine_options : dict
-        Passed to :func:`hapticsim.simulate` (e.g. the tf delay model).
+        More keyword arguments of :func:`hapticsim.simulate`: a device ``model``, the engine's
+        own ``options`` (e.g. the tf delay model).
     constraints : Constraints
         What a feasible pair must meet besides exact stability
         (:mod:`hapticsim.tuning.constraints`).
@@ -185,27 +225,26 @@ class Objective:
         return (self.metric != "stiffness" or self.constraints.needs_response
                 or self.params.rollout_verdict)
 
-    def _score_one(self, params: Params, gains: np.ndarray) -> np.ndarray:
-        """(score, overshoot %, settling s, unsettled, ripple N) of each pair in one scenario,
-        shape (n, 5); ``unsettled`` is :func:`regime_violation` where the rollout's regime is
-        the verdict (limit cycles excepted when a ripple bound is set), else 0."""
-        out = np.full((gains.shape[0], len(RESPONSE_COLUMNS)), np.nan)
-        out[:, 3] = 0.0
+    def _score_one(self, params: Params, gains: np.ndarray) -> Responses:
+        """The :class:`Responses` of each pair in one scenario."""
+        n = gains.shape[0]
+        overshoot = settling = rip = np.full(n, np.nan)
+        unsettled = np.zeros(n)
         if self.needs_rollouts:
             traj = simulate(params, gains, duration=self.duration, engine=self.engine,
                             **self.engine_options)
             m = compute_metrics(traj)
-            out[:, 1], out[:, 2], out[:, 4] = m.overshoot, m.settling_time, ripple(traj)
+            overshoot, settling, rip = m.overshoot, m.settling_time, ripple(traj)
             if params.rollout_verdict:
 
                 regimes = classify(traj)
                 with np.errstate(divide="ignore"):
-                    out[:, 3] = regime_violation(regimes, abs(params.force) / gains[:, 0])
+                    unsettled = regime_violation(regimes, abs(params.force) / gains[:, 0])
                 if self.constraints.max_ripple is not None:
                     # The ripple bound decides whether an oscillation that does not grow is
                     # acceptable: a limit cycle, or one the horizon leaves undecided (the
                     # long-horizon confirmation of the answer then decides it).
-                    out[np.isin(regimes.label, ("limit-cycle", "undecided")), 3] = 0.0
+                    unsettled[np.isin(regimes.label, ("limit-cycle", "undecided"))] = 0.0
         if self.metric == "stiffness":
             with np.errstate(divide="ignore"):
                 score = 1.0 / gains[:, 0]
@@ -216,40 +255,35 @@ class Objective:
             worst = no_wall_score(params, self.metric, self.duration)
             unstable = rho >= 1.0 - 1e-9
             score = np.where(unstable, score + worst * (1.0 + 10.0 * (rho - 1.0)), score)
-        out[:, 0] = score
-        return out
+        return Responses(score=score, overshoot=overshoot, settling=settling,
+                         unsettled=unsettled, ripple=rip)
 
-    def responses(self, gains) -> np.ndarray:
-        """(score, overshoot %, settling time s, unsettled, ripple N) of the gain pairs
-        ``gains`` (shape (n, 2)), in this process, shape (n, 5) (:data:`RESPONSE_COLUMNS`):
-        the score over the
-        scenarios as ``robust`` says, the others the largest over them (NaN without
-        rollouts)."""
+    def responses(self, gains) -> Responses:
+        """The :class:`Responses` of the gain pairs ``gains`` (shape (n, 2)), in this process:
+        the score over the scenarios as ``robust`` says, the others the largest over them."""
         gains = np.atleast_2d(np.asarray(gains, dtype=float))
-        per = np.array([self._score_one(p, gains) for p in self.scenarios()])
-        out = per.max(axis=0)
+        per = [self._score_one(p, gains) for p in self.scenarios()]
+        out = {name: np.max([getattr(r, name) for r in per], axis=0)
+               for name in RESPONSE_COLUMNS}
         if self.robust == "mean":
-            out[:, 0] = per[:, :, 0].mean(axis=0)
-        return out
+            out["score"] = np.mean([r.score for r in per], axis=0)
+        return Responses(**out)
 
     def scores(self, gains) -> np.ndarray:
         """Scores of the gain pairs ``gains`` (shape (n, 2)), in this process."""
-        return self.responses(gains)[:, 0]
+        return self.responses(gains).score
 
-    def evaluate(self, gains, *, evaluator=None) -> np.ndarray:
+    def evaluate(self, gains, *, evaluator=None) -> Responses:
         """:meth:`responses` of ``gains`` through ``evaluator`` (serial by default)."""
         gains = np.atleast_2d(np.asarray(gains, dtype=float))
         evaluator = evaluator or Serial()
         parts = evaluator.split(gains.shape[0])
-        scores = evaluator.map(_evaluate_chunk, [(self, gains[idx]) for idx in parts])
-        out = np.empty((gains.shape[0], len(RESPONSE_COLUMNS)))
-        for idx, part in zip(parts, scores):
-            out[idx] = part
-        return out
+        done = evaluator.map(_evaluate_chunk, [(self, gains[idx]) for idx in parts])
+        return Responses.gather(parts, done, gains.shape[0])
 
     def __call__(self, gains, *, evaluator=None) -> np.ndarray:
         """Scores of ``gains`` through ``evaluator`` (serial by default)."""
-        return self.evaluate(gains, evaluator=evaluator)[:, 0]
+        return self.evaluate(gains, evaluator=evaluator).score
 
     def bind(self, evaluator):
         """This objective as a one-argument function evaluated through ``evaluator``."""

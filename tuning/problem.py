@@ -111,14 +111,15 @@ def violation(objective, gains, *, graded: bool = True) -> np.ndarray:
 
 
 def rollout_violation(objective, responses) -> np.ndarray:
-    """Violation read from the rollouts, per row of ``responses`` (rows of
-    :meth:`Objective.responses`): not settling where the rollout's regime is the verdict, plus
-    the constraints read from a rollout (overshoot, settling, ripple); 0 where it meets them."""
-    r = np.atleast_2d(responses)
-    out = r[:, 3].copy()
+    """Violation read from the rollouts, per pair of ``responses`` (the
+    :class:`~hapticsim.tuning.objective.Responses` of :meth:`Objective.evaluate`): not settling
+    where the rollout's regime is the verdict, plus the constraints read from a rollout
+    (overshoot, settling, ripple); 0 where it meets them."""
+    out = responses.unsettled.copy()
     cons = objective.constraints
     if cons.needs_response:
-        out += cons.response_violation(r[:, 1], r[:, 2], r[:, 4])
+        out += cons.response_violation(responses.overshoot, responses.settling,
+                                       responses.ripple)
     return out
 
 
@@ -216,7 +217,7 @@ class Problem:
         ok = v == 0
         if ok.any():
             r = self.objective.evaluate(self.encoding.decode(genes[ok]), evaluator=evaluator)
-            score = r[:, 0]
+            score = r.score
             late = rollout_violation(self.objective, r)
             if late.any():
                 score = np.where(late > 0, np.inf, score)

@@ -8,7 +8,7 @@ import numpy as np
 
 from hapticsim.loop.params import ParameterError
 
-__all__ = ["OptimizeResult", "SearchBounds", "as_bounds"]
+__all__ = ["OptimizeResult", "Status", "SearchBounds", "as_bounds"]
 
 
 @dataclass(frozen=True)
@@ -47,6 +47,35 @@ class OptimizeResult:
     history: list = field(default_factory=list)
     method: str = ""
     extra: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Status:
+    """Progress of a running method, what every method's progress callback is given.
+
+    The optimisers (:class:`~hapticsim.tuning.optimizer.AskTell`) carry the same attributes
+    themselves.
+
+    Attributes
+    ----------
+    nit : int
+        Iterations (rounds, lattices) completed.
+    nfev : int
+        Objective evaluations spent.
+    best_f : float
+        Best objective so far (+inf while nothing feasible was found).
+    best_x : ndarray, shape (n,)
+        Where it was found: genes from a search, gains from
+        :func:`hapticsim.tuning.tuner.run_method`.
+    done : bool
+        True when the method has met its stopping rule.
+    """
+
+    nit: int
+    nfev: int
+    best_f: float
+    best_x: np.ndarray
+    done: bool = False
 
 
 @dataclass(frozen=True)

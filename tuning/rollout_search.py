@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 from hapticsim.tuning.global_search import polish as nelder_mead
-from hapticsim.tuning.result import OptimizeResult
+from hapticsim.tuning.result import OptimizeResult, Status
 
 from hapticsim.loop.params import ParameterError
 
@@ -62,7 +62,8 @@ def rollout_global(problem, *, grid: int = GRID, zooms: int = ZOOMS, zoom_grid: 
     evaluator : optional
         Where batches are evaluated.
     progress : callable, optional
-        ``progress(state)`` after each lattice, with ``nit``, ``nfev``, ``best_f``, ``best_x``.
+        ``progress(status)`` after each lattice, a :class:`~hapticsim.tuning.result.Status`
+        whose ``best_x`` is genes.
 
     Returns
     -------
@@ -84,8 +85,8 @@ def rollout_global(problem, *, grid: int = GRID, zooms: int = ZOOMS, zoom_grid: 
                         "mean": float(np.mean(f[v == 0])) if (v == 0).any() else np.inf,
                         "x": best_x.tolist()})
         if progress is not None:
-            progress({"nit": nit, "nfev": nfev, "best_f": history[-1]["best"],
-                      "best_x": best_x[None, :]})
+            progress(Status(nit=nit, nfev=nfev, best_f=history[-1]["best"],
+                            best_x=best_x.copy()))
 
     try:
         for z in range(zooms + 1):

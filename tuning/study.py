@@ -254,9 +254,9 @@ def describe(objective: Objective, method: str, x, *, nfev=0, result=None) -> Ro
         st["applies"] = False
         st["note"] = FRICTION_NOTE
     all_delta = bool(stable_over_delta(p, gains)[0])
-    resp = replace(objective, stability_penalty=False).responses(gains)[0]
+    resp = replace(objective, stability_penalty=False).responses(gains)
     broken = violated(objective, gains[0], resp)
-    stable_ok = bool(stable_enough(objective, gains)[0]) and bool(resp[3] == 0)
+    stable_ok = bool(stable_enough(objective, gains)[0]) and bool(resp.unsettled[0] == 0)
     word = (regimes.describe(0) if p.rollout_verdict else
             verdict(st["exact_stable"], all_delta, objective.robust != "none"))
     checked = check(objective, x, trajectory=traj,
@@ -266,11 +266,11 @@ def describe(objective: Objective, method: str, x, *, nfev=0, result=None) -> Ro
     if checked.words(long=feasible):
         word += f"; {checked.words(long=feasible)}"
     return Row(method=method, stiffness=float(x[0]), damping=float(x[1]),
-               objective=float(resp[0]), nfev=int(nfev), metrics=metrics,
+               objective=float(resp.score[0]), nfev=int(nfev), metrics=metrics,
                stability=st, stable_all_delta=all_delta, cross_check=cross,
                feasible=feasible, verdict=word,
                result=result, penetration=penetration(p, x[0]), violated=broken,
-               regime=regimes.row(0), ripple=float(resp[4]), check=checked)
+               regime=regimes.row(0), ripple=float(resp.ripple[0]), check=checked)
 
 
 def penetration(params, stiffness: float) -> float:
@@ -280,7 +280,7 @@ def penetration(params, stiffness: float) -> float:
 
 def violated(objective, x, response) -> tuple:
     """Names of the constraints the gains ``x`` break (``response``: the objective's
-    (score, overshoot, settling, unsettled, ripple) of them)."""
+    :class:`~hapticsim.tuning.objective.Responses` of them, one pair)."""
     c = objective.constraints
     gains = np.asarray(x, dtype=float)[None, :]
     robust = objective.robust != "none"
@@ -293,11 +293,11 @@ def violated(objective, x, response) -> tuple:
         out.append("min_stiffness")
     if c.passive and c.gain_violation(objective.params, gains, robust=robust)[0] > 0:
         out.append("passive")
-    if c.overshoot_violation(response[1]) > 0:
+    if c.overshoot_violation(response.overshoot[0]) > 0:
         out.append("max_overshoot")
-    if c.settling_violation(response[2]) > 0:
+    if c.settling_violation(response.settling[0]) > 0:
         out.append("max_settling")
-    if c.ripple_violation(response[4]) > 0:
+    if c.ripple_violation(response.ripple[0]) > 0:
         out.append("max_ripple")
     return tuple(out)
 

@@ -27,7 +27,7 @@ The paper's settings are kept in both: population 50, m-PSO's 50 iterations, c1 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 from hapticsim.tuning.comparators import minimize_cmaes, minimize_de
@@ -38,7 +38,7 @@ from hapticsim.tuning.objective import no_wall_score
 from hapticsim.tuning.optimizer import run
 from hapticsim.tuning.problem import Problem
 from hapticsim.tuning.pso import MPSO
-from hapticsim.tuning.result import OptimizeResult
+from hapticsim.tuning.result import OptimizeResult, Status
 from hapticsim.tuning.rollout_search import rollout_global
 from hapticsim.tuning.stiffest import stiffest_wall
 from hapticsim.tuning.zn import ziegler_nichols
@@ -64,17 +64,6 @@ GA_MUTATION_DECAY = 2.0
 _INFEASIBLE = 1e3
 _UNIT = [(0.0, 1.0), (0.0, 1.0)]
 _GENE_NAMES = ("gene 1 bounds", "gene 2 bounds")
-
-
-@dataclass(frozen=True)
-class Status:
-    """Progress of a running method: iteration, evaluations, best value and gains so far."""
-
-    nit: int
-    nfev: int
-    best_f: float
-    best_x: np.ndarray
-    done: bool = False
 
 
 def make_problem(objective, bounds, variant: str = "improved", *, graded: bool = True) -> Problem:
@@ -152,9 +141,9 @@ def _global(objective, bounds, *, evaluator, report):
     search = objective.on_search_engine()
     search_engine = search.engine
     problem = make_problem(search, bounds, graded=False)
-    res, cert = global_search(problem, evaluator=evaluator, candidates=problem.designs(),
-                              progress=report)
-    extra = {"certificate": cert.to_dict(), "search_engine": search_engine}
+    res = global_search(problem, evaluator=evaluator, candidates=problem.designs(),
+                        progress=report)
+    extra = {"search_engine": search_engine}
     if search_engine == objective.engine or not np.isfinite(res.fun):
         return _in_gains(res, problem.encoding, **extra)
     final = make_problem(objective, bounds, graded=False)
@@ -214,15 +203,12 @@ def run_method(method: str, objective, bounds, *, variant: str = "improved", rng
     enc = problem.encoding
 
     def report(opt):
+        """``opt``: anything with the attributes of a Status (an optimiser, or the Status of a
+        search), its point in genes."""
         if progress is None:
             return
-        if isinstance(opt, dict):             # the global search's state
-            progress(method, Status(opt["nit"], opt["nfev"], opt["best_f"],
-                                    enc.decode(opt["best_x"])[0]))
-            return
         best = enc.decode(opt.best_x)[0] if opt.best_x is not None else np.full(2, np.nan)
-        progress(method, Status(opt.nit, opt.nfev, opt.best_f, best,
-                                bool(getattr(opt, "done", False))))
+        progress(method, Status(opt.nit, opt.nfev, opt.best_f, best, bool(opt.done)))
 
     def cb(opt):
         report(opt)
