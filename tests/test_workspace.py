@@ -3,7 +3,6 @@ MuJoCo, and the robust gains for every point."""
 
 import json
 
-import numpy as np
 import pytest
 
 from hapticsim import Params, simulate

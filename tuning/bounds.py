@@ -1,16 +1,15 @@
 """Search boxes for the gains: the stable region's own extent, or the paper's Table 3 box.
 
 ``wide`` (the default) is derived from the scenario: k in [0, k_max] and c in [0, c_max], where
-k_max is the largest exactly stable stiffness and c_max the largest damping at which some
-stiffness is stable (:func:`hapticsim.analysis.stability_map.trace_boundary`), both widened by
-:data:`MARGIN`. For a robust objective the box holds the pairs stable at every scored Delta (the
-smallest extents over them), which contains the pairs stable for every Delta in [-1, 1]. The
-root test is of the loop's linear part (coupled wall, no saturation or quantisation), the loop a
-one-sided, saturated or quantised wall behaves as while in contact and small. With Coulomb
-friction or passivity control the extent is widened by
-:func:`hapticsim.analysis.stability_map.rollout_span` (three times in stiffness; 30 times in
-stiffness and 6 in damping with ``local-damping``, so that the box holds the paper's Table 5 pairs): both
-can hold walls the linear part cannot, and the rollouts decide there.
+k_max is the largest exactly stable stiffness and c_max the largest damping at which some stiffness
+is stable (:func:`hapticsim.analysis.stability_map.trace_boundary`), both widened by :data:`MARGIN`.
+For a robust objective the box holds the pairs stable at every scored Delta (the smallest extents
+over them), which contains the pairs stable for every Delta in [-1, 1]. The root test is of the
+loop's linear part (coupled wall, no saturation or quantisation), the loop a one-sided, saturated or
+quantised wall behaves as while in contact and small. With Coulomb friction or passivity control the
+extent is widened by :func:`hapticsim.analysis.stability_map.rollout_span` (three times in
+stiffness; 30 times in stiffness and 6 in damping with ``local-damping``, so that the box holds the
+paper's Table 5 pairs): both can hold walls the linear part cannot, and the rollouts decide there.
 """
 
 from __future__ import annotations

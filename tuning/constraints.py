@@ -11,12 +11,12 @@ breaks none, whatever their objectives. Two kinds:
   :mod:`hapticsim.analysis.passivity`; for a robust objective at the smallest device damping, so for
   every Delta in [-1, 1]);
 - **read from the rollout**: the peak overshoot M_p and the 2 % settling time t_s of the force
-  (:mod:`hapticsim.analysis.metrics`), and its **ripple**, the held force's peak to peak over the last
-  quarter of the run (:func:`hapticsim.analysis.metrics.ripple`; a run that diverged has infinite
-  ripple); each the largest over the scored Delta values of a robust objective. Where the rollout's regime is the verdict
-  (friction, passivity control) a pair must settle, unless ``max_ripple`` is set: then a limit
-  cycle whose ripple is within it is feasible too (a wall that buzzes below what the user is
-  meant to feel), and only a run that grows is not.
+  (:mod:`hapticsim.analysis.metrics`), and its **ripple**, the held force's peak to peak over the
+  last quarter of the run (:func:`hapticsim.analysis.metrics.ripple`; a run that diverged has
+  infinite ripple); each the largest over the scored Delta values of a robust objective. Where the
+  rollout's regime is the verdict (friction, passivity control) a pair must settle, unless
+  ``max_ripple`` is set: then a limit cycle whose ripple is within it is feasible too (a wall that
+  buzzes below what the user is meant to feel), and only a run that grows is not.
 
 A violation is a non-negative number, 0 where the pair meets the constraint: the relative
 shortfall or excess (for example (K - k) / K under a stiffness floor K), so that Deb's rules can

@@ -23,11 +23,11 @@ so that minimising it maximises k and a row's gap, compliance over the best comp
 k_best / k - 1. It needs no rollout unless a constraint is read from one
 (:mod:`hapticsim.tuning.constraints`).
 
-With Coulomb friction (``params.coulomb > 0``) or passivity control the root test describes only
-the loop's linear part, so the rollout decides: every pair is simulated, its regime read
+With Coulomb friction (``params.coulomb > 0``) or passivity control the root test describes only the
+loop's linear part, so the rollout decides: every pair is simulated, its regime read
 (:func:`hapticsim.analysis.regime.classify`), and a pair that does not come to rest within the
-horizon (``settles`` or ``steady-error``) is infeasible, graded by :func:`regime_violation`; there is no
-spectral-radius penalty then. A limit cycle is feasible under a ripple bound that admits it.
+horizon (``settles`` or ``steady-error``) is infeasible, graded by :func:`regime_violation`; there
+is no spectral-radius penalty then. A limit cycle is feasible under a ripple bound that admits it.
 """
 
 from __future__ import annotations
@@ -101,8 +101,8 @@ DEFAULT_DELTAS = (-1.0, -0.5, 0.0, 0.5, 1.0)
 def regime_violation(regimes, penetration) -> np.ndarray:
     """How far each run is from coming to rest: 0 where it settles or holds a steady error
     (:data:`hapticsim.analysis.regime.STABLE`); for a limit cycle or an undecided run, its last
-    window's amplitude over the steady penetration F_h / k (capped below 1, at least 1e-12); 1 + growth - 1
-    (capped at 2) for a run that grows, 2 for one that left the bounds."""
+    window's amplitude over the steady penetration F_h / k (capped below 1, at least 1e-12);
+    1 + growth - 1 (capped at 2) for a run that grows, 2 for one that left the bounds."""
 
     label = regimes.label
     out = np.zeros(label.shape)

@@ -2,9 +2,9 @@
 
 :class:`Problem` is what GA, m-PSO and the global search see: a batch of genes in [0, 1]^2 maps to
 gains (:mod:`hapticsim.tuning.encoding`), and each gain pair gets an objective value and a
-constraint violation, 0 where the pair is feasible: exactly stable at every Delta the objective
-must hold (the scenario's own, or every value of :data:`hapticsim.analysis.stability.CHECK_DELTAS`
-for a robust objective), else the largest ``spectral radius - STABLE_RADIUS`` over the Delta values where
+constraint violation, 0 where the pair is feasible: exactly stable at every Delta the objective must
+hold (the scenario's own, or every value of :data:`hapticsim.analysis.stability.CHECK_DELTAS` for a
+robust objective), else the largest ``spectral radius - STABLE_RADIUS`` over the Delta values where
 it is not. The Schur-Cohn test decides; eigenvalues are computed only for the pairs that fail it.
 
 The objective's other constraints (:mod:`hapticsim.tuning.constraints`) add to the violation:

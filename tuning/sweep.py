@@ -3,8 +3,8 @@ of every cell.
 
 Each cell is a parameter set. For each: the exact boundary's largest stable stiffness and the
 damping where it occurs (:func:`hapticsim.analysis.stability_map.trace_boundary`), what eq. (5)
-predicts at that damping, and the m-PSO gains minimising the objective (and, on request, the worst case over
-Delta), every population evaluated through the given evaluator (the improved m-PSO of
+predicts at that damping, and the m-PSO gains minimising the objective (and, on request, the worst
+case over Delta), every population evaluated through the given evaluator (the improved m-PSO of
 :mod:`hapticsim.tuning.tuner`, in the cell's own ``wide`` box unless one is given).
 
 Beside them, the device's Z-width as a wall designer reads it: the stiffest wall stable for every

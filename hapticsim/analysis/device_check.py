@@ -3,7 +3,8 @@
 The root test, the analytic conditions and the ``discrete`` and ``tf`` engines see a device model
 through its linearisation along the wall normal at the contact configuration
 (:func:`hapticsim.plants.device.linearised`). The MuJoCo rollouts simulate the device itself, and
-three things can make them part from that prediction; :func:`explain` names those that held in a run:
+three things can make them part from that prediction; :func:`explain` names those that held in a
+run:
 
 - **the motors saturate**: the wall asks the motors for more than their torque limits
   (``ctrlrange`` / ``forcerange``), so the force that reaches the end effector is not the

@@ -1,4 +1,5 @@
-"""Transparency metrics of a trajectory (docs/loop.md, "Metrics"; the paper's Table 2 and section 6).
+"""Transparency metrics of a trajectory (docs/loop.md, "Metrics"; the paper's Table 2 and
+section 6).
 
 Over the horizon [0, t_end]:
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from pathlib import Path
 
 from hapticsim import Gains, ParameterError, Params
 from hapticsim.cli import _options
@@ -67,10 +68,8 @@ def add_report_args(parser: argparse.ArgumentParser, *, duration: float, what: s
     parser.add_argument("--quiet", action="store_true")
 
 
-def check_report_args(args, names: tuple, out_dir: str) -> "Path":
+def check_report_args(args, names: tuple, out_dir: str) -> Path:
     """Validate the report flags and prepare the report's files; returns the folder."""
-    from pathlib import Path
-
     if args.samples < 100 or args.points < 2 or not args.duration >= 0.05:
         raise ParameterError("--samples must be >= 100, --points >= 2 and --duration >= 0.05 s")
     out = Path(out_dir)

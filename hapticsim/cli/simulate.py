@@ -128,7 +128,8 @@ def run(args) -> int:
         m, reg = res["metrics"], regimes[engine]
         hint = " (--duration to extend)" if reg.label[0] == "undecided" else ""
         print(f"{engine:<9} {m['itae']:>11.5g} {m['iae']:>11.5g} "
-              f"{settling_words(m['settling_time'], reg.row(0), unit=' s'):>9} {m['overshoot']:>9.4g} "
+              f"{settling_words(m['settling_time'], reg.row(0), unit=' s'):>9} "
+              f"{m['overshoot']:>9.4g} "
               f"{m['steady_state_error']:>10.3g}  {diverged_words(reg):<8}  "
               f"{reg.describe(0)}{hint}")
     first_reg = regimes[engines[0]]

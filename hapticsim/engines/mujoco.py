@@ -1,10 +1,10 @@
 """The MuJoCo engine: full rollouts of the MJCF slider, the coupling closed at every sample.
 
 The handle's mass is m_D and its joint damping b_D (:mod:`hapticsim.plants.mjcf`), so MuJoCo
-integrates eq. (1) itself; the engine only writes the actuators: ``hand`` carries the user's force and
-``coupling`` the held force F_f. Because F_f over [t_k, t_{k+1}) is u_{k-d}, the forces of the
-next d periods are known in advance: each block of d periods is one ``mujoco.rollout`` call for
-the whole batch (the GIL released, on ``threads`` threads), after which the controller callback
+integrates eq. (1) itself; the engine only writes the actuators: ``hand`` carries the user's force
+and ``coupling`` the held force F_f. Because F_f over [t_k, t_{k+1}) is u_{k-d}, the forces of the
+next d periods are known in advance: each block of d periods is one ``mujoco.rollout`` call for the
+whole batch (the GIL released, on ``threads`` threads), after which the controller callback
 (:meth:`hapticsim.loop.coupling.Coupling.observe_rows`) reads the sampled positions and velocities,
 by joint name, from the returned states and computes the next d commands. Without delay a block is
 one period.
@@ -21,13 +21,13 @@ Where the period is long against the device's time constant (T b_D / m_D above
 :data:`hapticsim.engines.mujoco_friction.RK4_STEP`) the engine takes several RK4 steps per period,
 so that each is still exact to round-off (:func:`default_substeps`).
 
-With Coulomb friction (``params.coulomb > 0``) the engine locates the stick and slip events
-itself and MuJoCo integrates the smooth stretches between them
-(:mod:`hapticsim.engines.mujoco_friction`): the loop then agrees with the exact reference of
-:mod:`hapticsim.engines.friction` to round-off. ``friction="constraint"`` runs MuJoCo's own dry
-friction instead (the joint's ``frictionloss``, :mod:`hapticsim.plants.mjcf`), where a stick or a
-slip can begin only at a MuJoCo step, with :data:`FRICTION_SUBSTEPS` RK4 steps per period; it is kept
-to measure against (``hapticsim bench`` gives its error and cost).
+With Coulomb friction (``params.coulomb > 0``) the engine locates the stick and slip events itself
+and MuJoCo integrates the smooth stretches between them (:mod:`hapticsim.engines.mujoco_friction`):
+the loop then agrees with the exact reference of :mod:`hapticsim.engines.friction` to round-off.
+``friction="constraint"`` runs MuJoCo's own dry friction instead (the joint's ``frictionloss``,
+:mod:`hapticsim.plants.mjcf`), where a stick or a slip can begin only at a MuJoCo step, with
+:data:`FRICTION_SUBSTEPS` RK4 steps per period; it is kept to measure against (``hapticsim bench``
+gives its error and cost).
 """
 
 from __future__ import annotations

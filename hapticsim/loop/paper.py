@@ -1,8 +1,8 @@
 """The paper's numbers, in one place (*Optimal interface controller design for haptic system*;
 docs/loop.md cites it).
 
-Table 5 reports gains as (K, B); docs/loop.md maps them onto this project's names: the paper's K is the
-virtual damping c (N s/m) and its B the virtual stiffness k (N/m).
+Table 5 reports gains as (K, B); docs/loop.md maps them onto this project's names: the paper's K is
+the virtual damping c (N s/m) and its B the virtual stiffness k (N/m).
 """
 
 from __future__ import annotations

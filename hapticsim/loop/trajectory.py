@@ -5,9 +5,9 @@ A :class:`Trajectory` holds B runs (one per gain pair) on one time grid. For the
 [0, N T], and ``force`` and ``error`` are held: F_f = force[k] over [t_k, t_{k+1}). For the
 continuous ``tf`` engine the grid is a fine one and every signal is a point value.
 
-Divergence (docs/loop.md): a run diverges when |x| or |F_f| leaves a bound a sound run never reaches,
-or a value stops being finite. From that sample on, its signals are held at their values there,
-clipped to the bounds, so every metric stays finite and a run that diverges earlier carries a
+Divergence (docs/loop.md): a run diverges when |x| or |F_f| leaves a bound a sound run never
+reaches, or a value stops being finite. From that sample on, its signals are held at their values
+there, clipped to the bounds, so every metric stays finite and a run that diverges earlier carries a
 larger error for longer.
 """
 

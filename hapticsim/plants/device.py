@@ -22,8 +22,9 @@ term). The shipped slider (``models/haptic_slider.xml``) follows the convention.
 
 Along the normal at a configuration q the device is, to first order, a mass and a damper:
 m_eff = 1 / (j M^-1 j^T) and b_eff = m_eff^2 j M^-1 D M^-1 j^T, with j = n^T J the end effector's
-Jacobian along n, M the joint-space inertia (armature included) and D the joint damping
-(joints' and tendons', :func:`effective_dynamics`). Those give the linearised 1-DOF prediction (:func:`linearised`).
+Jacobian along n, M the joint-space inertia (armature included) and D the joint damping (joints' and
+tendons', :func:`effective_dynamics`). Those give the linearised 1-DOF prediction
+(:func:`linearised`).
 """
 
 from __future__ import annotations

@@ -436,8 +436,8 @@ def render_markdown(data: dict, *, figures_dir: str = "figures") -> str:
     a("## 4. What the misprints change")
     a("")
     sw = mis["swapped_K_B_exact_stable"]
-    a("1. **Eq. (2), K and B.** Read as [docs/loop.md](../docs/loop.md) does (K damping, B stiffness). Read the other way "
-      "(k = K, c = B), the exact test gives: " + "; ".join(
+    a("1. **Eq. (2), K and B.** Read as [docs/loop.md](../docs/loop.md) does (K damping, "
+      "B stiffness). Read the other way (k = K, c = B), the exact test gives: " + "; ".join(
           f"{n}: case 1 {'stable' if v['case1'] else 'unstable'}, case 2 "
           f"{'stable' if v['case2'] else 'unstable'}" for n, v in sw.items()) + ".")
     r = mis["mpso_case2_discrete"]
