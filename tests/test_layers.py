@@ -69,24 +69,25 @@ def test_the_check_sees_an_upward_import(tmp_path):
     assert LAYERS[_layer("hapticsim.tuning.study")] > LAYERS[_layer("hapticsim.analysis.x")]
 
 
+def _printed(code: str) -> list[str]:
+    """What a fresh interpreter started in the repository root prints for ``code``, split."""
+    return subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                          text=True, check=True).stdout.split()
+
+
 def test_root_packages_are_the_installed_ones():
-    code = ("import tuning, tuning.study, models, hapticsim.tuning, hapticsim.tuning.study, "
-            "hapticsim.models; print(tuning is hapticsim.tuning, "
-            "tuning.study is hapticsim.tuning.study, models is hapticsim.models)")
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
-                         check=True).stdout.split()
-    assert out == ["True", "True", "True"]
+    assert _printed("import tuning, tuning.study, models, hapticsim.tuning, "
+                    "hapticsim.tuning.study, hapticsim.models; print(tuning is hapticsim.tuning, "
+                    "tuning.study is hapticsim.tuning.study, models is hapticsim.models)"
+                    ) == ["True", "True", "True"]
 
 
 def test_the_facade_shadows_no_module():
     # ``hapticsim.stability`` is the function; the module it comes from keeps its own name, so
     # importing that module does not rebind the function, nor the function the module.
-    code = ("import hapticsim, hapticsim.analysis.stability as m; "
-            "print(callable(hapticsim.stability), m.stable is not None, "
-            "hapticsim.stability is m.stability)")
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
-                         check=True).stdout.split()
-    assert out == ["True", "True", "True"]
+    assert _printed("import hapticsim, hapticsim.analysis.stability as m; "
+                    "print(callable(hapticsim.stability), m.stable is not None, "
+                    "hapticsim.stability is m.stability)") == ["True", "True", "True"]
     public = set(__import__("hapticsim").__all__)
     submodules = {p.stem for p in (ROOT / "hapticsim").iterdir()}
     assert public.isdisjoint(submodules)
