@@ -31,6 +31,17 @@ def test_writes_csv_json_plot(run_cli, tmp_path):
     assert (tmp_path / "o/r.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_an_undefined_entry_is_null_in_the_json(run_cli, tmp_path):
+    # The passivity damping of the ideal velocity is not defined (NaN in the library): the file
+    # stays valid JSON, with null there, and the defined entries beside it.
+    rc, out, err = run_cli("simulate.py", "--engine", "discrete", "--velocity", "true",
+                           "--duration", 0.05, "--json", "v.json")
+    assert rc == 0, err
+    doc = json.loads((tmp_path / "v.json").read_text())
+    assert doc["stability"]["required_damping"] is None
+    assert isinstance(doc["stability"]["spectral_radius"], float)
+
+
 @pytest.mark.parametrize("name", ["zn", "ga", "mpso"])
 def test_paper_gains_flag(run_cli, tmp_path, name):
     rc, _, err = run_cli("simulate.py", "--paper-gains", name, "--engine", "discrete",

@@ -12,7 +12,8 @@ from hapticsim import ENGINES, compute_metrics, simulate, stability
 from hapticsim.analysis.crosscheck import EXACT, compare, has_exact_reference, sensitivity
 from hapticsim.analysis.regime import classify, settling_words
 from hapticsim.cli import _common as _cli
-from hapticsim.output.io import prepare_output, trajectory_csv, write_atomic, write_json
+from hapticsim.output.io import (json_ready, prepare_output, trajectory_csv, write_atomic,
+                                 write_json)
 
 
 def add_arguments(p):
@@ -162,7 +163,9 @@ def run(args) -> int:
             write_atomic(target, trajectory_csv(traj))
     if "json" in outputs:
         first = engines[0]
-        write_json(outputs["json"], {
+        # An entry the loop does not define (the passivity damping of the true velocity) is NaN
+        # in the library and null in the file.
+        write_json(outputs["json"], json_ready({
             "params": params.to_dict(),
             "gains": {**gains.to_dict(), "paper_K": gains.damping, "paper_B": gains.stiffness,
                       "label": label},
@@ -179,7 +182,7 @@ def run(args) -> int:
             "device": device_doc,
             "passivity": passivity or None,
             "tf_options": tf_options,
-        })
+        }))
     if "plot" in outputs:
         from hapticsim.output.plotting import plot_responses
 
