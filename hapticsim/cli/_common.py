@@ -17,7 +17,7 @@ from pathlib import Path
 from hapticsim import Gains, ParameterError, Params
 from hapticsim.cli import _options
 from hapticsim.loop.options import declared
-from hapticsim.loop.paper import TABLE5
+from hapticsim.loop.paper import CASE1, CASE2, TABLE1, TABLE5
 from hapticsim.loop.params import CONCERNS
 from hapticsim.output.io import OutputError, prepare_output
 from hapticsim.output.render import GLUnavailable
@@ -29,27 +29,137 @@ EXIT_USAGE = 2
 _FLAGS_OF = (("device model ", "--model "),)
 
 
+#: The paper's cases as presets of ``--case`` (section 3.1): the delay and Delta each fixes.
+CASES = {1: CASE1, 2: CASE2}
+
+#: The flags that describe a device of the user's own (their destinations): given any of them,
+#: the device is simulated as given, Delta = 0, unless ``--uncertainty`` or ``--case`` is given.
+#: The loop's flags (--period, --delay), the uncertainty weights (--psi, --omega) and the rest
+#: of the scenario keep the command's defaults.
+OWN_DEVICE = ("mass", "device_damping", "model")
+#: How a device of the user's own is simulated, in the words of the help.
+OWN_DEVICE_RULE = ("a device of your own (--mass, --device-damping or --model given) is "
+                   "simulated as given, Delta = 0, unless --uncertainty or --case is given")
+
+
 class Parser(argparse.ArgumentParser):
-    """argparse with a one-line error (no usage dump) and exit code 2."""
+    """argparse with a one-line error (no usage dump) and exit code 2, and the destinations of
+    the flags given on the command line recorded in the namespace (:func:`given`)."""
 
     def error(self, message):  # noqa: D401 - argparse API
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
+    def parse_known_args(self, args=None, namespace=None):  # noqa: D401 - argparse API
+        self._given = set()
+        namespace, rest = super().parse_known_args(args, namespace)
+        # A subcommand's parser stores its own set first; the namespace is copied up to ours.
+        namespace._given = frozenset(getattr(namespace, "_given", frozenset()) | self._given)
+        return namespace, rest
+
+    def _get_values(self, action, arg_strings):
+        # argparse converts the strings of every flag given, and only those, here.
+        self._given.add(action.dest)
+        return super()._get_values(action, arg_strings)
+
+
+def given(args) -> frozenset:
+    """The destinations of the flags given on the command line (empty for a namespace that
+    :class:`Parser` did not parse)."""
+    return getattr(args, "_given", frozenset())
+
 
 def add_scenario_args(parser: argparse.ArgumentParser, *, repeatable: tuple = (),
-                      defaults: dict | None = None) -> None:
+                      defaults: dict | None = None, preset: bool = True) -> None:
     """The scenario's flags, a group per concern of :class:`Params` (its field declarations:
-    help, unit, choices; defaults: Table 1, case 2, unless ``defaults`` says).
+    help, unit, choices; defaults: Table 1, case 2, unless ``defaults`` says), and ``--case``.
 
     Flags named in ``repeatable`` (``delay``, ``uncertainty``) may be given several times; see
-    :func:`params_list_from_args`.
+    :func:`params_list_from_args`. The help states the command's own defaults, built from
+    ``defaults`` and the declared ones. ``preset=False`` leaves ``--case`` out (a command that
+    sets td and Delta with flags of its own).
     """
     options = declared(Params)
+    base = Params(**(defaults or {}))
     changed = ", ".join(f"{_options.flag(n, options[n])} {v}" for n, v in (defaults or {}).items())
+    cases = [n for n, c in CASES.items() if (c.delay, c.uncertainty)
+             == (base.delay, base.uncertainty)]
+    where = (f"the paper's case {cases[0]}" if cases
+             else "not one of the paper's cases (--case 2 for its case 2)")
+    intro = (f"defaults: the paper's Table 1 device (m = {base.mass:g} kg, b = "
+             f"{base.device_damping:g} N s/m, T = {base.period * 1e3:g} ms) with td = "
+             f"{base.delay * 1e3:g} ms, Delta = {base.uncertainty:g}: {where}"
+             + (f"; this command's own: {changed}" if changed else "")
+             + "; " + OWN_DEVICE_RULE)
+    if preset:
+        parser.add_argument_group("scenario preset").add_argument("--case", type=int, choices=tuple(CASES),
+            help="the paper's case (section 3.1): 1 the ideal system (td = 0, Delta = 0), 2 "
+                 "delay and uncertainty (td = 10 ms, Delta = 1); --delay and --uncertainty "
+                 "given beside it replace its values (default: none)")
     _options.add_fields(
         parser, Params, repeatable=repeatable, defaults=defaults,
-        groups={c: (f"scenario, {c}", words) for c, words in CONCERNS.items()},
-        intro="defaults: the paper's Table 1, case 2" + (f", here {changed}" if changed else ""))
+        groups={c: (f"scenario, {c}", words) for c, words in CONCERNS.items()}, intro=intro)
+
+
+def _preset(args) -> dict:
+    """The values of delay and uncertainty the scenario's preset fixes where their flags are
+    not given: ``--case``'s, else Delta = 0 for a device of the user's own, else none."""
+    flags = given(args)
+    case = getattr(args, "case", None)
+    if case is not None:
+        fixed = {"delay": CASES[case].delay, "uncertainty": CASES[case].uncertainty}
+    elif any(n in flags or (n == "model" and getattr(args, "model", None))
+             for n in OWN_DEVICE):
+        fixed = {"uncertainty": 0.0}
+    else:
+        fixed = {}
+    return {n: v for n, v in fixed.items() if n not in flags}
+
+
+def scenario_words(args, loop: Params, *, varied: str = "", why: str | None = None) -> str:
+    """The line every simulating command prints first: the simulated m_D, b_D, T, td and Delta
+    and why Delta is what it is.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed flags.
+    loop : Params
+        The loop simulated (with ``--model``, its linearisation along the wall normal).
+    varied : str
+        What the command varies beside (e.g. "td and Delta swept by --delays and --deltas").
+    why : str or None
+        Why Delta is what it is, where the command sets it with flags of its own.
+    """
+    flags = given(args)
+    case = getattr(args, "case", None)
+    model = getattr(args, "model", None)
+    if why is not None:
+        pass
+    elif case is not None:
+        why = f"the paper's case {case}" + (", --delay or --uncertainty as given"
+                                            if {"delay", "uncertainty"} & flags else "")
+    elif "uncertainty" in flags:
+        why = "Delta as given"
+    elif model or {"mass", "device_damping"} & flags:
+        why = "your device as given; --case 2 or --uncertainty for the paper's uncertainty"
+    elif (loop.delay, loop.uncertainty) == (CASE2.delay, CASE2.uncertainty):
+        why = "the paper's case 2; --case 1 for the ideal system"
+    else:
+        why = "this command's default; --case 2 for the paper's case 2"
+    if loop.uncertainty:
+        why += (f"; m_D = m (1 + psi Delta), b_D = b (1 + Omega Delta) with m = "
+                f"{loop.mass:.4g} kg, b = {loop.device_damping:.4g} N s/m, eq. (4)")
+    return (f"simulated device: m_D = {loop.effective_mass:.4g} kg, b_D = "
+            f"{loop.effective_damping:.4g} N s/m"
+            + (f" (--model {model}, linearised along the wall normal)" if model else "")
+            + f", T = {loop.period * 1e3:g} ms, td = {loop.delay * 1e3:g} ms, Delta = "
+            f"{loop.uncertainty:g} ({why})" + (f"; {varied}" if varied else ""))
+
+
+def paper_device(args, params: Params) -> bool:
+    """Whether the device is the paper's Table 1 device (no --model; its mass and damping)."""
+    return (not getattr(args, "model", None) and params.mass == TABLE1.mass
+            and params.device_damping == TABLE1.device_damping)
 
 
 def add_report_args(parser: argparse.ArgumentParser, *, duration: float, what: str,
@@ -109,13 +219,15 @@ def print_device(doc: dict) -> None:
 
 
 def params_from_args(args) -> Params:
-    """The :class:`Params` of the scenario flags of :func:`add_scenario_args`."""
-    return _options.from_args(args, Params)
+    """The :class:`Params` of the scenario flags of :func:`add_scenario_args`, with the values
+    ``--case`` or a device of the user's own fixes where their flags are not given."""
+    return _options.from_args(args, Params, **_preset(args))
 
 
 def params_list_from_args(args) -> list[Params]:
-    """One Params per combination of the repeated --delay and --uncertainty values."""
-    d = Params()
+    """One Params per combination of the repeated --delay and --uncertainty values (those of
+    ``--case`` or a device of the user's own where not given)."""
+    d = Params(**_preset(args))
 
     def values(v, default):
         if v is None:

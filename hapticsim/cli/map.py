@@ -15,6 +15,8 @@ the boundary).
 
 from __future__ import annotations
 
+import argparse
+
 import numpy as np
 
 from hapticsim import stability
@@ -57,14 +59,17 @@ def add_arguments(p):
                         "searched by rollouts (%(default)s)")
     p.add_argument("--results", action="append", metavar="results.json",
                    help="tune.py results to mark on the map (repeatable)")
-    p.add_argument("--no-paper-gains", action="store_true", help="leave out the Table 5 pairs")
+    p.add_argument("--paper-gains", action=argparse.BooleanOptionalAction,
+                   help="the Table 5 pairs (default: shown for the paper's device, its mass and "
+                        "damping, and left out for a device of your own)")
     p.add_argument("--png", metavar="FILE", help="the map as an image")
     p.add_argument("--csv", metavar="FILE", help="boundaries: delay, uncertainty, c, k per rule")
     p.add_argument("--json", metavar="FILE", help="largest stable stiffness and comparisons")
 
 
-def _points(args):
-    pts = [] if args.no_paper_gains else [
+def _points(args, params):
+    shown = _cli.paper_device(args, params) if args.paper_gains is None else args.paper_gains
+    pts = [] if not shown else [
         (f"paper {n}", r.gains.stiffness, r.gains.damping) for n, r in TABLE5.items()]
     return pts + _cli.gains_from_results(args.results)
 
@@ -128,12 +133,14 @@ def run(args) -> int:
                              ">= 100")
     outputs = {f: prepare_output(getattr(args, f), what=f"--{f}")
                for f in ("png", "csv", "json") if getattr(args, f)}
+    print(_cli.scenario_words(args, params_list[0], varied="; ".join(
+        f"also td = {p.delay * 1e3:g} ms, Delta = {p.uncertainty:g}" for p in params_list[1:])))
     if model:
         from hapticsim.plants.device import describe_device
 
         device_doc = describe_device(model, params_list[0])
         _cli.print_device(device_doc)
-    points = _points(args)
+    points = _points(args, params_list[0])
     smap = compute_map(params_list, stiffness_range=args.stiffness_range,
                        damping_range=args.damping_range, empirical_points=args.empirical,
                        samples=args.samples, log=args.log,

@@ -107,6 +107,7 @@ def run(args) -> int:
                                  "correction_max": float(np.abs(traj.pc_damping[0]).max()),
                                  "corrected_samples": int((traj.pc_damping[0] != 0).sum())}
 
+    print(_cli.scenario_words(args, checked))
     what = ("device from --model" if device_doc is not None else
             f"device m = {params.mass} kg (m_D = {params.effective_mass:.4g}), "
             f"b = {params.device_damping} N s/m (b_D = {params.effective_damping:.4g})")

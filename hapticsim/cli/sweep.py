@@ -20,14 +20,19 @@ from hapticsim.tuning.evaluators import make_evaluator
 from hapticsim.tuning.sweep import COLUMNS, cells, sweep_cell
 
 
+#: The scenario flags sweep refuses, and the flag that sweeps each.
+_SWEPT = {"delay": "--delays", "period": "--periods", "uncertainty": "--deltas"}
+
+
 def add_arguments(p):
     """The subcommand's flags."""
     p.add_argument("--delays", type=float, nargs="+", default=[0.0, 0.001, 0.002, 0.005, 0.01],
                    help="delays td, s (%(default)s)")
     p.add_argument("--periods", type=float, nargs="+", default=[0.001],
                    help="sampling periods T, s (%(default)s)")
-    p.add_argument("--deltas", type=float, nargs="+", default=[1.0],
-                   help="uncertainty Delta values (%(default)s)")
+    p.add_argument("--deltas", type=float, nargs="+",
+                   help="uncertainty Delta values (default: [1.0], the paper's case 2; [0.0] "
+                        "for a device of your own: --mass, --device-damping or --model given)")
     p.add_argument("--engine", choices=("discrete", "mujoco"), default="discrete",
                    help="engine the tuning scores on (%(default)s)")
     p.add_argument("--population", type=int, default=20, help="m-PSO swarm (%(default)s)")
@@ -47,7 +52,7 @@ def add_arguments(p):
     p.add_argument("--csv", default="out/sweep/sweep.csv", help="rows per cell (%(default)s)")
     p.add_argument("--png", default="out/sweep/sweep.png", help="plot (%(default)s)")
     p.add_argument("--quiet", action="store_true")
-    _cli.add_scenario_args(p)
+    _cli.add_scenario_args(p, preset=False)
     _cli.add_model_arg(p)
 
 
@@ -117,10 +122,24 @@ def _zwidth_plot(rows, passive: bool) -> bytes:
 
 def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
+    for one, many in _SWEPT.items():
+        if one in _cli.given(args):
+            flag = "--" + one.replace("_", "-")
+            raise ParameterError(f"sweep sweeps {flag[2:]} with {many}; {flag} cannot set it "
+                                 f"(give {many} {getattr(args, one)!r})")
     base, model = _cli.model_params(args, _cli.params_from_args(args))
     if args.population < 2 or args.iterations < 1:
         raise ParameterError("--population must be >= 2 and --iterations >= 1")
-    grid = cells(base, args.delays, args.periods, args.deltas)
+    own = any(n in _cli.given(args) for n in ("mass", "device_damping")) or model
+    deltas = args.deltas if args.deltas is not None else [0.0 if own else 1.0]
+    grid = cells(base, args.delays, args.periods, deltas)
+    why = ("Delta as given" if args.deltas is not None else
+           "your device as given; --deltas 1 for the paper's uncertainty" if own else
+           "the paper's Delta = 1 of case 2")
+    print(_cli.scenario_words(args, grid[0], why=why, varied="the cells: td = " + ", ".join(
+        f"{td * 1e3:g}" for td in args.delays) + " ms x T = " + ", ".join(
+        f"{T * 1e3:g}" for T in args.periods) + " ms x Delta = " + ", ".join(
+        f"{d:g}" for d in deltas)))
     outputs = {"csv": prepare_output(args.csv, what="--csv"),
                "png": prepare_output(args.png, what="--png"),
                "zwidth": prepare_output(args.zwidth_png, what="--zwidth-png")}

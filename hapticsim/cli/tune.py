@@ -123,6 +123,10 @@ def add_arguments(p):
                         "with its own settings; the result is bit-identical to an uninterrupted "
                         "run")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--paper-gains", action=argparse.BooleanOptionalAction,
+                   help="the rows paper-zn, paper-ga and paper-mpso: the Table 5 gains of the "
+                        "paper's device (default: shown for the paper's device, its mass and "
+                        "damping, and left out for a device of your own)")
     _cli.add_scenario_args(p)
     _cli.add_model_arg(p)
 
@@ -253,6 +257,8 @@ def write_outputs(out: Path, study, params, args) -> None:
 
 #: Flags a resumed run may change: where and how it computes, not what.
 _FREE_ON_RESUME = ("workers", "scheduler", "dask_local", "quiet", "resume")
+#: The checkpoint's setting that lists the flags the run was given (hapticsim.cli._common.given).
+_GIVEN = "given_flags"
 
 #: The files a run writes in --out.
 _OUTPUTS = ("results.json", "history.csv", "responses.png", "convergence.png", "bars.png",
@@ -304,19 +310,39 @@ class Job:
     objective: Objective
     bounds: SearchBounds
     out: Path
+    baselines: bool
 
 
 def resumed(args) -> tuple[argparse.Namespace, dict | None]:
     """(the flags, the checkpoint's state): with --resume, the interrupted run's own flags
-    (but those of :data:`_FREE_ON_RESUME`) and where it stopped; else ``args`` and None."""
+    (but those of :data:`_FREE_ON_RESUME`) and where it stopped; else ``args`` and None.
+
+    Raises
+    ------
+    ParameterError
+        If a flag given beside --resume (but those of :data:`_FREE_ON_RESUME`) asks for a
+        value other than the saved run's: the run continues its own scenario and method.
+    """
     if not args.resume:
         return args, None
     try:
         saved, state = checkpoints.load(args.resume)
     except checkpoints.CheckpointError as exc:
         raise ParameterError(f"--resume: {exc}") from None
+    # The flags the saved run was given (a checkpoint that lists none takes every saved value
+    # as given), so that --case and a device of the user's own resolve as they did.
+    flags = saved.pop(_GIVEN, None)
+    saved_given = frozenset(saved) if flags is None else frozenset(flags)
+    kept = {**saved, "out": args.resume}
+    changed = [k for k in sorted(_cli.given(args) - set(_FREE_ON_RESUME) - {"command"})
+               if getattr(args, k) != kept.get(k)]
+    if changed:
+        names = ", ".join("--" + k.replace("_", "-") for k in changed)
+        raise ParameterError(f"--resume continues the saved run's scenario and methods; "
+                             f"{names} cannot change {'them' if len(changed) > 1 else 'it'}")
     free = {k: getattr(args, k) for k in _FREE_ON_RESUME}
-    return argparse.Namespace(**{**saved, **free, "out": args.resume}), state
+    return argparse.Namespace(**{**saved, **free, "out": args.resume,
+                                 "_given": saved_given}), state
 
 
 def _methods(args) -> list:
@@ -383,8 +409,11 @@ def job_from_args(args) -> Job:
     out = Path(args.out)
     for name in _OUTPUTS:
         prepare_output(out / name, what="--out")
+    baselines = getattr(args, "paper_gains", None)
+    if baselines is None:      # a checkpoint written before the flag existed has none
+        baselines = _cli.paper_device(args, params)
     return Job(args=args, params=params, model=model, methods=methods, objective=objective,
-               bounds=bounds, out=out)
+               bounds=bounds, out=out, baselines=baselines)
 
 
 def search(job: Job, resume: dict | None):
@@ -395,6 +424,7 @@ def search(job: Job, resume: dict | None):
     totals = {m: args.iterations or n for m, n in DEFAULT_ITERATIONS.items()}
     settings = {k: v for k, v in vars(args).items()
                 if k not in _FREE_ON_RESUME and not k.startswith("_") and k != "command"}
+    settings[_GIVEN] = sorted(_cli.given(args) - set(_FREE_ON_RESUME) - {"command"})
 
     def checkpoint(state):
         # Written whole after every iteration: a killed run loses at most the one in progress.
@@ -404,6 +434,7 @@ def search(job: Job, resume: dict | None):
                                dask_local=args.dask_local)
     try:
         study = run_study(job.objective, job.methods, bounds=job.bounds, seed=args.seed,
+                          baselines=job.baselines,
                           variant=args.variant, population=args.population,
                           iterations=iterations, budget=args.budget,
                           evaluator=evaluator, progress=Progress(args.quiet, totals),
@@ -509,6 +540,7 @@ def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
     args, state = resumed(args)
     job = job_from_args(args)
+    print(_cli.scenario_words(args, job.params), flush=True)
     study, front = search(job, state)
     print_study(job, study, front)
     return finish(job, study, front)

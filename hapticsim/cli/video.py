@@ -119,6 +119,7 @@ def run(args) -> int:
 
     backend = select_gl_backend()  # before anything imports mujoco
     params, model = _cli.model_params(args, params)   # (loading a device imports mujoco)
+    print(_cli.scenario_words(args, params))
     from hapticsim.output.render import Panel, render_panels, write_video
 
     pairs = _pairs(args, params)

@@ -64,6 +64,7 @@ def run(args) -> int:
         axes = [np.eye(3)[i] for i in range(3) if abs(abs(n0[i]) - 1.0) > 1e-12]
         points = [(dev.q0, n0)] + [(dev.q0, 0.0 - a) for a in axes[:2]]
     outputs = {f: prepare_output(getattr(args, f), what=f"--{f}") for f in ("json", "csv", "png")}
+    print(_cli.scenario_words(args, params, varied="m_D and b_D at each point below"))
     study = study_workspace(args.model, params, points, duration=args.duration,
                             max_penetration=args.max_penetration)
     head = (f"{'point':>5} {'configuration':>24} {'normal':>18} {'m_eff g':>8} {'b_eff':>7} "
