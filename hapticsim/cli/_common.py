@@ -89,9 +89,12 @@ def add_scenario_args(parser: argparse.ArgumentParser, *, repeatable: tuple = ()
              f"{base.device_damping:g} N s/m, T = {base.period * 1e3:g} ms) with td = "
              f"{base.delay * 1e3:g} ms, Delta = {base.uncertainty:g}: {where}"
              + (f"; this command's own: {changed}" if changed else "")
-             + "; " + OWN_DEVICE_RULE)
+             + "; " + (OWN_DEVICE_RULE if preset else "the command's own flags set td, T and "
+                       "Delta"))
     if preset:
-        parser.add_argument_group("scenario preset").add_argument("--case", type=int, choices=tuple(CASES),
+        group = parser.add_argument_group("scenario preset")
+        group.add_argument(
+            "--case", type=int, choices=tuple(CASES),
             help="the paper's case (section 3.1): 1 the ideal system (td = 0, Delta = 0), 2 "
                  "delay and uncertainty (td = 10 ms, Delta = 1); --delay and --uncertainty "
                  "given beside it replace its values (default: none)")
