@@ -34,6 +34,9 @@ def add_arguments(p):
                    help="t,x,v,force,error per sample (FILE_<engine>.csv for several engines)")
     o.add_argument("--json", metavar="FILE", help="inputs, metrics, stability, divergence")
     o.add_argument("--plot", metavar="FILE.png", help="e(t), x(t), F_f(t), a curve per engine")
+    o.add_argument("--bode", metavar="FILE.png",
+                   help="the rendered impedance F/X of the sampled, delayed law beside the ideal "
+                        "k + c jw, up to Nyquist (its numbers in the --json file)")
 
 
 def _fmt(value, unit="", digits=4, none="never"):
@@ -57,7 +60,8 @@ def run(args) -> int:
     label, gains = _cli.gains_from_args(args)
     engines = list(dict.fromkeys(args.engine or ["mujoco"]))
     outputs = {flag: prepare_output(path, what=f"--{flag}")
-               for flag, path in (("csv", args.csv), ("json", args.json), ("plot", args.plot))
+               for flag, path in (("csv", args.csv), ("json", args.json), ("plot", args.plot),
+                                  ("bode", args.bode))
                if path}
     tf_options = {"delay_model": args.delay_model, "pade_order": args.pade_order,
                   "zoh_delay": args.zoh_delay}
@@ -155,6 +159,16 @@ def run(args) -> int:
                     pa["correction_max"])
         print(f"{engine}: {pa['control']} {what} min {pa['energy_min']:.4g} J, final "
               f"{pa['energy_final']:.4g} J; {corr} at {pa['corrected_samples']} samples")
+    impedance = None
+    if "bode" in outputs:
+        from hapticsim.analysis.impedance import rendered_impedance
+
+        impedance = rendered_impedance(params, gains.stiffness, gains.damping)
+        close, active = impedance.ideal_up_to(0.1), impedance.active_from
+        print(f"rendered impedance (linear law through sampling, hold and delay): within 10 % "
+              f"of k + c jw up to {_fmt(close, ' Hz', none='no frequency')}; rendered damping "
+              f"Im Z / w negative (the wall returns energy) from "
+              f"{_fmt(active, ' Hz', none='nowhere')} below Nyquist {impedance.nyquist:g} Hz")
     if "csv" in outputs:
         path = outputs["csv"]
         for engine, traj in runs.items():
@@ -182,7 +196,12 @@ def run(args) -> int:
             "device": device_doc,
             "passivity": passivity or None,
             "tf_options": tf_options,
+            **({} if impedance is None else {"impedance": impedance.to_dict()}),
         }))
+    if "bode" in outputs:
+        from hapticsim.output.plotting import plot_impedance
+
+        write_atomic(outputs["bode"], plot_impedance(impedance))
     if "plot" in outputs:
         from hapticsim.output.plotting import plot_responses
 

@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 from hapticsim.loop.trajectory import Trajectory  # noqa: E402
 
 __all__ = ["plot_responses", "plot_convergence", "plot_bars", "plot_stability_map", "figure_png",
-           "plot_pareto", "plot_zwidth"]
+           "plot_pareto", "plot_zwidth", "plot_impedance"]
 
 
 def figure_png(fig, *, dpi: int = 110) -> bytes:
@@ -399,4 +399,40 @@ def plot_energy(runs: dict, *, control: str, title: str = "") -> bytes:
         ax.legend(fontsize=7)
     if title:
         a1.set_title(title, fontsize=9)
+    return figure_png(fig)
+
+
+def plot_impedance(imp, *, title: str = "") -> bytes:
+    """PNG bytes of a rendered impedance beside the ideal spring-damper: magnitude (N/m,
+    log-log) and phase (degrees) against frequency, with the Nyquist frequency marked.
+
+    Parameters
+    ----------
+    imp : hapticsim.analysis.impedance.Impedance
+    """
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    f = imp.frequency
+    a1.loglog(f, imp.magnitude, color="C0", lw=1.8, label="rendered: sampled, delayed, held")
+    a1.loglog(f, np.abs(imp.ideal), "--", color="0.2", lw=1.2, label="ideal k + c jw")
+    a2.semilogx(f, imp.phase, color="C0", lw=1.8, label="rendered")
+    a2.semilogx(f, imp.ideal_phase, "--", color="0.2", lw=1.2, label="ideal")
+    active = imp.active_from
+    for ax in (a1, a2):
+        ax.axvline(imp.nyquist, color="tab:red", lw=1.0, ls=":",
+                   label=f"Nyquist 1/(2T) = {imp.nyquist:g} Hz" if ax is a1 else None)
+        if active is not None:
+            # Shaded where Im Z < 0: there the wall returns energy to the handle.
+            ax.fill_between(f, 0, 1, where=imp.rendered_damping < 0, color="tab:red",
+                            alpha=0.08, transform=ax.get_xaxis_transform(),
+                            label=(f"negative rendered damping (from {active:.3g} Hz)"
+                                   if ax is a1 else None))
+        ax.grid(True, which="both", alpha=0.3)
+    a1.set_ylabel("|Z| = |F / X| (N/m)")
+    a2.set_ylabel("phase of Z (deg)")
+    a2.set_xlabel("frequency (Hz)")
+    a1.legend(fontsize=8, loc="upper left")
+    a2.legend(fontsize=8, loc="lower left")
+    a1.set_title(title or f"rendered impedance: k = {imp.stiffness:g} N/m, c = "
+                 f"{imp.damping:g} N s/m, T = {imp.period * 1e3:g} ms, "
+                 f"td = {imp.delay * 1e3:g} ms", fontsize=9)
     return figure_png(fig)
