@@ -232,7 +232,8 @@ def condition_errors(boundary: Boundary) -> dict[str, dict]:
 
     Positive: the condition admits stiffness that is unstable (too optimistic); negative: it
     rejects stiffness that is stable (too pessimistic). Reported at the damping of the largest
-    stable stiffness and as the range over the c grid where both exist.
+    stable stiffness and as the range over the c grid where both exist (``grid_points`` of
+    them, up to ``damping_max``, N s/m).
     """
     out = {}
     at = analytic_boundaries(boundary.params, [boundary.damping_at_max])
@@ -245,6 +246,8 @@ def condition_errors(boundary: Boundary) -> dict[str, dict]:
             "at_damping_of_max_percent": float(at_max) if np.isfinite(at_max) else None,
             "min_percent": float(rel[ok].min()) if ok.any() else None,
             "max_percent": float(rel[ok].max()) if ok.any() else None,
+            "grid_points": int(ok.sum()),
+            "damping_max": float(boundary.damping[ok].max()) if ok.any() else None,
         }
     return out
 

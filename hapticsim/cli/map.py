@@ -165,6 +165,12 @@ def run(args) -> int:
                      f"{at:+.1f} % ({'too optimistic' if at > 0 else 'too pessimistic'})")
             rng = ("" if e["min_percent"] is None else
                    f"; over the c grid {e['min_percent']:+.1f} % to {e['max_percent']:+.1f} %")
+            if e["min_percent"] is not None and max(abs(e["min_percent"]),
+                                                    abs(e["max_percent"])) < 0.05:
+                # A range that rounds to 0.0 % says nothing; where it holds says more.
+                n = e["grid_points"]
+                rng = (f"; within 0.05 % of the exact boundary where it exists on the c grid "
+                       f"(c <= {e['damping_max']:.3g} N s/m, {n} point{'s' * (n != 1)})")
             print(f"  {label:<10} at that c: {where}{rng}")
     empirical_doc = None
     if smap.empirical_agreement:
@@ -231,6 +237,13 @@ def run(args) -> int:
         from hapticsim.output.plotting import plot_stability_map
 
         c_line = np.linspace(*smap.damping_range, 200)
+        # Passivity admits a stiffness only for c < b_D, often a sliver of the c range: sample
+        # it densely so that its curve is drawn.
+        b_d = first.params.effective_damping
+        if smap.damping_range[0] < b_d:
+            c_line = np.union1d(c_line, np.linspace(smap.damping_range[0],
+                                                    min(b_d, smap.damping_range[1]), 60,
+                                                    endpoint=False))
         an = analytic_boundaries(first.params, c_line)
         label = (lambda p: f"td = {p.delay * 1e3:g} ms, Delta = {p.uncertainty:g}")
         write_atomic(outputs["png"], plot_stability_map(

@@ -74,6 +74,8 @@ def _plot(rows) -> bytes:
     ax.set_ylabel("largest stable stiffness (N/m)")
     ax.grid(True, alpha=0.3, which="both")
     ax.legend(fontsize=7)
+    ax.set_title("largest stable stiffness against the delay: exact (root test) and eq. (5)",
+                 fontsize=9)
     return figure_png(fig)
 
 

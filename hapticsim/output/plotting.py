@@ -9,11 +9,13 @@ import numpy as np
 
 matplotlib.use("Agg")  # files only: no display is needed or used
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.text  # noqa: E402
+from matplotlib.transforms import Bbox  # noqa: E402
 
 from hapticsim.loop.trajectory import Trajectory  # noqa: E402
 
 __all__ = ["plot_responses", "plot_convergence", "plot_bars", "plot_stability_map", "figure_png",
-           "plot_pareto", "plot_zwidth", "plot_impedance"]
+           "plot_pareto", "plot_zwidth", "plot_impedance", "spread_labels"]
 
 
 def figure_png(fig, *, dpi: int = 110) -> bytes:
@@ -146,8 +148,17 @@ def plot_stability_map(boundaries: list, *, field=None, analytic=None, empirical
         ax.contour(k, c, rho, levels=[1.0], colors="white", linewidths=0.6)
     styles = {"condition5": ("eq. (5) Hulin", "--"), "condition6": ("eq. (6) Gil", "-."),
               "passive": ("passivity (exact, with delay)", ":")}
+    passive = None
     for name, (cc, kk) in (analytic or {}).items():
         label, ls = styles.get(name, (name, "--"))
+        if name == "passive" and np.isfinite(kk).any():
+            # The passive region hugs the origin (k < k_p(c), c < b_D): its extent goes in the
+            # label, and it is drawn above the shading in a colour that stands out.
+            ok = np.isfinite(kk)
+            passive = (float(np.max(kk[ok])), float(np.max(np.asarray(cc)[ok])))
+            ax.plot(kk, cc, ls, color="tab:red", lw=2.4, zorder=4, clip_on=False,
+                    label=f"{label}: k < {passive[0]:.3g} N/m, c < {passive[1]:.3g} N s/m")
+            continue
         ax.plot(kk, cc, ls, color="0.15", lw=1.2, label=label)
     for label, cc, kk in boundaries:
         ax.plot(kk, cc, lw=2.0, label=f"exact boundary {label}")
@@ -170,7 +181,6 @@ def plot_stability_map(boundaries: list, *, field=None, analytic=None, empirical
                                label=f"{engine}: {text}")
     for label, k, c in points or []:
         ax.plot(k, c, "o", ms=6, mfc="orange", mec="k")
-        ax.annotate(label, (k, c), textcoords="offset points", xytext=(5, 4), fontsize=8)
     if log:
         ax.set_xscale("log")
         ax.set_yscale("symlog", linthresh=0.1)
@@ -178,12 +188,105 @@ def plot_stability_map(boundaries: list, *, field=None, analytic=None, empirical
         ax.set_xlim(*xlim)
     if ylim:
         ax.set_ylim(*ylim)
+    note = None
+    if passive is not None:
+        x0, x1 = ax.get_xlim()
+        if passive[0] < 0.03 * (x1 - x0) or log:
+            # A few pixels wide at this scale: point at it.
+            note = ax.annotate("passive region", (passive[0] / 2, passive[1] / 2),
+                               xytext=(60, 40), textcoords="offset points", fontsize=8,
+                               color="tab:red", arrowprops={"arrowstyle": "->",
+                                                            "color": "tab:red", "lw": 1.0})
     ax.set_xlabel("virtual stiffness k (N/m)  [paper's B]")
     ax.set_ylabel("virtual damping c (N s/m)  [paper's K]")
-    ax.legend(fontsize=7, loc="best", framealpha=0.85)
+    legend = ax.legend(fontsize=7, loc="best", framealpha=0.85)
     if title:
         ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    renderer = fig.canvas.get_renderer()
+    # The legend's best place is fixed before the labels go in, so that they can avoid it.
+    box = legend.get_window_extent(renderer)
+    for code in ("upper right", "upper left", "lower left", "lower right", "right",
+                 "center left", "center right", "lower center", "upper center", "center"):
+        legend.set_loc(code)
+        if np.allclose(legend.get_window_extent(renderer).extents, box.extents, atol=1.0):
+            break
+    avoid = [box] + ([] if note is None else [_text_box(note, renderer)])
+    spread_labels(ax, [(label, k, c) for label, k, c in points or []], avoid=avoid)
     return figure_png(fig)
+
+
+def _text_box(ann, renderer):
+    """An annotation's text box in pixels, without its leader line."""
+    ann.update_positions(renderer)
+    return matplotlib.text.Text.get_window_extent(ann, renderer)
+
+
+def spread_labels(ax, points, *, avoid=(), fontsize: int = 8) -> list:
+    """Label each point so that no two labels overlap each other or another point's marker.
+
+    Each label tries offsets around its point on rings of growing radius (in points, the first
+    ring beside the marker) and takes the first whose box stays inside the axes and clear of
+    the labels placed so far; a label moved off the first ring gets a leader line. The figure's
+    layout must be final (call ``fig.tight_layout()`` first): the boxes are measured in pixels.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    points : sequence of (label, x, y)
+        In data coordinates.
+    avoid : sequence of matplotlib.transforms.Bbox
+        Other boxes to keep clear of (the legend, notes), in pixels.
+
+    Returns
+    -------
+    list of matplotlib.text.Annotation
+        One per point, in order.
+    """
+    renderer = ax.figure.canvas.get_renderer()
+    frame = ax.get_window_extent(renderer)
+    pad = fontsize * 0.25
+    # Every marker is an obstacle: a small box around each point, in pixels.
+    xy = ax.transData.transform([(x, y) for _, x, y in points]) if points else []
+    marker = fontsize * 0.6
+    taken = [Bbox.from_extents(px - marker, py - marker, px + marker, py + marker)
+             for px, py in xy]
+    n_markers = len(taken)
+    taken += list(avoid)
+    angles = np.radians([30, 150, -30, -150, 90, -90, 0, 180, 60, 120, -60, -120])
+    rings = (8, 22, 38, 56, 78, 104)
+    placed = []
+    for i, (label, x, y) in enumerate(points):
+        own = taken[i]
+        others = [b for j, b in enumerate(taken) if j != i or j >= n_markers]
+        best = None
+        for ring in rings:
+            for a in angles:
+                dx, dy = ring * np.cos(a), ring * np.sin(a)
+                ann = ax.annotate(label, (x, y), xytext=(dx, dy), textcoords="offset points",
+                                  fontsize=fontsize, ha="left" if dx >= 0 else "right",
+                                  va="bottom" if dy >= 0 else "top",
+                                  arrowprops=None if ring == rings[0] else
+                                  {"arrowstyle": "-", "color": "0.3", "lw": 0.7,
+                                   "shrinkA": 0, "shrinkB": 3})
+                box = _text_box(ann, renderer).padded(pad)
+                clear = (frame.containsx(box.x0) and frame.containsx(box.x1)
+                         and frame.containsy(box.y0) and frame.containsy(box.y1)
+                         and not box.overlaps(own)
+                         and not any(box.overlaps(b) for b in others))
+                if clear:
+                    best = (ann, box)
+                    break
+                ann.remove()
+            if best:
+                break
+        if best is None:    # nowhere clear: beside the marker
+            ann = ax.annotate(label, (x, y), xytext=(5, 4), textcoords="offset points",
+                              fontsize=fontsize)
+            best = (ann, _text_box(ann, renderer).padded(pad))
+        placed.append(best[0])
+        taken.append(best[1])
+    return placed
 
 
 def plot_landscape(stiffness, damping, values, *, points=None, line=None,
