@@ -3,6 +3,9 @@ coupling law itself: a sinusoidal handle motion sampled through Coupling.observe
 forces_rows, the held force's fundamental fitted on a fine grid."""
 
 import json
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,7 +13,6 @@ import pytest
 from hapticsim.analysis.impedance import impedance_at, rendered_impedance
 from hapticsim.loop.coupling import Coupling
 from hapticsim.loop.params import ParameterError, Params
-from test_cli import hapticsim_cmd
 
 
 def _simulated_impedance(params, k, c, cycles, samples=4000, sub=64, amplitude=1e-3):
@@ -112,9 +114,11 @@ def test_simulate_without_bode_has_no_impedance(run_cli, tmp_path):
 
 
 def test_installed_command_writes_the_bode_figure(tmp_path):
-    rc, out, err = hapticsim_cmd("simulate", "--stiffness", "500", "--damping", "2",
-                                 "--engine", "discrete",
-                                 "--bode", "z.png", cwd=tmp_path)
-    assert rc == 0, err
+    command = Path(sys.executable).with_name("hapticsim")
+    proc = subprocess.run([str(command), "simulate", "--stiffness", "500", "--damping", "2",
+                           "--engine", "discrete", "--bode", "z.png"], capture_output=True,
+                          text=True, cwd=tmp_path, timeout=300)
+    out = proc.stdout
+    assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "z.png").read_bytes()[:4] == b"\x89PNG"
     assert "rendered impedance" in out and "Nyquist 500 Hz" in out
