@@ -103,7 +103,8 @@ BAD = {
     ],
     "video": [
         (["--size", "7x7"], "--size"),
-        (["--out", "v.avi"], ".mp4 or .gif"),
+        (["--video", "v.avi"], ".mp4 or .gif"),
+        (["--out", "v.gif"], "--video v.gif"),
         (["--fps", "0"], "--fps"),
         (["--duration", "100"], "GiB limit"),
     ],

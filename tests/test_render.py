@@ -68,7 +68,7 @@ def test_video_decodes_with_expected_frames(tmp_path, ext):
 
 
 def test_script_default_comparison(run_cli, tmp_path):
-    rc, out, err = run_cli("video.py", "--out", "c.gif", "--duration", "0.02",
+    rc, out, err = run_cli("video.py", "--video", "c.gif", "--duration", "0.02",
                               "--fps", "10", "--slowmo", "10", "--size", "96x64")
     assert rc == 0, err
     assert out.count("stable") >= 4 and "paper zn" in out and "ITAE optimum" in out
@@ -82,7 +82,7 @@ def test_script_default_comparison(run_cli, tmp_path):
 def test_no_backend_is_a_clear_error(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
     env["HAPTICSIM_GL_CANDIDATES"] = "nogl1,nogl2"
-    proc = subprocess.run([sys.executable, str(SCRIPTS / "video.py"), "--out", "x.mp4",
+    proc = subprocess.run([sys.executable, str(SCRIPTS / "video.py"), "--video", "x.mp4",
                            "--duration", "0.01"], cwd=tmp_path, env=env, capture_output=True,
                           text=True, timeout=300)
     assert proc.returncode == 2
@@ -92,7 +92,8 @@ def test_no_backend_is_a_clear_error(tmp_path):
 
 
 @pytest.mark.parametrize("args, word", [(["--size", "321x240"], "--size"),
-                                        (["--out", "v.avi"], "--out"),
+                                        (["--video", "v.avi"], "--video"),
+                                        (["--out", "v.gif"], "--video v.gif"),
                                         (["--gains", "nan", "1"], "stiffness"),
                                         (["--camera", "front"], "--camera")])
 def test_bad_input(run_cli, args, word):
@@ -141,7 +142,7 @@ def test_video_of_a_device_model_from_a_fresh_interpreter(run_script, tmp_path):
     rc, out, err = run_script("video.py", "--model", model_path("phantom_premium.xml"),
                               "--force", "0.5", "--gains", "300", "0.5", "--duration", "0.02",
                               "--fps", "10", "--slowmo", "10", "--size", "96x64",
-                              "--out", "p.gif")
+                              "--video", "p.gif")
     assert rc == 0, err
     got = iio.imread(tmp_path / "p.gif", index=None)
     assert got.shape[0] == 2 and got.shape[2] == 96
@@ -150,7 +151,7 @@ def test_video_of_a_device_model_from_a_fresh_interpreter(run_script, tmp_path):
 def test_video_compares_the_passivity_controls(run_cli, tmp_path):
     rc, out, err = run_cli("video.py", "--paper-gains", "zn", "--compare-controls",
                            "--duration", "0.02", "--fps", "10", "--slowmo", "10", "--size",
-                           "96x64", "--out", "c.gif")
+                           "96x64", "--video", "c.gif")
     assert rc == 0, err
     for control in ("eba", "tdpa", "local-damping"):
         assert f"paper zn, {control}" in out

@@ -8,6 +8,7 @@ import pytest
 
 
 def test_writes_csv_json_plot(run_cli, tmp_path):
+    (tmp_path / "o").mkdir()              # a file flag writes into an existing folder
     rc, out, err = run_cli("simulate.py", "--stiffness", 30, "--damping", 0.8,
                               "--engine", "mujoco", "--engine", "discrete", "--engine", "tf",
                               "--duration", 0.1, "--csv", "o/r.csv", "--json", "o/r.json",
@@ -71,7 +72,7 @@ def test_diverging_run_is_reported_not_crashed(run_cli, tmp_path):
     (["--duration", "0"], ["duration"]),
     (["--engine", "bullet"], ["--engine", "invalid choice"]),
     (["--mass", "abc"], ["--mass", "invalid float"]),
-    (["--json", "/proc/nope/r.json"], ["--json", "cannot create folder"]),
+    (["--json", "/proc/nope/r.json"], ["--json", "does not exist"]),
 ])
 def test_bad_input_one_line_exit_2(run_cli, tmp_path, args, words):
     rc, out, err = run_cli("simulate.py", *args, "--csv", "never.csv")

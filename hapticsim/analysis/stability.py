@@ -36,7 +36,7 @@ from hapticsim.analysis.passivity import (
     required_damping,
     worst_case_damping,
 )
-from hapticsim.engines import split_gains
+from hapticsim.engines import MEMORY_LIMIT, split_gains
 from hapticsim.loop.coupling import law_coefficients
 from hapticsim.loop.params import ParameterError, Params
 from hapticsim.plants.linear import plant_matrices
@@ -60,6 +60,18 @@ def _gain_grids(stiffness, damping) -> tuple[np.ndarray, np.ndarray]:
     return k, c
 
 
+def _check_size(params: Params, floats: float, *, what: str) -> None:
+    """Refuse arrays of ``floats`` float64 values that grow with the delay d beyond
+    :data:`~hapticsim.engines.MEMORY_LIMIT` (a huge --delay is an error, not a crash)."""
+    need = 8.0 * max(float(floats), 1.0)
+    if need > MEMORY_LIMIT:
+        size = f"{need / 2 ** 30:.3g} GiB, " if np.isfinite(need) else ""
+        raise ParameterError(
+            f"delay {params.delay:g} s is d = {params.delay_samples:.4g} periods: the {what} "
+            f"would take {size}more than the {MEMORY_LIMIT / 2 ** 30:g} GiB limit "
+            "(hapticsim.engines.MEMORY_LIMIT)")
+
+
 def closed_loop_matrix(params: Params, stiffness, damping) -> np.ndarray:
     """A_cl of the coupled loop for every gain pair, shape (..., 3 + d, 3 + d).
 
@@ -69,6 +81,7 @@ def closed_loop_matrix(params: Params, stiffness, damping) -> np.ndarray:
     d = params.delay_samples
     ad, bd = plant_matrices(params)
     n = 3 + d
+    _check_size(params, k.size * float(n) * float(n), what="closed-loop matrices")
     a = np.zeros(k.shape + (n, n))
     # The command u_k as a row over the state: u_k = gx . [x_k, v_k, x_{k-1}] (line excluded;
     # the wall offset is a constant and does not change stability).
@@ -113,6 +126,7 @@ def characteristic_polynomial(params: Params, stiffness, damping) -> np.ndarray:
     ndarray, shape (..., d + 4)
     """
     k, c = _gain_grids(stiffness, damping)
+    _check_size(params, k.size * (params.delay_samples + 4), what="characteristic polynomials")
     ad, bd = plant_matrices(params)
     return _polynomial(ad, bd, params.delay_samples, law_coefficients(params, k, c))
 

@@ -53,10 +53,11 @@ def add_scenario_args(parser: argparse.ArgumentParser, *, repeatable: tuple = ()
 
 
 def add_report_args(parser: argparse.ArgumentParser, *, duration: float, what: str,
-                    points: int) -> None:
-    """The flags of the report commands (friction, passivity): folder, engine, horizons, the
-    Z-width search's size, quiet."""
-    parser.add_argument("--out", default="reports", help="report folder (%(default)s)")
+                    points: int, files: str) -> None:
+    """The flags of the report commands (friction, passivity): folder (``files``: the names
+    written there), engine, horizons, the Z-width search's size, quiet."""
+    parser.add_argument("--out", metavar="DIR", default="reports",
+                        help=f"report folder, created if missing (%(default)s): {files}")
     parser.add_argument("--engine", choices=("mujoco", "discrete"), default="mujoco",
                         help="engine of the rollouts (%(default)s)")
     parser.add_argument("--duration", type=float, default=duration,

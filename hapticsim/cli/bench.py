@@ -40,7 +40,9 @@ from hapticsim.output.io import prepare_output, write_atomic, write_json
 
 def add_arguments(p):
     """The subcommand's flags."""
-    p.add_argument("--out", default="out/bench", help="output folder (%(default)s)")
+    p.add_argument("--out", metavar="DIR", default="out/bench",
+                   help="output folder, created if missing (%(default)s): bench.json: every "
+                        "figure; bench.png: the figures drawn; tune/: the timed tune run's files")
     p.add_argument("--quick", action="store_true", help="a smaller version of everything "
                                                         "(under two minutes)")
 

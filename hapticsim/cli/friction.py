@@ -17,7 +17,9 @@ from hapticsim.output.report import ReportFiles
 
 def add_arguments(p):
     """The subcommand's flags."""
-    _cli.add_report_args(p, duration=1.0, what="grid", points=8)
+    _cli.add_report_args(p, duration=1.0, what="grid", points=8,
+                         files="friction_reproduction.md, friction_reproduction.json, "
+                               "figures/*.png")
 
 
 def run(args) -> int:

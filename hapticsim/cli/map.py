@@ -10,7 +10,7 @@ stable region is drawn from rollouts, each grid point's regime decided (docs/loo
 "Regimes"; extended where undecided), with the largest stiffness that comes to rest at each
 damping beside the linear boundary. Without it, the rollouts are held against the root test, and
 where they part the map says why (for a --model device: saturation, a nonlinear arm, nearness to
-the boundary).
+the boundary). Writes files only when asked (--out DIR or a file flag).
 """
 
 from __future__ import annotations
@@ -28,9 +28,16 @@ from hapticsim.analysis.stability_map import (
     rollout_span,
 )
 from hapticsim.cli import _common as _cli
+from hapticsim.cli._outputs import OutputFile, add_output_args, output_paths
 from hapticsim.loop.paper import TABLE5
 from hapticsim.loop.params import ParameterError
-from hapticsim.output.io import json_ready, prepare_output, write_atomic, write_json
+from hapticsim.output.io import json_ready, json_text
+from hapticsim.output.report import ReportFiles
+
+#: The files of --out DIR (and the flag that puts each elsewhere).
+FILES = (OutputFile("map.png", "the map as an image", "--png"),
+         OutputFile("map.csv", "boundaries: delay, uncertainty, c, k per rule", "--csv"),
+         OutputFile("map.json", "largest stable stiffness and comparisons", "--json"))
 
 #: The causes of :mod:`hapticsim.analysis.device_check`, in words.
 _CAUSES = {"saturation": "the motors saturate", "nonlinear arm": "the arm leaves its "
@@ -58,9 +65,7 @@ def add_arguments(p):
     p.add_argument("--results", action="append", metavar="results.json",
                    help="tune.py results to mark on the map (repeatable)")
     p.add_argument("--no-paper-gains", action="store_true", help="leave out the Table 5 pairs")
-    p.add_argument("--png", metavar="FILE", help="the map as an image")
-    p.add_argument("--csv", metavar="FILE", help="boundaries: delay, uncertainty, c, k per rule")
-    p.add_argument("--json", metavar="FILE", help="largest stable stiffness and comparisons")
+    add_output_args(p.add_argument_group("outputs (none unless asked)"), FILES, default=None)
 
 
 def _points(args):
@@ -126,8 +131,8 @@ def run(args) -> int:
     if args.empirical < 0 or args.samples < 100 or args.friction_points < 0:
         raise ParameterError("--empirical and --friction-points must be >= 0 and --samples "
                              ">= 100")
-    outputs = {f: prepare_output(getattr(args, f), what=f"--{f}")
-               for f in ("png", "csv", "json") if getattr(args, f)}
+    paths = output_paths(args, FILES)
+    outputs = {f.flag[2:]: paths[f.name] for f in FILES if f.name in paths}
     if model:
         from hapticsim.plants.device import describe_device
 
@@ -208,8 +213,9 @@ def run(args) -> int:
         pts_stab.append({"label": label, "stiffness": k, "damping": c, **row})
         print(f"  {label:<12} k = {k:<8.5g} c = {c:<7.4g} {word}")
 
+    files = {}       # rendered first, then written all or none
     if "json" in outputs:
-        write_json(outputs["json"], {
+        files[outputs["json"]] = json_text({
             "device": device_doc,
             "maps": records, "points": pts_stab, "friction": json_ready(friction_doc),
             "empirical": empirical_doc,
@@ -226,14 +232,14 @@ def run(args) -> int:
                 lines.append(",".join([repr(b.params.delay), repr(b.params.uncertainty),
                                        repr(float(c))] + ["" if not np.isfinite(v) else
                                                           repr(float(v)) for v in vals]))
-        write_atomic(outputs["csv"], "\n".join(lines) + "\n")
+        files[outputs["csv"]] = "\n".join(lines) + "\n"
     if "png" in outputs:
         from hapticsim.output.plotting import plot_stability_map
 
         c_line = np.linspace(*smap.damping_range, 200)
         an = analytic_boundaries(first.params, c_line)
         label = (lambda p: f"td = {p.delay * 1e3:g} ms, Delta = {p.uncertainty:g}")
-        write_atomic(outputs["png"], plot_stability_map(
+        files[outputs["png"]] = plot_stability_map(
             [(label(b.params), b.damping, b.stiffness) for b in smap.boundaries],
             field=smap.field, analytic={n: (c_line, an[n]) for n in an},
             empirical=smap.empirical, points=[(lbl, k, c) for lbl, k, c in points],
@@ -246,7 +252,9 @@ def run(args) -> int:
                    else [])) or "friction",
             log=args.log, xlim=smap.stiffness_range, ylim=smap.damping_range,
             title=f"shaded: spectral radius for {label(first.params)}, T = "
-                  f"{first.params.period * 1e3:g} ms"))
+                  f"{first.params.period * 1e3:g} ms")
+    if files:
+        print("wrote " + ", ".join(str(f) for f in ReportFiles(files).write()))
 
 
 main = _cli.standalone(__name__, prog="map.py")

@@ -23,7 +23,8 @@ from hapticsim.cli import _common as _cli
 
 def add_arguments(p):
     """The subcommand's flags."""
-    _cli.add_report_args(p, duration=DURATION, what="outcome", points=6)
+    _cli.add_report_args(p, duration=DURATION, what="outcome", points=6,
+                         files="passivity_reproduction.md, passivity_reproduction.json")
 
 
 def run(args) -> int:

@@ -22,7 +22,9 @@ from hapticsim.output.report import ReportFiles
 
 def add_arguments(p):
     """The subcommand's flags."""
-    p.add_argument("--out", default="reports", help="report folder (%(default)s)")
+    p.add_argument("--out", metavar="DIR", default="reports",
+                   help="report folder, created if missing (%(default)s): "
+                        "paper_reproduction.md, paper_reproduction.json, figures/*.png")
     p.add_argument("--engine", choices=("mujoco", "discrete"), default="mujoco",
                    help="tuning engine (%(default)s)")
     p.add_argument("--seed", type=int, default=0)

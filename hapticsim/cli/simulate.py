@@ -1,7 +1,8 @@
 """Simulate the user's step force against the virtual wall on one or more engines.
 
-Prints a summary (metrics per engine, stability of the gains) and optionally writes the response
-as CSV, the inputs and results as JSON, and a figure of e(t), x(t), F_f(t).
+Prints a summary (metrics per engine, stability of the gains) and, when asked (--out DIR or a
+file flag), writes the response as CSV, the inputs and results as JSON, and a figure of e(t),
+x(t), F_f(t).
 """
 
 from __future__ import annotations
@@ -12,8 +13,16 @@ from hapticsim import ENGINES, compute_metrics, simulate, stability
 from hapticsim.analysis.crosscheck import EXACT, compare, has_exact_reference, sensitivity
 from hapticsim.analysis.regime import classify, settling_words
 from hapticsim.cli import _common as _cli
-from hapticsim.output.io import (json_ready, prepare_output, trajectory_csv, write_atomic,
-                                 write_json)
+from hapticsim.cli._outputs import OutputFile, add_output_args, output_paths
+from hapticsim.output.io import json_ready, json_text, trajectory_csv
+from hapticsim.output.report import ReportFiles
+
+#: The files of --out DIR (and the flag that puts each elsewhere).
+FILES = (OutputFile("simulate.csv", "t,x,v,force,error per sample (simulate_<engine>.csv for "
+                    "several engines)", "--csv"),
+         OutputFile("simulate.json", "inputs, metrics, stability, divergence", "--json"),
+         OutputFile("simulate.png", "e(t), x(t), F_f(t), a curve per engine (and "
+                    "simulate_energy.png with passivity control)", "--plot"))
 
 
 def add_arguments(p):
@@ -29,11 +38,7 @@ def add_arguments(p):
                    help="delay approximation (%(default)s: the paper's 1 - td s)")
     t.add_argument("--pade-order", type=int, default=3, help="Pade order (%(default)s)")
     t.add_argument("--zoh-delay", action="store_true", help="add the hold's T/2 to the delay")
-    o = p.add_argument_group("outputs")
-    o.add_argument("--csv", metavar="FILE",
-                   help="t,x,v,force,error per sample (FILE_<engine>.csv for several engines)")
-    o.add_argument("--json", metavar="FILE", help="inputs, metrics, stability, divergence")
-    o.add_argument("--plot", metavar="FILE.png", help="e(t), x(t), F_f(t), a curve per engine")
+    add_output_args(p.add_argument_group("outputs (none unless asked)"), FILES, default=None)
 
 
 def _fmt(value, unit="", digits=4, none="never"):
@@ -56,9 +61,9 @@ def run(args) -> int:
     params = _cli.params_from_args(args)
     label, gains = _cli.gains_from_args(args)
     engines = list(dict.fromkeys(args.engine or ["mujoco"]))
-    outputs = {flag: prepare_output(path, what=f"--{flag}")
-               for flag, path in (("csv", args.csv), ("json", args.json), ("plot", args.plot))
-               if path}
+    paths = output_paths(args, FILES)
+    outputs = {key: paths[f.name] for key, f in zip(("csv", "json", "plot"), FILES)
+               if f.name in paths}
     tf_options = {"delay_model": args.delay_model, "pade_order": args.pade_order,
                   "zoh_delay": args.zoh_delay}
 
@@ -155,17 +160,18 @@ def run(args) -> int:
                     pa["correction_max"])
         print(f"{engine}: {pa['control']} {what} min {pa['energy_min']:.4g} J, final "
               f"{pa['energy_final']:.4g} J; {corr} at {pa['corrected_samples']} samples")
+    files = {}       # rendered first, then written all or none
     if "csv" in outputs:
         path = outputs["csv"]
         for engine, traj in runs.items():
             target = (path if len(runs) == 1
                       else path.with_name(f"{path.stem}_{engine}{path.suffix}"))
-            write_atomic(target, trajectory_csv(traj))
+            files[target] = trajectory_csv(traj)
     if "json" in outputs:
         first = engines[0]
         # An entry the loop does not define (the passivity damping of the true velocity) is NaN
         # in the library and null in the file.
-        write_json(outputs["json"], json_ready({
+        files[outputs["json"]] = json_text(json_ready({
             "params": params.to_dict(),
             "gains": {**gains.to_dict(), "paper_K": gains.damping, "paper_B": gains.stiffness,
                       "label": label},
@@ -188,14 +194,17 @@ def run(args) -> int:
 
         title = (f"{label}: k = {gains.stiffness:g} N/m, c = {gains.damping:g} N s/m; "
                  f"T = {params.period} s, td = {params.delay} s, Delta = {params.uncertainty}")
-        write_atomic(outputs["plot"], plot_responses(runs, title=title))
+        files[outputs["plot"]] = plot_responses(runs, title=title)
         if passivity:
             from hapticsim.output.plotting import plot_energy
 
             path = outputs["plot"]
-            write_atomic(path.with_name(f"{path.stem}_energy{path.suffix}"),
-                         plot_energy({e: r for e, r in runs.items() if r.energy is not None},
-                                     control=params.passivity_control, title=title))
+            files[path.with_name(f"{path.stem}_energy{path.suffix}")] = plot_energy(
+                {e: r for e, r in runs.items() if r.energy is not None},
+                control=params.passivity_control, title=title)
+    if files:
+        written = ReportFiles(files).write()
+        print("wrote " + ", ".join(str(f) for f in written))
 
 
 main = _cli.standalone(__name__, prog="simulate.py")

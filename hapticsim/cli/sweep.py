@@ -1,7 +1,8 @@
 """Sweep delays, sampling periods and uncertainty: per cell, the largest stable stiffness (with
 what eq. (5) predicts beside it) and the ITAE-optimal (and robust) gains, through any evaluator.
 
-Writes a CSV with one row per cell and a plot of the largest stable stiffness against delay.
+Writes into --out DIR a CSV with one row per cell and plots of the largest stable stiffness
+against delay.
 """
 
 from __future__ import annotations
@@ -14,10 +15,17 @@ import time
 import numpy as np
 
 from hapticsim.cli import _common as _cli
+from hapticsim.cli._outputs import OutputFile, add_output_args, output_paths
 from hapticsim.loop.params import ParameterError
-from hapticsim.output.io import prepare_output, write_atomic
+from hapticsim.output.report import ReportFiles
 from hapticsim.tuning.evaluators import make_evaluator
 from hapticsim.tuning.sweep import COLUMNS, cells, sweep_cell
+
+#: The files of --out DIR (and the flag that puts each elsewhere).
+FILES = (OutputFile("sweep.csv", "rows per cell", "--csv"),
+         OutputFile("sweep.png", "the largest stable stiffness against delay", "--png"),
+         OutputFile("zwidth.png", "the stiffest wall stable for every Delta against td, one "
+                    "curve per T", "--zwidth-png"))
 
 
 def add_arguments(p):
@@ -36,16 +44,12 @@ def add_arguments(p):
     p.add_argument("--passive", action="store_true",
                    help="also the stiffest wall that is passive for every Delta (exact test "
                         "with delay)")
-    p.add_argument("--zwidth-png", default="out/sweep/zwidth.png",
-                   help="plot of the stiffest wall stable for every Delta against td, one "
-                        "curve per T (%(default)s)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=1,
                    help="local processes: this one and N - 1 workers")
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address")
     p.add_argument("--dask-local", type=int, metavar="N", help="start a Dask LocalCluster")
-    p.add_argument("--csv", default="out/sweep/sweep.csv", help="rows per cell (%(default)s)")
-    p.add_argument("--png", default="out/sweep/sweep.png", help="plot (%(default)s)")
+    add_output_args(p, FILES, default="out/sweep")
     p.add_argument("--quiet", action="store_true")
     _cli.add_scenario_args(p)
     _cli.add_model_arg(p)
@@ -121,9 +125,8 @@ def run(args) -> int:
     if args.population < 2 or args.iterations < 1:
         raise ParameterError("--population must be >= 2 and --iterations >= 1")
     grid = cells(base, args.delays, args.periods, args.deltas)
-    outputs = {"csv": prepare_output(args.csv, what="--csv"),
-               "png": prepare_output(args.png, what="--png"),
-               "zwidth": prepare_output(args.zwidth_png, what="--zwidth-png")}
+    paths = output_paths(args, FILES)
+    outputs = dict(zip(("csv", "png", "zwidth"), (paths[f.name] for f in FILES)))
     rows = []
     evaluator = make_evaluator(workers=args.workers, scheduler=args.scheduler,
                                dask_local=args.dask_local)
@@ -151,10 +154,11 @@ def run(args) -> int:
     w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
     w.writeheader()
     w.writerows(rows)
-    write_atomic(outputs["csv"], buf.getvalue())
+    files = {outputs["csv"]: buf.getvalue()}
     if rows:
-        write_atomic(outputs["png"], _plot(rows))
-        write_atomic(outputs["zwidth"], _zwidth_plot(rows, args.passive))
+        files.update({outputs["png"]: _plot(rows),
+                      outputs["zwidth"]: _zwidth_plot(rows, args.passive)})
+    ReportFiles(files).write()
     print(f"{'td s':>7} {'T s':>7} {'Delta':>6} {'k_max N/m':>10} {'c at max':>9} "
           f"{'eq.5 k':>9} {'ITAE k':>9} {'ITAE c':>8} {'stable':>7}  regime")
     for r in rows:

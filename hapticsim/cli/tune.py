@@ -19,10 +19,12 @@ from pathlib import Path
 from hapticsim import ENGINES, simulate
 from hapticsim.analysis.regime import settling_words
 from hapticsim.cli import _common as _cli
+from hapticsim.cli._outputs import OutputFile, out_help
 from hapticsim.loop.extras import require
 from hapticsim.loop.paper import DEFAULT_ITERATIONS, TABLE4
 from hapticsim.loop.params import ParameterError, Params
-from hapticsim.output.io import prepare_output, write_atomic, write_json
+from hapticsim.output.io import json_text, prepare_output
+from hapticsim.output.report import ReportFiles
 from hapticsim.tuning import checkpoint as checkpoints
 from hapticsim.tuning.bounds import named_bounds
 from hapticsim.tuning.confirm import LONG
@@ -117,7 +119,8 @@ def add_arguments(p):
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler of an existing cluster")
     p.add_argument("--dask-local", type=int, metavar="N",
                    help="start a Dask LocalCluster of N workers")
-    p.add_argument("--out", default="out/tune", help="output folder (%(default)s)")
+    p.add_argument("--out", metavar="DIR", default="out/tune",
+                   help=out_help(_OUTPUTS, default="out/tune"))
     p.add_argument("--resume", metavar="DIR",
                    help="continue the interrupted run in DIR (its checkpoint.json and .npz) "
                         "with its own settings; the result is bit-identical to an uninterrupted "
@@ -204,7 +207,8 @@ def history_csv(study) -> str:
     return buf.getvalue()
 
 
-def write_outputs(out: Path, study, params, args) -> None:
+def write_outputs(out: Path, study, params, args) -> dict:
+    """The rendered files of the run (path -> content), for one :class:`ReportFiles`."""
     from hapticsim.output.plotting import plot_bars, plot_convergence, plot_responses
 
     rec = study.recommended
@@ -233,30 +237,35 @@ def write_outputs(out: Path, study, params, args) -> None:
                                  "certificate and the discrete and tf cross-checks are of the "
                                  "linearisation along the wall normal; the MuJoCo rows simulate "
                                  "the device")
-    write_json(out / "results.json", doc)
-    write_atomic(out / "history.csv", history_csv(study))
+    files = {out / "results.json": json_text(doc), out / "history.csv": history_csv(study)}
     if not study.rows:
-        return
+        return files
     runs = {r.method: simulate(params, [[r.stiffness, r.damping]], engine=study.objective.engine,
                                duration=study.objective.duration,
                                **study.objective.engine_options) for r in study.rows}
-    write_atomic(out / "responses.png", plot_responses(
+    files[out / "responses.png"] = plot_responses(
         runs, title=f"{study.objective.engine}: T = {params.period} s, td = {params.delay} s, "
-                    f"Delta = {params.uncertainty}"))
-    write_atomic(out / "convergence.png", plot_convergence(
+                    f"Delta = {params.uncertainty}")
+    files[out / "convergence.png"] = plot_convergence(
         {r.method: r.result.history for r in study.rows if r.result is not None},
-        ylabel=f"best {study.objective.metric.upper()}"))
-    write_atomic(out / "bars.png", plot_bars(
+        ylabel=f"best {study.objective.metric.upper()}")
+    files[out / "bars.png"] = plot_bars(
         [r.method for r in study.rows], [r.metrics["settling_time"] for r in study.rows],
-        [r.metrics["overshoot"] for r in study.rows], horizon=study.objective.duration))
+        [r.metrics["overshoot"] for r in study.rows], horizon=study.objective.duration)
+    return files
 
 
 #: Flags a resumed run may change: where and how it computes, not what.
 _FREE_ON_RESUME = ("workers", "scheduler", "dask_local", "quiet", "resume")
 
-#: The files a run writes in --out.
-_OUTPUTS = ("results.json", "history.csv", "responses.png", "convergence.png", "bars.png",
-            "pareto.csv", "pareto.png")
+#: The files a run writes in --out (and, while it runs, checkpoint.json and .npz).
+_OUTPUTS = (OutputFile("results.json", "every method's row, the recommendation, the verdict"),
+            OutputFile("history.csv", "each method's best per iteration"),
+            OutputFile("responses.png", "the rows' step responses"),
+            OutputFile("convergence.png", "best objective per iteration"),
+            OutputFile("bars.png", "settling time and overshoot per row"),
+            OutputFile("pareto.csv", "with --pareto, the front"),
+            OutputFile("pareto.png", "with --pareto, the front drawn"))
 
 #: The flag of each setting a study's verdict may advise changing (its library words:
 #: hapticsim.tuning.study.ADVICE).
@@ -381,8 +390,8 @@ def job_from_args(args) -> Job:
     bounds = bounds_from_args(args, objective)
     _check_sizes(args)
     out = Path(args.out)
-    for name in _OUTPUTS:
-        prepare_output(out / name, what="--out")
+    for f in _OUTPUTS:
+        prepare_output(out / f.name, what="--out")
     return Job(args=args, params=params, model=model, methods=methods, objective=objective,
                bounds=bounds, out=out)
 
@@ -490,11 +499,12 @@ def print_study(job: Job, study, front) -> None:
 def finish(job: Job, study, front) -> int:
     """Write the outputs, say what was written and the verdict; returns the exit status."""
     out = job.out
-    write_outputs(out, study, job.params, job.args)
+    files = write_outputs(out, study, job.params, job.args)
     wrote = "results.json, history.csv, responses.png, convergence.png, bars.png"
     if front is not None:
-        write_pareto(out, front, study)
+        files.update(write_pareto(out, front, study))
         wrote += ", pareto.csv, pareto.png"
+    ReportFiles(files).write()
     print(f"wrote {out}/{wrote}")
     if study.interrupted:
         print(f"interrupted: the results above are what was done; continue with "
@@ -531,12 +541,12 @@ def pareto_table(front) -> str:
     return "\n".join(lines)
 
 
-def write_pareto(out: Path, front, study) -> None:
+def write_pareto(out: Path, front, study) -> dict:
     """pareto.csv and pareto.png (the Table 5 pairs, the objective's optimum and the stiffest
-    wall marked)."""
+    wall marked), rendered (path -> content)."""
     from hapticsim.output.plotting import plot_pareto
 
-    write_atomic(out / "pareto.csv", front.csv())
+    files = {out / "pareto.csv": front.csv()}
     marks = {}
     for r in study.rows:
         if r.method == "global" or r.method.startswith("paper-"):
@@ -545,9 +555,10 @@ def write_pareto(out: Path, front, study) -> None:
             marks[label] = (r.stiffness, r.objective, r.feasible)
     marks["stiffest stable wall"] = (float(front.stiffness[-1]), float(front.metric[-1]), True)
     o = study.objective
-    write_atomic(out / "pareto.png", plot_pareto(
+    files[out / "pareto.png"] = plot_pareto(
         front, marks=marks, title=f"{o.engine}, robust {o.robust}: T = {o.params.period} s, "
-                                  f"td = {o.params.delay} s, Delta = {o.params.uncertainty}"))
+                                  f"td = {o.params.delay} s, Delta = {o.params.uncertainty}")
+    return files
 
 
 main = _cli.standalone(__name__, prog="tune.py")

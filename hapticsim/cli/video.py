@@ -18,11 +18,11 @@ from pathlib import Path
 from hapticsim import Gains, simulate, stability
 from hapticsim.analysis.regime import classify
 from hapticsim.cli import _common as _cli
+from hapticsim.cli._outputs import OutputFile, add_output_args, output_paths
 from hapticsim.engines import MEMORY_LIMIT
 from hapticsim.loop.extras import require
 from hapticsim.loop.paper import TABLE5
 from hapticsim.loop.params import ParameterError
-from hapticsim.output.io import prepare_output
 from hapticsim.tuning.bounds import named_bounds
 from hapticsim.tuning.objective import Objective
 from hapticsim.tuning.tuner import run_method
@@ -36,11 +36,13 @@ SCENE = {"delay": 0.001, "uncertainty": 0.0, "wall": "one-sided", "initial_posit
 
 EPILOG = " ".join(__doc__.split("\n\n")[1:])
 
+#: The file of --out DIR (and the flag that puts it elsewhere, .mp4 or .gif).
+FILES = (OutputFile("wall_contact.mp4", "the video (H.264)", "--video"),)
+
 
 def add_arguments(p):
     """The subcommand's flags."""
-    p.add_argument("--out", default="out/wall_contact.mp4", help="video file, .mp4 or .gif "
-                                                                 "(%(default)s)")
+    add_output_args(p, FILES, default="out/video")
     p.add_argument("--fps", type=int, default=30, help="frames per second (%(default)s)")
     p.add_argument("--size", default="320x240", help="size of each panel, WxH, even numbers "
                                                      "(%(default)s)")
@@ -107,13 +109,16 @@ def run(args) -> int:
     size = _size(args.size)
     if args.fps < 1 or not args.slowmo > 0 or not args.duration > 0:
         raise ParameterError("--fps must be >= 1, --slowmo and --duration > 0")
-    if Path(args.out).suffix.lower() not in (".mp4", ".gif"):
-        raise ParameterError(f"--out must end in .mp4 or .gif, got {args.out!r}")
+    if Path(args.out).suffix.lower() in (".mp4", ".gif"):
+        raise ParameterError(f"--out is the output folder (the video is DIR/{FILES[0].name}); "
+                             f"name the video file with --video {args.out}")
+    if args.video and Path(args.video).suffix.lower() not in (".mp4", ".gif"):
+        raise ParameterError(f"--video must end in .mp4 or .gif, got {args.video!r}")
     if args.camera not in ("side", "top"):
         raise ParameterError(f"--camera must be one of side, top; got {args.camera!r}")
     for module in ("imageio", "imageio_ffmpeg", "PIL"):
         require(module, "video", "hapticsim video")
-    out = prepare_output(args.out, what="--out")
+    out = output_paths(args, FILES)[FILES[0].name]
 
     from hapticsim.output.render import select_gl_backend
 

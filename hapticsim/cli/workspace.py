@@ -4,7 +4,8 @@ For each point (a contact configuration and a wall normal, the wall through the 
 there): the effective mass and damping along the normal, the largest stable stiffness of that
 linearisation, the ITAE-optimal gains among walls that hold F_h within --max-penetration, and
 those gains simulated on MuJoCo with the device; then the robust gains for every point (worst ITAE
-over them), checked on MuJoCo at each. Prints a table and writes JSON, CSV and a plot.
+over them), checked on MuJoCo at each. Prints a table and writes JSON, CSV and a plot into --out
+DIR.
 """
 
 from __future__ import annotations
@@ -15,9 +16,16 @@ import io
 import numpy as np
 
 from hapticsim.cli import _common as _cli
+from hapticsim.cli._outputs import OutputFile, add_output_args, output_paths
 from hapticsim.loop.params import ParameterError
-from hapticsim.output.io import json_ready, json_text, prepare_output
+from hapticsim.output.io import json_ready, json_text
 from hapticsim.output.report import ReportFiles
+
+#: The files of --out DIR (and the flag that puts each elsewhere).
+FILES = (OutputFile("workspace.json", "the study: every point, the robust gains", "--json"),
+         OutputFile("workspace.csv", "a row per point", "--csv"),
+         OutputFile("workspace.png", "per point the largest stable and the tuned "
+                    "stiffness and the effective mass", "--png"))
 
 
 def add_arguments(p):
@@ -31,9 +39,7 @@ def add_arguments(p):
     p.add_argument("--max-penetration", type=float, default=0.005,
                    help="the tuned walls hold F_h within this, m (%(default)s)")
     p.add_argument("--duration", type=float, default=0.3, help="horizon, s (%(default)s)")
-    p.add_argument("--json", metavar="FILE", default="out/workspace/workspace.json")
-    p.add_argument("--csv", metavar="FILE", default="out/workspace/workspace.csv")
-    p.add_argument("--png", metavar="FILE", default="out/workspace/workspace.png")
+    add_output_args(p, FILES, default="out/workspace")
     _cli.add_scenario_args(p, defaults={"uncertainty": 0.0, "delay": 0.001, "force": 1.0})
 
 
@@ -63,7 +69,8 @@ def run(args) -> int:
         n0 = dev.wall_normal
         axes = [np.eye(3)[i] for i in range(3) if abs(abs(n0[i]) - 1.0) > 1e-12]
         points = [(dev.q0, n0)] + [(dev.q0, 0.0 - a) for a in axes[:2]]
-    outputs = {f: prepare_output(getattr(args, f), what=f"--{f}") for f in ("json", "csv", "png")}
+    paths = output_paths(args, FILES)
+    outputs = {f.flag[2:]: paths[f.name] for f in FILES}
     study = study_workspace(args.model, params, points, duration=args.duration,
                             max_penetration=args.max_penetration)
     head = (f"{'point':>5} {'configuration':>24} {'normal':>18} {'m_eff g':>8} {'b_eff':>7} "

@@ -157,7 +157,7 @@ def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "muj
     k, c = split_gains(gains)
     n = sample_count(duration, params.period)
     check_memory(n * (int(opts["oversample"]) if engine == "tf" else 1), k.size,
-                 what=f"duration {duration:g} s ({n} periods of {params.period:g} s)")
+                 what=f"duration {duration:g} s ({n:.4g} periods of {params.period:g} s)")
     bounds = Bounds.for_params(params, position=position_bound, force=force_bound)
     device = None
     if model is not None:

@@ -27,7 +27,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from hapticsim.loop.params import ParameterError, Params
+from hapticsim.loop.params import ParameterError, Params, shown
 
 __all__ = ["Coupling", "LinearLaw", "as_gain_arrays", "linear_law", "law_coefficients",
            "velocity_estimates", "quantised"]
@@ -61,9 +61,10 @@ def as_gain_arrays(stiffness, damping) -> tuple[np.ndarray, np.ndarray]:
     if not ((k >= 0).all() and (c >= 0).all() and np.isfinite(k + c).all()):
         for name, arr in (("stiffness", k), ("damping", c)):
             if not np.isfinite(arr).all():
-                raise ParameterError(f"{name} must be finite, got {arr[~np.isfinite(arr)][0]!r}")
+                raise ParameterError(f"{name} must be finite, got "
+                                     f"{shown(arr[~np.isfinite(arr)][0])}")
             if (arr < 0).any():
-                raise ParameterError(f"{name} must be >= 0, got {arr[arr < 0][0]!r}")
+                raise ParameterError(f"{name} must be >= 0, got {shown(arr[arr < 0][0])}")
     return k.copy(), c.copy()
 
 

@@ -44,27 +44,41 @@ class ParameterError(ValueError):
     """A parameter breaks the rule its message states (the message names both)."""
 
 
+def shown(value) -> str:
+    """``value`` as an error message shows it: a number to 12 significant digits (``1e+300``,
+    ``nan``, ``0.0015``; a huge value never as hundreds of digits), anything else as its repr.
+
+    Parameters
+    ----------
+    value : object
+        The value a user gave.
+    """
+    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
+        return f"{value:.12g}"
+    return repr(value)
+
+
 def _finite(name: str, value: float) -> float:
     try:
         value = float(value)
     except (TypeError, ValueError):
         raise ParameterError(f"{name} must be a real number, got {value!r}") from None
     if not math.isfinite(value):
-        raise ParameterError(f"{name} must be finite, got {value!r}")
+        raise ParameterError(f"{name} must be finite, got {shown(value)}")
     return value
 
 
 def _positive(name: str, value: float) -> float:
     value = _finite(name, value)
     if value <= 0.0:
-        raise ParameterError(f"{name} must be > 0, got {value!r}")
+        raise ParameterError(f"{name} must be > 0, got {shown(value)}")
     return value
 
 
 def _nonnegative(name: str, value: float) -> float:
     value = _finite(name, value)
     if value < 0.0:
-        raise ParameterError(f"{name} must be >= 0, got {value!r}")
+        raise ParameterError(f"{name} must be >= 0, got {shown(value)}")
     return value
 
 
@@ -217,26 +231,27 @@ class Params:
             if self.force_cutoff >= 0.5 / self.period:
                 raise ParameterError(
                     f"force_cutoff must be below the Nyquist frequency 1 / (2 T) = "
-                    f"{0.5 / self.period:g} Hz; got {self.force_cutoff!r} Hz")
+                    f"{0.5 / self.period:g} Hz; got {shown(self.force_cutoff)} Hz")
         if not -1.0 <= self.uncertainty <= 1.0:
             raise ParameterError(f"uncertainty must lie in [-1, 1] (eq. 4), "
-                                 f"got {self.uncertainty!r}")
+                                 f"got {shown(self.uncertainty)}")
         ratio = self.delay / self.period
         if abs(ratio - round(ratio)) > _WHOLE_PERIODS_RTOL * max(1.0, ratio):
             raise ParameterError(
-                f"delay must be a whole number of periods (td = d T); got td = {self.delay!r} s "
-                f"with T = {self.period!r} s, td/T = {ratio:.6g}"
+                f"delay must be a whole number of periods (td = d T); got td = "
+                f"{shown(self.delay)} s with T = {shown(self.period)} s, td/T = {ratio:.6g}"
             )
         if self.effective_mass <= 0.0:
             raise ParameterError(
-                f"mass m (1 + psi uncertainty) must be > 0; got {self.effective_mass!r} kg "
-                f"(mass={self.mass}, psi={self.psi}, uncertainty={self.uncertainty})"
+                f"mass m (1 + psi uncertainty) must be > 0; got {shown(self.effective_mass)} "
+                f"kg (mass={shown(self.mass)}, psi={shown(self.psi)}, "
+                f"uncertainty={shown(self.uncertainty)})"
             )
         if self.effective_damping < 0.0:
             raise ParameterError(
                 f"device_damping b (1 + omega uncertainty) must be >= 0; got "
-                f"{self.effective_damping!r} N s/m (omega={self.omega}, "
-                f"uncertainty={self.uncertainty})"
+                f"{shown(self.effective_damping)} N s/m (omega={shown(self.omega)}, "
+                f"uncertainty={shown(self.uncertainty)})"
             )
 
     @property

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hapticsim.loop.params import ParameterError, Params
+from hapticsim.loop.params import ParameterError, Params, shown
 
 __all__ = ["Trajectory", "Bounds", "sample_count"]
 
@@ -36,7 +36,8 @@ def sample_count(duration: float, period: float) -> int:
         raise ParameterError(f"duration must be a real number, got {duration!r}") from None
     if not np.isfinite(duration) or duration < period:
         raise ParameterError(
-            f"duration must be finite and at least one period T = {period!r} s, got {duration!r}"
+            f"duration must be finite and at least one period T = {shown(period)} s, got "
+            f"{shown(duration)}"
         )
     # The slack only absorbs round-off, e.g. 0.3 / 0.001 = 299.99999999999994.
     return int(np.ceil(duration / period - 1e-9))
@@ -71,7 +72,8 @@ class Bounds:
         force = 1e3 * abs(params.force) if force is None else force
         for name, value in (("position bound", position), ("force bound", force)):
             if not (np.isfinite(value) and value > 0):
-                raise ParameterError(f"{name} must be a positive finite number, got {value!r}")
+                raise ParameterError(f"{name} must be a positive finite number, got "
+                                     f"{shown(value)}")
         return cls(position=float(position), force=float(force))
 
     def exceeded(self, position: np.ndarray, force: np.ndarray) -> np.ndarray:
