@@ -36,6 +36,7 @@ def test_nothing_points_outside_the_repository():
 
 @pytest.mark.parametrize("doc", ["README.md", "docs/loop.md", "docs/tuning.md", "docs/friction.md",
                                  "docs/passivity.md", "docs/devices.md", "docs/measurements.md",
+                                 "docs/outputs.md",
                                  "reports/paper_reproduction.md"])
 def test_relative_links_resolve(doc):
     path = ROOT / doc

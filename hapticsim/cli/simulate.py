@@ -18,11 +18,11 @@ from hapticsim.output.io import json_ready, json_text, trajectory_csv
 from hapticsim.output.report import ReportFiles
 
 #: The files of --out DIR (and the flag that puts each elsewhere).
-FILES = (OutputFile("simulate.csv", "t,x,v,force,error per sample (simulate_<engine>.csv for "
-                    "several engines)", "--csv"),
+FILES = (OutputFile("simulate.csv", "t,x,v,force,error per sample (for several engines a file "
+                    "each, the name ending _<engine>)", "--csv"),
          OutputFile("simulate.json", "inputs, metrics, stability, divergence", "--json"),
-         OutputFile("simulate.png", "e(t), x(t), F_f(t), a curve per engine (and "
-                    "simulate_energy.png with passivity control)", "--plot"))
+         OutputFile("simulate.png", "e(t), x(t), F_f(t), a curve per engine (with passivity "
+                    "control also the energy, the name ending _energy)", "--plot"))
 
 
 def add_arguments(p):
