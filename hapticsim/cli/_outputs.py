@@ -1,4 +1,4 @@
-"""One output convention for every command that writes files (docs/loop.md, "Output files").
+"""One output convention for every command that writes files (docs/outputs.md).
 
 A command writes into the folder ``--out DIR`` (created if missing, with its parents) under
 fixed file names that its ``--help`` lists. A file flag (``--csv FILE``, ...) puts that one file
