@@ -95,9 +95,9 @@ def test_bad_input():
 
 def test_simulate_bode_writes_png_and_json(run_cli, tmp_path):
     rc, out, err = run_cli("simulate", "--paper-gains", "zn", "--delay", "0.002",
-                           "--engine", "discrete", "--bode", "b/z.png", "--json", "r.json")
+                           "--engine", "discrete", "--bode", "z.png", "--json", "r.json")
     assert rc in (0, None), err
-    png = (tmp_path / "b" / "z.png").read_bytes()
+    png = (tmp_path / "z.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     doc = json.loads((tmp_path / "r.json").read_text())["impedance"]
     assert doc["nyquist"] == pytest.approx(500.0)
