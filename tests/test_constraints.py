@@ -26,7 +26,8 @@ def _brute_constrained(o, box, n=160):
     g = np.column_stack([K.ravel(), C.ravel()])
     ok = feasible(o, g)
     r = o.evaluate(g[ok])
-    good = o.constraints.response_violation(r.overshoot, r.settling) == 0
+    good = o.constraints.response_violation(r.overshoot, r.settling, r.ripple,
+                                            r.peak_penetration) == 0
     i = np.argmin(np.where(good, r.score, np.inf))
     return r.score[i], g[ok][i]
 
@@ -67,6 +68,7 @@ def test_the_floor_is_the_penetration():
 @pytest.mark.parametrize("kw, word", [
     ({"min_stiffness": -1.0}, "min_stiffness"), ({"max_overshoot": float("nan")}, "max_overshoot"),
     ({"max_settling": 0.0}, "max_settling"), ({"max_spectral_radius": 1.5}, "max_spectral_radius"),
+    ({"max_peak_penetration": 0.0}, "max_peak_penetration"),
 ])
 def test_bad_constraints_name_the_rule(kw, word):
     with pytest.raises(ParameterError, match=word):
@@ -161,3 +163,45 @@ def test_first_population_avoids_the_clipped_triangles():
     assert (enc.clipped(g) == on_bound).all() and on_bound.mean() > 0.3
     start = problem.sample(50, 0)
     assert not enc.clipped(start).any()
+
+
+def test_the_peak_penetration_violation_is_graded():
+    c = Constraints(max_peak_penetration=0.01)
+    np.testing.assert_allclose(c.peak_penetration_violation([0.005, 0.015, 0.01]), [0, 0.5, 0])
+    np.testing.assert_allclose(c.response_violation([0, 0], [0.1, 0.1], None, [0.005, 0.02]),
+                               [0.0, 1.0])
+    assert c.needs_response and c.describe() == "peak penetration <= 0.01 m"
+
+
+def test_a_robust_peak_is_the_deepest_over_the_scored_deltas():
+    from hapticsim import simulate
+
+    o = Objective(CASE2, engine="discrete", robust="worst",
+                  constraints=Constraints(max_peak_penetration=1.0))
+    g = np.array([[20.0, 0.9], [5.0, 0.5]])
+    deepest = np.max([(simulate(p, g, duration=o.duration, engine="mujoco").x
+                       - p.wall_position).max(axis=1) for p in o.scenarios()], axis=0)
+    np.testing.assert_allclose(o.responses(g).peak_penetration, deepest, rtol=1e-8)
+
+
+def test_a_peak_penetration_bound_binds_and_the_answer_meets_it_on_a_rollout():
+    from hapticsim import simulate
+
+    free = run_study(Objective(CASE2, engine="discrete"), [], baselines=False,
+                     walls=False).reference
+    bound = 0.5
+    assert free.peak_penetration > 2 * bound      # the ITAE optimum goes 1.5 m deep
+    o = Objective(CASE2, engine="discrete", constraints=Constraints(max_peak_penetration=bound))
+    study = run_study(o, ["ga"], population=8, iterations={"ga": 5}, baselines=False,
+                      walls=False)
+    ref = study.reference
+    assert ref.feasible and not ref.violated and ref.stiffness > 5 * free.stiffness
+    # On an independent rollout (MuJoCo), read off the position itself.
+    tr = simulate(CASE2, [(ref.stiffness, ref.damping)], duration=o.duration, engine="mujoco")
+    assert (tr.x[0] - CASE2.wall_position).max() <= bound
+    assert ref.peak_penetration == pytest.approx((tr.x[0] - CASE2.wall_position).max(), rel=1e-8)
+    # No pair of a brute-force grid meets the bound with a better objective.
+    brute, _ = _brute_constrained(o, wide_bounds(o), n=100)
+    assert ref.objective <= brute * (1 + 1e-6)
+    for row in study.rows:
+        assert row.feasible == (row.peak_penetration <= bound)

@@ -92,3 +92,62 @@ def test_diverged_run_is_flagged_and_finite():
 def test_band_is_validated():
     with pytest.raises(ValueError, match="band"):
         compute_metrics(make(np.ones(3)), band=0.0)
+
+
+def _reference_positions(params, k, c, n):
+    """x_k of the coupled loop by its own exact ZOH recursion (docs/loop.md), independent of the
+    engines: over each period the force F_h - F_f is constant and the plant
+    m_D x'' + b_D x' = F moves in closed form."""
+    m, b, T, d = params.effective_mass, params.effective_damping, params.period, \
+        params.delay_samples
+    a = np.exp(-b * T / m)
+    x, v, prev, u = 0.0, 0.0, 0.0, []
+    out = []
+    for i in range(n):
+        out.append(x)
+        u.append(k * x + c * (x - prev) / T)         # backward difference, x_{-1} = x_0
+        f = params.force - (u[i - d] if i >= d else 0.0)
+        prev = x
+        x, v = x + (m / b) * (v - f / b) * (1 - a) + f * T / b, v * a + f / b * (1 - a)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("engine", ["discrete", "mujoco"])
+def test_peak_penetration_is_the_deepest_sample_of_an_independent_recursion(engine):
+    from hapticsim import simulate
+
+    p = Params()
+    k, c = 20.0, 0.4                       # underdamped: the peak is 1.5 times F_h / k
+    traj = simulate(p, [(k, c)], duration=0.3, engine=engine)
+    ref = _reference_positions(p, k, c, traj.t.size)
+    peak = compute_metrics(traj).row()["peak_penetration"]
+    assert peak == pytest.approx(ref.max(), rel=1e-8)
+    assert peak > 1.3 * p.force / k
+
+
+def test_peak_penetration_without_a_wall_is_the_closed_form_drift():
+    from hapticsim import simulate
+
+    p = Params(uncertainty=0.0)
+    traj = simulate(p, [(0.0, 0.0)], duration=0.1, engine="discrete")
+    t, m, b = traj.t[-1], p.mass, p.device_damping
+    x_end = p.force / b * t - m * p.force / b ** 2 * (1 - np.exp(-b * t / m))
+    assert compute_metrics(traj).peak_penetration[0] == pytest.approx(x_end, rel=1e-10)
+
+
+def test_peak_penetration_is_measured_from_the_wall_surface():
+    from dataclasses import replace
+
+    p = Params(wall="one-sided", wall_position=0.002)
+    x = np.array([[0.0, 0.001, 0.0035, 0.003, 0.0025]])
+    traj = replace(make(np.zeros(5), params=p), x=x)
+    assert compute_metrics(traj).peak_penetration[0] == pytest.approx(0.0015, rel=1e-12)
+
+
+def test_a_diverged_run_has_a_finite_peak_within_the_bound():
+    from hapticsim import simulate
+
+    traj = simulate(Params(), [(1000.0, 12.0)], duration=0.3, engine="discrete")
+    m = compute_metrics(traj)
+    assert m.diverged[0] and np.isfinite(m.peak_penetration[0])
+    assert 0.0 < m.peak_penetration[0] <= 1e3

@@ -118,3 +118,28 @@ def test_response_constraints_on_the_stiffest_wall():
     # Just stiffer at the same damping breaks it or stability.
     r2 = o.evaluate(np.array([[res.x[0] * 1.001, res.x[1]]]))
     assert r2.overshoot[0] > 40.0 or spectral_radius(p, res.x[0] * 1.001, res.x[1]) >= 1
+
+
+def test_the_stiffest_wall_within_a_peak_penetration_bound():
+    from hapticsim import compute_metrics, simulate
+
+    p = SCENARIOS["case2"]
+    box = wide_bounds(_objective(p))
+    free = stiffest_wall(_objective(p), box)
+    free_peak = compute_metrics(simulate(p, [free.x], duration=0.3, engine="mujoco"))
+    bound = 0.115
+    assert free_peak.peak_penetration[0] > bound    # tighter than the stiffest wall's peak
+    res = stiffest_wall(_objective(p, constraints=Constraints(max_peak_penetration=bound)), box)
+    assert res.success and res.x[0] < free.x[0]
+    assert not res.extra["certificate"]["certified"]
+    # The answer meets the bound on an independent rollout (MuJoCo, the position itself).
+    tr = simulate(p, [res.x], duration=0.3, engine="mujoco")
+    assert (tr.x[0] - p.wall_position).max() <= bound * (1 + 1e-9)
+    assert spectral_radius(p, *res.x) < 1
+    # Against a brute-force grid near the top of the box: within 3 % of its stiffest pair that
+    # meets the bound (the scan can step over a narrow band of feasible k).
+    K, C = np.meshgrid(np.linspace(55, box.upper[0], 120), np.linspace(0.8, box.upper[1], 120))
+    g = np.column_stack([K.ravel(), C.ravel()])
+    peak = compute_metrics(simulate(p, g, duration=0.3, engine="discrete")).peak_penetration
+    ok = (spectral_radius(p, g[:, 0], g[:, 1]) < 1) & (peak <= bound)
+    assert res.x[0] >= 0.97 * g[ok, 0].max()

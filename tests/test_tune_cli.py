@@ -60,7 +60,10 @@ def test_mujoco_end_to_end(run_cli, tmp_path):
     assert sum(line.startswith(("ga,", "mpso,")) for line in hist) == 6
     for name in ("responses.png", "convergence.png", "bars.png"):
         assert (tmp_path / "o" / name).read_bytes()[:4] == b"\x89PNG"
-    assert "paper-zn" in out and "ITAE discrete" in out and "UNSTABLE" in out
+    # The default table fits 100 columns; the cross-checks are behind --wide and in the JSON.
+    assert "paper-zn" in out and "ITAE discrete" not in out and "UNSTABLE" in out
+    table = out[out.index("\nmethod "):out.index("\nwrote ")].splitlines()
+    assert max(map(len, table)) <= 100 and "peak m" in table[1]
 
 
 def test_all_methods_and_bit_identical_across_workers(run_cli, tmp_path):

@@ -11,7 +11,9 @@ breaks none, whatever their objectives. Two kinds:
   :mod:`hapticsim.analysis.passivity`; for a robust objective at the smallest device damping, so for
   every Delta in [-1, 1]);
 - **read from the rollout**: the peak overshoot M_p and the 2 % settling time t_s of the force
-  (:mod:`hapticsim.analysis.metrics`), and its **ripple**, the held force's peak to peak over the
+  (:mod:`hapticsim.analysis.metrics`), the **peak penetration** max (x - x_w) over the rollout
+  (``max_peak_penetration``: the transient depth the hand feels, where ``max_penetration``
+  bounds the steady F_h / k), and its **ripple**, the held force's peak to peak over the
   last quarter of the run (:func:`hapticsim.analysis.metrics.ripple`; a run that diverged has
   infinite ripple); each the largest over the scored Delta values of a robust objective. Where the
   rollout's regime is the verdict (friction, passivity control) a pair must settle, unless
@@ -65,6 +67,10 @@ class Constraints:
     max_ripple : float, optional
         The held force's peak to peak over the last quarter of the rollout <= this, N
         (:func:`hapticsim.analysis.metrics.ripple`).
+    max_peak_penetration : float, optional
+        The peak penetration max (x - x_w) over the rollout <= this, m
+        (:class:`hapticsim.analysis.metrics.Metrics`); the steady one, F_h / k, is bounded by
+        :meth:`from_penetration`.
     """
 
     min_stiffness: float = 0.0
@@ -73,6 +79,7 @@ class Constraints:
     passive: bool = False
     max_spectral_radius: float | None = None
     max_ripple: float | None = None
+    max_peak_penetration: float | None = None
 
     def __post_init__(self):
         _check("min_stiffness (N/m)", self.min_stiffness, "finite and >= 0", lambda v: v >= 0)
@@ -81,6 +88,8 @@ class Constraints:
         _check("max_spectral_radius", self.max_spectral_radius, "in (0, 1]",
                lambda v: 0 < v <= 1)
         _check("max_ripple (N)", self.max_ripple, "finite and > 0", lambda v: v > 0)
+        _check("max_peak_penetration (m)", self.max_peak_penetration, "finite and > 0",
+               lambda v: v > 0)
 
     @classmethod
     def from_penetration(cls, max_penetration: float, force: float, **kw) -> "Constraints":
@@ -93,7 +102,7 @@ class Constraints:
     def needs_response(self) -> bool:
         """True when a constraint is read from the rollout."""
         return (self.max_overshoot is not None or self.max_settling is not None
-                or self.max_ripple is not None)
+                or self.max_ripple is not None or self.max_peak_penetration is not None)
 
     @property
     def active(self) -> bool:
@@ -139,11 +148,24 @@ class Constraints:
         over = np.where(np.isfinite(rp), (rp - self.max_ripple) / self.max_ripple, _NEVER)
         return np.maximum(0.0, over)
 
-    def response_violation(self, overshoot, settling, ripple=None) -> np.ndarray:
-        """Violation of the overshoot (percent), settling (s) and ripple (N) limits by each
-        run."""
+    def peak_penetration_violation(self, peak) -> np.ndarray:
+        """Violation of the peak penetration limit (m) by each run (a diverged run's peak is
+        finite, held at the position bound, so its violation is large and finite)."""
+        pk = np.asarray(peak, dtype=float)
+        if self.max_peak_penetration is None:
+            return np.zeros(pk.shape)
+        return np.maximum(0.0, (pk - self.max_peak_penetration) / self.max_peak_penetration)
+
+    def response_violation(self, overshoot, settling, ripple=None,
+                           peak_penetration=None) -> np.ndarray:
+        """Violation of the overshoot (percent), settling (s), ripple (N) and peak penetration
+        (m) limits by each run."""
         out = self.overshoot_violation(overshoot) + self.settling_violation(settling)
-        return out if ripple is None else out + self.ripple_violation(ripple)
+        if ripple is not None:
+            out = out + self.ripple_violation(ripple)
+        if peak_penetration is not None:
+            out = out + self.peak_penetration_violation(peak_penetration)
+        return out
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -163,6 +185,8 @@ class Constraints:
             parts.append(f"spectral radius <= {self.max_spectral_radius:g}")
         if self.max_ripple is not None:
             parts.append(f"ripple <= {self.max_ripple:g} N")
+        if self.max_peak_penetration is not None:
+            parts.append(f"peak penetration <= {self.max_peak_penetration:g} m")
         return ", ".join(parts)
 
 

@@ -67,6 +67,8 @@ class Responses:
         excepted when a ripple bound is set), else 0.
     ripple : ndarray
         Ripple of the force error, N (NaN without rollouts).
+    peak_penetration : ndarray
+        Peak penetration max (x - x_w) over the rollout, m (NaN without rollouts).
     """
 
     score: np.ndarray
@@ -74,6 +76,7 @@ class Responses:
     settling: np.ndarray
     unsettled: np.ndarray
     ripple: np.ndarray
+    peak_penetration: np.ndarray
 
     @classmethod
     def gather(cls, indices, parts, n: int) -> Responses:
@@ -228,13 +231,14 @@ class Objective:
     def _score_one(self, params: Params, gains: np.ndarray) -> Responses:
         """The :class:`Responses` of each pair in one scenario."""
         n = gains.shape[0]
-        overshoot = settling = rip = np.full(n, np.nan)
+        overshoot = settling = rip = peak = np.full(n, np.nan)
         unsettled = np.zeros(n)
         if self.needs_rollouts:
             traj = simulate(params, gains, duration=self.duration, engine=self.engine,
                             **self.engine_options)
             m = compute_metrics(traj)
             overshoot, settling, rip = m.overshoot, m.settling_time, ripple(traj)
+            peak = m.peak_penetration
             if params.rollouts_decide:
 
                 regimes = classify(traj)
@@ -256,7 +260,7 @@ class Objective:
             unstable = rho >= 1.0 - 1e-9
             score = np.where(unstable, score + worst * (1.0 + 10.0 * (rho - 1.0)), score)
         return Responses(score=score, overshoot=overshoot, settling=settling,
-                         unsettled=unsettled, ripple=rip)
+                         unsettled=unsettled, ripple=rip, peak_penetration=peak)
 
     def responses(self, gains) -> Responses:
         """The :class:`Responses` of the gain pairs ``gains`` (shape (n, 2)), in this process:

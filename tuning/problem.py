@@ -114,12 +114,12 @@ def rollout_violation(objective, responses) -> np.ndarray:
     """Violation read from the rollouts, per pair of ``responses`` (the
     :class:`~hapticsim.tuning.objective.Responses` of :meth:`Objective.evaluate`): not settling
     where the rollout's regime is the verdict, plus the constraints read from a rollout
-    (overshoot, settling, ripple); 0 where it meets them."""
+    (overshoot, settling, ripple, peak penetration); 0 where it meets them."""
     out = responses.unsettled.copy()
     cons = objective.constraints
     if cons.needs_response:
         out += cons.response_violation(responses.overshoot, responses.settling,
-                                       responses.ripple)
+                                       responses.ripple, responses.peak_penetration)
     return out
 
 

@@ -14,6 +14,10 @@ rest (or, under a ripple bound, stays within it) and meets every constraint; the
 (:data:`ROLLOUT_POINTS`, :data:`ROLLOUT_SCAN`, :data:`ROLLOUT_RTOL`, :data:`ROLLOUT_ROUNDS`,
 :data:`ROLLOUT_FINE`) and the answer is not
 certified, since feasibility need not be one run of stiffness at each damping.
+
+A peak penetration bound (``max_peak_penetration``) is checked the same way, on the rollout of
+every candidate; it cuts the feasible set at each damping to a band below the stability
+boundary that the scan can step over, so that answer meets the bound but is not certified.
 """
 
 from __future__ import annotations
@@ -69,6 +73,8 @@ def stiffest_wall(objective, bounds, *, evaluator=None, points: int = POINTS,
     else:
         grid_rtol, scan, rounds, fine = GRID_RTOL, 48, 3, 11
     rollouts = [0]
+    # A peak penetration bound leaves a band of k that the scan may step over (module docstring).
+    banded = search.constraints.max_peak_penetration is not None
 
     def ok(k, c):
         k, c = np.broadcast_arrays(np.asarray(k, float), np.asarray(c, float))
@@ -96,8 +102,8 @@ def stiffest_wall(objective, bounds, *, evaluator=None, points: int = POINTS,
                    + (", every check a rollout" if on_rollouts else "")),
         "grid": points, "tolerance": rtol, "stability_checks": int(checks),
         "evaluations": int(rollouts[0]), "best": float(1.0 / best_k) if found else None,
-        "certified": bool(found) and not on_rollouts,
-        "gap_bound": float(10 * rtol) if found and not on_rollouts else None,
+        "certified": bool(found) and not on_rollouts and not banded,
+        "gap_bound": float(10 * rtol) if found and not on_rollouts and not banded else None,
         "at_stiffness_bound": bool(at_edge),
         "assumption": (f"the highest feasible stiffness at a damping is the top of the feasible "
                        f"run that holds the highest of {scan} scan points, and the largest over "
@@ -107,7 +113,8 @@ def stiffest_wall(objective, bounds, *, evaluator=None, points: int = POINTS,
     x = np.array([best_k, best_c]) if found else np.full(2, np.nan)
     msg = ("no feasible pair found" if not found else
            "at the box's stiffness bound: widen it for a stiffer wall" if at_edge else
-           "largest on rollouts (not certified)" if on_rollouts else "certified")
+           "largest on rollouts (not certified)" if on_rollouts else
+           "largest within the peak penetration bound (not certified)" if banded else "certified")
     return OptimizeResult(
         x=x, fun=float(1.0 / best_k) if found else float("inf"), nfev=int(rollouts[0]),
         nit=4, success=bool(found), message=msg, method="global",

@@ -69,7 +69,9 @@ class Row:
     ``objective / reference - 1`` against the global row (None without one); ``feasible`` is
     True when the pair is exactly stable at every Delta the objective must hold and meets the
     objective's constraints (``violated`` names those it breaks); ``penetration`` is the steady
-    penetration F_h / k, m; ``ripple`` the held force's peak to peak over the last quarter of
+    penetration F_h / k, m; ``peak_penetration`` the transient one, max (x - x_w) over the
+    rollout, m (the largest over the scored Delta values; a diverged run's is held at the
+    position bound, and ``metrics["diverged"]`` says so); ``ripple`` the held force's peak to peak over the last quarter of
     the rollout, N (the largest over the scored Delta values; inf once diverged); ``check`` the
     exact engine's and the long horizon's word on it (:func:`hapticsim.tuning.confirm.check`).
     """
@@ -92,6 +94,7 @@ class Row:
     regime: dict = field(default_factory=dict)
     ripple: float = float("nan")
     check: Check | None = None
+    peak_penetration: float = float("nan")
 
     @property
     def confirmed(self) -> bool:
@@ -103,7 +106,8 @@ class Row:
         out = {"method": self.method, "stiffness": self.stiffness, "damping": self.damping,
                "paper_K": self.damping, "paper_B": self.stiffness,
                "objective": self.objective, "gap": self.gap, "verdict": self.verdict,
-               "penetration": self.penetration, "ripple": self.ripple,
+               "penetration": self.penetration, "peak_penetration": self.peak_penetration,
+               "ripple": self.ripple,
                "violated": list(self.violated),
                "feasible": self.feasible, "nfev": self.nfev, "metrics": self.metrics,
                "stability": self.stability, "stable_all_delta": self.stable_all_delta,
@@ -257,6 +261,12 @@ def describe(objective: Objective, method: str, x, *, nfev=0, result=None) -> Ro
         st["note"] = ROLLOUT_NOTE
     all_delta = bool(stable_over_delta(p, gains)[0])
     resp = replace(objective, stability_penalty=False).responses(gains)
+    peak = float(resp.peak_penetration[0])
+    if not np.isfinite(peak):
+        # The objective scores without rollouts (the stiffness objective): the peak is read off
+        # the rollouts of its scenarios all the same.
+        peak = float(replace(objective, metric="itae", stability_penalty=False)
+                     .responses(gains).peak_penetration[0])
     broken = violated(objective, gains[0], resp)
     stable_ok = bool(stable_enough(objective, gains)[0]) and bool(resp.unsettled[0] == 0)
     word = (regimes.describe(0) if p.rollouts_decide else
@@ -272,7 +282,8 @@ def describe(objective: Objective, method: str, x, *, nfev=0, result=None) -> Ro
                stability=st, stable_all_delta=all_delta, cross_check=cross,
                feasible=feasible, verdict=word,
                result=result, penetration=penetration(p, x[0]), violated=broken,
-               regime=regimes.row(0), ripple=float(resp.ripple[0]), check=checked)
+               regime=regimes.row(0), ripple=float(resp.ripple[0]), check=checked,
+               peak_penetration=peak)
 
 
 def penetration(params, stiffness: float) -> float:
@@ -301,6 +312,8 @@ def violated(objective, x, response) -> tuple:
         out.append("max_settling")
     if c.ripple_violation(response.ripple[0]) > 0:
         out.append("max_ripple")
+    if c.peak_penetration_violation(response.peak_penetration[0]) > 0:
+        out.append("max_peak_penetration")
     return tuple(out)
 
 

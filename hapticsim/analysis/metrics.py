@@ -14,9 +14,13 @@ Over the horizon [0, t_end]:
   of :mod:`hapticsim.analysis.regime` reads the same window.
 - Peak overshoot M_p = 100 max(0, max F_f - F_h) / F_h, percent.
 - Steady-state error: e at the end of the horizon, N.
+- Peak penetration: max over the rollout's samples of x - x_w, m, the deepest the handle goes
+  into the wall (the steady penetration is F_h / k; the transient peak is what the hand feels).
+  It is negative for a handle that never reaches a one-sided wall's surface.
 
 A diverged run's signals are held at the divergence bounds (see :mod:`hapticsim.loop.trajectory`),
-so its metrics are finite and large; ``diverged`` flags it.
+so its metrics are finite and large (its peak penetration at most the position bound less x_w);
+``diverged`` flags it.
 """
 
 from __future__ import annotations
@@ -66,6 +70,9 @@ class Metrics:
         Percent of F_h.
     steady_state_error : ndarray
         N.
+    peak_penetration : ndarray
+        m; max over the samples of x - x_w (finite for a diverged run: its position is held at
+        the divergence bound).
     diverged : ndarray of bool
     diverged_at : ndarray
         s; ``inf`` for runs that did not diverge.
@@ -78,6 +85,7 @@ class Metrics:
     settling_time: np.ndarray
     overshoot: np.ndarray
     steady_state_error: np.ndarray
+    peak_penetration: np.ndarray
     diverged: np.ndarray
     diverged_at: np.ndarray
 
@@ -89,6 +97,7 @@ class Metrics:
             "itse": float(self.itse[i]), "settling_time": ts if np.isfinite(ts) else None,
             "overshoot": float(self.overshoot[i]),
             "steady_state_error": float(self.steady_state_error[i]),
+            "peak_penetration": float(self.peak_penetration[i]),
             "diverged": bool(self.diverged[i]),
         }
 
@@ -164,10 +173,12 @@ def compute_metrics(traj: Trajectory, *, band: float = BAND,
         itae, itse = trapezoid(t * abs_e, t, axis=1), trapezoid(t * sq_e, t, axis=1)
         ts = _settling_points(abs_e, tol, t, confirm)
     overshoot = 100.0 * np.maximum(0.0, traj.force.max(axis=1) - fh) / fh
+    peak = (traj.x - traj.params.wall_position).max(axis=1)
     div = traj.diverged
     div_at = np.where(div, t[np.maximum(traj.diverged_index, 0)], np.inf)
     return Metrics(itae=itae, iae=iae, ise=ise, itse=itse, settling_time=ts, overshoot=overshoot,
-                   steady_state_error=e[:, -1].copy(), diverged=div, diverged_at=div_at)
+                   steady_state_error=e[:, -1].copy(), peak_penetration=peak, diverged=div,
+                   diverged_at=div_at)
 
 
 def ripple(traj: Trajectory) -> np.ndarray:

@@ -123,17 +123,18 @@ def run(args) -> int:
     print(f"{lead}exact {'stable' if stab['exact_stable'] else 'UNSTABLE'} "
           f"(spectral radius {stab['spectral_radius']:.6f}); eq. (5) {stab['condition5']}, "
           f"eq. (6) {stab['condition6']}, passive {stab['passive']}")
-    print(f"{'engine':<9} {'ITAE':>11} {'IAE':>11} {'t_s':>9} {'M_p %':>9} {'e_ss N':>10}"
-          "  diverged  regime")
+    print(f"{'engine':<9} {'ITAE':>11} {'IAE':>11} {'t_s':>9} {'M_p %':>9} {'peak m':>9} "
+          f"{'e_ss N':>10}  diverged  regime")
     for engine, res in results.items():
         m, reg = res["metrics"], regimes[engine]
         hint = " (--duration to extend)" if reg.label[0] == "undecided" else ""
         print(f"{engine:<9} {m['itae']:>11.5g} {m['iae']:>11.5g} "
               f"{settling_words(m['settling_time'], reg.row(0), unit=' s'):>9} "
-              f"{m['overshoot']:>9.4g} "
+              f"{m['overshoot']:>9.4g} {m['peak_penetration']:>9.4g} "
               f"{m['steady_state_error']:>10.3g}  {diverged_words(reg):<8}  "
               f"{reg.describe(0)}{hint}")
     first_reg = regimes[engines[0]]
+    print("peak: the largest penetration x - x_w over the run (the steady one is F_h / k)")
     print(f"regime and t_s confirmed over the last {first_reg.window[0]:.4g} s of the "
           f"{first_reg.horizon[0]:.4g} s horizon (its last quarter): settles = |e| within 2 % "
           f"of F_h = {0.02 * params.force:.3g} N there, with no ripple above it and no growth")

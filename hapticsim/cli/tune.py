@@ -12,6 +12,7 @@ import argparse
 import csv
 import io
 import sys
+import textwrap
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -72,7 +73,12 @@ def add_arguments(p):
     g.add_argument("--min-stiffness", type=float, metavar="K",
                    help="k >= K, N/m (a bound of the box)")
     g.add_argument("--max-penetration", type=float, metavar="X",
-                   help="steady penetration F_h / k <= X, m (the same as --min-stiffness F_h/X)")
+                   help="the steady penetration F_h / k <= X, m (the same as --min-stiffness "
+                        "F_h/X); the transient peak is --max-peak-penetration")
+    g.add_argument("--max-peak-penetration", type=float, metavar="X",
+                   help="the peak penetration, the largest x - x_w over the rollout (what the "
+                        "hand feels), <= X, m; the largest over the scored Delta values when "
+                        "robust")
     g.add_argument("--max-overshoot", type=float, metavar="P",
                    help="peak overshoot of the force <= P, percent")
     g.add_argument("--max-settling", type=float, metavar="S",
@@ -123,6 +129,10 @@ def add_arguments(p):
                         "with its own settings; the result is bit-identical to an uninterrupted "
                         "run")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--wide", action="store_true",
+                   help="the full table: also K and B, the stability tests, the other engines' "
+                        "ITAE and the confirmation (default: the columns a user needs first, "
+                        "within 100 columns; results.json has every column)")
     _cli.add_scenario_args(p)
     _cli.add_model_arg(p)
 
@@ -152,7 +162,93 @@ def _gap(r):
     return f"{100 * r.gap:+.2f}%" if abs(r.gap) < 10 else f"{100 * r.gap:+.3g}%"
 
 
-def table(study) -> str:
+#: The width the default table and its notes fit.
+WIDTH = 100
+#: Where a verdict too long for its row goes on: the next lines, indented past the method.
+_VERDICT_INDENT = 11
+
+
+def _peak(r) -> str:
+    """The peak penetration cell: the depth, m, or ``diverged`` for a run that left the bounds
+    (its position held at the bound)."""
+    return "diverged" if r.metrics.get("diverged") else f"{r.peak_penetration:.3g}"
+
+
+def _row_words(r, on_rollouts: bool) -> str:
+    """A row's verdict as the tables print it: the stability verdict and the regime, and the
+    constraints it breaks."""
+    word = r.verdict if on_rollouts else f"{r.verdict}, {r.regime.get('regime', '?')}"
+    return word + (f"; breaks {', '.join(r.violated)}" if r.violated else "")
+
+
+def _notes(study, wrap) -> list:
+    """The lines under the table: why the linear checks do not apply, and how the reference
+    search went on (``wrap``: each note to lines)."""
+    lines = []
+    if study.objective.params.rollouts_decide:
+
+        lines += wrap(f"n/a: {ROLLOUT_NOTE}")
+    ref = study.reference
+    cert = {} if ref is None or ref.result is None else ref.result.extra.get("certificate", {})
+    if cert.get("continued_from"):
+        lines += wrap(f"global: {cert['note']}")
+    return lines
+
+
+def table(study, *, wide: bool = False) -> str:
+    """The study as printed: the columns a user needs first within :data:`WIDTH` columns, or
+    with ``wide`` every column on one line per row."""
+    return wide_table(study) if wide else narrow_table(study)
+
+
+def _cell(text: str, width: int) -> str:
+    """``text`` right-aligned in ``width`` columns, and at least one space before it."""
+    return f"{text:>{width}}" if len(text) < width else f" {text}"
+
+
+def _short_gap(r) -> str:
+    """The gap in at most 9 characters."""
+    if r.gap is None:
+        return "-"
+    return f"{100 * r.gap:+.2f}%" if abs(r.gap) < 10 else f"{100 * r.gap:+.2g}%"
+
+
+def narrow_table(study) -> str:
+    """Method, gains, steady and peak penetration, t_s, M_p (the ripple under a ripple bound),
+    objective, gap and verdict, every line within :data:`WIDTH` columns: a verdict too long for
+    its row follows on the next lines."""
+    name = ("1/k m/N" if study.objective.metric == "stiffness"
+            else study.objective.metric.upper())
+    on_rollouts = study.objective.params.rollouts_decide
+    show_ripple = study.objective.constraints.max_ripple is not None
+    widths = [8, 8, 8, 9, 8, 9] + ([9] if show_ripple else []) + [10, 10]
+    names = (["k N/m", "c Ns/m", "F_h/k m", "peak m", "t_s s", "M_p %"]
+             + (["ripple N"] if show_ripple else []) + [name, "gap"])
+    head = f"{'method':<11}" + "".join(map(_cell, names, widths)) + " verdict"
+    lines = [head, "-" * len(head)]
+    for r in study.rows:
+        values = ([f"{r.stiffness:.5g}", f"{r.damping:.4g}", f"{r.penetration:.3g}", _peak(r),
+                   settling_words(r.metrics["settling_time"], r.regime, bound_digits=3),
+                   f"{r.metrics['overshoot']:.3g}"]
+                  + ([f"{r.ripple:.3g}"] if show_ripple else [])
+                  + [f"{r.objective:.4g}", _short_gap(r)])
+        cells = f"{r.method:<11}" + "".join(map(_cell, values, widths))
+        word = _row_words(r, on_rollouts)
+        if len(cells) + 1 + len(word) <= WIDTH:
+            lines.append(f"{cells} {word}")
+        else:
+            lines.append(cells)
+            indent = " " * _VERDICT_INDENT
+            lines += textwrap.wrap(word, WIDTH, initial_indent=indent, subsequent_indent=indent,
+                                   break_long_words=False, break_on_hyphens=False)
+    lines += _notes(study, lambda text: textwrap.wrap(text, WIDTH, break_long_words=False,
+                                                      break_on_hyphens=False))
+    return "\n".join(lines)
+
+
+def wide_table(study) -> str:
+    """Every column, one line per row: besides the narrow table's, K and B, the stability
+    tests, the other engines' ITAE and the confirmation."""
     others = [e for e in ENGINES if e != study.objective.engine]
     name = ("1/k m/N" if study.objective.metric == "stiffness"
             else study.objective.metric.upper())
@@ -160,7 +256,8 @@ def table(study) -> str:
     # The ripple column where it matters: rollout verdicts, or a ripple bound.
     show_ripple = on_rollouts or study.objective.constraints.max_ripple is not None
     head = (f"{'method':<11}{'k N/m':>10}{'c Ns/m':>10}{'K':>10}{'B':>9}{'F_h/k m':>9}"
-            f"{'t_s s':>8}{'M_p %':>10}" + (f"{'ripple N':>10}" if show_ripple else "") +
+            f"{'peak m':>9}{'t_s s':>8}{'M_p %':>10}"
+            + (f"{'ripple N':>10}" if show_ripple else "") +
             f"{name:>11}{'gap':>11}{'exact':>7}{'(5)':>6}{'(6)':>6}{'pass.':>6}{'allD':>6}"
             + "".join(f"{'ITAE ' + e:>14}" for e in others) + f"{'conf.':>7}  verdict")
     lines = [head, "-" * len(head)]
@@ -170,24 +267,16 @@ def table(study) -> str:
         m, s = r.metrics, r.stability
         cross = "".join(f"{'n/a':>14}" if r.cross_check[e] is None else
                         f"{r.cross_check[e]:>14.4g}" for e in others)
-        word = r.verdict if on_rollouts else f"{r.verdict}, {r.regime.get('regime', '?')}"
         conf = "-" if not r.feasible or r.check is None else ("yes" if r.confirmed else "NO")
         lines.append(
             f"{r.method:<11}{r.stiffness:>10.5g}{r.damping:>10.4g}{r.damping:>10.4g}"
-            f"{r.stiffness:>9.5g}{r.penetration:>9.3g}"
+            f"{r.stiffness:>9.5g}{r.penetration:>9.3g}{_peak(r):>9}"
             f"{settling_words(r.metrics['settling_time'], r.regime, bound_digits=3):>8}"
             f"{m['overshoot']:>10.4g}" + (f"{r.ripple:>10.3g}" if show_ripple else "") +
             f"{r.objective:>11.4g}{_gap(r):>11}{yn[s['exact_stable']]:>7}{yn[s['condition5']]:>6}"
             f"{yn[s['condition6']]:>6}{yn[s['passive']]:>6}{yn[r.stable_all_delta]:>6}"
-            + cross + f"{conf:>7}  {word}"
-            + (f"; breaks {', '.join(r.violated)}" if r.violated else ""))
-    if on_rollouts:
-
-        lines.append(f"n/a: {ROLLOUT_NOTE}")
-    ref = study.reference
-    cert = {} if ref is None or ref.result is None else ref.result.extra.get("certificate", {})
-    if cert.get("continued_from"):
-        lines.append(f"global: {cert['note']}")
+            + cross + f"{conf:>7}  {_row_words(r, on_rollouts)}")
+    lines += _notes(study, lambda text: [text])
     return "\n".join(lines)
 
 
@@ -252,7 +341,7 @@ def write_outputs(out: Path, study, params, args) -> None:
 
 
 #: Flags a resumed run may change: where and how it computes, not what.
-_FREE_ON_RESUME = ("workers", "scheduler", "dask_local", "quiet", "resume")
+_FREE_ON_RESUME = ("workers", "scheduler", "dask_local", "quiet", "resume", "wide")
 
 #: The files a run writes in --out.
 _OUTPUTS = ("results.json", "history.csv", "responses.png", "convergence.png", "bars.png",
@@ -277,10 +366,11 @@ def constraints_from_args(args, params) -> Constraints:
     kw = dict(min_stiffness=0.0 if args.min_stiffness is None else args.min_stiffness,
               max_overshoot=args.max_overshoot, max_settling=args.max_settling,
               passive=args.passive, max_spectral_radius=args.max_spectral_radius,
-              max_ripple=args.max_ripple)
+              max_ripple=args.max_ripple, max_peak_penetration=args.max_peak_penetration)
     names = {"min_stiffness": "--min-stiffness", "max_overshoot": "--max-overshoot",
              "max_ripple": "--max-ripple",
              "max_settling": "--max-settling", "max_spectral_radius": "--max-spectral-radius",
+             "max_peak_penetration": "--max-peak-penetration",
              "max_penetration": "--max-penetration"}
     try:
         if args.max_penetration is not None:
@@ -419,26 +509,39 @@ def search(job: Job, resume: dict | None):
 
 
 def _legend(job: Job) -> str:
-    """The line under the table that says what its columns mean."""
+    """The lines under the table that say what its columns mean (one line under --wide, else
+    wrapped to :data:`WIDTH` columns)."""
     args, params, cons = job.args, job.params, job.objective.constraints
+    peak_words = ("F_h/k: steady penetration; peak: the largest penetration x - x_w over the "
+                  "rollout (what the hand feels; diverged: the run left the bounds); ")
+    stiffest_words = (
+        "global: the best of lattices on rollouts (not certified); stiffest: the "
+        "stiffest wall whose rollout comes to rest"
+        + (" or stays within the ripple bound" if cons.max_ripple is not None else "")
+        + " and meets the constraints"
+        if params.rollouts_decide else "stiffest: the stiffest wall stable for every Delta")
+    if not args.wide:
+        text = (peak_words + "gap: objective against the global row; t_s: confirmed by the "
+                "band holding over the last quarter of the horizon; "
+                + ("ripple: the force's peak to peak over the last quarter; "
+                   if cons.max_ripple is not None else "")
+                + stiffest_words + "; --wide adds K and B, the stability tests, the other "
+                "engines' ITAE and the long-horizon confirmation")
+        return "\n".join(textwrap.wrap(text, WIDTH, break_long_words=False,
+                                        break_on_hyphens=False))
     long = LONG * job.objective.duration
     conf_words = (f"conf.: confirmed over {long:g} s ({LONG} x the horizon)"
                   + (" on mujoco and the exact engine, which agree within 1 % and on the regime"
                      if args.engine == "mujoco" and not job.model else f" on {args.engine}")
                   + " (NO: not recommended, the verdict says why); ")
-    return ("K and B are the paper's names (K = c, B = k); F_h/k: steady penetration; gap: "
+    return ("K and B are the paper's names (K = c, B = k); " + peak_words + "gap: "
             "objective against the global row; exact: root test of the sampled loop; pass.: "
             "exact passivity test with delay; allD: stable for every Delta in [-1, 1]; "
             + conf_words +
             "t_s: confirmed by the band holding over the last quarter of the horizon; "
             + ("ripple: the force's peak to peak over the last quarter; " if
                params.rollouts_decide or cons.max_ripple is not None else "")
-            + ("global: the best of lattices on rollouts (not certified); stiffest: the "
-               "stiffest wall whose rollout comes to rest"
-               + (" or stays within the ripple bound" if cons.max_ripple is not None else "")
-               + " and meets the constraints"
-               if params.rollouts_decide else "stiffest: the stiffest wall stable for every "
-               "Delta"))
+            + stiffest_words)
 
 
 def _no_stiffest_words(job: Job, study) -> str | None:
@@ -474,7 +577,7 @@ def print_study(job: Job, study, front) -> None:
           f"variant {args.variant}"
           + (f"; constraints: {objective.constraints.describe()}"
              if objective.constraints.active else ""))
-    print(table(study))
+    print(table(study, wide=args.wide))
     print(_legend(job))
     if model:
         print(f"--model {model}: the root test, eqs. (5)-(6), passivity, the global search's "
