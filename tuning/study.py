@@ -71,9 +71,10 @@ class Row:
     objective's constraints (``violated`` names those it breaks); ``penetration`` is the steady
     penetration F_h / k, m; ``peak_penetration`` the transient one, max (x - x_w) over the
     rollout, m (the largest over the scored Delta values; a diverged run's is held at the
-    position bound, and ``metrics["diverged"]`` says so); ``ripple`` the held force's peak to peak over the last quarter of
-    the rollout, N (the largest over the scored Delta values; inf once diverged); ``check`` the
-    exact engine's and the long horizon's word on it (:func:`hapticsim.tuning.confirm.check`).
+    position bound, and ``metrics["diverged"]`` says so); ``ripple`` the held force's peak to
+    peak over the last quarter of the rollout, N (the largest over the scored Delta values; inf
+    once diverged); ``check`` the exact engine's and the long horizon's word on it
+    (:func:`hapticsim.tuning.confirm.check`).
     """
 
     method: str

@@ -73,12 +73,11 @@ def add_arguments(p):
     g.add_argument("--min-stiffness", type=float, metavar="K",
                    help="k >= K, N/m (a bound of the box)")
     g.add_argument("--max-penetration", type=float, metavar="X",
-                   help="the steady penetration F_h / k <= X, m (the same as --min-stiffness "
-                        "F_h/X); the transient peak is --max-peak-penetration")
+                   help="the steady penetration F_h / k <= X, m (--min-stiffness F_h/X); the "
+                        "peak is --max-peak-penetration")
     g.add_argument("--max-peak-penetration", type=float, metavar="X",
                    help="the peak penetration, the largest x - x_w over the rollout (what the "
-                        "hand feels), <= X, m; the largest over the scored Delta values when "
-                        "robust")
+                        "hand feels), <= X, m (robust: the largest over the scored Deltas)")
     g.add_argument("--max-overshoot", type=float, metavar="P",
                    help="peak overshoot of the force <= P, percent")
     g.add_argument("--max-settling", type=float, metavar="S",
