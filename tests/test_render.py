@@ -156,3 +156,122 @@ def test_video_compares_the_passivity_controls(run_cli, tmp_path):
         assert f"paper zn, {control}" in out
     got = iio.imread(tmp_path / "c.gif", index=None)
     assert got.shape[0] == 2 and got.shape[2] == 4 * 96
+
+
+def default_ga_panel():
+    """The video's default scenario with the paper's GA pair (stable: it settles in the wall)."""
+    from hapticsim import Params, simulate
+    from hapticsim.cli.video import SCENE
+    from hapticsim.loop.paper import TABLE5
+    from hapticsim.output.render import Panel
+
+    p = Params(**SCENE)
+    g = TABLE5["ga"].gains
+    traj = simulate(p, [[g.stiffness, g.damping]], engine="mujoco", duration=0.2)
+    return Panel("ga", traj, 20.0), traj
+
+
+def test_the_default_run_shows_the_penetration():
+    # Between the first sample in the wall and the last (settled at F_h / k = 6.2 mm) the
+    # handle's face sweeps a band of changed pixels: tens of pixels at 320 x 240 (the MJCF's own
+    # view gives ~14), and as wide as the framing's scale says within a few pixels.
+    from hapticsim.output.render import contact_framing, render_panels
+
+    panel, traj = default_ga_panel()
+    x = traj.x[0]
+    first, last = int(np.argmax(x >= traj.params.wall_position)), x.size - 1
+    assert x[last] - x[first] > 0.003
+    framing = contact_framing([panel])
+    frames = render_panels([panel], fps=1, slowmo=1 / traj.params.period, overlay=False,
+                           framing=framing)                    # one frame per sample
+    assert len(frames) == x.size and frames[0].shape == (240, 320, 3)
+    changed = np.abs(frames[first].astype(int) - frames[last].astype(int)).sum(axis=2) > 30
+    band = np.nonzero(changed[60])[0]                         # a row above the site's marker
+    assert band.size > 30
+    assert band.max() - band.min() + 1 == pytest.approx(
+        (x[last] - x[first]) * framing.pixels_per_metre, abs=3)
+
+
+def face_column(frame, row):
+    """Right-most column of the handle's blue pixels in ``row`` (its face, outside the wall)."""
+    r, g, b = (frame[row, :, i].astype(int) for i in range(3))
+    cols = np.nonzero((b > 140) & (b - r > 90) & (b > g))[0]      # lit more than in 160 x 120
+    return cols.max() if cols.size else np.nan
+
+
+def bar_pixels(frame):
+    """Length of the longest run of pure white pixels in the scale bar's rows (h - 16 .. h - 14)."""
+    h = frame.shape[0]
+    best = 0
+    for row in range(h - 16, h - 13):
+        white = np.all(frame[row] == 255, axis=1).astype(int)
+        edges = np.diff(np.concatenate([[0], white, [0]]))
+        runs = np.nonzero(edges == -1)[0] - np.nonzero(edges == 1)[0]
+        best = max(best, runs.max() if runs.size else 0)
+    return best
+
+
+def test_scale_bar_matches_the_rendered_motion():
+    # The bar's pixel length is its labelled length times the scale the rendered handle moves at
+    # (its face's column against the simulated x over the approach, fitted by a line).
+    from hapticsim.output.render import contact_framing, render_panels
+
+    panels, traj = approach_panels()
+    framing = contact_framing(panels, size=(320, 240))
+    plain = render_panels(panels, fps=30, slowmo=500, overlay=False, framing=framing)
+    k = np.floor(np.arange(len(plain)) / (30 * 500) / 0.001 + 1e-9).astype(int)
+    cols = np.array([face_column(f, 60) for f in plain])
+    assert np.all(np.isfinite(cols))
+    slope = np.polyfit(traj.x[0, k], cols, 1)[0]                 # px per m, as rendered
+    drawn = render_panels(panels, fps=30, slowmo=500, framing=framing)
+    bar = bar_pixels(drawn[0])
+    assert bar == pytest.approx(framing.scale_bar * slope, abs=3)
+    assert 320 / 5 / 1.6 < bar < 320 / 5 * 1.6                     # about a fifth of the panel
+    assert bar_pixels(plain[0]) < 10                                # the overlay drew it
+    # The label's white pixels lie to the left of the bar, on its rows.
+    h, right = 240, 320 - 6
+    label = drawn[0][h - 20:h - 10, right - bar - 40:right - bar - 3]
+    assert np.all(label > 200, axis=2).sum() > 10                   # (anti-aliased)
+
+
+@pytest.mark.parametrize("ppm", [1e3, 3.3e3, 1.03e4, 7e4, 2.5e5])
+def test_scale_bar_length_is_the_nearest_round_length(ppm):
+    from hapticsim.output.render import scale_bar_length
+
+    got = scale_bar_length(ppm, 320)
+    round_lengths = [m * 10.0 ** e for e in range(-6, 2) for m in (1, 2, 5)]
+    target = 320 / 5 / ppm
+    assert got == pytest.approx(min(round_lengths, key=lambda v: abs(np.log(v / target))))
+
+
+def test_sequence_panels_share_one_framing(run_cli, tmp_path):
+    # ZN bounces out of the wall, GA settles in it: filmed in sequence, both are framed over
+    # both runs, so the wall surface (the orange box's left edge) sits in the same column.
+    rc, out, err = run_cli("video.py", "--paper-gains", "zn", "--paper-gains", "ga",
+                           "--layout", "sequence", "--duration", "0.1", "--fps", "10",
+                           "--slowmo", "1", "--out", "s.gif")
+    assert rc == 0, err
+    got = iio.imread(tmp_path / "s.gif", index=None)[..., :3]
+    assert got.shape == (2, 240, 320, 3)
+
+    def wall_edge(frame):
+        r, g, b = (frame[60, :, i].astype(int) for i in range(3))
+        return np.nonzero((r > 120) & (r - b > 60))[0].min()
+
+    assert wall_edge(got[0]) == wall_edge(got[1])
+
+
+def test_installed_command_zooms_on_the_contact(tmp_path):
+    # The default GA run through the console command: every panel carries a scale bar and the
+    # handle's band between 50 ms and 150 ms is where the wall is.
+    from test_cli import hapticsim_cmd
+
+    rc, out, err = hapticsim_cmd("video", "--paper-gains", "ga", "--paper-gains", "ga",
+                                 "--duration", "0.2", "--fps", "10", "--slowmo", "1",
+                                 "--out", "v.gif", cwd=tmp_path)
+    assert rc == 0, err
+    got = iio.imread(tmp_path / "v.gif", index=None)[..., :3]
+    assert got.shape == (2, 240, 640, 3)
+    for tile in (got[1][:, :320], got[1][:, 320:]):
+        assert 40 < bar_pixels(tile) < 100
+    assert np.array_equal(got[1][:, :320], got[1][:, 320:])

@@ -120,7 +120,7 @@ def run(args) -> int:
     backend = select_gl_backend()  # before anything imports mujoco
     params, model = _cli.model_params(args, params)   # (loading a device imports mujoco)
     print(_cli.scenario_words(args, params))
-    from hapticsim.output.render import Panel, render_panels, write_video
+    from hapticsim.output.render import Panel, contact_framing, render_panels, write_video
 
     pairs = _pairs(args, params)
     frames_each = max(1.0, args.duration * args.fps * args.slowmo)
@@ -159,14 +159,18 @@ def run(args) -> int:
         if done == total or done % max(1, total // 5) == 0:
             print(f"rendered {done}/{total} frames", file=sys.stderr, flush=True)
 
+    # One framing for all panels (the contact of every run), so that they compare.
+    framing = contact_framing(panels, size=size, camera=args.camera, model=model)
     if args.layout == "side-by-side":
         frames = render_panels(panels, fps=args.fps, slowmo=args.slowmo, size=size,
-                               camera=args.camera, progress=progress, model=model)
+                               camera=args.camera, progress=progress, model=model,
+                               framing=framing)
     else:
         frames = []
         for panel in panels:
             frames += render_panels([panel], fps=args.fps, slowmo=args.slowmo, size=size,
-                                    camera=args.camera, progress=progress, model=model)
+                                    camera=args.camera, progress=progress, model=model,
+                                    framing=framing)
     write_video(out, frames, fps=args.fps)
     h, w = frames[0].shape[:2]
     print(f"wrote {out}: {len(frames)} frames of {w}x{h} at {args.fps} fps "

@@ -7,11 +7,17 @@ subprocess that makes a tiny off-screen render, and sets ``MUJOCO_GL`` and ``PYO
 to the first that works. No window is ever opened. When neither works it raises
 :class:`GLUnavailable`, saying what to install.
 
+Each panel is filmed by the MJCF's named camera, moved and zoomed (:func:`contact_framing`) so
+that the frame holds the end effector's path over the run and the wall surface with a margin:
+at the MJCF's own field of view a penetration of a few mm is a few pixels. One framing serves
+every panel of a video, so the panels compare, and a scale bar on each gives its length in mm.
+
 Videos are written through imageio: MP4 as H.264 (imageio-ffmpeg, yuv420p) or GIF (Pillow).
 """
 
 from __future__ import annotations
 
+import copy
 import os
 import subprocess
 import sys
@@ -24,8 +30,8 @@ import numpy as np
 from hapticsim.loop.extras import require
 from hapticsim.loop.params import ParameterError
 
-__all__ = ["GLUnavailable", "select_gl_backend", "Panel", "render_panels", "write_video",
-           "BACKENDS", "INSTALL_HINT"]
+__all__ = ["GLUnavailable", "select_gl_backend", "Panel", "Framing", "contact_framing",
+           "scale_bar_length", "render_panels", "write_video", "BACKENDS", "INSTALL_HINT"]
 
 #: Backends tried in order when MUJOCO_GL is not set (both render without a display).
 BACKENDS = ("egl", "osmesa")
@@ -98,6 +104,149 @@ class Panel:
     force_scale: float
 
 
+@dataclass(frozen=True)
+class Framing:
+    """Where the named camera films from, and the scale of its picture.
+
+    Attributes
+    ----------
+    camera : str
+        The MJCF camera whose orientation is kept.
+    position : tuple of float
+        The camera's position in the world, m (moved within its own image plane).
+    fovy : float
+        Its vertical field of view, degrees.
+    pixels_per_metre : float
+        Pixels per metre in the plane of the framed path, at the panel's size.
+    scale_bar : float
+        Length of the scale bar, m (1, 2 or 5 times a power of ten).
+    """
+
+    camera: str
+    position: tuple
+    fovy: float
+    pixels_per_metre: float
+    scale_bar: float
+
+
+def scale_bar_length(pixels_per_metre: float, width: int) -> float:
+    """The 1-2-5 length (m) nearest, on a log scale, to a fifth of a panel ``width`` px wide."""
+    if not (np.isfinite(pixels_per_metre) and pixels_per_metre > 0) or width < 1:
+        raise ParameterError("the scale bar needs pixels_per_metre > 0 and width >= 1 px")
+    target = width / 5.0 / pixels_per_metre
+    decade = 10.0 ** np.floor(np.log10(target))
+    options = np.array([1.0, 2.0, 5.0, 10.0]) * decade
+    return float(options[np.argmin(np.abs(np.log(options / target)))])
+
+
+def _scene(panels: list[Panel], model):
+    """The model the panels are drawn in and a function setting ``data`` to sample k of a run."""
+    import mujoco
+
+    from hapticsim.plants.mjcf import ModelIndex, load_model
+
+    params = panels[0].trajectory.params
+    if model is not None:
+        from hapticsim.plants.device import load_device
+
+        if any(p.trajectory.qpos is None for p in panels):
+            raise ParameterError("a device video needs MuJoCo trajectories of that device")
+        # A copy: load_device caches its model, and the framing moves the copy's camera.
+        model = copy.copy(load_device(model, params).model)
+
+        def pose(data, tr, k):
+            data.qpos[:] = tr.qpos[0, k]
+    else:
+        model = load_model(params)
+        idx = ModelIndex.of(model)
+
+        def pose(data, tr, k):
+            data.qpos[idx.qpos] = tr.x[0, k]
+    return model, mujoco.MjData(model), pose
+
+
+def _shown_samples(tr, sim_end: float) -> np.ndarray:
+    """Indices of the samples a video of ``sim_end`` seconds shows (at or before each instant)."""
+    last = min(int(np.floor(sim_end / tr.params.period + 1e-9)), tr.t.size - 1)
+    return np.arange(last + 1)
+
+
+def _framing(model, data, pose, panels, *, size, camera, sim_end, margin, min_width):
+    import mujoco
+
+    cam = model.camera(camera).id
+    site = model.site("end_effector").id
+    points = [np.asarray(model.numeric("wall_point").data, dtype=float)]
+    for panel in panels:
+        for k in _shown_samples(panel.trajectory, sim_end):
+            pose(data, panel.trajectory, k)
+            mujoco.mj_kinematics(model, data)   # the site positions
+            points.append(data.site_xpos[site].copy())
+    mujoco.mj_forward(model, data)   # and the camera's pose (mj_camlight)
+    origin, axes = data.cam_xpos[cam].copy(), data.cam_xmat[cam].reshape(3, 3).copy()
+    local = (np.array(points) - origin) @ axes        # camera frame: x right, y up, -z ahead
+    depth = -local[:, 2]
+    if np.any(depth <= 0):
+        raise ParameterError(f"camera {camera!r} must look at the end effector and the wall")
+    mean_depth = float(depth.mean())
+    # Lateral offsets referred to the mean depth: exact for points in one plane square to the
+    # view (the slider's), the perspective's first order otherwise.
+    lateral = local[:, :2] * (mean_depth / depth)[:, None]
+    low, high = lateral.min(axis=0), lateral.max(axis=0)
+    centre = (low + high) / 2
+    width, height = size
+    aspect = width / height
+    half_h = max((high[1] - low[1]) / 2, (high[0] - low[0]) / 2 / aspect, min_width / 2 / aspect)
+    half_h *= 1.0 + 2.0 * margin
+    fovy = float(np.degrees(2.0 * np.arctan(half_h / mean_depth)))
+    position = origin + axes @ np.array([centre[0], centre[1], 0.0])
+    ppm = (height / 2) / half_h
+    return Framing(camera, tuple(float(v) for v in position), fovy, float(ppm),
+                   scale_bar_length(ppm, width))
+
+
+def contact_framing(panels: list[Panel], *, size: tuple[int, int] = (320, 240),
+                    camera: str = "side", duration: float | None = None, model=None,
+                    margin: float = 0.2, min_width: float = 0.005) -> Framing:
+    """One framing for all ``panels``: their end effector's path and the wall surface, zoomed.
+
+    The named camera keeps its orientation and depth; it moves within its image plane to centre
+    the box holding every shown position of the ``end_effector`` site and the ``wall_point``,
+    and its field of view narrows (or widens) until that box, widened by ``margin`` of its size
+    on each side, just fits the panel.
+
+    Parameters
+    ----------
+    panels : list of Panel
+        The runs of one video (the first one's parameters build the model).
+    size : (int, int)
+        Panel width and height, px.
+    camera : str
+        MJCF camera fixed in the world (``side`` or ``top`` in the shipped models).
+    duration : float, optional
+        Simulated time shown, s (default: the first run's horizon).
+    model : path, optional
+        Device MJCF (:mod:`hapticsim.plants.device`); default the slider.
+    margin : float
+        Fraction of the framed box's size added on each side.
+    min_width : float
+        Smallest framed width, m, so that a run that barely moves is not magnified without end.
+
+    Returns
+    -------
+    Framing
+    """
+    if not margin >= 0 or not min_width > 0:
+        raise ParameterError("margin must be >= 0 and min_width > 0")
+    model, data, pose = _scene(panels, model)
+    if model.cam_bodyid[model.camera(camera).id] != 0:
+        raise ParameterError(f"camera {camera!r} must be fixed in the world to be framed")
+    first = panels[0].trajectory
+    sim_end = first.horizon if duration is None else min(duration, first.horizon)
+    return _framing(model, data, pose, panels, size=size, camera=camera, sim_end=sim_end,
+                    margin=margin, min_width=min_width)
+
+
 def _renderer(model, width: int, height: int):
     import mujoco
 
@@ -108,8 +257,22 @@ def _renderer(model, width: int, height: int):
                             f"{exc}; {INSTALL_HINT}") from None
 
 
-def _overlay(img: np.ndarray, lines: list[str], force_fraction: float) -> np.ndarray:
-    """Text readout at the top left and a wall-force bar along the bottom (orange)."""
+def _scale_bar(draw, w: int, h: int, framing: Framing) -> None:
+    """A white bar of ``framing.scale_bar`` (its length in mm to its left) above the force bar."""
+    length = int(round(framing.scale_bar * framing.pixels_per_metre))
+    right, y = w - 6, h - 16
+    left = right - length
+    draw.rectangle([left - 1, y - 1, right + 1, y + 3], fill=(0, 0, 0))
+    draw.rectangle([left, y, right - 1, y + 2], fill=(255, 255, 255))
+    label = f"{framing.scale_bar * 1e3:g} mm"
+    text_w = draw.textlength(label)
+    draw.text((left - 4 - text_w, y - 4), label, fill=(255, 255, 255))
+
+
+def _overlay(img: np.ndarray, lines: list[str], force_fraction: float,
+             framing: Framing | None = None) -> np.ndarray:
+    """Text readout at the top left, a wall-force bar along the bottom (orange) and, with a
+    ``framing``, its scale bar at the bottom right."""
     require("PIL", "video", "the video's readout")
     from PIL import Image, ImageDraw
 
@@ -124,41 +287,40 @@ def _overlay(img: np.ndarray, lines: list[str], force_fraction: float) -> np.nda
     draw.rectangle([5, h - 9, w - 5, h - 4], outline=(90, 90, 90))
     if bar > 0:
         draw.rectangle([5, h - 9, 5 + bar, h - 4], fill=(255, 140, 0))
+    if framing is not None:
+        _scale_bar(draw, w, h, framing)
     return np.asarray(im)
 
 
 def render_panels(panels: list[Panel], *, fps: int = 30, slowmo: float = 20.0,
                   size: tuple[int, int] = (320, 240), camera: str = "side",
                   duration: float | None = None, overlay: bool = True, progress=None,
-                  model=None) -> list[np.ndarray]:
+                  model=None, framing: Framing | None = None) -> list[np.ndarray]:
     """Frames (H x W*n x 3 uint8) of every panel side by side, ``slowmo`` times slower than real.
 
     Each frame shows the handle where the MuJoCo trajectory had it at that instant (the sample
     at or before it); the readout gives simulated time, the wall force F_f and the penetration
-    x - x_w, and the bar the force as a fraction of the panel's ``force_scale``. With ``model``
-    (a device MJCF, :mod:`hapticsim.plants.device`) the device is drawn in the joint positions its
-    trajectories carry.
+    x - x_w, the bar the force as a fraction of the panel's ``force_scale``, and the scale bar
+    a round length in mm. With ``model`` (a device MJCF, :mod:`hapticsim.plants.device`) the
+    device is drawn in the joint positions its trajectories carry. The camera films as
+    ``framing`` says (default :func:`contact_framing` of these panels; pass one framing to
+    several calls, e.g. panels shown in sequence, to film them alike).
     """
     import mujoco
 
-    from hapticsim.plants.mjcf import ModelIndex, load_model
-
     width, height = size
     first = panels[0].trajectory
-    params = first.params
-    if model is not None:
-        from hapticsim.plants.device import load_device
-
-        if any(p.trajectory.qpos is None for p in panels):
-            raise ParameterError("a device video needs MuJoCo trajectories of that device")
-        model = load_device(model, params).model
-        idx = None
-    else:
-        model = load_model(params)
-        idx = ModelIndex.of(model)
-    data = mujoco.MjData(model)
-    renderer = _renderer(model, width, height)
     sim_end = first.horizon if duration is None else min(duration, first.horizon)
+    if framing is None:
+        framing = contact_framing(panels, size=size, camera=camera, duration=duration,
+                                  model=model)
+    if framing.camera != camera:
+        raise ParameterError(f"the framing is of camera {framing.camera!r}, not {camera!r}")
+    model, data, pose = _scene(panels, model)
+    cam = model.camera(camera).id
+    model.cam_pos[cam] = framing.position
+    model.cam_fovy[cam] = framing.fovy
+    renderer = _renderer(model, width, height)
     n_frames = max(1, int(np.floor(sim_end * fps * slowmo + 1e-9)))
     frames = []
     try:
@@ -168,10 +330,7 @@ def render_panels(panels: list[Panel], *, fps: int = 30, slowmo: float = 20.0,
             for panel in panels:
                 tr = panel.trajectory
                 k = min(int(np.floor(t / tr.params.period + 1e-9)), tr.t.size - 1)
-                if idx is None:
-                    data.qpos[:] = tr.qpos[0, k]
-                else:
-                    data.qpos[idx.qpos] = tr.x[0, k]
+                pose(data, tr, k)
                 mujoco.mj_forward(model, data)
                 renderer.update_scene(data, camera=camera)
                 img = renderer.render()
@@ -180,7 +339,7 @@ def render_panels(panels: list[Panel], *, fps: int = 30, slowmo: float = 20.0,
                     img = _overlay(img, [panel.label, f"t = {t * 1e3:6.1f} ms",
                                          f"wall force {tr.force[0, k]:6.2f} N",
                                          f"penetration {pen:6.2f} mm"],
-                                   abs(tr.force[0, k]) / panel.force_scale)
+                                   abs(tr.force[0, k]) / panel.force_scale, framing)
                 tiles.append(img)
             frames.append(np.concatenate(tiles, axis=1))
             if progress is not None:
