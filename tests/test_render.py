@@ -264,12 +264,11 @@ def test_sequence_panels_share_one_framing(run_cli, tmp_path):
 def test_installed_command_zooms_on_the_contact(tmp_path):
     # The default GA run through the console command: every panel carries a scale bar and the
     # handle's band between 50 ms and 150 ms is where the wall is.
-    from test_cli import hapticsim_cmd
-
-    rc, out, err = hapticsim_cmd("video", "--paper-gains", "ga", "--paper-gains", "ga",
-                                 "--duration", "0.2", "--fps", "10", "--slowmo", "1",
-                                 "--out", "v.gif", cwd=tmp_path)
-    assert rc == 0, err
+    hapticsim = os.path.join(os.path.dirname(sys.executable), "hapticsim")
+    proc = subprocess.run([hapticsim, "video", "--paper-gains", "ga", "--paper-gains", "ga",
+                           "--duration", "0.2", "--fps", "10", "--slowmo", "1", "--out", "v.gif"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
     got = iio.imread(tmp_path / "v.gif", index=None)[..., :3]
     assert got.shape == (2, 240, 640, 3)
     for tile in (got[1][:, :320], got[1][:, 320:]):
