@@ -1,7 +1,9 @@
 """Render the handle hitting the virtual wall, off screen, into an MP4 (H.264) or GIF.
 
 Several gain pairs are shown side by side (or one after another), each labelled, with an
-on-frame readout of time, wall force and penetration and a force bar. By default: the paper's
+on-frame readout of time, wall force and penetration, a force bar and a scale bar in mm. The
+camera is zoomed on the contact: one framing for all panels holds the handle's face over the
+run and the wall surface, with a margin. By default: the paper's
 ZN, GA and m-PSO gains of Table 5 and the certified global ITAE optimum for the same device and
 delay, on the paper's device (Table 1 mass and damping) against a one-sided wall.
 
@@ -125,7 +127,7 @@ def run(args) -> int:
     backend = select_gl_backend()  # before anything imports mujoco
     params, model = _cli.model_params(args, params)   # (loading a device imports mujoco)
     print(_cli.scenario_words(args, params))
-    from hapticsim.output.render import Panel, render_panels, write_video
+    from hapticsim.output.render import Panel, contact_framing, render_panels, write_video
 
     pairs = _pairs(args, params)
     frames_each = max(1.0, args.duration * args.fps * args.slowmo)
@@ -164,14 +166,18 @@ def run(args) -> int:
         if done == total or done % max(1, total // 5) == 0:
             print(f"rendered {done}/{total} frames", file=sys.stderr, flush=True)
 
+    # One framing for all panels (the contact of every run), so that they compare.
+    framing = contact_framing(panels, size=size, camera=args.camera, model=model)
     if args.layout == "side-by-side":
         frames = render_panels(panels, fps=args.fps, slowmo=args.slowmo, size=size,
-                               camera=args.camera, progress=progress, model=model)
+                               camera=args.camera, progress=progress, model=model,
+                               framing=framing)
     else:
         frames = []
         for panel in panels:
             frames += render_panels([panel], fps=args.fps, slowmo=args.slowmo, size=size,
-                                    camera=args.camera, progress=progress, model=model)
+                                    camera=args.camera, progress=progress, model=model,
+                                    framing=framing)
     write_video(out, frames, fps=args.fps)
     h, w = frames[0].shape[:2]
     print(f"wrote {out}: {len(frames)} frames of {w}x{h} at {args.fps} fps "
