@@ -250,7 +250,7 @@ def test_sequence_panels_share_one_framing(run_cli, tmp_path):
     # both runs, so the wall surface (the orange box's left edge) sits in the same column.
     rc, out, err = run_cli("video.py", "--paper-gains", "zn", "--paper-gains", "ga",
                            "--layout", "sequence", "--duration", "0.1", "--fps", "10",
-                           "--slowmo", "1", "--out", "s.gif")
+                           "--slowmo", "1", "--video", "s.gif")
     assert rc == 0, err
     got = iio.imread(tmp_path / "s.gif", index=None)[..., :3]
     assert got.shape == (2, 240, 320, 3)
@@ -267,7 +267,7 @@ def test_installed_command_zooms_on_the_contact(tmp_path):
     # handle's band between 50 ms and 150 ms is where the wall is.
     hapticsim = os.path.join(os.path.dirname(sys.executable), "hapticsim")
     proc = subprocess.run([hapticsim, "video", "--paper-gains", "ga", "--paper-gains", "ga",
-                           "--duration", "0.2", "--fps", "10", "--slowmo", "1", "--out", "v.gif"],
+                           "--duration", "0.2", "--fps", "10", "--slowmo", "1", "--video", "v.gif"],
                           cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     got = iio.imread(tmp_path / "v.gif", index=None)[..., :3]
