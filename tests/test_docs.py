@@ -34,10 +34,8 @@ def test_nothing_points_outside_the_repository():
     assert not bad, bad
 
 
-@pytest.mark.parametrize("doc", ["README.md", "docs/loop.md", "docs/tuning.md", "docs/friction.md",
-                                 "docs/passivity.md", "docs/devices.md", "docs/measurements.md",
-                                 "docs/outputs.md",
-                                 "reports/paper_reproduction.md"])
+@pytest.mark.parametrize("doc", ["README.md", "reports/paper_reproduction.md"]
+                         + sorted(str(p.relative_to(ROOT)) for p in (ROOT / "docs").glob("*.md")))
 def test_relative_links_resolve(doc):
     path = ROOT / doc
     links = [t for t in LINK.findall(path.read_text()) if "://" not in t and not t.startswith("#")]
