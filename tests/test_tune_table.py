@@ -22,9 +22,12 @@ def _table(out):
     return out[out.index("\nmethod "):out.index("\nwrote ")].strip("\n").splitlines()
 
 
-@pytest.mark.parametrize("extra", [[], ["--coulomb", "0.05"], ["--robust", "worst"],
-                                   ["--max-ripple", "1", "--coulomb", "0.05"]],
-                         ids=["linear", "friction", "robust", "ripple"])
+# The linear run in the fast tier; the rollout-decided and robust runs (ten seconds each) slow.
+@pytest.mark.parametrize("extra", [
+    [], pytest.param(["--coulomb", "0.05"], marks=pytest.mark.slow),
+    pytest.param(["--robust", "worst"], marks=pytest.mark.slow),
+    pytest.param(["--max-ripple", "1", "--coulomb", "0.05"], marks=pytest.mark.slow)],
+    ids=["linear", "friction", "robust", "ripple"])
 def test_the_default_table_fits_100_columns_and_wide_has_every_column(run_cli, tmp_path, extra):
     rc, out, err = run_cli("tune.py", *SMALL, *extra, "--out", "n")
     assert rc in (0, 3), err
