@@ -216,7 +216,9 @@ def test_tune_map_and_sweep_take_the_model(run_cli, tmp_path):
     assert rc == 0, err
     m = json.loads((tmp_path / "m.json").read_text())
     assert m["device"]["wall_normal"] == [0.6, 0.8, 0.0] and m["empirical_agreement"]["total"] == 9
-    rc, out, err = run_cli("sweep.py", *common, "--deltas", "0", "--delays", "0.002",
+    # sweep sets td and Delta with its own --delays and --deltas (it refuses --delay).
+    rc, out, err = run_cli("sweep.py", "--model", ARM, "--force", "0.1", "--deltas", "0",
+                           "--delays", "0.002",
                            "--population", "4", "--iterations", "2", "--quiet", "--csv", "s.csv",
                            "--png", "s.png", "--zwidth-png", "z.png")
     assert rc == 0, err
