@@ -103,6 +103,13 @@ def add_scenario_args(parser: argparse.ArgumentParser, *, repeatable: tuple = ()
         groups={c: (f"scenario, {c}", words) for c, words in CONCERNS.items()}, intro=intro)
 
 
+def own_device(args) -> bool:
+    """Whether the flags describe a device of the user's own (:data:`OWN_DEVICE`)."""
+    flags = given(args)
+    return any(n in flags or (n == "model" and getattr(args, "model", None))
+               for n in OWN_DEVICE)
+
+
 def _preset(args) -> dict:
     """The values of delay and uncertainty the scenario's preset fixes where their flags are
     not given: ``--case``'s, else Delta = 0 for a device of the user's own, else none."""
@@ -110,8 +117,7 @@ def _preset(args) -> dict:
     case = getattr(args, "case", None)
     if case is not None:
         fixed = {"delay": CASES[case].delay, "uncertainty": CASES[case].uncertainty}
-    elif any(n in flags or (n == "model" and getattr(args, "model", None))
-             for n in OWN_DEVICE):
+    elif own_device(args):
         fixed = {"uncertainty": 0.0}
     else:
         fixed = {}

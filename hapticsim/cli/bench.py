@@ -35,7 +35,8 @@ from pathlib import Path
 import numpy as np
 
 from hapticsim.cli import _common as _cli
-from hapticsim.output.io import prepare_output, write_atomic, write_json
+from hapticsim.output.io import json_text, prepare_output
+from hapticsim.output.report import ReportFiles
 
 
 def add_arguments(p):
@@ -314,7 +315,6 @@ def run(args) -> int:
         **fr,
     }
     res["machine"]["mujoco"] = mujoco.__version__
-    write_json(out / "bench.json", res)
 
     from hapticsim.output.plotting import figure_png, plt
 
@@ -327,7 +327,8 @@ def run(args) -> int:
         ax.set_xlabel(unit)
         ax.set_ylabel("cost / raw mj_step")
         ax.grid(True, alpha=0.3)
-    write_atomic(out / "bench.png", figure_png(fig))
+    # Both files rendered first, then written together or not at all (the report contract).
+    ReportFiles({out / "bench.json": json_text(res), out / "bench.png": figure_png(fig)}).write()
 
     print(f"machine: {res['machine']['processor']}, {res['machine']['cpus']} CPUs, "
           f"Python {res['machine']['python']}, MuJoCo {mujoco.__version__}"

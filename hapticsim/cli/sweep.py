@@ -136,7 +136,7 @@ def run(args) -> int:
     base, model = _cli.model_params(args, _cli.params_from_args(args))
     if args.population < 2 or args.iterations < 1:
         raise ParameterError("--population must be >= 2 and --iterations >= 1")
-    own = any(n in _cli.given(args) for n in ("mass", "device_damping")) or model
+    own = _cli.own_device(args)
     deltas = args.deltas if args.deltas is not None else [0.0 if own else 1.0]
     grid = cells(base, args.delays, args.periods, deltas)
     why = ("Delta as given" if args.deltas is not None else

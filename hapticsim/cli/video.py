@@ -151,8 +151,7 @@ def run(args) -> int:
             traj = simulate(run_params, [[k, c]], engine="mujoco", duration=args.duration,
                             model=model)
             if control == "none" and not run_params.rollouts_decide:
-                linear = stability(params.with_(wall="coupled", force_limit=None), stiffness=k,
-                                   damping=c).row()
+                linear = stability(params.linear_part(), stiffness=k, damping=c).row()
                 verdict = "stable" if linear["exact_stable"] else "unstable"
             else:
                 verdict = str(classify(traj).label[0])

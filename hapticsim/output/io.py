@@ -13,7 +13,7 @@ import numpy as np
 from hapticsim.loop.trajectory import Trajectory
 
 __all__ = ["OutputError", "prepare_output", "stage", "remove_quietly", "write_atomic",
-           "write_json", "json_text", "json_ready", "trajectory_csv"]
+           "json_text", "json_ready", "trajectory_csv"]
 
 
 class OutputError(OSError):
@@ -126,11 +126,6 @@ def json_text(obj) -> str:
     """``obj`` as indented JSON text with a final newline; NaN or infinity in it is an error
     (ValueError), not invalid JSON."""
     return json.dumps(obj, indent=2, allow_nan=False) + "\n"
-
-
-def write_json(path, obj) -> None:
-    """Atomically write ``obj`` as JSON (:func:`json_text`)."""
-    write_atomic(path, json_text(obj))
 
 
 def trajectory_csv(traj: Trajectory, i: int = 0) -> str:
