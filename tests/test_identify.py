@@ -35,9 +35,11 @@ def chirp(n, level, f0=1.0, f1=60.0):
     return level * signal.chirp(t, f0, t[-1], f1, method="logarithmic")
 
 
-def mujoco_rollout(mass, damping, force):
-    """x_k of the MuJoCo slider (RK4 at T) under the held force, open loop, from rest at 0."""
-    params = Params(mass=mass, device_damping=damping, uncertainty=0.0, period=T)
+def mujoco_rollout(mass, damping, force, *, period=T):
+    """x_k of the MuJoCo slider (RK4 at ``period``) under the held force, open loop, from rest
+    at 0."""
+    params = Params(mass=mass, device_damping=damping, uncertainty=0.0, delay=0.0,
+                    period=period)
     model = load_model(params)
     index = ModelIndex.of(model)
     data = mujoco.MjData(model)
@@ -151,7 +153,9 @@ def test_recovers_mass_and_damping_from_a_noisy_mujoco_log(mass, damping, excita
     expected = np.sqrt(noise ** 2 + q ** 2 / 12.0)
     assert 0.8 * expected <= result.residual_rms <= 1.2 * expected
     assert result.poorly_determined == () and result.verdict.startswith("determined")
-    assert result.tune_flags[:2] == ["--mass", f"{result.mass:.6g}"]
+    assert result.meaningful
+    assert list(result.device_values)[:2] == ["mass", "device_damping"]
+    assert result.device_values["mass"] == float(f"{result.mass:.6g}")
 
 
 def test_a_log_that_does_not_excite_the_damping_is_reported():
@@ -164,6 +168,7 @@ def test_a_log_that_does_not_excite_the_damping_is_reported():
     assert result.poorly_determined == ("device_damping",)
     assert result.relative_stderr("device_damping") > 0.1
     assert "does not determine b" in result.verdict
+    assert not result.meaningful and result.to_dict()["device_values"] is None
 
 
 def test_a_log_the_model_does_not_describe_is_a_misfit():
@@ -173,6 +178,7 @@ def test_a_log_the_model_does_not_describe_is_a_misfit():
     x = encoder(mujoco_rollout(0.01, 0.022, force), 1e-6, 1e-6, seed=7)
     result = identify(log_of(x, -force))
     assert result.misfit and result.verdict.startswith("WARNING: the model does not fit")
+    assert not result.meaningful
 
 
 @pytest.mark.slow
@@ -186,7 +192,7 @@ def test_recovers_coulomb_friction_from_a_mujoco_stick_slip_log(coulomb):
     assert_recovered(result, {"mass": mass, "device_damping": damping, "coulomb": coulomb},
                      within=0.05)
     assert result.verdict.startswith("determined")
-    assert result.tune_flags[-2:] == ["--coulomb", f"{result.coulomb:.6g}"]
+    assert result.device_values["coulomb"] == float(f"{result.coulomb:.6g}")
     # Without friction in the model the fit is worse than the noise: friction shows.
     rigid = identify(log_of(x, force))
     assert rigid.residual_rms > 3.0 * result.residual_rms
@@ -211,17 +217,80 @@ def test_the_command_prints_the_estimates_and_writes_json_and_plot(run_cli, tmp_
     png = tmp_path / "out" / "identify" / "identify.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # The flags printed and stored give hapticsim tune this device.
+    assert f"hapticsim tune {' '.join(doc['tune_flags'])}" in out
+    params = _tune_params(doc["tune_flags"])
+    assert params.mass == pytest.approx(doc["mass"], rel=1e-5)
+    assert params.device_damping == pytest.approx(doc["device_damping"], rel=1e-5)
+    assert params.uncertainty == 0.0           # a device of one's own: simulated as given
+
+
+def _tune_params(flags):
+    """The Params hapticsim tune builds from ``flags``."""
     import importlib
 
     from hapticsim.cli import _common as _cli
     from hapticsim.cli._common import Parser, configure
 
-    assert f"hapticsim tune {' '.join(doc['tune_flags'])}" in out
     tune = configure(Parser(prog="tune"), importlib.import_module("hapticsim.cli.tune"))
-    params = _cli.params_from_args(tune.parse_args(doc["tune_flags"]))
-    assert params.mass == pytest.approx(doc["mass"], rel=1e-5)
-    assert params.device_damping == pytest.approx(doc["device_damping"], rel=1e-5)
-    assert params.uncertainty == 0.0           # a device of one's own: simulated as given
+    return _cli.params_from_args(tune.parse_args(flags))
+
+
+@pytest.mark.parametrize("mass, damping, period", [(0.04, 0.03, 5e-4), (0.01, 0.022, 1e-3)])
+def test_the_tune_command_carries_the_period_of_the_log_and_names_the_delay(
+        run_cli, tmp_path, mass, damping, period):
+    # A log at the device's own period: the command printed runs tune at that period (tune's
+    # default is 1 ms), and says that the delay is not in an open-loop log.
+    n = 2400
+    force = prbs(n, 0.05, 50, seed=2) * mass / 0.01
+    x = encoder(mujoco_rollout(mass, damping, force, period=period), 1e-6, 1e-6, seed=7)
+    write_log(tmp_path / "log.csv", x, force, t=np.arange(n) * period)
+    rc, out, err = run_cli("identify", "log.csv", "--json", "est.json")
+    assert rc == 0, err
+    lines = out.splitlines()
+    command = [line for line in lines if line.startswith("hapticsim tune ")]
+    assert len(command) == 1
+    flags = command[0].split()[2:]
+    assert flags[flags.index("--period") + 1] == f"{period:g}"
+    params = _tune_params(flags)
+    assert params.period == period
+    assert params.mass == pytest.approx(mass, rel=0.02)
+    assert params.device_damping == pytest.approx(damping, rel=0.05)
+    delay = lines[lines.index(command[0]) + 1]
+    assert delay == ("delay: not identified from an open-loop log; --delay TD sets it, in whole "
+                     "periods (default 10 ms)")
+    doc = json.loads((tmp_path / "est.json").read_text())
+    assert doc["tune_flags"] == flags and doc["meaningful"] is True
+    assert doc["device_values"]["period"] == period
+
+
+def _meaningless_logs():
+    # 50 ms of a small push under a coarse, noisy encoder (the damping is not determined), and
+    # a force of the wrong sign (no model fits).
+    n = 50
+    short = 0.05 * np.sign(np.sin(2 * np.pi * 25.0 * (np.arange(n) + 0.5) * T))
+    x_short = encoder(mujoco_rollout(0.01, 0.022, short), 1e-5, 2e-5, seed=5)
+    force = prbs(800, 0.05, 25, seed=2)
+    x = encoder(mujoco_rollout(0.01, 0.022, force), 1e-6, 1e-6, seed=7)
+    return [("undetermined", x_short, short, "does not determine b"),
+            ("misfit", x, -force, "the model does not fit the log")]
+
+
+@pytest.mark.parametrize("name, x, force, words", _meaningless_logs(),
+                         ids=lambda v: v if isinstance(v, str) and len(v) < 20 else "")
+def test_a_fit_that_means_nothing_prints_no_tune_command_and_exits_3(run_cli, tmp_path, name,
+                                                                   x, force, words):
+    from hapticsim.cli.identify import EPILOG, EXIT_MEANINGLESS
+
+    write_log(tmp_path / "log.csv", x, force)
+    rc, out, err = run_cli("identify", "log.csv", "--json", "est.json")
+    assert rc == EXIT_MEANINGLESS == 3, err
+    assert words in out and "hapticsim tune" not in out and "--mass" not in out
+    assert out.splitlines()[-2].startswith("no tune command: by the verdict the estimates "
+                                           "mean nothing (exit status 3)")
+    doc = json.loads((tmp_path / "est.json").read_text())
+    assert doc["tune_flags"] is None and doc["device_values"] is None
+    assert doc["meaningful"] is False
+    assert "  3    the fit means nothing" in EPILOG
 
 
 @pytest.mark.parametrize("engine, delta", [("discrete", 0.0), ("mujoco", 1.0)])
@@ -344,7 +413,7 @@ def test_recovers_a_flexible_transmission_from_a_motor_side_log():
     result = identify(log_of(x, force), transmission=True)
     assert_recovered(result, FLEX, within=0.05)
     assert result.verdict.startswith("determined")
-    assert "--transmission-stiffness" in result.tune_flags
+    assert "transmission_stiffness" in result.device_values
 
 
 @pytest.mark.slow

@@ -354,7 +354,7 @@ class Identification:
     ----------
     mass, device_damping : float
         m (kg) and b (N s/m), the mass and damping that moved with the handle (the :class:`Params`
-        field names: what ``hapticsim tune --mass --device-damping`` takes); with a flexible
+        field names: what a :class:`Params` of this device takes); with a flexible
         transmission, the handle's.
     coulomb : float or None
         f_c (N), None when not fitted.
@@ -465,17 +465,25 @@ class Identification:
                 "a longer log)")
 
     @property
-    def tune_flags(self) -> list[str]:
-        """The flags that give ``hapticsim tune`` (or simulate) this device."""
-        flags = ["--mass", f"{self.mass:.6g}", "--device-damping", f"{self.device_damping:.6g}"]
-        if self.coulomb is not None and self.coulomb > 0.0:
-            flags += ["--coulomb", f"{self.coulomb:.6g}"]
-        if self.model == "transmission":
-            flags += ["--motor-mass", f"{self.motor_mass:.6g}", "--motor-damping",
-                      f"{self.motor_damping:.6g}", "--transmission-stiffness",
-                      f"{self.transmission_stiffness:.6g}", "--transmission-damping",
-                      f"{self.transmission_damping:.6g}"]
-        return flags
+    def meaningful(self) -> bool:
+        """Whether the fit says something of the device: the model fits the log and the log
+        determines every parameter (else :attr:`verdict` says what is wrong, and no device
+        should be built from the estimates)."""
+        return not self.misfit and not self.poorly_determined
+
+    @property
+    def device_values(self) -> dict:
+        """The :class:`Params` fields this fit gives a device, at 6 significant digits (the
+        values a user passes on): m and b, f_c where fitted and nonzero, a flexible
+        transmission's four, and the log's sampling period T. The loop delay is not among them:
+        an open-loop log holds no loop to delay."""
+        order = ("mass", "device_damping", "coulomb", "motor_mass", "motor_damping",
+                 "transmission_stiffness", "transmission_damping")
+        names = [n for n in order if n in self.fitted_names
+                 and (n != "coulomb" or self.coulomb > 0.0)]
+        values = {n: float(f"{getattr(self, n):.6g}") for n in names}
+        values["period"] = float(f"{self.period:.6g}")
+        return values
 
     def to_dict(self) -> dict:
         """The estimates under the :class:`Params` field names, their standard errors, the fit."""
@@ -489,7 +497,8 @@ class Identification:
                     "period": self.period, "source": self.source, "model": self.model,
                     "poorly_determined": list(self.poorly_determined),
                     "misfit": self.misfit,
-                    "verdict": self.verdict, "tune_flags": self.tune_flags})
+                    "verdict": self.verdict, "meaningful": self.meaningful,
+                    "device_values": self.device_values if self.meaningful else None})
         return doc
 
 

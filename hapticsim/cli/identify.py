@@ -13,18 +13,33 @@ from __future__ import annotations
 import numpy as np
 
 from hapticsim.cli import _common as _cli
+from hapticsim.cli import _options
 from hapticsim.cli._outputs import OutputFile, add_output_args, output_paths
+from hapticsim.loop.options import declared
+from hapticsim.loop.params import Params
 from hapticsim.output.io import json_ready, json_text
 from hapticsim.output.report import ReportFiles
 
 #: The files of --out DIR (and the flag that puts each elsewhere).
 FILES = (OutputFile("identify.json", "the estimates under the Params field names (mass, "
                     "device_damping, coulomb), their standard errors, the residual, the "
-                    "verdict and tune_flags, the flags for hapticsim tune", "--json"),
+                    "verdict and tune_flags, the flags for hapticsim tune (null for a fit that "
+                    "means nothing)", "--json"),
          OutputFile("identify.png", "the logged and the model's x against t, and the "
                     "residual", "--plot"))
 
+#: Exit status of a fit that means nothing: the model does not fit the log, or the log does
+#: not determine a parameter (the verdict says which); no tune flags are printed.
+EXIT_MEANINGLESS = 3
+
 EPILOG = """\
+exit status:
+  0    the fit determines the device; the last lines are the hapticsim tune command (with the
+       log's period, --period) and what the log cannot tell (the loop delay, --delay)
+  2    invalid input (one line on stderr, nothing written)
+  3    the fit means nothing (the verdict says why: the model does not fit the log, or the log
+       does not determine a parameter): no tune flags; the files asked for are written
+
 log format (docs/identify.md): a CSV with the header t,x,force, a row per sample:
   t      s, uniform steps T (each within 0.1 % of the mean)
   x      m, the position the encoder read (+x into the wall)
@@ -71,6 +86,29 @@ def _value_words(result, name: str) -> str:
     return f"{symbol} = {value:.6g} {unit} +- {se:.2g} ({rel_words})"
 
 
+def tune_flags(result) -> list[str] | None:
+    """The flags that give ``hapticsim tune`` the identified device and the log's period (None
+    for a fit that means nothing)."""
+    if not result.meaningful:
+        return None
+    options = declared(Params)
+    flags = []
+    for name, value in result.device_values.items():
+        flags += [_options.flag(name, options[name]), f"{value:.6g}"]
+    return flags
+
+
+def delay_words(result) -> str:
+    """What the log cannot tell: the loop delay, and the flag that sets it."""
+    default = Params(uncertainty=0.0).delay       # tune's own default: the paper's td
+    period = result.device_values["period"]        # as the tune command gives it
+    periods = default / period
+    whole = abs(periods - round(periods)) <= 1e-9 * max(1.0, periods)
+    return ("delay: not identified from an open-loop log; --delay TD sets it, in whole periods "
+            f"(default {default * 1e3:g} ms" + ("" if whole else f", not a whole number of "
+                                                 f"{period * 1e3:.6g} ms") + ")")
+
+
 def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
     from hapticsim.analysis.identify import identify, read_log
@@ -98,21 +136,27 @@ def run(args) -> int:
           "size gives the standard errors above; an encoder of resolution q alone gives "
           "q/sqrt(12))")
     print(f"verdict: {result.verdict}")
-    print("hapticsim tune " + " ".join(result.tune_flags))
+    flags = tune_flags(result)
+    if flags is not None:
+        print("hapticsim tune " + " ".join(flags))
+        print(delay_words(result))
+    else:
+        print("no tune command: by the verdict the estimates mean nothing (exit status "
+              f"{EXIT_MEANINGLESS})")
     title = (f"{args.log}: " + ", ".join(_value_words(result, n).split(" +- ")[0]
                                          for n in result.fitted_names)
              + f"; residual RMS {result.residual_rms:.3g} m")
     files = {}
     if "identify.json" in paths:
         files[paths["identify.json"]] = json_text(json_ready(
-            {**result.to_dict(), "log": str(args.log), "cost_evaluations":
-             result.cost_evaluations}))
+            {**result.to_dict(), "tune_flags": flags, "log": str(args.log),
+             "cost_evaluations": result.cost_evaluations}))
     if "identify.png" in paths:
         files[paths["identify.png"]] = _plot(result, title)
     if files:
         written = ReportFiles(files).write()
         print("wrote " + ", ".join(str(f) for f in written))
-    return 0
+    return 0 if flags is not None else EXIT_MEANINGLESS
 
 
 main = _cli.standalone(__name__, prog="identify.py")
