@@ -20,6 +20,7 @@ from hapticsim.loop.options import declared
 from hapticsim.loop.paper import CASE1, CASE2, TABLE1, TABLE5
 from hapticsim.loop.params import CONCERNS
 from hapticsim.output.io import OutputError, prepare_output
+from hapticsim.output.scenario import Scenario, read_results, results_pairs
 from hapticsim.output.render import GLUnavailable
 
 EXIT_USAGE = 2
@@ -294,25 +295,101 @@ def gains_from_args(args) -> tuple[str, Gains]:
 
 
 def gains_from_results(paths) -> list[tuple[str, float, float]]:
-    """(method, k, c) of the tuned rows (not the paper's) of tune.py results.json files.
+    """(method, k, c) of the tuned rows (not the paper's) of tune.py results.json files (and
+    the gains of simulate's, the points of map's).
 
     Raises
     ------
     ParameterError
-        If a file cannot be read as tune.py results.
+        If a file cannot be read as a results file that records its scenario.
     """
-    import json
-    from pathlib import Path
-
     pairs = []
     for path in paths or []:
+        _, doc = _read_results(path)
         try:
-            doc = json.loads(Path(path).read_text())
-            pairs += [(m["method"], float(m["stiffness"]), float(m["damping"]))
-                      for m in doc["methods"] if not m["method"].startswith("paper-")]
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise ParameterError(f"--results: cannot read gains from {path}: {exc}") from None
+            pairs += results_pairs(doc, tuned_only=True)
+        except ParameterError as exc:
+            raise ParameterError(f"--results {path}: {exc}") from None
     return pairs
+
+
+def _read_results(path):
+    """(scenario, document) of a results file, its errors named by --results."""
+    try:
+        return read_results(path)
+    except ParameterError as exc:
+        raise ParameterError(f"--results {exc}") from None
+
+
+#: The destinations of the flags a results file's scenario fixes, beside the Params fields.
+_SCENARIO_DESTS = ("case", "model")
+
+
+def _shown(value) -> str:
+    """A flag's value as the refusal shows it."""
+    if isinstance(value, list):
+        return " ".join(_shown(v) for v in value)
+    return "none" if value is None else f"{value:.12g}" if isinstance(value, float) else str(value)
+
+
+def contradictions(args, scenario: Scenario) -> list[str]:
+    """The flags given on the command line that ask for another scenario than ``scenario``,
+    each as ``--flag VALUE (the run's: VALUE)``."""
+    flags, options, out = given(args), declared(Params), []
+    run = scenario.params.to_dict()
+    for name, opt in options.items():
+        if name not in flags or not opt.cli:
+            continue
+        value = getattr(args, name)
+        same = (value == [run[name]]) if isinstance(value, list) else value == run[name]
+        if not same:
+            out.append(f"{_options.flag(name, opt)} {_shown(value)} (the run's: "
+                       f"{_shown(run[name])})")
+    case = getattr(args, "case", None)
+    if "case" in flags and case is not None:
+        fixed = {"delay": CASES[case].delay, "uncertainty": CASES[case].uncertainty}
+        if any(run[n] != v for n, v in fixed.items() if n not in flags):
+            out.append(f"--case {case} (the run's: td = {_shown(run['delay'])} s, Delta = "
+                       f"{_shown(run['uncertainty'])})")
+    model = getattr(args, "model", None)
+    if "model" in flags and model:
+        if scenario.model is None or str(Path(model).resolve()) != scenario.model:
+            out.append(f"--model {model} (the run's: {scenario.model_name})")
+    return out
+
+
+def results_scenario(args, paths, *, flag: str = "--results") -> Scenario | None:
+    """The scenario of the results files ``paths`` (None for none), the flags given beside
+    them checked against it; ``args.model`` is then the run's model file (or None).
+
+    Raises
+    ------
+    ParameterError
+        If a file cannot be read or records no scenario, its model file changed since the run,
+        two files record different scenarios, or a flag given asks for another scenario.
+    """
+    if not paths:
+        return None
+    read = [(path, _read_results(path)[0]) for path in paths]
+    path, scenario = read[0]
+    for other, s in read[1:]:
+        if (s.params, s.model, s.model_sha256) != (scenario.params, scenario.model,
+                                                   scenario.model_sha256):
+            raise ParameterError(f"{flag} {other} records another scenario than {path}: one "
+                                 "run simulates one scenario; give their files one at a time")
+    wrong = contradictions(args, scenario)
+    if wrong:
+        raise ParameterError(f"{flag} {path} is simulated in the scenario it records; "
+                             f"{', '.join(wrong)} cannot change it: leave "
+                             f"{'those flags' if len(wrong) > 1 else 'the flag'} out")
+    args.model = scenario.model
+    return scenario
+
+
+def scenario_why(paths) -> str:
+    """Why the scenario is what it is, for :func:`scenario_words`, when it is a results
+    file's."""
+    return f"the scenario {paths[0]} records"
 
 
 def configure(parser: argparse.ArgumentParser, module) -> argparse.ArgumentParser:

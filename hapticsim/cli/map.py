@@ -36,6 +36,7 @@ from hapticsim.loop.params import ParameterError
 from hapticsim.analysis.passivity import applies as passivity_applies
 from hapticsim.output.io import json_ready, json_text
 from hapticsim.output.report import ReportFiles
+from hapticsim.output.scenario import Scenario
 
 #: The files of --out DIR (and the flag that puts each elsewhere).
 FILES = (OutputFile("map.png", "the map as an image", "--png"),
@@ -66,7 +67,9 @@ def add_arguments(p):
                    help="with --coulomb: dampings at which the largest stiffness at rest is "
                         "searched by rollouts (%(default)s)")
     p.add_argument("--results", action="append", metavar="results.json",
-                   help="tune.py results to mark on the map (repeatable)")
+                   help="the pairs of a tune run to mark on the map (repeatable), drawn in the "
+                        "scenario the file records (a scenario flag that contradicts it is "
+                        "refused)")
     p.add_argument("--paper-gains", action=argparse.BooleanOptionalAction,
                    help="the Table 5 pairs (default: shown for the paper's device, its mass and "
                         "damping, and left out for a device of your own)")
@@ -121,7 +124,9 @@ def _friction_summary(smap, args, params) -> dict:
 
 def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
-    params_list = _cli.params_list_from_args(args)
+    scenario = _cli.results_scenario(args, args.results)
+    params_list = ([scenario.params] if scenario is not None
+                   else _cli.params_list_from_args(args))
     model = None
     if args.model:
         params_list = [_cli.model_params(args, p)[0] for p in params_list]
@@ -140,7 +145,8 @@ def run(args) -> int:
     paths = output_paths(args, FILES)
     outputs = {f.flag[2:]: paths[f.name] for f in FILES if f.name in paths}
     print(_cli.scenario_words(args, params_list[0], varied="; ".join(
-        f"also td = {p.delay * 1e3:g} ms, Delta = {p.uncertainty:g}" for p in params_list[1:])))
+        f"also td = {p.delay * 1e3:g} ms, Delta = {p.uncertainty:g}" for p in params_list[1:]),
+        why=None if scenario is None else _cli.scenario_why(args.results)))
     if model:
         from hapticsim.plants.device import describe_device
 
@@ -165,6 +171,8 @@ def run(args) -> int:
         errs = condition_errors(b)
         records.append({"delay": p.delay, "uncertainty": p.uncertainty, "period": p.period,
                         "params": p.to_dict(), "device_effects": list(p.hardware),
+                        "scenario": Scenario.of(p, engine=args.engine,
+                                                model=model).to_dict(),
                         "max_stable_stiffness": b.max_stable_stiffness,
                         "damping_at_max": b.damping_at_max, "condition_errors": errs,
                         "boundary": {"damping": b.damping.tolist(),
@@ -241,6 +249,8 @@ def run(args) -> int:
         # An entry the loop does not define (the passivity test of a device with an amplifier
         # or a transmission) is NaN in the library and null in the file.
         files[outputs["json"]] = json_text(json_ready({
+            # One loop: the scenario of the whole file (several: each map's own).
+            **({"scenario": records[0]["scenario"]} if len(records) == 1 else {}),
             "device": device_doc,
             "maps": records, "points": pts_stab, "friction": friction_doc,
             "empirical": empirical_doc,

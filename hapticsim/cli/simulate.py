@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hapticsim import ENGINES, compute_metrics, simulate, stability
+from hapticsim import ENGINES, Gains, compute_metrics, simulate, stability
 from hapticsim.analysis.crosscheck import EXACT, compare, has_exact_reference, sensitivity
 from hapticsim.analysis.passivity import applies as passivity_applies
 from hapticsim.analysis.regime import classify, settling_words
@@ -17,6 +17,8 @@ from hapticsim.cli import _common as _cli
 from hapticsim.cli._outputs import OutputFile, add_output_args, output_paths
 from hapticsim.output.io import json_ready, json_text, trajectory_csv
 from hapticsim.output.report import ReportFiles
+from hapticsim.loop.params import ParameterError
+from hapticsim.output.scenario import Scenario, results_pairs
 
 #: The files of --out DIR (and the flag that puts each elsewhere).
 def _motor_summary(traj) -> dict | None:
@@ -55,13 +57,71 @@ def add_arguments(p):
                    help="delay approximation (%(default)s: the paper's 1 - td s)")
     t.add_argument("--pade-order", type=int, default=3, help="Pade order (%(default)s)")
     t.add_argument("--zoh-delay", action="store_true", help="add the hold's T/2 to the delay")
+    r = p.add_argument_group("a row of a results file")
+    r.add_argument("--results", metavar="R.json",
+                   help="simulate a gain pair of a results file (tune's results.json, "
+                        "simulate's or map's JSON) in the scenario it records: its device, "
+                        "loop, model file, engine and horizon (--engine and --duration may "
+                        "change the last two; a scenario flag that contradicts it is refused)")
+    r.add_argument("--method", metavar="NAME",
+                   help="with --results: the row to simulate, a tune method (global, ga, "
+                        "paper-zn, ...) or a map point's label (default: tune's recommended "
+                        "row, or the file's only pair)")
     add_output_args(p.add_argument_group("outputs (none unless asked)"), FILES, default=None)
+
+
+def _results_gains(args):
+    """(scenario, label, gains) of --results and --method, or (None, label, gains) of the gain
+    flags."""
+    if args.results is None:
+        if args.method is not None:
+            raise ParameterError("--method names a row of --results: give --results R.json")
+        return (None, *_cli.gains_from_args(args))
+    if args.stiffness is not None or args.damping is not None or args.paper_gains:
+        raise ParameterError("--results gives the gains (--method picks the row): leave out "
+                             "--stiffness, --damping and --paper-gains")
+    scenario = _cli.results_scenario(args, [args.results])
+    _, doc = _cli._read_results(args.results)
+    try:
+        pairs = results_pairs(doc)
+    except ParameterError as exc:
+        raise ParameterError(f"--results {args.results}: {exc}") from None
+    names = [label for label, _, _ in pairs]
+    if args.method is not None:
+        chosen = [p for p in pairs if p[0] == args.method]
+        if not chosen:
+            raise ParameterError(f"--method must name a row of {args.results}: one of "
+                                 f"{', '.join(names) or 'none (it has no gain pair)'}; got "
+                                 f"{args.method!r}")
+        label, k, c = chosen[0]
+    elif isinstance(doc.get("recommended"), dict) or len(pairs) == 1:
+        rec = doc.get("recommended")
+        label, k, c = ((rec["method"], float(rec["stiffness"]), float(rec["damping"]))
+                       if isinstance(rec, dict) else pairs[0])
+    else:
+        raise ParameterError(f"--results {args.results} has no recommended row: name one with "
+                             f"--method ({', '.join(names) or 'it has no gain pair'})")
+    return scenario, label, Gains(stiffness=k, damping=c)
 
 
 def _fmt(value, unit="", digits=4, none="never"):
     if value is None:
         return none
     return f"{value:.{digits}g}{unit}"
+
+
+def _tf_options_of(args, scenario, options: dict) -> None:
+    """``options`` (the tf engine's flags) set to those the results file's scenario records,
+    refusing a flag given that contradicts them."""
+    recorded = scenario.engine_options
+    flags = _cli.given(args)
+    wrong = [f"--{k.replace('_', '-')} {options[k]} (the run's: {recorded[k]})"
+             for k in options if k in recorded and k in flags and options[k] != recorded[k]]
+    if wrong:
+        raise ParameterError(f"--results {args.results} is simulated in the scenario it "
+                             f"records; {', '.join(wrong)} cannot change it: leave "
+                             f"{'those flags' if len(wrong) > 1 else 'the flag'} out")
+    options.update({k: v for k, v in recorded.items() if k in options})
 
 
 def diverged_words(regimes, i: int = 0) -> str:
@@ -75,14 +135,22 @@ def diverged_words(regimes, i: int = 0) -> str:
 
 def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
-    params = _cli.params_from_args(args)
-    label, gains = _cli.gains_from_args(args)
+    scenario, label, gains = _results_gains(args)
+    tf_options = {"delay_model": args.delay_model, "pade_order": args.pade_order,
+                  "zoh_delay": args.zoh_delay}
+    if scenario is not None:
+        params = scenario.params
+        _tf_options_of(args, scenario, tf_options)
+        if args.engine is None and scenario.engine is not None:
+            args.engine = [scenario.engine]
+        if "duration" not in _cli.given(args) and scenario.duration is not None:
+            args.duration = scenario.duration
+    else:
+        params = _cli.params_from_args(args)
     engines = list(dict.fromkeys(args.engine or ["mujoco"]))
     paths = output_paths(args, FILES)
     outputs = {key: paths[f.name] for key, f in zip(("csv", "json", "plot", "bode"), FILES)
                if f.name in paths}
-    tf_options = {"delay_model": args.delay_model, "pade_order": args.pade_order,
-                  "zoh_delay": args.zoh_delay}
 
 
     checked, model = _cli.model_params(args, params)    # the root test's loop
@@ -130,7 +198,11 @@ def run(args) -> int:
                                  "correction_max": float(np.abs(traj.pc_damping[0]).max()),
                                  "corrected_samples": int((traj.pc_damping[0] != 0).sum())}
 
-    print(_cli.scenario_words(args, checked))
+    print(_cli.scenario_words(args, checked, why=None if scenario is None
+                              else _cli.scenario_why([args.results])))
+    if scenario is not None:
+        print(f"gains of {args.results}: row {label}; engine {', '.join(engines)}, horizon "
+              f"{args.duration:g} s")
     what = ("device from --model" if device_doc is not None else
             f"device m = {params.mass} kg (m_D = {params.effective_mass:.4g}), "
             f"b = {params.device_damping} N s/m (b_D = {params.effective_damping:.4g})")
@@ -204,6 +276,9 @@ def run(args) -> int:
         # in the library and null in the file.
         files[outputs["json"]] = json_text(json_ready({
             "params": params.to_dict(),
+            "scenario": Scenario.of(params, engine=first, duration=args.duration,
+                                    engine_options=tf_options if first == "tf" else {},
+                                    model=args.model or None).to_dict(),
             "gains": {**gains.to_dict(), "paper_K": gains.damping, "paper_B": gains.stiffness,
                       "label": label},
             "duration": runs[first].horizon,

@@ -26,6 +26,7 @@ from hapticsim.loop.paper import DEFAULT_ITERATIONS, TABLE4
 from hapticsim.loop.params import ParameterError, Params
 from hapticsim.output.io import json_text, prepare_output
 from hapticsim.output.report import ReportFiles
+from hapticsim.output.scenario import Scenario, file_sha256
 from hapticsim.tuning import checkpoint as checkpoints
 from hapticsim.tuning.bounds import named_bounds
 from hapticsim.tuning.confirm import LONG
@@ -305,8 +306,14 @@ def write_outputs(out: Path, study, params, args) -> dict:
 
     rec = study.recommended
     ref = study.reference
+    o = study.objective
     doc = {
-        "params": params.to_dict(), "seed": study.seed, "engine": study.objective.engine,
+        "params": params.to_dict(),
+        "scenario": Scenario.of(params, engine=o.engine, duration=o.duration,
+                                engine_options={k: v for k, v in o.engine_options.items()
+                                                if k != "model"},
+                                model=o.engine_options.get("model")).to_dict(),
+        "seed": study.seed, "engine": study.objective.engine,
         "objective": study.objective.metric, "robust": study.objective.robust,
         "duration": study.objective.duration, "variant": study.variant,
         "bounds": {"stiffness": study.bounds[0], "damping": study.bounds[1]},
@@ -351,6 +358,8 @@ def write_outputs(out: Path, study, params, args) -> dict:
 _FREE_ON_RESUME = ("workers", "scheduler", "dask_local", "quiet", "resume", "wide")
 #: The checkpoint's setting that lists the flags the run was given (hapticsim.cli._common.given).
 _GIVEN = "given_flags"
+#: The checkpoint's setting that holds the SHA-256 of the --model file the run read.
+_MODEL_HASH = "model_sha256"
 
 #: The files a run writes in --out (and, while it runs, checkpoint.json and .npz).
 _OUTPUTS = (OutputFile("results.json", "every method's row, the recommendation, the verdict"),
@@ -430,6 +439,10 @@ def resumed(args) -> tuple[argparse.Namespace, dict | None]:
     # The flags the saved run was given (a checkpoint that lists none takes every saved value
     # as given), so that --case and a device of the user's own resolve as they did.
     flags = saved.pop(_GIVEN, None)
+    digest = saved.pop(_MODEL_HASH, None)
+    if saved.get("model") and digest is not None and file_sha256(saved["model"]) != digest:
+        raise ParameterError(f"--resume: the device model {saved['model']} changed since the "
+                             "run (its sha256 differs): the saved run is of another device")
     saved_given = frozenset(saved) if flags is None else frozenset(flags)
     kept = {**saved, "out": args.resume}
     changed = [k for k in sorted(_cli.given(args) - set(_FREE_ON_RESUME) - {"command"})
@@ -523,6 +536,8 @@ def search(job: Job, resume: dict | None):
     settings = {k: v for k, v in vars(args).items()
                 if k not in _FREE_ON_RESUME and not k.startswith("_") and k != "command"}
     settings[_GIVEN] = sorted(_cli.given(args) - set(_FREE_ON_RESUME) - {"command"})
+    if job.model:
+        settings[_MODEL_HASH] = file_sha256(job.model)
 
     def checkpoint(state):
         # Written whole after every iteration: a killed run loses at most the one in progress.

@@ -65,7 +65,9 @@ def add_arguments(p):
     g.add_argument("--gains", action="append", nargs=2, type=float, metavar=("K", "C"),
                    help="stiffness k (N/m) and damping c (N s/m) (repeatable)")
     g.add_argument("--results", action="append", metavar="results.json",
-                   help="the tuned pairs of a tune.py run (repeatable)")
+                   help="the tuned pairs of a tune run (repeatable), shown in the scenario "
+                        "the file records (its device, loop, wall and model; a scenario flag "
+                        "that contradicts it is refused)")
     _cli.add_scenario_args(p, defaults=SCENE)
     _cli.add_model_arg(p)
 
@@ -103,11 +105,16 @@ def _tuned_pair(params):
 
 def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
-    if args.model and args.initial_position == SCENE["initial_position"]:
-        # A device starts at its keyframe 'contact', on the wall (the slider's approach run does
-        # not apply to it).
-        args.initial_position = 0.0
-    params = _cli.params_from_args(args)
+    scenario = _cli.results_scenario(args, args.results)
+    if scenario is not None:
+        # The pairs of a results file are shown in the scenario they were found in.
+        params = scenario.params
+    else:
+        if args.model and args.initial_position == SCENE["initial_position"]:
+            # A device starts at its keyframe 'contact', on the wall (the slider's approach run
+            # does not apply to it).
+            args.initial_position = 0.0
+        params = _cli.params_from_args(args)
     size = _size(args.size)
     if args.fps < 1 or not args.slowmo > 0 or not args.duration > 0:
         raise ParameterError("--fps must be >= 1, --slowmo and --duration > 0")
@@ -126,7 +133,8 @@ def run(args) -> int:
 
     backend = select_gl_backend()  # before anything imports mujoco
     params, model = _cli.model_params(args, params)   # (loading a device imports mujoco)
-    print(_cli.scenario_words(args, params))
+    print(_cli.scenario_words(args, params, why=None if scenario is None
+                              else _cli.scenario_why(args.results)))
     from hapticsim.output.render import Panel, contact_framing, render_panels, write_video
 
     pairs = _pairs(args, params)

@@ -488,6 +488,33 @@ class Params:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
     @classmethod
+    def from_dict(cls, values) -> "Params":
+        """The Params of :meth:`to_dict`'s dict (bit for bit: ``Params.from_dict(p.to_dict())
+        == p``), validated again.
+
+        Every field must be named: a record that leaves one out would take today's default,
+        which need not be the one its run had.
+
+        Raises
+        ------
+        ParameterError
+            If ``values`` is not a dict, names a field Params does not have or leaves one out,
+            or breaks a rule of Params.
+        """
+        if not isinstance(values, dict):
+            raise ParameterError(f"Params.from_dict needs a dict of the fields, got "
+                                 f"{type(values).__name__}")
+        names = [f.name for f in fields(cls)]
+        unknown = [n for n in values if n not in names]
+        missing = [n for n in names if n not in values]
+        if unknown or missing:
+            raise ParameterError(
+                "params must name every field of Params and no other"
+                + (f"; unknown: {', '.join(map(str, unknown))}" if unknown else "")
+                + (f"; missing: {', '.join(missing)}" if missing else ""))
+        return cls(**values)
+
+    @classmethod
     def groups(cls) -> dict:
         """Concern -> the names of its fields (the keys of :data:`CONCERNS`, in that order)."""
         return concerns(cls)
