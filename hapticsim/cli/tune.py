@@ -441,8 +441,9 @@ def resumed(args) -> tuple[argparse.Namespace, dict | None]:
     flags = saved.pop(_GIVEN, None)
     digest = saved.pop(_MODEL_HASH, None)
     if saved.get("model") and digest is not None and file_sha256(saved["model"]) != digest:
-        raise ParameterError(f"--resume: the device model {saved['model']} changed since the "
-                             "run (its sha256 differs): the saved run is of another device")
+        raise ParameterError(f"--resume: the model file {saved['model']} (--model) changed "
+                             "since the run (its sha256 differs): the saved run is of another "
+                             "device")
     saved_given = frozenset(saved) if flags is None else frozenset(flags)
     kept = {**saved, "out": args.resume}
     changed = [k for k in sorted(_cli.given(args) - set(_FREE_ON_RESUME) - {"command"})

@@ -159,11 +159,11 @@ class Scenario:
         if self.model is None:
             return
         if not Path(self.model).is_file():
-            raise ParameterError(f"{where}: the run's device model {self.model} is not there "
+            raise ParameterError(f"{where}: the run's model file {self.model} is not there "
                                  "any more")
         now = file_sha256(self.model)
         if now != self.model_sha256:
-            raise ParameterError(f"{where}: the device model {self.model} changed since the run "
+            raise ParameterError(f"{where}: the model file {self.model} changed since the run "
                                  f"(sha256 {self.model_sha256[:12]}... then, {now[:12]}... now): "
                                  "its results are of another device")
 
