@@ -79,6 +79,12 @@ def test_workspace_command(run_cli, tmp_path):
     assert rc == 0, err
     doc = json.loads((tmp_path / "w.json").read_text())
     assert len(doc["points"]) == 3 and "robust gains for every point" in out
+    from hapticsim.loop.params import Params
+    from hapticsim.output.scenario import Scenario, file_sha256
+
+    scenario = Scenario.from_dict(doc["scenario"])        # the device file by path and hash
+    assert scenario.params == Params.from_dict(doc["params"])
+    assert scenario.model_sha256 == file_sha256(PHANTOM) and scenario.engine == "mujoco"
     assert (tmp_path / "w.png").read_bytes()[:4] == b"\x89PNG"
     rc, _, err = run_cli("workspace.py", "--model", PHANTOM, "--point", "0,1:0,1,0")
     assert rc == 2 and "--point must give 3 joint positions" in err

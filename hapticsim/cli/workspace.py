@@ -19,6 +19,7 @@ from hapticsim.cli import _common as _cli
 from hapticsim.cli._outputs import OutputFile, add_output_args, output_paths
 from hapticsim.loop.params import ParameterError
 from hapticsim.output.io import json_ready, json_text
+from hapticsim.output.scenario import Scenario
 from hapticsim.output.report import ReportFiles
 
 #: The files of --out DIR (and the flag that puts each elsewhere).
@@ -101,6 +102,8 @@ def run(args) -> int:
                 "itae_linearised", "itae_mujoco", "regime_mujoco"])
     w.writerows(rows)
     doc = json_ready({**study.to_dict(), "params": params.to_dict(),
+                      "scenario": Scenario.of(params, engine="mujoco", duration=args.duration,
+                                              model=args.model).to_dict(),
                       "max_penetration": args.max_penetration})
     from hapticsim.output.plotting import plot_workspace
 
