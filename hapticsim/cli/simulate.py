@@ -2,7 +2,8 @@
 
 Prints a summary (metrics per engine, stability of the gains) and, when asked (--out DIR or a
 file flag), writes the response as CSV, the inputs and results as JSON, and a figure of e(t),
-x(t), F_f(t).
+x(t), F_f(t). With --results R.json it simulates a row of a results file in the scenario the
+file records (docs/outputs.md, "The scenario travels with its results").
 """
 
 from __future__ import annotations

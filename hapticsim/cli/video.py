@@ -5,7 +5,8 @@ on-frame readout of time, wall force and penetration, a force bar and a scale ba
 camera is zoomed on the contact: one framing for all panels holds the handle's face over the
 run and the wall surface, with a margin. By default: the paper's
 ZN, GA and m-PSO gains of Table 5 and the certified global ITAE optimum for the same device and
-delay, on the paper's device (Table 1 mass and damping) against a one-sided wall.
+delay, on the paper's device (Table 1 mass and damping) against a one-sided wall. The pairs of
+--results are shown in the scenario their file records instead (its device, loop and wall).
 
 Delay: at the paper's td = 10 ms no stiff wall is stable (the largest stable stiffness is tens of
 N/m), so the default delay is one sample period (1 ms), where a stable wall of hundreds of N/m is
