@@ -5,7 +5,8 @@ on-frame readout of time, wall force and penetration, a force bar and a scale ba
 camera is zoomed on the contact: one framing for all panels holds the handle's face over the
 run and the wall surface, with a margin. By default: the paper's
 ZN, GA and m-PSO gains of Table 5 and the certified global ITAE optimum for the same device and
-delay, on the paper's device (Table 1 mass and damping) against a one-sided wall.
+delay, on the paper's device (Table 1 mass and damping) against a one-sided wall. The pairs of
+--results are shown in the scenario their file records instead (its device, loop and wall).
 
 Delay: at the paper's td = 10 ms no stiff wall is stable (the largest stable stiffness is tens of
 N/m), so the default delay is one sample period (1 ms), where a stable wall of hundreds of N/m is
@@ -65,7 +66,9 @@ def add_arguments(p):
     g.add_argument("--gains", action="append", nargs=2, type=float, metavar=("K", "C"),
                    help="stiffness k (N/m) and damping c (N s/m) (repeatable)")
     g.add_argument("--results", action="append", metavar="results.json",
-                   help="the tuned pairs of a tune.py run (repeatable)")
+                   help="the tuned pairs of a tune run (repeatable), shown in the scenario "
+                        "the file records (its device, loop, wall and model; a scenario flag "
+                        "that contradicts it is refused)")
     _cli.add_scenario_args(p, defaults=SCENE)
     _cli.add_model_arg(p)
 
@@ -103,11 +106,16 @@ def _tuned_pair(params):
 
 def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
-    if args.model and args.initial_position == SCENE["initial_position"]:
-        # A device starts at its keyframe 'contact', on the wall (the slider's approach run does
-        # not apply to it).
-        args.initial_position = 0.0
-    params = _cli.params_from_args(args)
+    scenario = _cli.results_scenario(args, args.results)
+    if scenario is not None:
+        # The pairs of a results file are shown in the scenario they were found in.
+        params = scenario.params
+    else:
+        if args.model and args.initial_position == SCENE["initial_position"]:
+            # A device starts at its keyframe 'contact', on the wall (the slider's approach run
+            # does not apply to it).
+            args.initial_position = 0.0
+        params = _cli.params_from_args(args)
     size = _size(args.size)
     if args.fps < 1 or not args.slowmo > 0 or not args.duration > 0:
         raise ParameterError("--fps must be >= 1, --slowmo and --duration > 0")
@@ -126,7 +134,8 @@ def run(args) -> int:
 
     backend = select_gl_backend()  # before anything imports mujoco
     params, model = _cli.model_params(args, params)   # (loading a device imports mujoco)
-    print(_cli.scenario_words(args, params))
+    print(_cli.scenario_words(args, params, why=None if scenario is None
+                              else _cli.scenario_why(args.results)))
     from hapticsim.output.render import Panel, contact_framing, render_panels, write_video
 
     pairs = _pairs(args, params)
