@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from hapticsim import Params, compute_metrics, simulate, stability
-from hapticsim.analysis.regime import STABLE, classify, decide
+from hapticsim.analysis.regime import STABLE, classify, decide, settling_words
 from hapticsim.loop.params import ParameterError
 from hapticsim.loop.trajectory import Trajectory
 
@@ -248,3 +248,33 @@ def test_classify_rejects_bad_options():
         classify(tr, confirm=0.9)
     with pytest.raises(ParameterError, match="16 samples"):
         classify(synthetic(np.zeros(10)))
+
+
+_WINDOW = {"regime_horizon": 0.3, "confirmation_window": 0.075}
+
+
+@pytest.mark.parametrize("settling, regime, words", [
+    (0.066, "settles", "0.066"),
+    (None, "diverges", "never"),
+    (None, "limit-cycle", "never"),
+    (None, "steady-error", "never"),
+    (None, "undecided", ">0.225"),       # not in the band to the end: after the window's start
+    (0.1955, "undecided", "0.1955?"),    # in the band from 0.1955 s, not shown to stay
+])
+def test_settling_words_mark_every_undecided_run(settling, regime, words):
+    assert settling_words(settling, {"regime": regime, **_WINDOW}) == words
+
+
+def test_an_undecided_settling_time_is_the_one_a_longer_horizon_confirms():
+    # A 40 g device with a filtered velocity and an amplifier: within 0.3 s the force is in the
+    # band from 0.1955 s but the slow motion leaves the regime undecided (so the time is marked,
+    # not given as a bound it breaks: the bound >0.225 would be false); over 3 s it settles
+    # with the same time.
+    p = Params(mass=0.04, device_damping=0.03, period=0.0005, delay=0.0015, uncertainty=0.0,
+               velocity_filter="first-order", velocity_cutoff=100.0, amplifier_bandwidth=500.0)
+    words = []
+    for duration in (0.3, 3.0):
+        tr = simulate(p, [(246.0, 1.855)], engine="discrete", duration=duration)
+        ts = float(compute_metrics(tr).settling_time[0])
+        words.append(settling_words(ts, classify(tr).row(0)))
+    assert words == ["0.1955?", "0.1955"]

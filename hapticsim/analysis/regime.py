@@ -147,11 +147,15 @@ class Regimes:
 def settling_words(settling, row: dict, *, unit: str = "", digits: int = 4,
                    bound_digits: int = 4) -> str:
     """A settling time as the tables print it: its value, ``never`` where the run's regime
-    (``row``, from :meth:`Regimes.row`) says it will not settle, or ``>X`` where it is
-    undecided (a settling time would come after X, the start of its confirmation window)."""
+    (``row``, from :meth:`Regimes.row`) says it will not settle, and where the regime is
+    undecided a form that says so: ``>X`` when the force is not in the band to the end (a
+    settling time would come after X, the start of its confirmation window), ``t?`` when it
+    is, from ``t`` (the horizon does not show that it stays there: a longer one confirms ``t``
+    or not)."""
+    undecided = row.get("regime") == "undecided"
     if settling is not None:
-        return f"{settling:.{digits}g}{unit}"
-    if row.get("regime") == "undecided" and row.get("regime_horizon"):
+        return f"{settling:.{digits}g}{unit}" + ("?" if undecided else "")
+    if undecided and row.get("regime_horizon"):
         start = row["regime_horizon"] - row["confirmation_window"]
         return f">{start:.{bound_digits}g}{unit}"
     return "never"
