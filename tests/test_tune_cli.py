@@ -46,7 +46,7 @@ def test_mujoco_end_to_end(run_cli, tmp_path):
     for m in doc["methods"]:
         assert m["penetration"] == pytest.approx(5.0 / m["stiffness"], rel=1e-12)
     assert by["global"]["penetration"] > 1.0 and st["penetration"] < 0.25
-    assert "F_h/k m" in out and "\nstiffest " in out
+    assert " F_h/k " in out and "\nstiffest " in out
     # The global row is scored on MuJoCo after its search on the exact engine, and certified.
     assert ref["search_engine"] == "discrete" and ref["final_engine"] == "mujoco"
     assert ref["certificate"]["certified"] and ref["gap"] == 0.0
@@ -63,7 +63,7 @@ def test_mujoco_end_to_end(run_cli, tmp_path):
     # The default table fits 100 columns; the cross-checks are behind --wide and in the JSON.
     assert "paper-zn" in out and "ITAE discrete" not in out and "UNSTABLE" in out
     table = out[out.index("\nmethod "):out.index("\nwrote ")].splitlines()
-    assert max(map(len, table)) <= 100 and "peak m" in table[1]
+    assert max(map(len, table)) <= 100 and "peak" in table[1] and "[N/m]" in table[2]
 
 
 def test_all_methods_and_bit_identical_across_workers(run_cli, tmp_path):
@@ -362,7 +362,7 @@ def test_tuning_with_tdpa_and_a_ripple_bound_is_decided_on_rollouts(run_cli, tmp
     rows = {m["method"]: m for m in doc["methods"]}
     assert {"global", "ga", "mpso", "stiffest"} <= set(rows)
     assert rows["global"]["certificate"]["certified"] is False     # a lattice on rollouts
-    assert "ripple N" in out and "ripple <= 1 N" in out
+    assert " ripple " in out and "ripple <= 1 N" in out
     rec, st = doc["recommended"], rows["stiffest"]
     assert rec["ripple"] <= 1.0 and rec["feasible"] and st["ripple"] <= 1.0
     # both hold the bound on the exact reference engine too

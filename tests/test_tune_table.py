@@ -34,7 +34,11 @@ def test_the_default_table_fits_100_columns_and_wide_has_every_column(run_cli, t
     table = _table(out)
     assert max(map(len, table)) <= 100
     head = table[0].split()
-    assert head[:9] == ["method", "k", "N/m", "c", "Ns/m", "F_h/k", "m", "peak", "m"]
+    assert head[:7] == ["method", "k", "c", "F_h/k", "peak", "t_s", "M_p"]
+    # The units in brackets on a row of their own, under their columns.
+    units = table[1]
+    assert units.split()[:5] == ["[N/m]", "[N", "s/m]", "[m]", "[m]"]
+    assert units.index("[m]") + 3 == table[0].index("F_h/k") + 5
     assert head[-2:] == ["gap", "verdict"] and "allD" not in head
     assert ("ripple" in head) == ("--max-ripple" in extra)
     doc = json.loads((tmp_path / "n/results.json").read_text())
@@ -45,12 +49,13 @@ def test_the_default_table_fits_100_columns_and_wide_has_every_column(run_cli, t
     rc, wide, err = run_cli("tune.py", *SMALL, *extra, "--wide", "--out", "w")
     assert rc in (0, 3), err
     wtable = _table(wide)
-    for name in ("K", "B", "peak m", "exact", "(5)", "(6)", "pass.", "allD", "ITAE mujoco",
+    for name in ("K", "B", "peak", "exact", "(5)", "(6)", "pass.", "allD", "ITAE mujoco",
                  "ITAE tf", "conf."):
         assert name in wtable[0]
     # --wide: one line per row, as wide as its header.
-    assert len(wtable[1]) == len(wtable[0]) > 150
-    assert [line.split()[0] for line in wtable[2:2 + len(rows)]] == list(rows)
+    assert "[N s/m]" in wtable[1] and "[N s^2]" in wtable[1]
+    assert len(wtable[2]) == len(wtable[0]) > 150
+    assert [line.split()[0] for line in wtable[3:3 + len(rows)]] == list(rows)
 
 
 def test_every_row_has_its_peak_penetration(run_cli, tmp_path):
@@ -131,6 +136,7 @@ def test_simulate_peak_from_the_installed_command(tmp_path):
                            "--damping", "0.4", "--json", "s.json"], capture_output=True,
                           text=True, cwd=tmp_path, timeout=600)
     assert proc.returncode == 0, proc.stderr
-    assert "peak m" in proc.stdout
+    assert "peak" in proc.stdout.splitlines()[next(
+        i for i, line in enumerate(proc.stdout.splitlines()) if line.startswith("engine "))]
     doc = json.loads((tmp_path / "s.json").read_text())
     assert np.isfinite(doc["metrics"]["peak_penetration"])

@@ -30,6 +30,7 @@ from hapticsim.analysis.stability_map import (
     rollout_span,
 )
 from hapticsim.cli import _common as _cli
+from hapticsim.cli import _table
 from hapticsim.cli._outputs import OutputFile, add_output_args, output_paths
 from hapticsim.loop.paper import TABLE5
 from hapticsim.loop.params import ParameterError
@@ -229,7 +230,7 @@ def run(args) -> int:
     for i, (label, k, c) in enumerate(points):
         row = stability(first.params, stiffness=k, damping=c).row()
         word = (f"{'stable' if row['exact_stable'] else 'UNSTABLE'} "
-                f"(rho {row['spectral_radius']:.4f})")
+                f"(rho {_table.radius(row['spectral_radius'], 4)})")
         if regimes is not None:
             row["regime"] = str(regimes[i])
             word = f"{regimes[i]} on {args.engine}; linear part {word}"

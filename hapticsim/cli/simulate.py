@@ -14,6 +14,7 @@ from hapticsim.analysis.crosscheck import EXACT, compare, has_exact_reference, s
 from hapticsim.analysis.passivity import applies as passivity_applies
 from hapticsim.analysis.regime import classify, settling_words
 from hapticsim.cli import _common as _cli
+from hapticsim.cli import _table
 from hapticsim.cli._outputs import OutputFile, add_output_args, output_paths
 from hapticsim.output.io import json_ready, json_text, trajectory_csv
 from hapticsim.output.report import ReportFiles
@@ -145,16 +146,20 @@ def run(args) -> int:
     lead = (f"stability of the linear part (not applicable with {params.rollout_reason}; the "
             "regime column is the verdict): " if nonlinear else "stability: ")
     print(f"{lead}exact {'stable' if stab['exact_stable'] else 'UNSTABLE'} "
-          f"(spectral radius {stab['spectral_radius']:.6f}); eq. (5) {stab['condition5']}, "
+          f"(spectral radius {_table.radius(stab['spectral_radius'])}); eq. (5) {stab['condition5']}, "
           f"eq. (6) {stab['condition6']}, passive "
           f"{stab['passive'] if stab['passivity_applies'] else 'n/a (' + NO_PASSIVITY + ')'}")
-    print(f"{'engine':<9} {'ITAE':>11} {'IAE':>11} {'t_s':>9} {'M_p %':>9} {'peak m':>9} "
-          f"{'e_ss N':>10}  diverged  regime")
+    head, units = _table.header(
+        [("ITAE", _table.METRIC_UNITS["itae"], 12), ("IAE", _table.METRIC_UNITS["iae"], 12),
+         ("t_s", "s", 10), ("M_p", "%", 10), ("peak", "m", 10), ("e_ss", "N", 11)],
+        lead=("engine", 9))
+    print(f"{head}  diverged  regime")
+    print(units)
     for engine, res in results.items():
         m, reg = res["metrics"], regimes[engine]
         hint = " (--duration to extend)" if reg.label[0] == "undecided" else ""
         print(f"{engine:<9} {m['itae']:>11.5g} {m['iae']:>11.5g} "
-              f"{settling_words(m['settling_time'], reg.row(0), unit=' s'):>9} "
+              f"{settling_words(m['settling_time'], reg.row(0)):>9} "
               f"{m['overshoot']:>9.4g} {m['peak_penetration']:>9.4g} "
               f"{m['steady_state_error']:>10.3g}  {diverged_words(reg):<8}  "
               f"{reg.describe(0)}{hint}")

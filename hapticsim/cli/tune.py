@@ -20,6 +20,7 @@ from pathlib import Path
 from hapticsim import ENGINES, simulate
 from hapticsim.analysis.regime import settling_words
 from hapticsim.cli import _common as _cli
+from hapticsim.cli import _table
 from hapticsim.cli._outputs import OutputFile, out_help
 from hapticsim.loop.extras import require
 from hapticsim.loop.paper import DEFAULT_ITERATIONS, TABLE4
@@ -181,10 +182,14 @@ def _peak(r) -> str:
 
 
 def _row_words(r, on_rollouts: bool) -> str:
-    """A row's verdict as the tables print it: the stability verdict and the regime, and the
-    constraints it breaks."""
+    """A row's verdict as the tables print it: the stability verdict and the regime, the
+    constraints it breaks, and for a feasible row that its confirmation fails, on every engine
+    (the exact engine itself too), why."""
     word = r.verdict if on_rollouts else f"{r.verdict}, {r.regime.get('regime', '?')}"
-    return word + (f"; breaks {', '.join(r.violated)}" if r.violated else "")
+    word += f"; breaks {', '.join(r.violated)}" if r.violated else ""
+    if r.feasible and r.check is not None and not r.check.confirmed:
+        word += f"; not confirmed: {r.check.words() or 'see results.json'}"
+    return word
 
 
 def _notes(study, wrap) -> list:
@@ -219,19 +224,27 @@ def _short_gap(r) -> str:
     return f"{100 * r.gap:+.2f}%" if abs(r.gap) < 10 else f"{100 * r.gap:+.2g}%"
 
 
+def _objective_column(study) -> tuple[str, str]:
+    """The objective column's name and unit (the stiffness objective's is the compliance)."""
+    metric = study.objective.metric
+    return ("1/k" if metric == "stiffness" else metric.upper()), _table.METRIC_UNITS[metric]
+
+
 def narrow_table(study) -> str:
     """Method, gains, steady and peak penetration, t_s, M_p (the ripple under a ripple bound),
     objective, gap and verdict, every line within :data:`WIDTH` columns: a verdict too long for
     its row follows on the next lines."""
-    name = ("1/k m/N" if study.objective.metric == "stiffness"
-            else study.objective.metric.upper())
+    name, unit = _objective_column(study)
     on_rollouts = study.objective.params.rollouts_decide
     show_ripple = study.objective.constraints.max_ripple is not None
     widths = [8, 8, 8, 9, 8, 9] + ([9] if show_ripple else []) + [10, 10]
-    names = (["k N/m", "c Ns/m", "F_h/k m", "peak m", "t_s s", "M_p %"]
-             + (["ripple N"] if show_ripple else []) + [name, "gap"])
-    head = f"{'method':<11}" + "".join(map(_cell, names, widths)) + " verdict"
-    lines = [head, "-" * len(head)]
+    names = (["k", "c", "F_h/k", "peak", "t_s", "M_p"]
+             + (["ripple"] if show_ripple else []) + [name, "gap"])
+    units = (["N/m", "N s/m", "m", "m", "s", "%"] + (["N"] if show_ripple else [])
+             + [unit, ""])
+    head, units_line = _table.header(zip(names, units, widths), lead=("method", 11))
+    head += " verdict"
+    lines = [head, units_line, "-" * len(head)]
     for r in study.rows:
         values = ([f"{r.stiffness:.5g}", f"{r.damping:.4g}", f"{r.penetration:.3g}", _peak(r),
                    settling_words(r.metrics["settling_time"], r.regime, bound_digits=3),
@@ -256,17 +269,20 @@ def wide_table(study) -> str:
     """Every column, one line per row: besides the narrow table's, K and B, the stability
     tests, the other engines' ITAE and the confirmation."""
     others = [e for e in ENGINES if e != study.objective.engine]
-    name = ("1/k m/N" if study.objective.metric == "stiffness"
-            else study.objective.metric.upper())
+    name, unit = _objective_column(study)
     on_rollouts = study.objective.params.rollouts_decide
     # The ripple column where it matters: rollout verdicts, or a ripple bound.
     show_ripple = on_rollouts or study.objective.constraints.max_ripple is not None
-    head = (f"{'method':<11}{'k N/m':>10}{'c Ns/m':>10}{'K':>10}{'B':>9}{'F_h/k m':>9}"
-            f"{'peak m':>9}{'t_s s':>8}{'M_p %':>10}"
-            + (f"{'ripple N':>10}" if show_ripple else "") +
-            f"{name:>11}{'gap':>11}{'exact':>7}{'(5)':>6}{'(6)':>6}{'pass.':>6}{'allD':>6}"
-            + "".join(f"{'ITAE ' + e:>14}" for e in others) + f"{'conf.':>7}  verdict")
-    lines = [head, "-" * len(head)]
+    columns = ([("k", "N/m", 10), ("c", "N s/m", 10), ("K", "N s/m", 10), ("B", "N/m", 9),
+                ("F_h/k", "m", 9), ("peak", "m", 9), ("t_s", "s", 8), ("M_p", "%", 10)]
+               + ([("ripple", "N", 10)] if show_ripple else [])
+               + [(name, unit, 11), ("gap", "", 11), ("exact", "", 7), ("(5)", "", 6),
+                  ("(6)", "", 6), ("pass.", "", 6), ("allD", "", 6)]
+               + [("ITAE " + e, _table.METRIC_UNITS["itae"], 14) for e in others]
+               + [("conf.", "", 7)])
+    head, units_line = _table.header(columns, lead=("method", 11))
+    head += "  verdict"
+    lines = [head, units_line, "-" * len(head)]
     # Where rollouts decide the linear checks describe only the loop's linear part: shown as n/a.
     yn = ({True: "n/a", False: "n/a"} if on_rollouts else {True: "yes", False: "no"})
     for r in study.rows:
@@ -559,25 +575,29 @@ def _legend(job: Job) -> str:
         + (" or stays within the ripple bound" if cons.max_ripple is not None else "")
         + " and meets the constraints"
         if params.rollouts_decide else "stiffest: the stiffest wall stable for every Delta")
+    long = LONG * job.objective.duration
+    conf_where = (f"over {long:g} s ({LONG} x the horizon) on "
+                  + ("mujoco and the exact engine, which agree within 1 % and on the regime"
+                     if args.engine == "mujoco" and not job.model else
+                     "the exact engine itself" if args.engine == "discrete" else args.engine))
     if not args.wide:
         text = (peak_words + "gap: objective against the global row; t_s: confirmed by the "
-                "band holding over the last quarter of the horizon; "
+                "band holding over the last quarter of the horizon (>X or t?: undecided); "
                 + ("ripple: the force's peak to peak over the last quarter; "
                    if cons.max_ripple is not None else "")
-                + stiffest_words + "; --wide adds K and B, the stability tests, the other "
-                "engines' ITAE and the long-horizon confirmation")
+                + stiffest_words + f"; every feasible row is checked {conf_where} (a row "
+                "that fails says why); --wide adds K and B, the stability tests, the other "
+                "engines' ITAE and the confirmation column")
         return "\n".join(textwrap.wrap(text, WIDTH, break_long_words=False,
                                         break_on_hyphens=False))
-    long = LONG * job.objective.duration
-    conf_words = (f"conf.: confirmed over {long:g} s ({LONG} x the horizon)"
-                  + (" on mujoco and the exact engine, which agree within 1 % and on the regime"
-                     if args.engine == "mujoco" and not job.model else f" on {args.engine}")
-                  + " (NO: not recommended, the verdict says why); ")
+    conf_words = (f"conf.: checked {conf_where} (NO: not recommended, the row's verdict "
+                  "says why); ")
     return ("K and B are the paper's names (K = c, B = k); " + peak_words + "gap: "
             "objective against the global row; exact: root test of the sampled loop; pass.: "
             "exact passivity test with delay; allD: stable for every Delta in [-1, 1]; "
             + conf_words +
-            "t_s: confirmed by the band holding over the last quarter of the horizon; "
+            "t_s: confirmed by the band holding over the last quarter of the horizon "
+            "(>X or t?: undecided); "
             + ("ripple: the force's peak to peak over the last quarter; " if
                params.rollouts_decide or cons.max_ripple is not None else "")
             + stiffest_words)
@@ -674,7 +694,9 @@ def pareto_table(front) -> str:
     name = front.metric_name.upper()
     lines = [f"Pareto front (stiffness against {name}, exactly stable, non-dominated; "
              f"{front.dropped} dominated sweep points dropped):",
-             f"{'k N/m':>10}{'c Ns/m':>10}{name:>12}{'rho':>10}{'passive':>9}"]
+             *_table.header([("k", "N/m", 10), ("c", "N s/m", 10),
+                             (name, _table.METRIC_UNITS[front.metric_name], 12), ("rho", "", 10),
+                             ("passive", "", 9)])]
     for k, c, m, r, p in zip(front.stiffness, front.damping, front.metric,
                              front.spectral_radius, front.passive):
         lines.append(f"{k:>10.5g}{c:>10.4g}{m:>12.5g}{r:>10.6f}{'yes' if p else 'no':>9}")
