@@ -195,9 +195,13 @@ def test_sweep_over_a_device_effect_one_cell(run_cli, axis, monkeypatch):
     # The tuned pair's verdict on the discrete engine agrees with the root test's.
     assert r["itae_regime"] == ("settles" if r["itae_stable"] == "True" else "diverges")
     # The table shows the swept axis.
-    header = next(ln for ln in out.splitlines() if ln.lstrip().startswith("td s"))
-    assert {"velocity_cutoff": "f_c Hz", "amplifier_bandwidth": "f_a Hz",
-            "transmission_stiffness": "k_t N/m"}[column] in header
+    lines = out.splitlines()
+    at = next(i for i, ln in enumerate(lines) if ln.split()[:2] == ["td", "T"])
+    header, units = lines[at], lines[at + 1]
+    symbol, unit = {"velocity_cutoff": ("f_v", "[Hz]"), "amplifier_bandwidth": ("f_a", "[Hz]"),
+                    "transmission_stiffness": ("k_t", "[N/m]")}[column]
+    # The unit in brackets under its symbol, both ending in the same column.
+    assert units.index(unit) + len(unit) == header.index(f" {symbol} ") + len(symbol) + 1
 
 
 @pytest.mark.parametrize("axis", ["amplifier", "transmission"])

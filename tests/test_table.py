@@ -1,8 +1,10 @@
 """The tables' header (names over units in brackets) and the spectral radius as printed."""
 
+from pathlib import Path
+
 import pytest
 
-from hapticsim.cli._table import header, radius
+from hapticsim.cli._table import WIDTH, header, radius
 
 
 def test_the_units_sit_in_brackets_under_their_names():
@@ -35,3 +37,57 @@ def test_a_radius_never_prints_as_1_unless_it_is_1(rho, digits, words):
     if rho != 1.0:
         below = words.startswith("1 - ") or (" " not in words and float(words) < 1)
         assert below == (rho < 1)
+
+
+def _log(tmp_path):
+    """A simulate CSV for identify to read."""
+    from hapticsim.cli import simulate as command
+
+    command.main(["--engine", "discrete", "--stiffness", "100", "--damping", "1",
+                  "--csv", str(tmp_path / "log.csv")])
+    return "log.csv"
+
+
+_TUNE = ["--engine", "discrete", "--population", "6", "--iterations", "3", "--quiet"]
+_DEVICE = ["--mass", "0.04", "--device-damping", "0.03", "--period", "0.0005", "--delay",
+           "0.0015"]
+_PHANTOM = str(Path(__file__).resolve().parents[1] / "models" / "phantom_premium.xml")
+
+# The main commands on small budgets, with the options that lengthen their lines: a device
+# effect, friction, an undecided run, a device model.
+_COMMANDS = {
+    "simulate": ["simulate", "--stiffness", "100", "--damping", "1", "--engine", "discrete",
+                 "--engine", "mujoco", "--bode", "b.png"],
+    "simulate-undecided": ["simulate", "--engine", "discrete", "--stiffness", "20",
+                           "--damping", "0.4", "--coulomb", "0.05", "--velocity-filter",
+                           "first-order", "--velocity-cutoff", "100"],
+    "tune": ["tune", *_TUNE, "--out", "t"],
+    "tune-stiffness": ["tune", *_TUNE, *_DEVICE, "--method", "ga", "--objective", "stiffness",
+                       "--velocity-filter", "first-order", "--velocity-cutoff", "100",
+                       "--amplifier-bandwidth", "500", "--out", "t"],
+    "map": ["map", "--empirical", "0"],
+    "sweep": ["sweep", "--delays", "0.001", "--velocity-filter", "first-order",
+              "--velocity-cutoffs", "100", "200", "--population", "6", "--iterations", "2",
+              "--quiet", "--out", "s"],
+    "workspace": ["workspace", "--model", _PHANTOM, "--duration", "0.1", "--out", "w"],
+    "identify": ["identify", "LOG", "--out", "i"],
+}
+
+
+# The stiffness objective on a filtered, lagged device (the longest rows) takes a while.
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow)
+                                  if n == "tune-stiffness" else n for n in _COMMANDS])
+def test_every_line_a_command_prints_fits_100_columns(run_cli, tmp_path, name):
+    args = list(_COMMANDS[name])
+    if "LOG" in args:
+        args[args.index("LOG")] = _log(tmp_path)
+    rc, out, err = run_cli(*args)
+    assert rc in (0, 3), err
+    lines = out.splitlines()
+    if args[0] == "tune":
+        # The verdict, the last line, is wrapped by its own words (tuning.study's verdict).
+        assert lines[-1].startswith(("recommended: ", "no "))
+        lines = lines[:-1]
+    long = [line for line in lines if len(line) > WIDTH]
+    assert not long, "\n".join(long)
+    assert len(lines) > 3

@@ -82,3 +82,16 @@ def test_workspace_command(run_cli, tmp_path):
     assert (tmp_path / "w.png").read_bytes()[:4] == b"\x89PNG"
     rc, _, err = run_cli("workspace.py", "--model", PHANTOM, "--point", "0,1:0,1,0")
     assert rc == 2 and "--point must give 3 joint positions" in err
+
+
+def test_the_first_line_says_the_effective_masses_the_table_shows(run_cli, tmp_path):
+    rc, out, err = run_cli("workspace.py", "--model", PHANTOM, "--duration", "0.1", "--json",
+                           "w.json", "--csv", "w.csv", "--png", "w.png")
+    assert rc == 0, err
+    masses = [p["effective_mass"] * 1e3 for p in
+              json.loads((tmp_path / "w.json").read_text())["points"]]
+    first = " ".join(out[:out.index("\n point")].split())
+    # Not the 1-DOF default m_D = 0.01 kg: the device's own range along the points' normals.
+    assert "m_D" not in first
+    assert f"m_eff = {min(masses):.4g} to {max(masses):.4g} g" in first
+    assert max(masses) > 1.2 * min(masses)

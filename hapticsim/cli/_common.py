@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 from hapticsim import Gains, ParameterError, Params
-from hapticsim.cli import _options
+from hapticsim.cli import _options, _table
 from hapticsim.loop.options import declared
 from hapticsim.loop.paper import CASE1, CASE2, TABLE1, TABLE5
 from hapticsim.loop.params import CONCERNS
@@ -124,9 +124,10 @@ def _preset(args) -> dict:
     return {n: v for n, v in fixed.items() if n not in flags}
 
 
-def scenario_words(args, loop: Params, *, varied: str = "", why: str | None = None) -> str:
-    """The line every simulating command prints first: the simulated m_D, b_D, T, td and Delta
-    and why Delta is what it is.
+def scenario_words(args, loop: Params, *, varied: str = "", why: str | None = None,
+                   device: str | None = None) -> str:
+    """The statement every simulating command prints first (wrapped at 100 columns): the
+    simulated m_D, b_D, T, td and Delta and why Delta is what it is.
 
     Parameters
     ----------
@@ -138,6 +139,9 @@ def scenario_words(args, loop: Params, *, varied: str = "", why: str | None = No
         What the command varies beside (e.g. "td and Delta swept by --delays and --deltas").
     why : str or None
         Why Delta is what it is, where the command sets it with flags of its own.
+    device : str or None
+        The simulated device in words, where it is not the one 1-DOF loop ``loop`` (e.g. a
+        device model at several contact points); default its m_D and b_D.
     """
     flags = given(args)
     case = getattr(args, "case", None)
@@ -158,13 +162,14 @@ def scenario_words(args, loop: Params, *, varied: str = "", why: str | None = No
     if loop.uncertainty:
         why += (f"; m_D = m (1 + psi Delta), b_D = b (1 + Omega Delta) with m = "
                 f"{loop.mass:.4g} kg, b = {loop.device_damping:.4g} N s/m, eq. (4)")
-    return (f"simulated device: m_D = {loop.effective_mass:.4g} kg, b_D = "
-            f"{loop.effective_damping:.4g} N s/m"
-            + (f" (--model {model}, linearised along the wall normal)" if model else "")
-            + f", T = {loop.period * 1e3:g} ms, td = {loop.delay * 1e3:g} ms, Delta = "
-            f"{loop.uncertainty:g} ({why})"
-            + (f"; {'; '.join(loop.hardware)}" if loop.hardware else "")
-            + (f"; {varied}" if varied else ""))
+    if device is None:
+        device = (f"m_D = {loop.effective_mass:.4g} kg, b_D = {loop.effective_damping:.4g} N s/m"
+                  + (f" (--model {model}, linearised along the wall normal)" if model else ""))
+    return _table.wrapped(
+        f"simulated device: {device}, T = {loop.period * 1e3:g} ms, td = {loop.delay * 1e3:g} "
+        f"ms, Delta = {loop.uncertainty:g} ({why})"
+        + (f"; {'; '.join(loop.hardware)}" if loop.hardware else "")
+        + (f"; {varied}" if varied else ""))
 
 
 def mujoco_cost_words(args, params: Params) -> str:
@@ -180,9 +185,10 @@ def mujoco_cost_words(args, params: Params) -> str:
     what = " and ".join(w for w, on in (("an amplifier lag", params.has_amplifier),
                                          ("a flexible transmission", params.has_transmission))
                         if on)
-    return (f"note: with {what} MuJoCo takes {n} RK4 steps per period (the slider alone 1), "
-            f"each rollout about {n} x as long; the exact engine (--engine discrete), which "
-            "MuJoCo is checked against, keeps its cost")
+    return _table.wrapped(
+        f"note: with {what} MuJoCo takes {n} RK4 steps per period (the slider alone 1), each "
+        f"rollout about {n} x as long; the exact engine (--engine discrete), which MuJoCo is "
+        "checked against, keeps its cost")
 
 
 def paper_device(args, params: Params) -> bool:
@@ -241,11 +247,12 @@ def model_params(args, params: Params) -> tuple[Params, str | None]:
 
 
 def print_device(doc: dict) -> None:
-    """One line on the device of ``--model``."""
-    print(f"device {doc['model']}: end effector at configuration "
-          f"{[round(q, 6) for q in doc['contact_configuration']]}, wall normal "
-          f"{doc['wall_normal']}; along it m_eff = {doc['effective_mass']:.6g} kg, b_eff = "
-          f"{doc['effective_damping']:.6g} N s/m (the root test is of that linearisation)")
+    """The device of ``--model`` in words (wrapped at 100 columns)."""
+    print(_table.wrapped(
+        f"device {doc['model']}: end effector at configuration "
+        f"{[round(q, 6) for q in doc['contact_configuration']]}, wall normal "
+        f"{doc['wall_normal']}; along it m_eff = {doc['effective_mass']:.6g} kg, b_eff = "
+        f"{doc['effective_damping']:.6g} N s/m (the root test is of that linearisation)"))
 
 
 def params_from_args(args) -> Params:

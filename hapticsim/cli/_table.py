@@ -1,10 +1,13 @@
-"""The header of every table the commands print: a row of column names and under it a row of
-their units in brackets, so that a name such as ``F_h/k`` over ``[m]`` does not read as a
-product with its unit."""
+"""The layout of what the commands print, within 100 columns: every table's header is a row of
+column names and under it a row of their units in brackets (so that a name such as ``F_h/k``
+over ``[m]`` does not read as a product with its unit), a spectral radius is printed so that
+it never reads 1 unless it is, and prose wraps with a hanging indent."""
 
 from __future__ import annotations
 
-__all__ = ["METRIC_UNITS", "header", "radius", "unit"]
+import textwrap
+
+__all__ = ["METRIC_UNITS", "WIDTH", "header", "radius", "say", "unit", "with_words", "wrapped"]
 
 #: The unit of each objective a table's column may hold (the stiffness objective is the
 #: compliance 1/k).
@@ -50,3 +53,36 @@ def radius(rho: float, digits: int = 6) -> str:
     if rho == 1.0:
         return "1"
     return f"1 {'+' if rho > 1 else '-'} {abs(rho - 1.0):.2g}"
+
+
+#: The width every printed line keeps to (the tables and the prose; tune's --wide table, which
+#: says it is wide, excepted).
+WIDTH = 100
+
+
+def wrapped(text: str, *, indent: str = "  ") -> str:
+    """``text`` (one or more lines) with each line wrapped at :data:`WIDTH` columns: a line's
+    continuation keeps its leading spaces and ``indent`` more, so that it reads as the same
+    statement; words are never broken (a path longer than the width keeps its line)."""
+    out = []
+    for line in text.split("\n"):
+        lead = line[:len(line) - len(line.lstrip(" "))]
+        out += textwrap.wrap(line, WIDTH, subsequent_indent=lead + indent,
+                             break_long_words=False, break_on_hyphens=False) or [""]
+    return "\n".join(out)
+
+
+def with_words(cells: str, words: str, *, indent: int, sep: str = "  ") -> str:
+    """A table row ``cells`` followed by its ``words`` (a verdict, a regime), on the same line
+    where they fit in :data:`WIDTH` columns, else on the next lines, ``indent`` columns in."""
+    if len(cells) + len(sep) + len(words) <= WIDTH:
+        return f"{cells}{sep}{words}"
+    pad = " " * indent
+    return "\n".join([cells.rstrip()] + textwrap.wrap(
+        words, WIDTH, initial_indent=pad, subsequent_indent=pad, break_long_words=False,
+        break_on_hyphens=False))
+
+
+def say(text: str = "", **kwargs) -> None:
+    """Print ``text`` :func:`wrapped` (``kwargs`` as :func:`print`'s)."""
+    print(wrapped(str(text)), **kwargs)

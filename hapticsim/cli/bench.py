@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from hapticsim.cli import _common as _cli
+from hapticsim.cli._table import say
 from hapticsim.output.io import json_text, prepare_output
 from hapticsim.output.report import ReportFiles
 
@@ -330,9 +331,9 @@ def run(args) -> int:
     # Both files rendered first, then written together or not at all (the report contract).
     ReportFiles({out / "bench.json": json_text(res), out / "bench.png": figure_png(fig)}).write()
 
-    print(f"machine: {res['machine']['processor']}, {res['machine']['cpus']} CPUs, "
-          f"Python {res['machine']['python']}, MuJoCo {mujoco.__version__}"
-          f"{' (quick)' if quick else ''}")
+    say(f"machine: {res['machine']['processor']}, {res['machine']['cpus']} CPUs, "
+        f"Python {res['machine']['python']}, MuJoCo {mujoco.__version__}"
+        f"{' (quick)' if quick else ''}")
     rows = [
         ("raw mj_step (C loop)", f"{raw * 1e6:.2f} us/step", "1 (baseline)"),
         ("MuJoCo population, 1 worker", f"{c1 * 1e6:.2f} us/sample", f"{1 / r1:.3f} x raw"),
@@ -367,11 +368,11 @@ def run(args) -> int:
          f"{fr['friction_exact_ratio']:.2f} x the frictionless MuJoCo run"),
     ]
     for name, value, ratio in rows:
-        print(f"{name:<34}{value:>18}   {ratio}")
-    print("ratios are medians over rounds of side-by-side measurements")
-    print("cost growth (1 worker):  " + ", ".join(
+        say(f"{name:<34}{value:>18}   {ratio}")
+    say("ratios are medians over rounds of side-by-side measurements")
+    say("cost growth (1 worker):  " + ", ".join(
         f"{g['vary']}={g['value']:g}: {g['ratio_to_raw']:.2f}x" for g in growth))
-    print(f"wrote {out}/bench.json and bench.png")
+    say(f"wrote {out}/bench.json and bench.png")
 
 
 main = _cli.standalone(__name__, prog="bench.py")

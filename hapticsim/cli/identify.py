@@ -14,6 +14,7 @@ import numpy as np
 
 from hapticsim.cli import _common as _cli
 from hapticsim.cli._outputs import OutputFile, add_output_args, output_paths
+from hapticsim.cli._table import say
 from hapticsim.output.io import json_ready, json_text
 from hapticsim.output.report import ReportFiles
 
@@ -86,19 +87,19 @@ def run(args) -> int:
              "transmission": "motor m_m, b_m joined to the handle m, b by k_t, b_t"}[result.model]
     source = (", a hapticsim simulate CSV: net force F_h - F_f, its error column"
               if log.source == "simulate" else "")
-    print("identified device: " + ", ".join(_value_words(result, n).split(" +- ")[0]
-                                           for n in result.fitted_names)
-          + f" (model {model}; from {args.log}: {log.samples} samples, T = "
-          f"{log.period * 1e3:.6g} ms{source})")
+    say("identified device: " + ", ".join(_value_words(result, n).split(" +- ")[0]
+                                         for n in result.fitted_names)
+        + f" (model {model}; from {args.log}: {log.samples} samples, T = "
+        f"{log.period * 1e3:.6g} ms{source})")
     for name in result.fitted_names:
-        print("  " + _value_words(result, name))
-    print(f"  initial state x_0 = {result.initial_position:.6g} m, v_0 = "
-          f"{result.initial_velocity:.4g} m/s (fitted)")
-    print(f"residual x - model: RMS {result.residual_rms:.3g} m (white position noise of that "
-          "size gives the standard errors above; an encoder of resolution q alone gives "
-          "q/sqrt(12))")
-    print(f"verdict: {result.verdict}")
-    print("hapticsim tune " + " ".join(result.tune_flags))
+        say("  " + _value_words(result, name))
+    say(f"  initial state x_0 = {result.initial_position:.6g} m, v_0 = "
+        f"{result.initial_velocity:.4g} m/s (fitted)")
+    say(f"residual x - model: RMS {result.residual_rms:.3g} m (white position noise of that "
+        "size gives the standard errors above; an encoder of resolution q alone gives "
+        "q/sqrt(12))")
+    say(f"verdict: {result.verdict}")
+    say("hapticsim tune " + " ".join(result.tune_flags))
     title = (f"{args.log}: " + ", ".join(_value_words(result, n).split(" +- ")[0]
                                          for n in result.fitted_names)
              + f"; residual RMS {result.residual_rms:.3g} m")
@@ -111,7 +112,7 @@ def run(args) -> int:
         files[paths["identify.png"]] = _plot(result, title)
     if files:
         written = ReportFiles(files).write()
-        print("wrote " + ", ".join(str(f) for f in written))
+        say("wrote " + ", ".join(str(f) for f in written))
     return 0
 
 

@@ -30,8 +30,8 @@ from hapticsim.analysis.stability_map import (
     rollout_span,
 )
 from hapticsim.cli import _common as _cli
-from hapticsim.cli import _table
 from hapticsim.cli._outputs import OutputFile, add_output_args, output_paths
+from hapticsim.cli._table import radius, say
 from hapticsim.loop.paper import TABLE5
 from hapticsim.loop.params import ParameterError
 from hapticsim.analysis.passivity import applies as passivity_applies
@@ -95,11 +95,11 @@ def _friction_summary(smap, args, params) -> dict:
 
         span = rollout_span(params)[0]
         top = fb.max_settling_stiffness >= 0.999 * span * fb.linear_max_stiffness
-        print(f"from rollouts: largest stiffness at rest {fb.max_settling_stiffness:.5g} N/m at "
-              f"c = {fb.damping_at_max:.4g} N s/m ({fb.rollouts} rollouts), against "
-              f"{fb.linear_max_stiffness:.5g} N/m for the linear part: x{gain:.3g}"
-              + (f" (the top of the scanned range, {span:g} x the linear part's: "
-                 "higher may settle too)" if top else ""))
+        say(f"from rollouts: largest stiffness at rest {fb.max_settling_stiffness:.5g} N/m at "
+            f"c = {fb.damping_at_max:.4g} N s/m ({fb.rollouts} rollouts), against "
+            f"{fb.linear_max_stiffness:.5g} N/m for the linear part: x{gain:.3g}"
+            + (f" (the top of the scanned range, {span:g} x the linear part's: "
+               "higher may settle too)" if top else ""))
         doc.update(max_settling_stiffness=fb.max_settling_stiffness,
                    damping_at_max=fb.damping_at_max,
                    linear_max_stiffness=fb.linear_max_stiffness, stiffness_gain=gain,
@@ -109,12 +109,12 @@ def _friction_summary(smap, args, params) -> dict:
     if smap.empirical is not None:
         ek, ec, labels = (np.ravel(a) for a in smap.empirical)
         counts = {name: int((labels == name).sum()) for name in REGIMES}
-        print(f"grid of {labels.size} rollouts (extended up to {ROLLOUT_CAP} x where "
-              "undecided): " + ", ".join(f"{n} {v}" for n, v in counts.items() if v))
+        say(f"grid of {labels.size} rollouts (extended up to {ROLLOUT_CAP} x where "
+            "undecided): " + ", ".join(f"{n} {v}" for n, v in counts.items() if v))
         cyc = labels == "limit-cycle"
         if cyc.any():
-            print(f"  limit cycles at k = {ek[cyc].min():.4g} .. {ek[cyc].max():.4g} N/m, "
-                  f"c = {ec[cyc].min():.4g} .. {ec[cyc].max():.4g} N s/m")
+            say(f"  limit cycles at k = {ek[cyc].min():.4g} .. {ek[cyc].max():.4g} N/m, "
+                f"c = {ec[cyc].min():.4g} .. {ec[cyc].max():.4g} N s/m")
         doc["grid"] = {"stiffness": ek.tolist(), "damping": ec.tolist(),
                        "regime": [str(v) for v in labels], "counts": counts}
     return doc
@@ -140,7 +140,7 @@ def run(args) -> int:
                              ">= 100")
     paths = output_paths(args, FILES)
     outputs = {f.flag[2:]: paths[f.name] for f in FILES if f.name in paths}
-    print(_cli.scenario_words(args, params_list[0], varied="; ".join(
+    say(_cli.scenario_words(args, params_list[0], varied="; ".join(
         f"also td = {p.delay * 1e3:g} ms, Delta = {p.uncertainty:g}" for p in params_list[1:])))
     if model:
         from hapticsim.plants.device import describe_device
@@ -156,9 +156,9 @@ def run(args) -> int:
     first_params = params_list[0]
     if first_params.rollouts_decide:
 
-        print(f"{first_params.rollout_reason}: the boundaries below are of the linear part (the "
-              f"root test does not apply); the stable region is drawn from {args.engine} "
-              f"rollouts of {args.samples} samples")
+        say(f"{first_params.rollout_reason}: the boundaries below are of the linear part (the "
+            f"root test does not apply); the stable region is drawn from {args.engine} "
+            f"rollouts of {args.samples} samples")
 
     records = []
     for b in smap.boundaries:
@@ -171,18 +171,18 @@ def run(args) -> int:
                         "boundary": {"damping": b.damping.tolist(),
                                      "stiffness": _nan_none(b.stiffness)}})
         if b.max_stable_stiffness > 0:
-            print(f"td = {p.delay} s, Delta = {p.uncertainty}: largest stable stiffness "
-                  f"{b.max_stable_stiffness:.5g} N/m at c = {b.damping_at_max:.4g} N s/m")
+            say(f"td = {p.delay} s, Delta = {p.uncertainty}: largest stable stiffness "
+                f"{b.max_stable_stiffness:.5g} N/m at c = {b.damping_at_max:.4g} N s/m")
         else:
-            print(f"td = {p.delay} s, Delta = {p.uncertainty}: no stable wall (no k > 0 is "
-                  "stable at any damping of the grid)")
+            say(f"td = {p.delay} s, Delta = {p.uncertainty}: no stable wall (no k > 0 is "
+                "stable at any damping of the grid)")
         for name, label in (("condition5", "eq. (5)"), ("condition6", "eq. (6)"),
                             ("passive", "passivity")):
             e = errs[name]
             at = e["at_damping_of_max_percent"]
             if name == "passive" and not passivity_applies(p):
-                print(f"  {label:<10} not applicable: the test is of a rigid device driven by "
-                      "the held force (an amplifier lag or a transmission is in between)")
+                say(f"  {label:<10} not applicable: the test is of a rigid device driven by "
+                    "the held force (an amplifier lag or a transmission is in between)")
                 continue
             where = ("no limit there" if at is None else
                      f"{at:+.1f} % ({'too optimistic' if at > 0 else 'too pessimistic'})")
@@ -194,21 +194,21 @@ def run(args) -> int:
                 n = e["grid_points"]
                 rng = (f"; within 0.05 % of the exact boundary where it exists on the c grid "
                        f"(c <= {e['damping_max']:.3g} N s/m, {n} point{'s' * (n != 1)})")
-            print(f"  {label:<10} at that c: {where}{rng}")
+            say(f"  {label:<10} at that c: {where}{rng}")
     empirical_doc = None
     if smap.empirical_agreement:
         ag = smap.empirical_agreement
         who = f"{args.engine} rollouts of the device" if model else f"{args.engine} rollouts"
-        print(f"{who} ({args.samples} samples, extended up to {ROLLOUT_CAP} x where "
-              f"undecided) against the root test{' of its linearisation' if model else ''}: "
-              f"agree at {ag['agree']} of {ag['total']} grid points, disagree at "
-              f"{ag['disagree']}, undecided at {ag['undecided']}")
+        say(f"{who} ({args.samples} samples, extended up to {ROLLOUT_CAP} x where "
+            f"undecided) against the root test{' of its linearisation' if model else ''}: "
+            f"agree at {ag['agree']} of {ag['total']} grid points, disagree at "
+            f"{ag['disagree']}, undecided at {ag['undecided']}")
         if ag["causes"]:
-            print("  where they part: " + ", ".join(
+            say("  where they part: " + ", ".join(
                 f"{_CAUSES.get(c, c)} at {n}" for c, n in sorted(ag["causes"].items())))
         labels = np.array([r["regime"] for r in ag["points"]])
         counts = {n: int((labels == n).sum()) for n in REGIMES}
-        print("  regimes: " + ", ".join(f"{n} {v}" for n, v in counts.items() if v))
+        say("  regimes: " + ", ".join(f"{n} {v}" for n, v in counts.items() if v))
         empirical_doc = {"stiffness": [r["stiffness"] for r in ag["points"]],
                          "damping": [r["damping"] for r in ag["points"]],
                          "regime": labels.tolist(), "counts": counts,
@@ -230,12 +230,12 @@ def run(args) -> int:
     for i, (label, k, c) in enumerate(points):
         row = stability(first.params, stiffness=k, damping=c).row()
         word = (f"{'stable' if row['exact_stable'] else 'UNSTABLE'} "
-                f"(rho {_table.radius(row['spectral_radius'], 4)})")
+                f"(rho {radius(row['spectral_radius'], 4)})")
         if regimes is not None:
             row["regime"] = str(regimes[i])
             word = f"{regimes[i]} on {args.engine}; linear part {word}"
         pts_stab.append({"label": label, "stiffness": k, "damping": c, **row})
-        print(f"  {label:<12} k = {k:<8.5g} c = {c:<7.4g} {word}")
+        say(f"  {label:<12} k = {k:<8.5g} c = {c:<7.4g} {word}")
 
     files = {}       # rendered first, then written all or none
     if "json" in outputs:
@@ -287,7 +287,7 @@ def run(args) -> int:
             title=f"shaded: spectral radius for {label(first.params)}, T = "
                   f"{first.params.period * 1e3:g} ms")
     if files:
-        print("wrote " + ", ".join(str(f) for f in ReportFiles(files).write()))
+        say("wrote " + ", ".join(str(f) for f in ReportFiles(files).write()))
 
 
 main = _cli.standalone(__name__, prog="map.py")

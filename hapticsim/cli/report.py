@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from hapticsim.cli import _common as _cli
+from hapticsim.cli._table import say
 from hapticsim.loop.paper import TABLE4
 from hapticsim.loop.params import ParameterError
 from hapticsim.output.io import json_text, prepare_output
@@ -64,13 +65,13 @@ def run(args) -> int:
     ReportFiles({**{f"figures/{name}": png for name, png in figures.items()},
                  "paper_reproduction.json": json_text(data),
                  "paper_reproduction.md": render_markdown(data)}).write(out)
-    print(f"wrote {out}/paper_reproduction.md, paper_reproduction.json and "
-          f"{len(figures)} figures")
+    say(f"wrote {out}/paper_reproduction.md, paper_reproduction.json and "
+        f"{len(figures)} figures")
     t5 = data["table5"]["case2"]
-    print("case 2 exact verdicts: " + ", ".join(
+    say("case 2 exact verdicts: " + ", ".join(
         f"{n} {'stable' if r['stability']['exact_stable'] else 'unstable'}"
         for n, r in t5.items()))
-    print(json.dumps({c: round(m["max_stable_stiffness"], 4) for c, m in data["maps"].items()}))
+    say(json.dumps({c: round(m["max_stable_stiffness"], 4) for c, m in data["maps"].items()}))
 
 
 main = _cli.standalone(__name__, prog="report.py")

@@ -135,20 +135,22 @@ def run(args) -> int:
     what = ("device from --model" if device_doc is not None else
             f"device m = {params.mass} kg (m_D = {params.effective_mass:.4g}), "
             f"b = {params.device_damping} N s/m (b_D = {params.effective_damping:.4g})")
-    print(f"{what}, T = {params.period} s, td = {params.delay} s (d = {params.delay_samples}), "
-          f"Delta = {params.uncertainty}, F_h = {params.force} N, wall {params.wall}"
-          + (f", Coulomb friction f_c = {params.coulomb:g} N" if params.has_friction else ""))
+    print(_table.wrapped(
+        f"{what}, T = {params.period} s, td = {params.delay} s (d = {params.delay_samples}), "
+        f"Delta = {params.uncertainty}, F_h = {params.force} N, wall {params.wall}"
+        + (f", Coulomb friction f_c = {params.coulomb:g} N" if params.has_friction else "")))
     if device_doc is not None:
         _cli.print_device(device_doc)
-    print(f"gains ({label}): k = {gains.stiffness:g} N/m, c = {gains.damping:g} N s/m "
-          f"(paper K = {gains.damping:g}, B = {gains.stiffness:g})")
+    print(_table.wrapped(f"gains ({label}): k = {gains.stiffness:g} N/m, c = {gains.damping:g} "
+                         f"N s/m (paper K = {gains.damping:g}, B = {gains.stiffness:g})"))
     nonlinear = params.rollouts_decide
     lead = (f"stability of the linear part (not applicable with {params.rollout_reason}; the "
             "regime column is the verdict): " if nonlinear else "stability: ")
-    print(f"{lead}exact {'stable' if stab['exact_stable'] else 'UNSTABLE'} "
-          f"(spectral radius {_table.radius(stab['spectral_radius'])}); eq. (5) {stab['condition5']}, "
-          f"eq. (6) {stab['condition6']}, passive "
-          f"{stab['passive'] if stab['passivity_applies'] else 'n/a (' + NO_PASSIVITY + ')'}")
+    print(_table.wrapped(
+        f"{lead}exact {'stable' if stab['exact_stable'] else 'UNSTABLE'} (spectral radius "
+        f"{_table.radius(stab['spectral_radius'])}); eq. (5) {stab['condition5']}, "
+        f"eq. (6) {stab['condition6']}, passive "
+        f"{stab['passive'] if stab['passivity_applies'] else 'n/a (' + NO_PASSIVITY + ')'}"))
     head, units = _table.header(
         [("ITAE", _table.METRIC_UNITS["itae"], 12), ("IAE", _table.METRIC_UNITS["iae"], 12),
          ("t_s", "s", 10), ("M_p", "%", 10), ("peak", "m", 10), ("e_ss", "N", 11)],
@@ -158,16 +160,18 @@ def run(args) -> int:
     for engine, res in results.items():
         m, reg = res["metrics"], regimes[engine]
         hint = " (--duration to extend)" if reg.label[0] == "undecided" else ""
-        print(f"{engine:<9} {m['itae']:>11.5g} {m['iae']:>11.5g} "
-              f"{settling_words(m['settling_time'], reg.row(0)):>9} "
-              f"{m['overshoot']:>9.4g} {m['peak_penetration']:>9.4g} "
-              f"{m['steady_state_error']:>10.3g}  {diverged_words(reg):<8}  "
-              f"{reg.describe(0)}{hint}")
+        cells = (f"{engine:<9} {m['itae']:>11.5g} {m['iae']:>11.5g} "
+                 f"{settling_words(m['settling_time'], reg.row(0)):>9} "
+                 f"{m['overshoot']:>9.4g} {m['peak_penetration']:>9.4g} "
+                 f"{m['steady_state_error']:>10.3g}  {diverged_words(reg):<8}")
+        print(_table.with_words(cells, f"{reg.describe(0)}{hint}", indent=10))
     first_reg = regimes[engines[0]]
     print("peak: the largest penetration x - x_w over the run (the steady one is F_h / k)")
-    print(f"regime and t_s confirmed over the last {first_reg.window[0]:.4g} s of the "
-          f"{first_reg.horizon[0]:.4g} s horizon (its last quarter): settles = |e| within 2 % "
-          f"of F_h = {0.02 * params.force:.3g} N there, with no ripple above it and no growth")
+    print(_table.wrapped(
+        f"regime and t_s confirmed over the last {first_reg.window[0]:.4g} s of the "
+        f"{first_reg.horizon[0]:.4g} s horizon (its last quarter): settles = |e| within 2 % "
+        f"of F_h = {0.02 * params.force:.3g} N there, with no ripple above it and no growth; "
+        "t_s >X or t?: undecided"))
     if agreement is not None:
         if agreement["within_sensitivity"]:
             words = f"agrees with mujoco: {agreement['why']}"
@@ -176,7 +180,7 @@ def run(args) -> int:
                      f"{100 * abs(agreement['relative_difference']):.2g} %, same regime)")
         else:
             words = f"DISAGREES with mujoco: {agreement['why']}"
-        print(f"exact engine: {words}")
+        print(_table.wrapped(f"exact engine: {words}"))
 
     for engine, pa in passivity.items():
         what = {"tdpa": "observed energy", "eba": "reservoir"}.get(pa["control"],
@@ -184,18 +188,20 @@ def run(args) -> int:
         corr = {"tdpa": "damper up to {:.4g} N s/m", "eba": "force taken back up to {:.4g} N"
                 }.get(pa["control"], "force changed by up to {:.4g} N").format(
                     pa["correction_max"])
-        print(f"{engine}: {pa['control']} {what} min {pa['energy_min']:.4g} J, final "
-              f"{pa['energy_final']:.4g} J; {corr} at {pa['corrected_samples']} samples")
+        print(_table.wrapped(
+            f"{engine}: {pa['control']} {what} min {pa['energy_min']:.4g} J, final "
+            f"{pa['energy_final']:.4g} J; {corr} at {pa['corrected_samples']} samples"))
     impedance = None
     if "bode" in outputs:
         from hapticsim.analysis.impedance import rendered_impedance
 
         impedance = rendered_impedance(params, gains.stiffness, gains.damping)
         close, active = impedance.ideal_up_to(0.1), impedance.active_from
-        print(f"rendered impedance (linear law through sampling, hold and delay): within 10 % "
-              f"of k + c jw up to {_fmt(close, ' Hz', none='no frequency')}; rendered damping "
-              f"Im Z / w negative (the wall returns energy) from "
-              f"{_fmt(active, ' Hz', none='nowhere')} below Nyquist {impedance.nyquist:g} Hz")
+        print(_table.wrapped(
+            f"rendered impedance (linear law through sampling, hold and delay): within 10 % "
+            f"of k + c jw up to {_fmt(close, ' Hz', none='no frequency')}; rendered damping "
+            f"Im Z / w negative (the wall returns energy) from "
+            f"{_fmt(active, ' Hz', none='nowhere')} below Nyquist {impedance.nyquist:g} Hz"))
     files = {}       # rendered first, then written all or none
     if "csv" in outputs:
         path = outputs["csv"]
@@ -246,7 +252,7 @@ def run(args) -> int:
                 control=params.passivity_control, title=title)
     if files:
         written = ReportFiles(files).write()
-        print("wrote " + ", ".join(str(f) for f in written))
+        print(_table.wrapped("wrote " + ", ".join(str(f) for f in written)))
 
 
 main = _cli.standalone(__name__, prog="simulate.py")

@@ -18,6 +18,7 @@ import numpy as np
 
 from hapticsim.cli import _common as _cli
 from hapticsim.cli._outputs import OutputFile, add_output_args, output_paths
+from hapticsim.cli._table import header, say
 from hapticsim.loop.params import ParameterError
 from hapticsim.output.report import ReportFiles
 from hapticsim.tuning.evaluators import make_evaluator
@@ -35,7 +36,7 @@ _SWEPT = {"delay": "--delays", "period": "--periods", "uncertainty": "--deltas"}
 
 #: The device effects sweep varies on request (Params fields, :data:`HARDWARE_AXES`): the flag
 #: that sweeps each (it refuses the scalar flag beside it), and the symbol and unit it prints.
-_AXES = {"velocity_cutoff": ("--velocity-cutoffs", "f_c", "Hz"),
+_AXES = {"velocity_cutoff": ("--velocity-cutoffs", "f_v", "Hz"),
          "amplifier_bandwidth": ("--amplifier-bandwidths", "f_a", "Hz"),
          "transmission_stiffness": ("--transmission-stiffnesses", "k_t", "N/m")}
 
@@ -50,7 +51,7 @@ def add_arguments(p):
                    help="uncertainty Delta values (default: [1.0], the paper's case 2; [0.0] "
                         "for a device of your own: --mass, --device-damping or --model given)")
     p.add_argument("--velocity-cutoffs", type=float, nargs="+", metavar="HZ",
-                   help="velocity filter cut-offs f_c, Hz, of the --velocity-filter's kind "
+                   help="velocity filter cut-offs f_v, Hz, of the --velocity-filter's kind "
                         "(default: not swept)")
     p.add_argument("--amplifier-bandwidths", type=float, nargs="+", metavar="HZ",
                    help="amplifier bandwidths f_a, Hz (default: not swept)")
@@ -82,7 +83,7 @@ def _bar(done, total, width=30):
 
 
 def _hardware(row) -> tuple:
-    """The row's device effects, (f_c, f_a, k_t) with None where absent."""
+    """The row's device effects, (f_v, f_a, k_t) with None where absent."""
     return tuple(row.get(name) for name in HARDWARE_AXES)
 
 
@@ -144,8 +145,8 @@ def zwidth_table(rows, passive: bool) -> str:
             periods, delays, k = _zwidth_grid(rows, key, hw)
             out.append(f"stiffest wall {what}, N/m{', ' + at if at else ''} (rows T, columns "
                        "td):")
-            out.append(f"{'T ms':>8}" + "".join(f"{'td ' + format(d * 1e3, 'g') + ' ms':>13}"
-                                                for d in delays))
+            out += header([("T", "ms", 8)] + [(f"td = {d * 1e3:g} ms", "", 13)
+                                                      for d in delays])
             for i, T in enumerate(periods):
                 out.append(f"{T * 1e3:>8g}" + "".join(f"{v:>13.5g}" for v in k[i]))
     return "\n".join(out)
@@ -225,7 +226,7 @@ def run(args) -> int:
               + " ms x Delta = " + ", ".join(f"{d:g}" for d in deltas)
               + "".join(f" x {_AXES[n][1]} = " + ", ".join(f"{x:g}" for x in v)
                         + f" {_AXES[n][2]}" for n, v in axes.items()))
-    print(_cli.scenario_words(args, grid[0], why=why, varied=varied))
+    say(_cli.scenario_words(args, grid[0], why=why, varied=varied))
     paths = output_paths(args, FILES)
     outputs = dict(zip(("csv", "png", "zwidth"), (paths[f.name] for f in FILES)))
     rows = []
@@ -263,29 +264,32 @@ def run(args) -> int:
         files.update({outputs["png"]: _plot(rows),
                       outputs["zwidth"]: _zwidth_plot(rows, args.passive)})
     ReportFiles(files).write()
-    print(f"{'td s':>7} {'T s':>7} {'Delta':>6} "
-          + "".join(f"{_AXES[n][1] + ' ' + _AXES[n][2]:>10} " for n in axes)
-          + f"{'k_max N/m':>10} {'c at max':>9} "
-          f"{'eq.5 k':>9} {'ITAE k':>9} {'ITAE c':>8} {'stable':>7}  regime")
+    head, units = header(
+        [("td", "s", 7), ("T", "s", 8), ("Delta", "", 7)]
+        + [(_AXES[n][1], _AXES[n][2], 11) for n in axes]
+        + [("k_max", "N/m", 11), ("c at max", "N s/m", 10), ("eq.5 k", "N/m", 10),
+           ("ITAE k", "N/m", 10), ("ITAE c", "N s/m", 9), ("stable", "", 8)])
+    say(f"{head}  regime")
+    say(units)
     for r in rows:
-        print(f"{r['delay']:>7g} {r['period']:>7g} {r['uncertainty']:>6g} "
-              + "".join(f"{r[n]:>10g} " for n in axes)
-              + f"{r['max_stable_stiffness']:>10.4g} {r['damping_at_max']:>9.4g} "
-              f"{r['condition5_stiffness']:>9.4g} {r['itae_stiffness']:>9.4g} "
-              f"{r['itae_damping']:>8.4g} "
-              f"{'n/a' if base.rollouts_decide else str(r['itae_stable']):>7}  {r['itae_regime']}")
+        say(f"{r['delay']:>7g} {r['period']:>7g} {r['uncertainty']:>6g} "
+            + "".join(f"{r[n]:>10g} " for n in axes)
+            + f"{r['max_stable_stiffness']:>10.4g} {r['damping_at_max']:>9.4g} "
+            f"{r['condition5_stiffness']:>9.4g} {r['itae_stiffness']:>9.4g} "
+            f"{r['itae_damping']:>8.4g} "
+            f"{'n/a' if base.rollouts_decide else str(r['itae_stable']):>7}  {r['itae_regime']}")
     if base.rollouts_decide:
 
-        print(f"{base.rollout_reason}: k_max, eq. 5 and the Z-width columns are of the "
-              "linear part (the root test sees neither friction nor passivity control), and "
-              "'stable' is not applicable; the regime column, from the tuned pair's rollout, is "
-              "the verdict")
+        say(f"{base.rollout_reason}: k_max, eq. 5 and the Z-width columns are of the "
+            "linear part (the root test sees neither friction nor passivity control), and "
+            "'stable' is not applicable; the regime column, from the tuned pair's rollout, is "
+            "the verdict")
     if args.passive and any(r["passive_max_stiffness"] is None for r in rows):
-        print("passive Z-width: the passivity test does not apply with an amplifier lag, a "
-              "flexible transmission or the measured velocity (those cells: nan in the table, "
-              "empty in the CSV)")
-    print(zwidth_table(rows, args.passive))
-    print(f"wrote {outputs['csv']}, {outputs['png']} and {outputs['zwidth']}")
+        say("passive Z-width: the passivity test does not apply with an amplifier lag, a "
+            "flexible transmission or the measured velocity (those cells: nan in the table, "
+            "empty in the CSV)")
+    say(zwidth_table(rows, args.passive))
+    say(f"wrote {outputs['csv']}, {outputs['png']} and {outputs['zwidth']}")
     return 130 if len(rows) < len(grid) else 0
 
 

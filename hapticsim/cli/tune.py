@@ -260,8 +260,7 @@ def narrow_table(study) -> str:
             indent = " " * _VERDICT_INDENT
             lines += textwrap.wrap(word, WIDTH, initial_indent=indent, subsequent_indent=indent,
                                    break_long_words=False, break_on_hyphens=False)
-    lines += _notes(study, lambda text: textwrap.wrap(text, WIDTH, break_long_words=False,
-                                                      break_on_hyphens=False))
+    lines += _notes(study, lambda text: _table.wrapped(text).split("\n"))
     return "\n".join(lines)
 
 
@@ -588,8 +587,7 @@ def _legend(job: Job) -> str:
                 + stiffest_words + f"; every feasible row is checked {conf_where} (a row "
                 "that fails says why); --wide adds K and B, the stability tests, the other "
                 "engines' ITAE and the confirmation column")
-        return "\n".join(textwrap.wrap(text, WIDTH, break_long_words=False,
-                                        break_on_hyphens=False))
+        return _table.wrapped(text)
     conf_words = (f"conf.: checked {conf_where} (NO: not recommended, the row's verdict "
                   "says why); ")
     return ("K and B are the paper's names (K = c, B = k); " + peak_words + "gap: "
@@ -625,29 +623,32 @@ def print_study(job: Job, study, front) -> None:
         from hapticsim.plants.device import describe_device
 
         _cli.print_device(describe_device(model, params))
-    print(f"scenario: m = {params.mass} kg, b = {params.device_damping} N s/m"
-          f"{' (the device linearised, at Delta = 0)' if model else ''}, T = "
-          f"{params.period} s, td = {params.delay} s, Delta = {params.uncertainty}"
-          + "".join(f", {w}" for w in params.hardware)
-          + (f", passivity control {params.passivity_control}"
-             if params.passivity_control != "none" else "") + "; engine "
-          f"{args.engine}, objective {args.objective}, robust {args.robust}, seed {args.seed}")
-    print(f"bounds: k in [{study.bounds[0][0]:.6g}, {study.bounds[0][1]:.6g}] N/m, c in "
-          f"[{study.bounds[1][0]:.6g}, {study.bounds[1][1]:.6g}] N s/m ({args.bounds}"
-          f"{', overridden' if args.stiffness_bounds or args.damping_bounds else ''}"
-          f"{', stiffness floor' if objective.constraints.min_stiffness else ''}); "
-          f"variant {args.variant}"
-          + (f"; constraints: {objective.constraints.describe()}"
-             if objective.constraints.active else ""))
+    print(_table.wrapped(
+        f"scenario: m = {params.mass} kg, b = {params.device_damping} N s/m"
+        f"{' (the device linearised, at Delta = 0)' if model else ''}, T = "
+        f"{params.period} s, td = {params.delay} s, Delta = {params.uncertainty}"
+        + "".join(f", {w}" for w in params.hardware)
+        + (f", passivity control {params.passivity_control}"
+           if params.passivity_control != "none" else "") + "; engine "
+        f"{args.engine}, objective {args.objective}, robust {args.robust}, seed {args.seed}"))
+    print(_table.wrapped(
+        f"bounds: k in [{study.bounds[0][0]:.6g}, {study.bounds[0][1]:.6g}] N/m, c in "
+        f"[{study.bounds[1][0]:.6g}, {study.bounds[1][1]:.6g}] N s/m ({args.bounds}"
+        f"{', overridden' if args.stiffness_bounds or args.damping_bounds else ''}"
+        f"{', stiffness floor' if objective.constraints.min_stiffness else ''}); "
+        f"variant {args.variant}"
+        + (f"; constraints: {objective.constraints.describe()}"
+           if objective.constraints.active else "")))
     print(table(study, wide=args.wide))
     print(_legend(job))
     if model:
-        print(f"--model {model}: the root test, eqs. (5)-(6), passivity, the global search's "
-              "certificate and the ITAE discrete / tf columns are of the device's linearisation "
-              "along the wall normal; the mujoco objective simulates the device")
+        print(_table.wrapped(
+            f"--model {model}: the root test, eqs. (5)-(6), passivity, the global search's "
+            "certificate and the ITAE discrete / tf columns are of the device's linearisation "
+            "along the wall normal; the mujoco objective simulates the device"))
     missing = _no_stiffest_words(job, study)
     if missing:
-        print(missing)
+        print(_table.wrapped(missing))
     if front is not None:
         print(pareto_table(front))
 
@@ -661,7 +662,7 @@ def finish(job: Job, study, front) -> int:
         files.update(write_pareto(out, front, study))
         wrote += ", pareto.csv, pareto.png"
     ReportFiles(files).write()
-    print(f"wrote {out}/{wrote}")
+    print(_table.wrapped(f"wrote {out}/{wrote}"))
     if study.interrupted:
         print(f"interrupted: the results above are what was done; continue with "
               f"--resume {out}", file=sys.stderr)
@@ -692,8 +693,8 @@ def _pareto_progress(i, n, k, metric):
 def pareto_table(front) -> str:
     """The front as printed lines."""
     name = front.metric_name.upper()
-    lines = [f"Pareto front (stiffness against {name}, exactly stable, non-dominated; "
-             f"{front.dropped} dominated sweep points dropped):",
+    lines = [_table.wrapped(f"Pareto front (stiffness against {name}, exactly stable, "
+                            f"non-dominated; {front.dropped} dominated sweep points dropped):"),
              *_table.header([("k", "N/m", 10), ("c", "N s/m", 10),
                              (name, _table.METRIC_UNITS[front.metric_name], 12), ("rho", "", 10),
                              ("passive", "", 9)])]

@@ -21,6 +21,7 @@ from hapticsim import Gains, simulate, stability
 from hapticsim.analysis.regime import classify
 from hapticsim.cli import _common as _cli
 from hapticsim.cli._outputs import OutputFile, add_output_args, output_paths
+from hapticsim.cli._table import say
 from hapticsim.engines import MEMORY_LIMIT
 from hapticsim.loop.extras import require
 from hapticsim.loop.paper import TABLE5
@@ -126,7 +127,7 @@ def run(args) -> int:
 
     backend = select_gl_backend()  # before anything imports mujoco
     params, model = _cli.model_params(args, params)   # (loading a device imports mujoco)
-    print(_cli.scenario_words(args, params))
+    say(_cli.scenario_words(args, params))
     from hapticsim.output.render import Panel, contact_framing, render_panels, write_video
 
     pairs = _pairs(args, params)
@@ -158,8 +159,8 @@ def run(args) -> int:
             name = label if control == "none" else f"{label}, {control}"
             panels.append(Panel(f"{name} ({verdict})", traj,
                                 params.force_limit or 4 * abs(params.force)))
-            print(f"{name:<26} k = {k:<8.5g} c = {c:<7.4g} {verdict:<11} peak force "
-                  f"{abs(traj.force[0]).max():.3g} N, deepest {traj.x[0].max() * 1e3:.3g} mm")
+            say(f"{name:<26} k = {k:<8.5g} c = {c:<7.4g} {verdict:<11} peak force "
+                f"{abs(traj.force[0]).max():.3g} N, deepest {traj.x[0].max() * 1e3:.3g} mm")
 
     def progress(done, total):
         if done == total or done % max(1, total // 5) == 0:
@@ -179,8 +180,8 @@ def run(args) -> int:
                                     framing=framing)
     write_video(out, frames, fps=args.fps)
     h, w = frames[0].shape[:2]
-    print(f"wrote {out}: {len(frames)} frames of {w}x{h} at {args.fps} fps "
-          f"(OpenGL backend {backend})")
+    say(f"wrote {out}: {len(frames)} frames of {w}x{h} at {args.fps} fps "
+        f"(OpenGL backend {backend})")
 
 
 main = _cli.standalone(__name__, prog="video.py")

@@ -16,6 +16,7 @@ import io
 import numpy as np
 
 from hapticsim.cli import _common as _cli
+from hapticsim.cli import _table
 from hapticsim.cli._outputs import OutputFile, add_output_args, output_paths
 from hapticsim.loop.params import ParameterError
 from hapticsim.output.io import json_ready, json_text
@@ -56,6 +57,25 @@ def _parse_point(text: str, nq: int):
     return q, n
 
 
+def _device_words(model, device, points) -> str:
+    """The device the study simulates, for the scenario line: the range of its effective mass
+    and damping along the points' normals (the 1-DOF loop of each point below)."""
+    from hapticsim.plants.device import at_contact, effective_dynamics
+
+    eff = [effective_dynamics(at_contact(device, q, n))[:2] for q, n in points]
+    masses = sorted(m * 1e3 for m, _ in eff)
+    dampings = sorted(b for _, b in eff)
+
+    def span(lo, hi, digits, unit):
+        same = f"{lo:.{digits}g}" == f"{hi:.{digits}g}"
+        return f"{lo:.{digits}g} {unit}" if same else f"{lo:.{digits}g} to {hi:.{digits}g} {unit}"
+
+    return (f"--model {model}, along each point's wall normal m_eff = "
+            f"{span(masses[0], masses[-1], 4, 'g')} and b_eff = "
+            f"{span(dampings[0], dampings[-1], 3, 'N s/m')} (the loop linearised at each point "
+            "below)")
+
+
 def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
     from hapticsim.plants.device import load_device
@@ -71,29 +91,35 @@ def run(args) -> int:
         points = [(dev.q0, n0)] + [(dev.q0, 0.0 - a) for a in axes[:2]]
     paths = output_paths(args, FILES)
     outputs = {f.flag[2:]: paths[f.name] for f in FILES}
-    print(_cli.scenario_words(args, params, varied="m_D and b_D at each point below"))
+    print(_cli.scenario_words(args, params, device=_device_words(args.model, dev, points)))
     study = study_workspace(args.model, params, points, duration=args.duration,
                             max_penetration=args.max_penetration)
-    head = (f"{'point':>5} {'configuration':>24} {'normal':>18} {'m_eff g':>8} {'b_eff':>7} "
-            f"{'k_max N/m':>10} {'k ITAE':>9} {'c ITAE':>7} {'ITAE lin':>10} {'ITAE mujoco':>12}"
-            "  regime")
-    print(head)
+    configs = [",".join(f"{v:.3g}" for v in pt.qpos) for pt in study.points]
+    normals = [",".join(f"{v:.3g}" for v in pt.normal) for pt in study.points]
+    wq = max(map(len, configs + ["configuration"])) + 1
+    wn = max(map(len, normals + ["normal"])) + 1
+    head, units = _table.header(
+        [("point", "", 6), ("configuration", "", wq), ("normal", "", wn), ("m_eff", "g", 8),
+         ("b_eff", "N s/m", 8), ("k_max", "N/m", 9), ("k ITAE", "N/m", 9), ("c ITAE", "N s/m", 8),
+         ("ITAE lin", "N s^2", 10), ("ITAE mujoco", "N s^2", 12)])
+    print(f"{head}  regime")
+    print(units)
     rows = []
     for i, pt in enumerate(study.points):
-        q = ",".join(f"{v:.3g}" for v in pt.qpos)
-        n = ",".join(f"{v:.3g}" for v in pt.normal)
-        print(f"{i + 1:>5} {q:>24} {n:>18} {pt.effective_mass * 1e3:>8.4g} "
-              f"{pt.effective_damping:>7.3g} {pt.max_stable_stiffness:>10.5g} "
-              f"{pt.itae_gains[0]:>9.5g} {pt.itae_gains[1]:>7.4g} {pt.itae:>10.4g} "
+        q, n = configs[i], normals[i]
+        print(f"{i + 1:>6}{q:>{wq}}{n:>{wn}}{pt.effective_mass * 1e3:>8.4g}"
+              f"{pt.effective_damping:>8.3g}{pt.max_stable_stiffness:>9.5g}"
+              f"{pt.itae_gains[0]:>9.5g}{pt.itae_gains[1]:>8.4g}{pt.itae:>10.4g}"
               f"{pt.mujoco_itae:>12.4g}  {pt.mujoco_regime}")
         rows.append([i + 1, q, n, pt.effective_mass, pt.effective_damping,
                      pt.max_stable_stiffness, pt.damping_at_max, *pt.itae_gains, pt.itae,
                      pt.mujoco_itae, pt.mujoco_regime])
     k, c = study.robust_gains
-    print(f"robust gains for every point: k = {k:.5g} N/m, c = {c:.4g} N s/m, worst linearised "
-          f"ITAE {study.robust_itae:.4g}; on MuJoCo: " + ", ".join(
-              f"point {i + 1} {itae:.4g} {reg}" for i, (itae, reg) in
-              enumerate(study.robust_mujoco)))
+    print(_table.wrapped(
+        f"robust gains for every point: k = {k:.5g} N/m, c = {c:.4g} N s/m, worst linearised "
+        f"ITAE {study.robust_itae:.4g}; on MuJoCo: " + ", ".join(
+            f"point {i + 1} {itae:.4g} {reg}" for i, (itae, reg) in
+            enumerate(study.robust_mujoco))))
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["point", "configuration", "normal", "effective_mass", "effective_damping",
@@ -111,7 +137,7 @@ def run(args) -> int:
         title=f"{args.model}: T = {params.period} s, td = {params.delay} s")
     ReportFiles({outputs["csv"]: buf.getvalue(), outputs["json"]: json_text(doc),
                  outputs["png"]: png}).write()
-    print(f"wrote {outputs['json']}, {outputs['csv']} and {outputs['png']}")
+    print(_table.wrapped(f"wrote {outputs['json']}, {outputs['csv']} and {outputs['png']}"))
     return 0
 
 
