@@ -183,3 +183,17 @@ def test_scripts_are_the_same_entry_points(run_script, tmp_path):
     assert rc == 0 and "exit status" in script_help
     flags = sorted(set(re.findall(r"--[a-z-]+", script_help)))
     assert flags == sorted(set(re.findall(r"--[a-z-]+", command_help))) and len(flags) > 30
+
+
+@pytest.mark.parametrize("name", list(SUBCOMMANDS))
+def test_f_c_is_coulomb_friction_alone_in_the_help(monkeypatch, capsys, name):
+    # f_c is Coulomb friction (as SPEC names it); the velocity cut-off is f_v and the local
+    # damping's force cut-off f_L.
+    module = importlib.import_module(SUBCOMMANDS[name])
+    with pytest.raises(SystemExit):
+        module.main(["--help"])
+    words = " ".join(capsys.readouterr().out.split())
+    for at in (m.start() for m in re.finditer(r"\bf_c\b", words)):
+        assert "oulomb" in words[max(0, at - 80):at], words[max(0, at - 80):at + 20]
+    if "--velocity-cutoff" in words:
+        assert "cut-off f_v of the velocity filter" in words

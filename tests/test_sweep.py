@@ -265,7 +265,7 @@ def test_sweep_over_a_device_effect_tends_to_the_ideal_device(run_cli, axis):
             # The lag tau = 1 / (2 pi f_a) vanishes as f_a grows: within 0.2 % at 100 kHz.
             assert (ideal - k[-1]) / ideal < 2e-3
         else:
-            # Below Nyquist the first-order filter keeps exp(-2 pi f_c T) >= exp(-pi) of its
+            # Below Nyquist the first-order filter keeps exp(-2 pi f_v T) >= exp(-pi) of its
             # last output: a lag that remains, so the gap shrinks but does not close.
             assert (ideal - k[-1]) < 0.1 * (ideal - k[0])
 

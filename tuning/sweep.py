@@ -41,7 +41,7 @@ from hapticsim.analysis.stability_map import analytic_boundaries, trace_boundary
 __all__ = ["cells", "sweep_cell", "stiffest_robust", "COLUMNS", "HARDWARE_AXES"]
 
 #: The device effects a sweep may vary beside td, T and Delta (Params fields: the velocity
-#: filter's cut-off f_c, Hz; the amplifier's bandwidth f_a, Hz; the transmission's stiffness k_t,
+#: filter's cut-off f_v, Hz; the amplifier's bandwidth f_a, Hz; the transmission's stiffness k_t,
 #: N/m). A row holds the cell's value, None where its device lacks the effect.
 HARDWARE_AXES = ("velocity_cutoff", "amplifier_bandwidth", "transmission_stiffness")
 
@@ -65,7 +65,7 @@ def cells(base: Params, delays, periods, deltas, *, velocity_cutoffs=None,
     delays, periods, deltas : sequence of float
         td (s), T (s) and Delta.
     velocity_cutoffs, amplifier_bandwidths, transmission_stiffnesses : sequence of float, optional
-        f_c (Hz), f_a (Hz) and k_t (N/m); None keeps ``base``'s value. A cut-off needs
+        f_v (Hz), f_a (Hz) and k_t (N/m); None keeps ``base``'s value. A cut-off needs
         ``base.velocity_filter`` set and a stiffness ``base.motor_mass``.
     """
     if velocity_cutoffs is not None and not base.has_velocity_filter:

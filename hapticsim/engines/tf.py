@@ -25,7 +25,7 @@ functions (docs/loop.md, "Device effects" and "Passivity control"), y being the 
 
 - velocity filter F_v(s) on the damper's velocity only: ``first-order`` 1 / (1 + s / w_c),
   ``butterworth2`` the analog Butterworth prototype w_c^2 / (s^2 + sqrt(2) w_c s + w_c^2)
-  (``scipy.signal.butter(2, w_c, analog=True)``), w_c = 2 pi f_c; u = k y + c F_v(s) s y;
+  (``scipy.signal.butter(2, w_c, analog=True)``), w_c = 2 pi f_v; u = k y + c F_v(s) s y;
 - ``local-damping``: F_f = LP(s) H(s) u + c_L F_v(s) s y, LP = 1 / (1 + s / (2 pi f_cut));
 - the amplifier: the force on the device is F = F_f / (1 + tau_a s), tau_a = 1 / (2 pi f_a);
 - a flexible transmission: the motor side m_m x_m'' + b_m x_m' = -F + Z_t (x - x_m) and the

@@ -2,9 +2,9 @@
 
 Both act at the sample instants on sampled signals (docs/loop.md, "Device effects"):
 
-- ``first-order``: v_f[k] = a v_f[k-1] + (1 - a) v_k with a = exp(-2 pi f_c T), the ZOH-exact
-  discretisation of 1 / (1 + s / (2 pi f_c)) (a unit gain at rest);
-- ``butterworth2``: the second-order Butterworth low-pass ``scipy.signal.butter(2, f_c,
+- ``first-order``: v_f[k] = a v_f[k-1] + (1 - a) v_k with a = exp(-2 pi f_v T), the ZOH-exact
+  discretisation of 1 / (1 + s / (2 pi f_v)) (a unit gain at rest);
+- ``butterworth2``: the second-order Butterworth low-pass ``scipy.signal.butter(2, f_v,
   fs=1/T)`` (the bilinear design, unit gain at rest).
 
 - ``adaptive-window``: first-order adaptive windowing (Janabi-Sharifi, Hayward and Chen, IEEE
@@ -35,12 +35,12 @@ MAX_WINDOW = 16
 
 
 def low_pass_keep(cutoff: float, period: float) -> float:
-    """a = exp(-2 pi f_c T): the weight a first-order low-pass keeps of its last output."""
+    """a = exp(-2 pi f T): the weight a first-order low-pass of cut-off f keeps of its last output."""
     return float(np.exp(-2.0 * np.pi * cutoff * period))
 
 
 def first_order(cutoff: float, period: float) -> tuple[np.ndarray, np.ndarray]:
-    """(b, a) of y_k = a y_{k-1} + (1 - a) x_k with a = exp(-2 pi f_c T)."""
+    """(b, a) of y_k = a y_{k-1} + (1 - a) x_k with a = exp(-2 pi f T) (f the cut-off)."""
     keep = low_pass_keep(cutoff, period)
     return np.array([1.0 - keep, 0.0]), np.array([1.0, -keep])
 

@@ -148,17 +148,17 @@ class Params:
         plant's mass over the period: half the 2 m_D / T past which a damper on the
         backward-difference velocity destabilises the sampled loop on its own).
     force_cutoff : float or None
-        ``local-damping`` only: cut-off of the first-order low-pass on the delayed wall force,
+        ``local-damping`` only: cut-off f_L of the first-order low-pass on the delayed wall force,
         Hz, in (0, 1 / (2 T)); None for FORCE_CUTOFF (30 Hz).
     velocity_filter : {"none", "first-order", "butterworth2", "adaptive-window"}
         Filter on the backward-difference velocity v_k: ``first-order`` v_f[k] = a v_f[k-1] +
-        (1 - a) v_k with a = exp(-2 pi f_c T) (the ZOH-exact discretisation of
-        1 / (1 + s / (2 pi f_c))); ``butterworth2`` the filter ``scipy.signal.butter(2, f_c,
+        (1 - a) v_k with a = exp(-2 pi f_v T) (the ZOH-exact discretisation of
+        1 / (1 + s / (2 pi f_v))); ``butterworth2`` the filter ``scipy.signal.butter(2, f_v,
         fs=1/T)``; filter states start at zero. ``adaptive-window``: the first-order adaptive
         windowing estimator (:mod:`hapticsim.loop.filters`), nonlinear, for a quantised encoder.
         Needs ``velocity="backward"``.
     velocity_cutoff : float or None
-        The filter's cut-off f_c, Hz, in (0, 1 / (2 T)); required with ``first-order`` and
+        The filter's cut-off f_v, Hz, in (0, 1 / (2 T)); required with ``first-order`` and
         ``butterworth2``, else None.
     amplifier_bandwidth : float or None
         f_a, Hz: the held command u reaches the device through F' = (u - F) / tau,
@@ -218,14 +218,14 @@ class Params:
                                          none="m_D / T", metavar="C_L")
     force_cutoff: float | None = option(
         None, concern="controller", unit="Hz", none=f"{FORCE_CUTOFF:g}", metavar="HZ",
-        help="local-damping: cut-off of the low-pass on the delayed force")
+        help="local-damping: cut-off f_L of the low-pass on the delayed force")
     velocity_filter: str = option("none", concern="hardware", choices=VELOCITY_FILTERS,
                                   help="filter on the backward-difference velocity",
                                   note="first-order and butterworth2 need --velocity-cutoff; "
                                        "adaptive-window needs --quantization")
     velocity_cutoff: float | None = option(None, concern="hardware", unit="Hz", metavar="HZ",
                                            none="no filter",
-                                           help="cut-off f_c of the velocity filter",
+                                           help="cut-off f_v of the velocity filter",
                                            note="below 1 / (2 T)")
     amplifier_bandwidth: float | None = option(
         None, concern="hardware", unit="Hz", metavar="HZ", none="an ideal amplifier",

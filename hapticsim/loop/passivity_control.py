@@ -41,7 +41,7 @@ for the Table 1 device in case 2, four times F_h / k of the paper's ZN pair). An
 budget set by the device's own damping b_D admits at most a 2 b_D / T spring in motion. This
 controller acts on the device side of the delay instead, where the sample is fresh:
 
-    y_k = a y_{k-1} + (1 - a) u_{k-d},   a = exp(-2 pi f_c T),
+    y_k = a y_{k-1} + (1 - a) u_{k-d},   a = exp(-2 pi f_L T),
     F_f,k = y_k + c_L v_k,
 
 a first-order low-pass of the delayed command (unit gain at rest, so a still wall holds

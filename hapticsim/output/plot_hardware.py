@@ -49,7 +49,7 @@ def plot_cutoff_study(curves: list, *, rigid: float, title: str = "") -> bytes:
                            label="adaptive window: held on rollouts")
         ax.axhline(rigid, color="k", lw=1.0, ls="-.", label="unfiltered: root test, q = 0")
         ax.set_xscale("log")
-        ax.set_xlabel("velocity cut-off f_c (Hz)")
+        ax.set_xlabel("velocity cut-off f_v (Hz)")
         ax.set_title(f"encoder step q = {q * 1e3:g} mm", fontsize=9)
         ax.grid(True, which="both", alpha=0.3)
     axes[0][0].set_ylabel("largest held stiffness k (N/m)")
@@ -76,7 +76,7 @@ def plot_zwidth_hardware(zwidth: dict, *, title: str = "") -> bytes:
     ax = axes[0]
     for name, cv in zwidth["cutoff"].items():
         ax.plot(cv["cutoff"], _none_as_nan(cv["stiffness"]), "-o", ms=3, label=name)
-    ax.set_xlabel("velocity cut-off f_c (Hz)")
+    ax.set_xlabel("velocity cut-off f_v (Hz)")
     ax = axes[1]
     amp = zwidth["amplifier"]
     ax.plot(amp["bandwidth"], _none_as_nan(amp["stiffness"]), "-o", ms=3, color="C2",

@@ -136,7 +136,7 @@ def _verdict(row) -> str:
 
 
 def _study_rows(s: dict) -> list:
-    out = ["| q (mm) | filter | f_c (Hz) | held k (N/m) | at c (N s/m) | next k up, not held "
+    out = ["| q (mm) | filter | f_v (Hz) | held k (N/m) | at c (N s/m) | next k up, not held "
            "| ripple (N) | root test, q = 0 (N/m) | exact, same horizon: held / next | exact, "
            f"{s['long_duration']:g} s: held / next | flag |",
            "|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -179,7 +179,7 @@ def ideal_cutoff_words(cv: dict, rtol: float) -> str:
     plain = cv["unfiltered"]["stiffness"]
     if cv["best_cutoff"] is None:
         return f"q = {q:g} mm, {cv['velocity_filter']}: no cut-off of the grid holds a wall."
-    best = f"f_c = {cv['best_cutoff']:.3g} Hz ({cv['best_stiffness']:.4g} N/m"
+    best = f"f_v = {cv['best_cutoff']:.3g} Hz ({cv['best_stiffness']:.4g} N/m"
     edges = (cv["points"][0]["cutoff"], cv["points"][-1]["cutoff"])
     margin = cv["best_stiffness"] * (1.0 - 2.0 * rtol)
     if cv["interior"]:
@@ -282,7 +282,7 @@ def render_markdown(data: dict) -> str:
               "(`trace_boundary(params).max_stable_stiffness`, no quantisation), against the "
               f"rigid ideal device's {zw['rigid']:.4g} N/m (at c = {zw['rigid_damping']:.3g} N "
               "s/m).", "", "![Z-width against hardware](figures/fig_zwidth_hardware.png)", "",
-              "| f_c (Hz) | " + " | ".join(f"{f} (N/m)" for f in zw["cutoff"]) + " |",
+              "| f_v (Hz) | " + " | ".join(f"{f} (N/m)" for f in zw["cutoff"]) + " |",
               "|---" * (1 + len(zw["cutoff"])) + "|"]
     cut = next(iter(zw["cutoff"].values()))["cutoff"]
     for i, fc in enumerate(cut):

@@ -5,7 +5,7 @@ v_k = (y_k - y_{k-1}) / T of those readings jumps in steps of q / T, which the d
 into force steps of c q / T, and the held position alone jumps by k q each time the device
 crosses a level (with no friction the device hunts between two levels at rest: a steady force
 k n q != F_h cannot hold it still). A low-pass on v_k takes the noise out and puts phase lag in:
-the root test's Z-width falls as the cut-off f_c falls (docs/hardware.md). Chawda, Celik and
+the root test's Z-width falls as the cut-off f_v falls (docs/hardware.md). Chawda, Celik and
 O'Malley (2014) report an ideal cut-off between the two; this study looks for it on rollouts.
 
 The verdict on a wall (k, c), a **held** wall, is read off one rollout of the user's step F_h:
@@ -18,7 +18,7 @@ The verdict on a wall (k, c), a **held** wall, is read off one rollout of the us
   ``ripple`` |F_h| (default 2 %, the same as the regime's band, where the two coincide; a
   smaller ``ripple`` tightens it).
 
-For each (q, filter, f_c), and for the unfiltered loop, the largest held stiffness on each
+For each (q, filter, f_v), and for the unfiltered loop, the largest held stiffness on each
 damping of a small grid (fractions of the rigid unquantised loop's best damping, the root test's
 ``damping_at_max``) is found by a geometric scan up to 1.25 times the filtered linear loop's
 boundary k*(c) at that c and bisection (:func:`top`); the best over the grid is the curve's
@@ -101,7 +101,7 @@ def top(feasible, damping, k_low, k_high, *, rtol: float = 0.02, scan: int = 12)
 
 @dataclass(frozen=True)
 class CutoffPoint:
-    """One (q, filter, f_c): the stiffest held wall on the damping grid, and its checks.
+    """One (q, filter, f_v): the stiffest held wall on the damping grid, and its checks.
 
     Attributes
     ----------
@@ -110,7 +110,7 @@ class CutoffPoint:
     velocity_filter : str
         ``none`` for the unfiltered loop, else the filter.
     cutoff : float or None
-        f_c, Hz (None unfiltered).
+        f_v, Hz (None unfiltered).
     damping : tuple of float
         The damping grid, N s/m.
     stiffness_by_damping : tuple of float
