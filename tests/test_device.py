@@ -210,7 +210,7 @@ def test_tune_map_and_sweep_take_the_model(run_cli, tmp_path):
     tr = simulate(p, [(rec["stiffness"], rec["damping"])], engine="mujoco", duration=0.3,
                   model=ARM)
     assert rec["metrics"]["itae"] == pytest.approx(compute_metrics(tr).itae[0], rel=1e-12)
-    assert "linearisation along the wall normal" in out
+    assert "linearisation along the wall normal" in " ".join(out.split())
     rc, out, err = run_cli("map.py", *common, "--empirical", "3", "--samples", "1500",
                            "--json", "m.json")
     assert rc == 0, err

@@ -94,4 +94,4 @@ def test_friction_report_command(run_cli, tmp_path):
     # The friction constraint it replaces is percents off at high coupling damping.
     assert doc["match"][-1]["itae_errors"]["constraint, 10 steps"] > 0.05
     ok, total = doc["grid"]["consistent"]
-    assert f"{ok} of {total}" in out
+    assert f"{ok} of {total}" in " ".join(out.split())

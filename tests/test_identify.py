@@ -201,7 +201,10 @@ def test_the_command_prints_the_estimates_and_writes_json_and_plot(run_cli, tmp_
     rc, out, err = run_cli("identify", "log.csv", "--json", "est.json")
     assert rc == 0, err
     lines = out.splitlines()
-    assert lines[0].startswith("identified device: m = ") and "1200 samples, T = 1 ms" in lines[0]
+    # The first statement, wrapped at 100 columns: its first line and those indented by four.
+    first = " ".join(line.strip() for line in lines[:next(
+        i for i, line in enumerate(lines) if i and not line.startswith("    "))])
+    assert first.startswith("identified device: m = ") and "1200 samples, T = 1 ms" in first
     assert any(line.strip().startswith("m = ") and "kg +-" in line for line in lines)
     assert any(line.strip().startswith("b = ") and "N s/m +-" in line for line in lines)
     doc = json.loads((tmp_path / "est.json").read_text())

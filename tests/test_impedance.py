@@ -103,7 +103,8 @@ def test_simulate_bode_writes_png_and_json(run_cli, tmp_path):
     assert doc["nyquist"] == pytest.approx(500.0)
     assert max(doc["frequency"]) < doc["nyquist"]
     assert doc["magnitude"][0] == pytest.approx(1000.0, rel=1e-2)
-    assert f"negative (the wall returns energy) from {doc['active_from']:.4g} Hz" in out
+    assert f"negative (the wall returns energy) from {doc['active_from']:.4g} Hz" in " ".join(
+        out.split())
 
 
 def test_simulate_without_bode_has_no_impedance(run_cli, tmp_path):
@@ -121,7 +122,7 @@ def test_installed_command_writes_the_bode_figure(tmp_path):
     out = proc.stdout
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "z.png").read_bytes()[:4] == b"\x89PNG"
-    assert "rendered impedance" in out and "Nyquist 500 Hz" in out
+    assert "rendered impedance" in out and "Nyquist 500 Hz" in " ".join(out.split())
 
 
 def _simulated_general(params, k, c, cycles, samples=4000, sub=64, amplitude=1e-3):

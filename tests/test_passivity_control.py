@@ -110,7 +110,8 @@ def test_passivity_report_command(run_cli, tmp_path):
     md = (tmp_path / "reports" / "passivity_reproduction.md").read_text()
     assert len(doc["table5"]) == 12 and len(doc["springs"]) == 48 and len(doc["zwidth"]) == 8
     eba = [r for r in doc["table5"] if r["control"] == "eba"]
-    assert all(r["bounded"] for r in eba) and "Table 5 pairs bounded: none 0 of 3" in out
+    assert all(r["bounded"] for r in eba) and "Table 5 pairs bounded: none 0 of 3" in " ".join(
+        out.split())
     assert "Reached with: local-damping." in md and "## 5. What local damping costs" in md
     assert len(doc["local"]["mass"]) == 15
     assert "## 6. Tuning with each controller on" in md

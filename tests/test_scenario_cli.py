@@ -18,10 +18,20 @@ SHORT = ("--engine", "discrete", "--duration", "0.05")
 
 
 def _simulated(run_cli, tmp_path, *flags):
-    """(the first line, the params of --json) of ``simulate`` with ``flags``."""
+    """(the first statement, the params of --json) of ``simulate`` with ``flags``."""
     rc, out, err = run_cli("simulate.py", *SHORT, "--json", "s.json", *flags)
     assert rc == 0, err
-    return out.splitlines()[0], json.loads((tmp_path / "s.json").read_text())["params"]
+    return _statement(out), json.loads((tmp_path / "s.json").read_text())["params"]
+
+
+def _statement(out):
+    """The first statement a command prints: its first line and the continuation lines
+    (indented by four) that wrap it at 100 columns, joined."""
+    lines = out.splitlines()
+    n = 1
+    while n < len(lines) and lines[n].startswith("    "):
+        n += 1
+    return " ".join(line.strip() for line in lines[:n])
 
 
 @pytest.mark.parametrize("flags, expected", [
@@ -118,7 +128,7 @@ def test_sweep_of_an_own_device_is_at_delta_0(run_cli, tmp_path):
                            "1", "--quiet", "--mass", "0.05", "--csv", "s.csv", "--png", "s.png",
                            "--zwidth-png", "z.png")
     assert rc == 0, err
-    assert "Delta = 0 (your device as given" in out.splitlines()[0]
+    assert "Delta = 0 (your device as given" in _statement(out)
     row = (tmp_path / "s.csv").read_text().splitlines()[1].split(",")
     assert float(row[2]) == 0.0                       # the uncertainty column of the only cell
 
@@ -153,7 +163,7 @@ def test_resume_refuses_a_changed_scenario_or_method(run_cli, tmp_path, monkeypa
     assert rc in (0, 3), err
     assert json.loads((tmp_path / "run" / "results.json").read_text())["params"][
         "uncertainty"] == 0.0
-    assert "Delta = 0 (your device as given" in out.splitlines()[0]
+    assert "Delta = 0 (your device as given" in _statement(out)
 
 
 def test_given_records_only_the_flags_on_the_command_line():
@@ -174,8 +184,8 @@ def test_the_installed_command_simulates_an_own_device_as_given(tmp_path):
     rc, out, err = cmd("simulate", *SHORT, "--mass", "0.05", "--device-damping", "0.05",
                        "--delay", "0.002")
     assert rc == 0, err
-    assert out.splitlines()[0].startswith("simulated device: m_D = 0.05 kg, b_D = 0.05 N s/m, "
-                                          "T = 1 ms, td = 2 ms, Delta = 0 (your device")
+    assert _statement(out).startswith("simulated device: m_D = 0.05 kg, b_D = 0.05 N s/m, "
+                                      "T = 1 ms, td = 2 ms, Delta = 0 (your device")
     rc, _, err = cmd("sweep", "--delay", "0.002")
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "--delays" in err
     rc, _, err = cmd("tune", "--resume", "nowhere", "--mass", "0.2")

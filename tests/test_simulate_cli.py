@@ -107,7 +107,7 @@ def test_coulomb_friction_regime_in_table_and_json(run_cli, tmp_path):
                            "--uncertainty", 0, "--coulomb", 1.0, "--engine", "mujoco",
                            "--engine", "discrete", "--duration", 0.5, "--json", "f.json")
     assert rc == 0, err
-    assert "not applicable with Coulomb friction" in out and "regime" in out
+    assert "not applicable with Coulomb friction" in " ".join(out.split()) and "regime" in out
     doc = json.loads((tmp_path / "f.json").read_text())
     assert doc["params"]["coulomb"] == 1.0
     # Stuck 0.2 N short of F_h (within f_c = 1 N, outside the 0.1 N band): a steady error.

@@ -159,7 +159,8 @@ def test_map_with_coulomb_friction_from_rollouts(run_cli, tmp_path):
                            "--samples", "600", "--friction-points", "4", "--json", "m.json",
                            "--png", "m.png")
     assert rc == 0, err
-    assert "root test does not apply" in out and "largest stiffness at rest" in out
+    assert "root test does not apply" in " ".join(out.split())
+    assert "largest stiffness at rest" in out
     doc = json.loads((tmp_path / "m.json").read_text())
     fr = doc["friction"]
     assert fr["root_test_applies"] is False and len(fr["grid"]["regime"]) == 16

@@ -74,7 +74,7 @@ def test_sweep_with_friction_marks_the_linear_columns(run_cli, tmp_path):
                            "2", "--coulomb", "0.5", "--quiet", "--csv", "f.csv", "--png", "f.png",
                            "--zwidth-png", "fz.png")
     assert rc == 0, err
-    assert "'stable' is not applicable" in out and " n/a " in out
+    assert "'stable' is not applicable" in " ".join(out.split()) and " n/a " in out
     rows = _rows(tmp_path / "f.csv")
     assert rows[0]["itae_regime"] in REGIMES
 

@@ -90,7 +90,7 @@ def test_variant_flag(run_cli, tmp_path, variant, kind):
     assert doc["variant"] == variant
     rows = {m["method"]: m for m in doc["methods"]}
     assert rows["mpso"]["encoding"]["kind"] == kind and rows["mpso"]["variant"] == variant
-    assert f"variant {variant}" in out
+    assert f"variant {variant}" in " ".join(out.split())
 
 
 def test_discrete_tuning_is_stable_and_beats_the_paper_zn():

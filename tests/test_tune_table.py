@@ -56,6 +56,10 @@ def test_the_default_table_fits_100_columns_and_wide_has_every_column(run_cli, t
     assert "[N s/m]" in wtable[1] and "[N s^2]" in wtable[1]
     assert len(wtable[2]) == len(wtable[0]) > 150
     assert [line.split()[0] for line in wtable[3:3 + len(rows)]] == list(rows)
+    # On the exact engine the rows are checked too, and both tables say so.
+    checked = "checked over 3 s (10 x the horizon) on the exact engine itself"
+    assert checked in " ".join(out.split()) and f"conf.: {checked}" in wide
+    assert all(r["long"].keys() == {"discrete"} for r in doc["methods"] if r["feasible"])
 
 
 def test_every_row_has_its_peak_penetration(run_cli, tmp_path):
@@ -91,7 +95,7 @@ def test_max_peak_penetration_from_the_installed_command(tmp_path):
     assert rows["stiffest"]["peak_penetration"] <= bound and rows["stiffest"]["feasible"]
     for r in doc["methods"]:
         assert ("max_peak_penetration" in r["violated"]) == (r["peak_penetration"] > bound)
-    assert "constraints: peak penetration <= 0.4 m" in proc.stdout
+    assert "constraints: peak penetration <= 0.4 m" in " ".join(proc.stdout.split())
     assert max(map(len, _table(proc.stdout))) <= 100
 
 
@@ -140,3 +144,27 @@ def test_simulate_peak_from_the_installed_command(tmp_path):
         i for i, line in enumerate(proc.stdout.splitlines()) if line.startswith("engine "))]
     doc = json.loads((tmp_path / "s.json").read_text())
     assert np.isfinite(doc["metrics"]["peak_penetration"])
+
+
+def _row(regime, confirmed_regime):
+    from hapticsim.tuning.confirm import Check
+    from hapticsim.tuning.study import Row
+
+    long = {"discrete": [{"regime": confirmed_regime, "describe": f"{confirmed_regime} at 1.2 s",
+                          "ripple": None}]}
+    check = Check(engines=None, horizon=3.0, long=long,
+                  confirmed=confirmed_regime in ("settles", "steady-error"))
+    return Row(method="ga", stiffness=100.0, damping=1.0, objective=1.0, nfev=1, metrics={},
+               stability={}, stable_all_delta=True, cross_check={}, feasible=True,
+               verdict="stable", regime={"regime": regime}, check=check)
+
+
+@pytest.mark.parametrize("long, words", [
+    ("settles", "stable, settles"),
+    ("diverges", "stable, settles; not confirmed: over 3 s: discrete diverges at 1.2 s"),
+])
+def test_a_row_on_the_exact_engine_says_when_its_confirmation_fails(long, words):
+    from hapticsim.cli.tune import _row_words
+
+    # The tuning engine is the exact engine: no engine to agree with, the long run alone.
+    assert _row_words(_row("settles", long), on_rollouts=False) == words

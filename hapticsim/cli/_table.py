@@ -60,7 +60,7 @@ def radius(rho: float, digits: int = 6) -> str:
 WIDTH = 100
 
 
-def wrapped(text: str, *, indent: str = "  ") -> str:
+def wrapped(text: str, *, indent: str = "    ") -> str:
     """``text`` (one or more lines) with each line wrapped at :data:`WIDTH` columns: a line's
     continuation keeps its leading spaces and ``indent`` more, so that it reads as the same
     statement; words are never broken (a path longer than the width keeps its line)."""
