@@ -152,17 +152,17 @@ def run(args) -> int:
         f"eq. (6) {stab['condition6']}, passive "
         f"{stab['passive'] if stab['passivity_applies'] else 'n/a (' + NO_PASSIVITY + ')'}"))
     head, units = _table.header(
-        [("ITAE", _table.METRIC_UNITS["itae"], 12), ("IAE", _table.METRIC_UNITS["iae"], 12),
-         ("t_s", "s", 10), ("M_p", "%", 10), ("peak", "m", 10), ("e_ss", "N", 11)],
+        [("ITAE", _table.METRIC_UNITS["itae"], 11), ("IAE", _table.METRIC_UNITS["iae"], 11),
+         ("t_s", "s", 8), ("M_p", "%", 10), ("peak", "m", 10), ("e_ss", "N", 10)],
         lead=("engine", 9))
     print(f"{head}  diverged  regime")
     print(units)
     for engine, res in results.items():
         m, reg = res["metrics"], regimes[engine]
         hint = " (--duration to extend)" if reg.label[0] == "undecided" else ""
-        cells = (f"{engine:<9} {m['itae']:>11.5g} {m['iae']:>11.5g} "
-                 f"{settling_words(m['settling_time'], reg.row(0)):>9} "
-                 f"{m['overshoot']:>9.4g} {m['peak_penetration']:>9.4g} "
+        cells = (f"{engine:<9}{m['itae']:>11.5g}{m['iae']:>11.5g}"
+                 f"{settling_words(m['settling_time'], reg.row(0)):>8}"
+                 f"{m['overshoot']:>10.4g}{m['peak_penetration']:>10.4g}"
                  f"{m['steady_state_error']:>10.3g}  {diverged_words(reg):<8}")
         print(_table.with_words(cells, f"{reg.describe(0)}{hint}", indent=10))
     first_reg = regimes[engines[0]]
