@@ -386,8 +386,8 @@ def render_markdown(data: dict, *, figures_dir: str = "figures") -> str:
         a(f"Box: k in [{bx['stiffness'][0]:g}, {bx['stiffness'][1]:.5g}] N/m, c in "
           f"[{bx['damping'][0]:g}, {bx['damping'][1]:.4g}] N s/m.")
         a("")
-        a("| method | variant | k N/m | c N s/m | objective | gap | evaluations | t_s | M_p % "
-          "| exact stable (rho) | stable all Delta | verdict | ITAE discrete | ITAE tf |")
+        a("| method | variant | k (N/m) | c (N s/m) | objective | gap | evaluations | t_s (s) "
+          "| M_p (%) | exact stable (rho) | stable all Delta | verdict | ITAE discrete | ITAE tf |")
         a("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
         for r in block["rows"]:
             m, st, cc = r["metrics"], r["stability"], r["cross_check"]
@@ -497,7 +497,7 @@ def _render_walls(data: dict, a) -> None:
     a(f"**Pareto front, case 2** ({len(p['stiffness'])} exactly stable, non-dominated points, "
       f"an epsilon-constraint sweep of the global method; figure `fig_pareto_case2.png`):")
     a("")
-    a("| k N/m | c N s/m | F_h/k m | ITAE | spectral radius | passive |")
+    a("| k (N/m) | c (N s/m) | F_h/k (m) | ITAE | spectral radius | passive |")
     a("|---|---|---|---|---|---|")
     for k, c, m, r, ps in zip(p["stiffness"], p["damping"], p["itae"], p["spectral_radius"],
                               p["passive"]):
