@@ -146,7 +146,7 @@ def zwidth_table(rows, passive: bool) -> str:
             out.append(f"stiffest wall {what}, N/m{', ' + at if at else ''} (rows T, columns "
                        "td):")
             out += header([("T", "ms", 8)] + [(f"td = {d * 1e3:g} ms", "", 13)
-                                                      for d in delays])
+                                               for d in delays])
             for i, T in enumerate(periods):
                 out.append(f"{T * 1e3:>8g}" + "".join(f"{v:>13.5g}" for v in k[i]))
     return "\n".join(out)

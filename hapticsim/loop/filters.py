@@ -35,7 +35,8 @@ MAX_WINDOW = 16
 
 
 def low_pass_keep(cutoff: float, period: float) -> float:
-    """a = exp(-2 pi f T): the weight a first-order low-pass of cut-off f keeps of its last output."""
+    """a = exp(-2 pi f T): the weight a first-order low-pass of cut-off f keeps of its last
+    output."""
     return float(np.exp(-2.0 * np.pi * cutoff * period))
 
 
