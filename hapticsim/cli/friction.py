@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 
 from hapticsim.cli import _common as _cli
-from hapticsim.cli._table import say
+from hapticsim.cli._table import wrapped
 from hapticsim.output.io import json_ready, json_text
 from hapticsim.output.report import ReportFiles
 
@@ -42,8 +42,9 @@ def run(args) -> int:
                  "friction_reproduction.json": json_text(data),
                  "friction_reproduction.md": render_markdown(data)}).write(out)
     ok, total = data["grid"]["consistent"]
-    say(f"wrote {out}/friction_reproduction.md, .json and figures/"
-        f"{', '.join(figures)}; {ok} of {total} grid rollouts in a regime their region allows")
+    print(wrapped(f"wrote {out}/friction_reproduction.md, .json and figures/"
+                  f"{', '.join(figures)}; {ok} of {total} grid rollouts in a regime their "
+                  "region allows"))
     return 0
 
 

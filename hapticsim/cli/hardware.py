@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 from hapticsim.cli import _common as _cli
-from hapticsim.cli._table import say
+from hapticsim.cli._table import wrapped
 from hapticsim.loop.params import ParameterError
 from hapticsim.output.io import json_ready, json_text, prepare_output
 from hapticsim.output.report import ReportFiles
@@ -72,8 +72,8 @@ def run(args) -> int:
         + (f"{c['best_stiffness']:.4g} N/m at {c['best_cutoff']:.3g} Hz"
            if c["best_cutoff"] is not None else "none held")
         + (" (interior)" if c["interior"] else "") for c in data["study"]["curves"])
-    say(f"wrote {out}/hardware.md, .json and figures/{', '.join(figures)}; best cut-off: "
-        f"{best}; exact-engine flags: {data['study']['disagreements']}")
+    print(wrapped(f"wrote {out}/hardware.md, .json and figures/{', '.join(figures)}; best "
+                  f"cut-off: {best}; exact-engine flags: {data['study']['disagreements']}"))
     return 0
 
 

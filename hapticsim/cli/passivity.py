@@ -19,7 +19,7 @@ from hapticsim.output.report import ReportFiles
 DURATION = 3.0
 
 from hapticsim.cli import _common as _cli
-from hapticsim.cli._table import say
+from hapticsim.cli._table import wrapped
 
 
 def add_arguments(p):
@@ -46,8 +46,8 @@ def run(args) -> int:
                  "passivity_reproduction.md": render_markdown(data)}).write(out)
     bounded = {c: sum(r["bounded"] for r in data["table5"] if r["control"] == c)
                for c in PASSIVITY_CONTROLS}
-    say(f"wrote {out}/passivity_reproduction.md and .json; Table 5 pairs bounded: "
-        + ", ".join(f"{c} {v} of 3" for c, v in bounded.items()))
+    print(wrapped(f"wrote {out}/passivity_reproduction.md and .json; Table 5 pairs bounded: "
+                  + ", ".join(f"{c} {v} of 3" for c, v in bounded.items())))
     return 0
 
 
