@@ -696,11 +696,12 @@ def pareto_table(front) -> str:
     lines = [_table.wrapped(f"Pareto front (stiffness against {name}, exactly stable, "
                             f"non-dominated; {front.dropped} dominated sweep points dropped):"),
              *_table.header([("k", "N/m", 10), ("c", "N s/m", 10),
-                             (name, _table.METRIC_UNITS[front.metric_name], 12), ("rho", "", 10),
+                             (name, _table.METRIC_UNITS[front.metric_name], 12), ("rho", "", 13),
                              ("passive", "", 9)])]
     for k, c, m, r, p in zip(front.stiffness, front.damping, front.metric,
                              front.spectral_radius, front.passive):
-        lines.append(f"{k:>10.5g}{c:>10.4g}{m:>12.5g}{r:>10.6f}{'yes' if p else 'no':>9}")
+        lines.append(f"{k:>10.5g}{c:>10.4g}{m:>12.5g}{_table.radius(r):>13}"
+                     f"{'yes' if p else 'no':>9}")
     return "\n".join(lines)
 
 
