@@ -74,7 +74,7 @@ def test_sweep_with_friction_marks_the_linear_columns(run_cli, tmp_path):
                            "2", "--coulomb", "0.5", "--quiet", "--csv", "f.csv", "--png", "f.png",
                            "--zwidth-png", "fz.png")
     assert rc == 0, err
-    assert "'stable' is not applicable" in out and " n/a " in out
+    assert "'stable' is not applicable" in " ".join(out.split()) and " n/a " in out
     rows = _rows(tmp_path / "f.csv")
     assert rows[0]["itae_regime"] in REGIMES
 
@@ -195,9 +195,13 @@ def test_sweep_over_a_device_effect_one_cell(run_cli, axis, monkeypatch):
     # The tuned pair's verdict on the discrete engine agrees with the root test's.
     assert r["itae_regime"] == ("settles" if r["itae_stable"] == "True" else "diverges")
     # The table shows the swept axis.
-    header = next(ln for ln in out.splitlines() if ln.lstrip().startswith("td s"))
-    assert {"velocity_cutoff": "f_c Hz", "amplifier_bandwidth": "f_a Hz",
-            "transmission_stiffness": "k_t N/m"}[column] in header
+    lines = out.splitlines()
+    at = next(i for i, ln in enumerate(lines) if ln.split()[:2] == ["td", "T"])
+    header, units = lines[at], lines[at + 1]
+    symbol, unit = {"velocity_cutoff": ("f_v", "[Hz]"), "amplifier_bandwidth": ("f_a", "[Hz]"),
+                    "transmission_stiffness": ("k_t", "[N/m]")}[column]
+    # The unit in brackets under its symbol, both ending in the same column.
+    assert units.index(unit) + len(unit) == header.index(f" {symbol} ") + len(symbol) + 1
 
 
 @pytest.mark.parametrize("axis", ["amplifier", "transmission"])
@@ -261,7 +265,7 @@ def test_sweep_over_a_device_effect_tends_to_the_ideal_device(run_cli, axis):
             # The lag tau = 1 / (2 pi f_a) vanishes as f_a grows: within 0.2 % at 100 kHz.
             assert (ideal - k[-1]) / ideal < 2e-3
         else:
-            # Below Nyquist the first-order filter keeps exp(-2 pi f_c T) >= exp(-pi) of its
+            # Below Nyquist the first-order filter keeps exp(-2 pi f_v T) >= exp(-pi) of its
             # last output: a lag that remains, so the gap shrinks but does not close.
             assert (ideal - k[-1]) < 0.1 * (ideal - k[0])
 

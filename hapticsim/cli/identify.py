@@ -13,8 +13,9 @@ from __future__ import annotations
 import numpy as np
 
 from hapticsim.cli import _common as _cli
-from hapticsim.cli import _options
+from hapticsim.cli import _options, _table
 from hapticsim.cli._outputs import OutputFile, add_output_args, output_paths
+from hapticsim.cli._table import say
 from hapticsim.loop.options import declared
 from hapticsim.loop.params import Params
 from hapticsim.output.io import json_ready, json_text
@@ -124,25 +125,25 @@ def run(args) -> int:
              "transmission": "motor m_m, b_m joined to the handle m, b by k_t, b_t"}[result.model]
     source = (", a hapticsim simulate CSV: net force F_h - F_f, its error column"
               if log.source == "simulate" else "")
-    print("identified device: " + ", ".join(_value_words(result, n).split(" +- ")[0]
-                                           for n in result.fitted_names)
-          + f" (model {model}; from {args.log}: {log.samples} samples, T = "
-          f"{log.period * 1e3:.6g} ms{source})")
+    say("identified device: " + ", ".join(_value_words(result, n).split(" +- ")[0]
+                                         for n in result.fitted_names)
+        + f" (model {model}; from {args.log}: {log.samples} samples, T = "
+        f"{log.period * 1e3:.6g} ms{source})")
     for name in result.fitted_names:
-        print("  " + _value_words(result, name))
-    print(f"  initial state x_0 = {result.initial_position:.6g} m, v_0 = "
-          f"{result.initial_velocity:.4g} m/s (fitted)")
-    print(f"residual x - model: RMS {result.residual_rms:.3g} m (white position noise of that "
-          "size gives the standard errors above; an encoder of resolution q alone gives "
-          "q/sqrt(12))")
-    print(f"verdict: {result.verdict}")
+        say("  " + _value_words(result, name))
+    say(f"  initial state x_0 = {result.initial_position:.6g} m, v_0 = "
+        f"{result.initial_velocity:.4g} m/s (fitted)")
+    say(f"residual x - model: RMS {result.residual_rms:.3g} m (white position noise of that "
+        "size gives the standard errors above; an encoder of resolution q alone gives "
+        "q/sqrt(12))")
+    say(f"verdict: {result.verdict}")
     flags = tune_flags(result)
     if flags is not None:
-        print("hapticsim tune " + " ".join(flags))
-        print(delay_words(result))
+        print(_table.command(["hapticsim", "tune", *flags]))
+        say(delay_words(result))
     else:
-        print("no tune command: by the verdict the estimates mean nothing (exit status "
-              f"{EXIT_MEANINGLESS})")
+        say("no tune command: by the verdict the estimates mean nothing (exit status "
+            f"{EXIT_MEANINGLESS})")
     title = (f"{args.log}: " + ", ".join(_value_words(result, n).split(" +- ")[0]
                                          for n in result.fitted_names)
              + f"; residual RMS {result.residual_rms:.3g} m")
@@ -155,7 +156,7 @@ def run(args) -> int:
         files[paths["identify.png"]] = _plot(result, title)
     if files:
         written = ReportFiles(files).write()
-        print("wrote " + ", ".join(str(f) for f in written))
+        say("wrote " + ", ".join(str(f) for f in written))
     return 0 if flags is not None else EXIT_MEANINGLESS
 
 
