@@ -20,6 +20,16 @@ ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = ROOT / "scripts"
 
 
+def statement(out: str) -> str:
+    """The first statement a command prints: its first line and the continuation lines
+    (indented by four) that wrap it at 100 columns, joined."""
+    lines = out.splitlines()
+    n = 1
+    while n < len(lines) and lines[n].startswith("    "):
+        n += 1
+    return " ".join(line.strip() for line in lines[:n])
+
+
 
 @pytest.fixture
 def run_cli(tmp_path, monkeypatch, capsys):

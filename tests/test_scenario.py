@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import statement
 
 from hapticsim import stability
 from hapticsim.loop.params import ParameterError, Params
@@ -153,7 +154,7 @@ def test_map_of_the_results_is_of_their_device(tuned, run_cli, tmp_path):
     path, doc = tuned
     rc, out, err = run_cli("map", "--results", path, "--empirical", "0", "--json", "m.json")
     assert rc == 0, err
-    assert "T = 0.5 ms, td = 1.5 ms" in out.splitlines()[0]
+    assert "T = 0.5 ms, td = 1.5 ms" in statement(out)
     got = json.loads((tmp_path / "m.json").read_text())
     rows = _rows(doc)
     points = {p["label"]: p for p in got["points"]}
@@ -257,7 +258,7 @@ def test_a_results_file_whose_model_changed_is_refused(run_cli, tmp_path):
         {"scenario": scenario.to_dict(), "gains": {"stiffness": 20.0, "damping": 5.0}}))
     rc, out, err = run_cli("simulate", "--results", "r.json")
     assert rc == 0, err
-    assert f"--model {model.resolve()}" in out.splitlines()[0]
+    assert f"--model {model.resolve()}" in statement(out)
     model.write_text(model.read_text().replace("<mujoco", "<mujoco ", 1))
     for command in ("simulate", "map"):
         rc, out, err = run_cli(command, "--results", "r.json")

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import statement
 
 from hapticsim.cli import _common as _cli
 from hapticsim.loop.paper import CASE1, CASE2, TABLE1
@@ -21,17 +22,7 @@ def _simulated(run_cli, tmp_path, *flags):
     """(the first statement, the params of --json) of ``simulate`` with ``flags``."""
     rc, out, err = run_cli("simulate.py", *SHORT, "--json", "s.json", *flags)
     assert rc == 0, err
-    return _statement(out), json.loads((tmp_path / "s.json").read_text())["params"]
-
-
-def _statement(out):
-    """The first statement a command prints: its first line and the continuation lines
-    (indented by four) that wrap it at 100 columns, joined."""
-    lines = out.splitlines()
-    n = 1
-    while n < len(lines) and lines[n].startswith("    "):
-        n += 1
-    return " ".join(line.strip() for line in lines[:n])
+    return statement(out), json.loads((tmp_path / "s.json").read_text())["params"]
 
 
 @pytest.mark.parametrize("flags, expected", [
@@ -128,7 +119,7 @@ def test_sweep_of_an_own_device_is_at_delta_0(run_cli, tmp_path):
                            "1", "--quiet", "--mass", "0.05", "--csv", "s.csv", "--png", "s.png",
                            "--zwidth-png", "z.png")
     assert rc == 0, err
-    assert "Delta = 0 (your device as given" in _statement(out)
+    assert "Delta = 0 (your device as given" in statement(out)
     row = (tmp_path / "s.csv").read_text().splitlines()[1].split(",")
     assert float(row[2]) == 0.0                       # the uncertainty column of the only cell
 
@@ -163,7 +154,7 @@ def test_resume_refuses_a_changed_scenario_or_method(run_cli, tmp_path, monkeypa
     assert rc in (0, 3), err
     assert json.loads((tmp_path / "run" / "results.json").read_text())["params"][
         "uncertainty"] == 0.0
-    assert "Delta = 0 (your device as given" in _statement(out)
+    assert "Delta = 0 (your device as given" in statement(out)
 
 
 def test_given_records_only_the_flags_on_the_command_line():
@@ -184,7 +175,7 @@ def test_the_installed_command_simulates_an_own_device_as_given(tmp_path):
     rc, out, err = cmd("simulate", *SHORT, "--mass", "0.05", "--device-damping", "0.05",
                        "--delay", "0.002")
     assert rc == 0, err
-    assert _statement(out).startswith("simulated device: m_D = 0.05 kg, b_D = 0.05 N s/m, "
+    assert statement(out).startswith("simulated device: m_D = 0.05 kg, b_D = 0.05 N s/m, "
                                       "T = 1 ms, td = 2 ms, Delta = 0 (your device")
     rc, _, err = cmd("sweep", "--delay", "0.002")
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "--delays" in err
