@@ -5,8 +5,12 @@ sampling, hold, delay and parametric uncertainty (docs/loop.md). Typical use::
 
     from hapticsim import Params, simulate, compute_metrics, stability
     from hapticsim.loop.paper import paper_gains
-    traj = simulate(Params(), paper_gains("zn"), engine="mujoco", duration=0.2)
-    print(compute_metrics(traj).row(0), stability(Params(), paper_gains("zn")).row(0))
+    case2 = Params.case(2)                # the paper's case 2: td = 10 ms, Delta = 1
+    traj = simulate(case2, paper_gains("zn"), engine="mujoco", duration=0.2)
+    print(compute_metrics(traj).row(0), stability(case2, paper_gains("zn")).row(0))
+
+``Params()`` is the Table 1 device as given (Delta = 0), and ``Params(mass=..., ...)`` a device
+of your own as given, as the same flags mean on the command line.
 
 The package is built in layers, each a folder that imports only those before it:
 :mod:`hapticsim.loop` (parameters, the coupling law, trajectories), :mod:`hapticsim.plants`,

@@ -16,10 +16,12 @@ from hapticsim.analysis.stability import STABLE_RADIUS, spectral_radius
 
 SCENARIOS = {
     "case 1 (stable far beyond 1500 N/m)": Params(delay=0.0, uncertainty=0.0),
-    "case 2": Params(),
+    "case 2": Params.case(2),
     "T 0.25 ms, td 0.5 ms": Params(period=0.00025, delay=0.0005, uncertainty=-0.3),
-    "heavy device, T 2 ms": Params(mass=0.3, device_damping=2.0, period=0.002, delay=0.006),
-    "true velocity, one-sided": Params(velocity="true", wall="one-sided", delay=0.002),
+    "heavy device, T 2 ms": Params(mass=0.3, device_damping=2.0, period=0.002, delay=0.006,
+                                   uncertainty=1.0),
+    "true velocity, one-sided": Params(velocity="true", wall="one-sided", delay=0.002,
+                                       uncertainty=1.0),
 }
 
 
@@ -52,7 +54,7 @@ def test_case_1_box_is_beyond_table_1s_old_edge():
 
 @pytest.mark.slow
 def test_robust_box_holds_the_pairs_stable_for_every_delta():
-    p = Params(delay=0.003)
+    p = Params(delay=0.003, uncertainty=1.0)
     b = wide_bounds(Objective(p, robust="worst"))
     for d in (-1.0, -0.5, 0.0, 0.5, 1.0):
         k, c = _stable_points(p.with_(uncertainty=d), 4 * b.upper[0], 4 * b.upper[1])
@@ -63,7 +65,7 @@ def test_robust_box_holds_the_pairs_stable_for_every_delta():
 
 
 def test_named_boxes():
-    obj = Objective(Params())
+    obj = Objective(Params.case(2))
     t3 = named_bounds("table3", obj)
     assert t3.lower.tolist() == [300.0, 3.0] and t3.upper.tolist() == [2000.0, 8.0]
     assert not stable_region_exists(obj, t3)
@@ -76,5 +78,5 @@ def test_no_stable_region_falls_back_to_a_fixed_box(monkeypatch):
     import hapticsim.tuning.bounds as tb
 
     monkeypatch.setattr(tb, "stable_extent", lambda params: (0.0, 0.0))
-    b = tb.wide_bounds(Objective(Params()))
+    b = tb.wide_bounds(Objective(Params.case(2)))
     assert [tuple(x) for x in zip(b.lower, b.upper)] == [tuple(x) for x in FALLBACK_BOX]

@@ -156,7 +156,7 @@ def test_the_exact_engine_is_the_loop_written_from_its_definitions(name):
 @pytest.mark.parametrize("name", list(CASES))
 @pytest.mark.parametrize("k, c", [(50.0, 0.5), (700.0, 3.0), (5.0, 0.02)])
 def test_the_closed_loop_has_the_eigenvalues_of_the_independent_loop(name, k, c):
-    p = Params(**CASES[name])
+    p = Params(uncertainty=1.0, **CASES[name])
     rho = float(spectral_radius(p, k, c))
     ev = np.linalg.eigvals(Loop(p, k, c).matrix())
     # the independent state carries spare zero states (unused filter taps): same nonzero spectrum
@@ -169,7 +169,7 @@ def test_the_closed_loop_has_the_eigenvalues_of_the_independent_loop(name, k, c)
 @pytest.mark.parametrize("delay", [0.0, 0.004, 0.01])
 def test_the_general_loop_on_the_plain_law_is_the_closed_form(delay):
     # the rigid loop's own closed forms and the general construction agree on the plain law
-    p = Params(delay=delay)
+    p = Params(delay=delay, uncertainty=1.0)
     k, c = np.array([30.0, 700.0]), np.array([0.8, 4.0])
     general = np.stack([loop_matrix(p, ki, ci) for ki, ci in zip(k, c)])
     np.testing.assert_array_equal(general, closed_loop_matrix(p, k, c))
@@ -183,7 +183,7 @@ def test_the_general_loop_on_the_plain_law_is_the_closed_form(delay):
                                            ("butterworth2", 0.5)])
 def test_the_zwidth_is_a_brute_force_eigenvalue_scan(name, damping):
     # the largest stable k at fixed c, scanned here on the independent loop's matrix
-    p = Params(**CASES[name])
+    p = Params(uncertainty=1.0, **CASES[name])
     top = float(boundary_stiffness(p, [damping])[0])
     ks = np.linspace(top * 0.2, top * 1.2, 401)
     step = ks[1] - ks[0]
@@ -196,7 +196,7 @@ def test_the_zwidth_is_a_brute_force_eigenvalue_scan(name, damping):
 
 
 def test_the_robust_test_holds_at_every_delta():
-    p = Params(**CASES["first-order"])
+    p = Params(uncertainty=1.0, **CASES["first-order"])
     k, c = np.array([20.0, 40.0, 5.0]), np.array([0.6, 0.6, 0.1])
     each = np.all([stable(p.with_(uncertainty=float(d)), k, c)
                    for d in np.linspace(-1, 1, 41)], axis=0)

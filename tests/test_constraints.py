@@ -14,7 +14,7 @@ from hapticsim.tuning.study import run_study
 from hapticsim import Params
 from hapticsim.loop.params import ParameterError
 
-CASE2 = Params()
+CASE2 = Params.case(2)
 
 
 def _brute_constrained(o, box, n=160):

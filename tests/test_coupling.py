@@ -38,7 +38,7 @@ def test_delay_line_holds_u_k_minus_d(d):
 
 
 def test_backward_difference_starts_from_x0():
-    p = Params(delay=0.0)
+    p = Params(delay=0.0, uncertainty=1.0)
     xs = np.array([0.5, 0.5, 0.7, 0.4])
     v, u, _ = drive(p, 0.0, 2.0, xs)
     np.testing.assert_allclose(v, [0.0, 0.0, 200.0, -300.0])   # (x_k - x_{k-1}) / T, x_{-1} = x_0
@@ -46,26 +46,26 @@ def test_backward_difference_starts_from_x0():
 
 
 def test_true_velocity_option():
-    p = Params(delay=0.0, velocity="true")
+    p = Params(delay=0.0, velocity="true", uncertainty=1.0)
     v, u, _ = drive(p, 10.0, 2.0, [0.1, 0.2], vs=[3.0, -1.0])
     np.testing.assert_allclose(v, [3.0, -1.0])
     np.testing.assert_allclose(u, [10 * 0.1 + 2 * 3.0, 10 * 0.2 - 2 * 1.0])
 
 
 def test_quantisation_rounds_the_sample():
-    p = Params(delay=0.0, quantization=1e-3)
+    p = Params(delay=0.0, quantization=1e-3, uncertainty=1.0)
     v, u, _ = drive(p, 1000.0, 0.0, [0.0004, 0.0006, 0.00149, 0.0021])
     np.testing.assert_allclose(u, 1000.0 * np.array([0.0, 0.001, 0.001, 0.002]), atol=1e-12)
 
 
 def test_saturation():
-    p = Params(delay=0.0, force_limit=3.0)
+    p = Params(delay=0.0, force_limit=3.0, uncertainty=1.0)
     _, u, _ = drive(p, 1000.0, 0.0, [0.001, 0.01, -0.01])
     np.testing.assert_allclose(u, [1.0, 3.0, -3.0])
 
 
 def test_one_sided_wall_pushes_only_inside():
-    p = Params(delay=0.0, wall="one-sided", wall_position=0.01)
+    p = Params(delay=0.0, wall="one-sided", wall_position=0.01, uncertainty=1.0)
     xs = [0.0, 0.012, 0.013, 0.012, 0.008]
     v, u, _ = drive(p, 1000.0, 5.0, xs)
     # Inside (x > x_w) the spring-damper pushes, never pulls: at index 3 it would pull
@@ -78,7 +78,7 @@ def test_one_sided_wall_pushes_only_inside():
 
 
 def test_batched_gains_are_independent():
-    p = Params(delay=0.002)
+    p = Params(delay=0.002, uncertainty=1.0)
     cp = Coupling(p, [0.0, 10.0, 20.0], [1.0, 0.0, 2.0], samples=3)
     previous = np.zeros(3)
     for x in (0.0, 0.1, 0.3):
@@ -107,7 +107,7 @@ def test_blocks_equal_single_samples(d, block):
 
 
 def test_forces_ahead_of_the_delay_are_refused():
-    cp = Coupling(Params(delay=0.002), 1.0, 1.0, samples=5)
+    cp = Coupling(Params(delay=0.002, uncertainty=1.0), 1.0, 1.0, samples=5)
     cp.forces_rows(0, 2)
     with pytest.raises(ValueError, match="observed"):
         cp.forces_rows(0, 3)
@@ -116,7 +116,7 @@ def test_forces_ahead_of_the_delay_are_refused():
 def test_velocity_estimates_of_quantised_reads():
     """The estimates the engines record are the law's: backward differences of the positions
     as read, rounded to q."""
-    p = Params(delay=0.0, quantization=1e-3)
+    p = Params(delay=0.0, quantization=1e-3, uncertainty=1.0)
     v = velocity_estimates(p, np.array([[0.0004, 0.0006, 0.00149, 0.0021]]))
     np.testing.assert_allclose(v[0], [0.0, 1.0, 0.0, 1.0], atol=1e-9)      # m/s at T = 1 ms
 
@@ -124,7 +124,7 @@ def test_velocity_estimates_of_quantised_reads():
 @pytest.mark.parametrize("k, c", [([1.0, np.nan], 1.0), (1.0, [-1.0]), ([[1.0]], [[1.0]])])
 def test_bad_gain_arrays(k, c):
     with pytest.raises(ParameterError):
-        Coupling(Params(), k, c, samples=1)
+        Coupling(Params.case(2), k, c, samples=1)
 
 
 @pytest.mark.parametrize("delay, calls_expected", [(0.01, 5), (0.0, 50), (0.003, 17)])
@@ -145,7 +145,7 @@ def test_engines_share_the_coupling(monkeypatch, delay, calls_expected):
         return original(self, positions, velocities)
 
     monkeypatch.setattr(Coupling, "observe_rows", spy)
-    p = Params(delay=delay)
+    p = Params(delay=delay, uncertainty=1.0)
     runs = {"mujoco": lambda: simulate(p, [(10.0, 0.5)], engine="mujoco", duration=0.05),
             "discrete": lambda: discrete.simulate(p, [10.0], [0.5], duration=0.05,
                                                   bounds=Bounds.for_params(p), closed_loop=False)}

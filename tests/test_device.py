@@ -20,7 +20,8 @@ M1, M2, IZ1, IZ2 = 0.05, 0.03, 2e-5, 1e-5
 ARMATURE, DAMPING = np.array([1e-4, 5e-5]), np.array([0.002, 0.001])
 
 
-@pytest.mark.parametrize("p", [Params(), Params(delay=0.0), Params(velocity="true", delay=0.002),
+@pytest.mark.parametrize("p", [Params.case(2), Params(delay=0.0, uncertainty=1.0),
+                               Params(velocity="true", delay=0.002, uncertainty=1.0),
                                Params(quantization=1e-5, force_limit=20.0, wall="one-sided",
                                       delay=0.001, wall_position=0.001, uncertainty=-0.4)],
                          ids=["case2", "td0", "true-velocity", "nonlinear-options"])
@@ -150,7 +151,7 @@ BROKEN = [
 def test_convention_errors_name_what_is_missing(tmp_path, old, new, words):
     path = _variant(tmp_path, old, new)
     with pytest.raises(ParameterError) as exc:
-        load_device(path, Params())
+        load_device(path, Params.case(2))
     msg = str(exc.value)
     assert words in msg and "\n" not in msg and str(path) in msg
 
@@ -183,7 +184,7 @@ def test_simulate_cli_reports_the_device(run_cli, tmp_path):
 
 
 def test_linearised_is_the_slider_itself_and_idempotent():
-    for p in (Params(), Params(uncertainty=-0.3, delay=0.002)):
+    for p in (Params.case(2), Params(uncertainty=-0.3, delay=0.002)):
         assert linearised(p, model_path()) == p
     p = Params(uncertainty=1.0, psi=0.5, omega=0.2, force=0.1)
     lp = linearised(p, ARM)

@@ -76,7 +76,7 @@ def test_the_mass_range_follows_the_arm_away_from_its_contact_configuration():
 def test_map_comparison_on_the_phantom_names_a_cause_wherever_they_part():
     # Case 2 with the default 5 N push: the PHANToM's motors saturate and its arm folds, and
     # every point where the rollout parts from the root test of the linearisation says so.
-    p = Params()
+    p = Params.case(2)
     k = np.array([[50.0, 250.0, 450.0]])
     c = np.array([[1.0, 4.0, 11.0]]).T
     K, C = np.broadcast_arrays(k, c)

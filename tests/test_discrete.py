@@ -16,14 +16,16 @@ from hapticsim.loop.params import ParameterError
 from hapticsim.loop.trajectory import Bounds
 
 CASES = [
-    pytest.param({}, id="case2-td10ms"),
+    pytest.param({"uncertainty": 1.0}, id="case2-td10ms"),
     pytest.param({"delay": 0.0, "uncertainty": 0.0}, id="td0"),
-    pytest.param({"delay": 0.001}, id="td1ms"),
-    pytest.param({"delay": 0.003}, id="td3ms"),
-    pytest.param({"delay": 0.008}, id="td8ms"),
-    pytest.param({"velocity": "true", "delay": 0.002}, id="true-velocity"),
-    pytest.param({"wall_position": 0.01, "initial_position": -0.02}, id="wall-offset"),
-    pytest.param({"hand_mass": 0.2, "hand_damping": 1.0, "hand_stiffness": 50.0, "delay": 0.004},
+    pytest.param({"delay": 0.001, "uncertainty": 1.0}, id="td1ms"),
+    pytest.param({"delay": 0.003, "uncertainty": 1.0}, id="td3ms"),
+    pytest.param({"delay": 0.008, "uncertainty": 1.0}, id="td8ms"),
+    pytest.param({"velocity": "true", "delay": 0.002, "uncertainty": 1.0}, id="true-velocity"),
+    pytest.param({"wall_position": 0.01, "initial_position": -0.02, "uncertainty": 1.0},
+                 id="wall-offset"),
+    pytest.param({"hand_mass": 0.2, "hand_damping": 1.0, "hand_stiffness": 50.0, "delay": 0.004,
+                  "uncertainty": 1.0},
                  id="hand"),
     pytest.param({"uncertainty": -1.0, "period": 0.0005, "delay": 0.002}, id="delta-1-T0.5ms"),
 ]

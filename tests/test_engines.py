@@ -25,15 +25,18 @@ STABLE_POINTS = [
     pytest.param(CASE2, Gains(13.0, 0.66), id="case2-k13"),
     pytest.param(Params(delay=0.001, uncertainty=0.5), Gains(600.0, 4.0), id="td1ms-delta0.5"),
     pytest.param(Params(delay=0.001, uncertainty=-1.0), Gains(300.0, 2.0), id="td1ms-delta-1"),
-    pytest.param(Params(delay=0.002, velocity="true"), Gains(100.0, 1.0), id="true-velocity"),
-    pytest.param(Params(delay=0.001, quantization=1e-5), Gains(300.0, 3.0), id="quantised"),
-    pytest.param(Params(delay=0.001, force_limit=6.0), Gains(600.0, 4.0), id="saturated"),
-    pytest.param(Params(delay=0.001, wall="one-sided", wall_position=0.005),
+    pytest.param(Params(delay=0.002, velocity="true", uncertainty=1.0), Gains(100.0, 1.0),
+                 id="true-velocity"),
+    pytest.param(Params(delay=0.001, quantization=1e-5, uncertainty=1.0), Gains(300.0, 3.0),
+                 id="quantised"),
+    pytest.param(Params(delay=0.001, force_limit=6.0, uncertainty=1.0), Gains(600.0, 4.0),
+                 id="saturated"),
+    pytest.param(Params(delay=0.001, wall="one-sided", wall_position=0.005, uncertainty=1.0),
                  Gains(600.0, 4.0), id="one-sided"),
-    pytest.param(Params(delay=0.001, force_profile="ramp", ramp_time=0.02),
+    pytest.param(Params(delay=0.001, force_profile="ramp", ramp_time=0.02, uncertainty=1.0),
                  Gains(600.0, 4.0), id="ramp"),
     pytest.param(Params(delay=0.001, wall="one-sided", initial_position=-0.01, hand_mass=0.05,
-                        hand_damping=0.5, hand_stiffness=100.0, force_limit=8.0),
+                        hand_damping=0.5, hand_stiffness=100.0, force_limit=8.0, uncertainty=1.0),
                  Gains(600.0, 4.0), id="hand-impedance"),
 ]
 
@@ -102,13 +105,14 @@ def test_free_motion_matches_analytic(engine, delta):
 @pytest.mark.parametrize("engine", ["mujoco", "discrete"])
 def test_hand_spring_settles_where_it_pushes_f_h_less_the_spring(engine):
     # No wall: m x'' + b x' = F_h + k_h (x_w - x) settles at x = x_w + F_h / k_h.
-    p = Params(hand_stiffness=200.0, hand_damping=2.0, hand_mass=0.05, wall_position=0.01)
+    p = Params(hand_stiffness=200.0, hand_damping=2.0, hand_mass=0.05, wall_position=0.01,
+               uncertainty=1.0)
     traj = simulate(p, Gains(0.0, 0.0), engine=engine, duration=2.0)
     assert traj.x[0, -1] == pytest.approx(0.01 + 5.0 / 200.0, rel=1e-6)
 
 
 def test_ramp_force_reaches_f_h_at_ramp_time():
-    p = Params(force_profile="ramp", ramp_time=0.02)
+    p = Params(force_profile="ramp", ramp_time=0.02, uncertainty=1.0)
     traj = simulate(p, Gains(0.0, 0.0), engine="discrete", duration=0.05)
     user = traj.error + traj.force
     np.testing.assert_allclose(user[0, :21], 5.0 * np.arange(21) / 20)
@@ -118,7 +122,8 @@ def test_ramp_force_reaches_f_h_at_ramp_time():
 def test_tf_refuses_what_it_does_not_model():
     from hapticsim import ParameterError
 
-    for p in (Params(force_profile="ramp"), Params(hand_stiffness=10.0)):
+    for p in (Params(force_profile="ramp", uncertainty=1.0), Params(hand_stiffness=10.0,
+                                                                    uncertainty=1.0)):
         with pytest.raises(ParameterError, match="tf engine"):
             simulate(p, Gains(10.0, 1.0), engine="tf")
 
@@ -212,14 +217,14 @@ def test_tf_taylor_characteristic_polynomial():
     # 1 - td s: D(s) = (m - c td) s^2 + (b + c - k td) s + k, by hand.
     from hapticsim.engines.tf import closed_loop
 
-    p = Params()
+    p = Params.case(2)
     _, den = closed_loop(p, 1000.0, 12.0, delay_model="taylor")
     m, b, td = p.effective_mass, p.effective_damping, p.delay
     np.testing.assert_allclose(den, [m - 12 * td, b + 12 - 1000 * td, 1000.0])
 
 
 def test_saturation_bounds_the_force_and_stops_divergence():
-    p = Params(force_limit=8.0)
+    p = Params(force_limit=8.0, uncertainty=1.0)
     g = paper_gains("zn")                      # unstable at td = 10 ms, Delta = 1
     for engine in ("mujoco", "discrete"):
         traj = simulate(p, g, engine=engine, duration=0.5)
@@ -228,7 +233,7 @@ def test_saturation_bounds_the_force_and_stops_divergence():
 
 
 def test_one_sided_wall_never_pulls():
-    p = Params(delay=0.002, wall="one-sided", wall_position=0.01)
+    p = Params(delay=0.002, wall="one-sided", wall_position=0.01, uncertainty=1.0)
     traj = simulate(p, Gains(500.0, 3.0), engine="mujoco", duration=0.3)
     d = p.delay_samples
     assert np.all(traj.force >= 0.0)
@@ -238,7 +243,7 @@ def test_one_sided_wall_never_pulls():
 
 
 def test_quantised_velocity_is_a_multiple_of_q_over_t():
-    p = Params(delay=0.001, quantization=1e-4)
+    p = Params(delay=0.001, quantization=1e-4, uncertainty=1.0)
     traj = simulate(p, Gains(300.0, 3.0), engine="discrete", duration=0.2)
     steps = traj.v[0] * p.period / p.quantization
     np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)
@@ -246,7 +251,7 @@ def test_quantised_velocity_is_a_multiple_of_q_over_t():
 
 @pytest.mark.parametrize("engine", ["mujoco", "discrete", "tf"])
 def test_divergence_is_a_result(engine):
-    p = Params()
+    p = Params.case(2)
     traj = simulate(p, paper_gains("zn"), engine=engine, duration=0.3)
     assert traj.diverged[0]
     at = traj.diverged_at(0)
@@ -261,7 +266,7 @@ def test_divergence_is_a_result(engine):
 
 
 def test_sampled_engines_diverge_at_the_same_sample():
-    p = Params()
+    p = Params.case(2)
     gains = [paper_gains("zn"), paper_gains("ga"), Gains(30.0, 0.8)]
     mj = simulate(p, gains, engine="mujoco", duration=0.3)
     ex = simulate(p, gains, engine="discrete", duration=0.3)
@@ -270,7 +275,7 @@ def test_sampled_engines_diverge_at_the_same_sample():
 
 
 def test_earlier_divergence_costs_more():
-    p = Params()
+    p = Params.case(2)
     traj = simulate(p, [(1000.0, 12.0), (400.0, 3.0)], engine="discrete", duration=0.5)
     assert traj.diverged.all()
     early = np.argmin(traj.diverged_index)
@@ -280,7 +285,7 @@ def test_earlier_divergence_costs_more():
 
 def test_engine_options_go_in_one_argument_and_unknown_ones_are_refused():
     g = Gains(300.0, 3.0)
-    p = Params(delay=0.002)
+    p = Params(delay=0.002, uncertainty=1.0)
     # An option given is the engine's own keyword: the tf grid follows ``oversample``, and the
     # defaults of ENGINE_OPTIONS are what a call without options runs.
     # 20 periods of 4 grid points each, and the end point.

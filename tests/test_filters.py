@@ -23,7 +23,7 @@ def test_first_order_is_the_zoh_discretisation_of_the_analog_low_pass(cutoff, pe
 
 @pytest.mark.parametrize("cutoff", [20.0, 80.0, 300.0])
 def test_butterworth2_has_unit_gain_at_rest_and_half_power_at_the_cutoff(cutoff):
-    p = Params(velocity_filter="butterworth2", velocity_cutoff=cutoff)
+    p = Params(velocity_filter="butterworth2", velocity_cutoff=cutoff, uncertainty=1.0)
     b, a = velocity_filter(p)
     w, h = signal.freqz(b, a, worN=[0.0, cutoff], fs=1 / p.period)
     assert abs(h[0]) == pytest.approx(1.0, rel=1e-12)
@@ -97,8 +97,9 @@ def test_the_adaptive_window_is_refused_without_an_encoder_count():
     from hapticsim.loop.params import ParameterError
 
     with pytest.raises(ParameterError, match="needs quantization > 0"):
-        Params(velocity_filter="adaptive-window")
+        Params(velocity_filter="adaptive-window", uncertainty=1.0)
     with pytest.raises(ParameterError, match="velocity_cutoff applies only"):
-        Params(velocity_filter="adaptive-window", quantization=1e-5, velocity_cutoff=50.0)
-    p = Params(velocity_filter="adaptive-window", quantization=1e-5)
+        Params(velocity_filter="adaptive-window", quantization=1e-5, velocity_cutoff=50.0,
+               uncertainty=1.0)
+    p = Params(velocity_filter="adaptive-window", quantization=1e-5, uncertainty=1.0)
     assert p.rollouts_decide and p.linear_part().velocity_filter == "none"

@@ -26,12 +26,12 @@ def free_slide(p: Params, t):
 
 
 DEVICES = [
-    pytest.param(Params(coulomb=0.5, delay=0.0), id="table1-case2"),
+    pytest.param(Params(coulomb=0.5, delay=0.0, uncertainty=1.0), id="table1-case2"),
     pytest.param(Params(coulomb=2.0, mass=0.3, device_damping=1.5, uncertainty=0.0,
                         force=3.0, delay=0.0), id="heavy-damped"),
     pytest.param(Params(coulomb=0.01, mass=0.05, device_damping=0.0, uncertainty=-0.5,
                         force=1.0, period=0.002, delay=0.0), id="undamped-slow-loop"),
-    pytest.param(Params(coulomb=1.0, hand_mass=0.2, hand_damping=0.3, delay=0.0),
+    pytest.param(Params(coulomb=1.0, hand_mass=0.2, hand_damping=0.3, delay=0.0, uncertainty=1.0),
                  id="with-hand"),
 ]
 
@@ -55,14 +55,14 @@ def test_mujoco_free_slide_within_1e6(p):
 def test_breakaway_no_motion_at_all(engine, fc, fh):
     # f_c >= F_h: the user's push never breaks the device loose, and with the device still the
     # wall's force stays 0, so nothing ever moves.
-    p = Params(coulomb=fc, force=fh)
+    p = Params(coulomb=fc, force=fh, uncertainty=1.0)
     tr = simulate(p, [(50.0, 0.3), (0.0, 0.0)], engine=engine, duration=0.3)
     assert np.all(tr.x == 0.0)
     assert np.all(tr.force == 0.0)
 
 
 def test_held_segment_is_the_zoh_plant_without_friction():
-    p = Params(delay=0.0)
+    p = Params(delay=0.0, uncertainty=1.0)
     ad, bd = zoh_plant(p)
     x0, v0, f = 0.01, -0.3, 2.5
     x, v = held_segment(p.plant_mass, p.plant_damping, x0, v0, f, p.period)
@@ -127,11 +127,12 @@ def _reference_loop(p: Params, k: float, c: float, n: int, *, forces: bool = Fal
 
 STICKING = [
     pytest.param(Params(coulomb=0.5, uncertainty=0.0), 20.0, 0.5, id="td10-stick"),
-    pytest.param(Params(coulomb=2.0), 50.0, 0.3, id="case2-stickslip"),
+    pytest.param(Params(coulomb=2.0, uncertainty=1.0), 50.0, 0.3, id="case2-stickslip"),
     pytest.param(Params(coulomb=1.0, delay=0.002, uncertainty=0.0), 300.0, 0.3,
                  id="linearly-unstable-held"),
     pytest.param(Params(coulomb=0.3, delay=0.0, mass=0.1, device_damping=0.5, period=0.002,
-                        force=2.0, wall_position=0.01), 400.0, 2.0, id="other-device"),
+                        force=2.0, wall_position=0.01, uncertainty=1.0), 400.0, 2.0,
+                 id="other-device"),
 ]
 
 
@@ -243,15 +244,15 @@ def test_a_stuck_device_holds_exactly_still_on_mujoco():
 
 def test_friction_rejects_what_it_cannot_model():
     with pytest.raises(ParameterError, match="coulomb must be >= 0"):
-        Params(coulomb=-0.1)
+        Params(coulomb=-0.1, uncertainty=1.0)
     with pytest.raises(ParameterError, match="hand_stiffness"):
-        Params(coulomb=0.1, hand_stiffness=10.0)
+        Params(coulomb=0.1, hand_stiffness=10.0, uncertainty=1.0)
     with pytest.raises(ParameterError, match="tf engine.*Coulomb"):
-        simulate(Params(coulomb=0.1), [(10.0, 0.1)], engine="tf")
+        simulate(Params(coulomb=0.1, uncertainty=1.0), [(10.0, 0.1)], engine="tf")
 
 
 def test_batch_split_bit_identical():
-    p = Params(coulomb=0.7, quantization=1e-4)
+    p = Params(coulomb=0.7, quantization=1e-4, uncertainty=1.0)
     gains = np.column_stack([np.linspace(10, 200, 7), np.linspace(0.1, 1.0, 7)])
     whole = simulate(p, gains, engine="discrete", duration=0.2)
     for i in (0, 3, 6):

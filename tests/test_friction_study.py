@@ -33,9 +33,11 @@ def test_beta_sigma_and_the_passivity_lines(p, k):
 
 
 def test_no_quantisation_means_sigma_infinite():
-    beta, sigma = beta_sigma(Params(coulomb=0.1), [10.0, 100.0])
+    beta, sigma = beta_sigma(Params(coulomb=0.1, uncertainty=1.0), [10.0, 100.0])
     assert np.all(np.isinf(sigma))
-    assert abbott_okamura_passive(Params(coulomb=0.1), [10.0, 100.0]).tolist() == [True, False]
+    assert abbott_okamura_passive(Params(coulomb=0.1, uncertainty=1.0), [10.0,
+                                                                         100.0]).tolist() == [True,
+                                                                                              False]
 
 
 @pytest.mark.parametrize("beta, sigma, tau, region", [
@@ -71,11 +73,11 @@ def test_grid_on_the_exact_engine():
 
 def test_grid_rejects_bad_grids():
     with pytest.raises(ParameterError, match="stiffness"):
-        run_grid(Params(), [], [0.1], [1e-4], [0.0])
+        run_grid(Params.case(2), [], [0.1], [1e-4], [0.0])
     with pytest.raises(ParameterError, match="coulomb values must be > 0"):
-        run_grid(Params(), [10.0], [0.0], [1e-4], [0.0])
+        run_grid(Params.case(2), [10.0], [0.0], [1e-4], [0.0])
     with pytest.raises(ParameterError, match="tf engine"):
-        run_grid(Params(), [10.0], [0.1], [1e-4], [0.0], engine="tf")
+        run_grid(Params.case(2), [10.0], [0.1], [1e-4], [0.0], engine="tf")
 
 
 @pytest.mark.slow

@@ -108,15 +108,15 @@ def brute_force(objective, bounds, n):
 
 
 SCENARIOS = {
-    "case 2": (Params(), "itae", "none", None),
+    "case 2": (Params.case(2), "itae", "none", None),
     "case 1, Table 1 box": (Params(delay=0.0, uncertainty=0.0), "itae", "none",
                             [(0.0, 1500.0), (0.0, 15.0)]),
     "heavy device, T = 0.5 ms, IAE": (Params(mass=0.05, device_damping=0.1, period=0.0005,
-                                             delay=0.002), "iae", "none", None),
-    "robust worst, td = 5 ms": (Params(delay=0.005), "itae", "worst", None),
+                                             delay=0.002, uncertainty=1.0), "iae", "none", None),
+    "robust worst, td = 5 ms": (Params(delay=0.005, uncertainty=1.0), "itae", "worst", None),
     "one-sided, ISE, T = 2 ms": (Params(period=0.002, delay=0.004, uncertainty=-0.5,
                                         wall="one-sided"), "ise", "none", None),
-    "narrow box on a stiffness bound": (Params(), "itae", "none", [(0.0, 1.2), (0.0, 3.0)]),
+    "narrow box on a stiffness bound": (Params.case(2), "itae", "none", [(0.0, 1.2), (0.0, 3.0)]),
 }
 FAST = ("case 2",)
 #: Device effects (docs/loop.md): the certificate reads the general loop's root test (an
@@ -162,7 +162,7 @@ def test_against_dense_brute_force(name):
 
 
 def test_mujoco_score_comes_from_mujoco():
-    p = Params(delay=0.002)
+    p = Params(delay=0.002, uncertainty=1.0)
     obj = Objective(p, engine="mujoco", duration=0.1)
     res = run_method("global", obj, wide_bounds(obj))
     assert res.extra["search_engine"] == "discrete" and res.extra["final_engine"] == "mujoco"
@@ -175,7 +175,8 @@ def test_mujoco_score_comes_from_mujoco():
 
 @pytest.mark.parametrize("params", [
     Params(delay=0.0, uncertainty=0.0, velocity="true"),
-    Params(delay=0.0, velocity="true", period=0.00025, mass=0.02, device_damping=0.3),
+    Params(delay=0.0, velocity="true", period=0.00025, mass=0.02, device_damping=0.3,
+           uncertainty=1.0),
 ])
 def test_finds_the_deadbeat_wall_a_grid_cannot_see(params):
     """With the true velocity and no delay, k = b_D / T and c = m_D / T make the loop deadbeat:

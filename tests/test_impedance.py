@@ -36,7 +36,7 @@ def _simulated_impedance(params, k, c, cycles, samples=4000, sub=64, amplitude=1
 @pytest.mark.parametrize("velocity", ["backward", "true"])
 @pytest.mark.parametrize("delay", [0.0, 0.002, 0.01])
 def test_simulated_fundamentals_agree(delay, velocity):
-    params = Params().with_(delay=delay, velocity=velocity)
+    params = Params.case(2).with_(delay=delay, velocity=velocity)
     T = params.period
     for cycles in (4, 40, 400, 1500):   # even: the second half holds whole cycles
         if velocity == "true":
@@ -56,7 +56,7 @@ def test_simulated_fundamentals_agree(delay, velocity):
 
 
 def test_low_frequency_tends_to_the_stiffness():
-    params = Params().with_(delay=0.002)
+    params = Params.case(2).with_(delay=0.002)
     for k, c in ((1000.0, 12.0), (300.0, 0.0), (50.0, 2.0)):
         z = impedance_at(params, k, c, np.array([1e-4]))[0]
         # Z = k + jw (c - k (td + T/2) ...) + O(w^2): within w (c + k td + k T) of k.
@@ -65,7 +65,7 @@ def test_low_frequency_tends_to_the_stiffness():
 
 def test_phase_lag_of_a_spring_is_delay_plus_half_a_period():
     for delay in (0.0, 0.001, 0.005):
-        params = Params().with_(delay=delay)
+        params = Params.case(2).with_(delay=delay)
         imp = rendered_impedance(params, 800.0, 0.0)
         w = 2 * np.pi * imp.frequency
         lag = -np.radians(imp.phase)
@@ -76,17 +76,17 @@ def test_phase_lag_of_a_spring_is_delay_plus_half_a_period():
 
 
 def test_damper_turns_active_before_nyquist_with_delay():
-    imp = rendered_impedance(Params().with_(delay=0.002), 1000.0, 12.0)
+    imp = rendered_impedance(Params.case(2).with_(delay=0.002), 1000.0, 12.0)
     assert imp.active_from is not None and 0 < imp.active_from < imp.nyquist
     assert (imp.rendered_damping[imp.frequency < imp.active_from] >= 0).all()
     # Without delay the backward difference alone keeps the damping positive well past 100 Hz.
-    free = rendered_impedance(Params().with_(delay=0.0), 1000.0, 12.0)
+    free = rendered_impedance(Params.case(2).with_(delay=0.0), 1000.0, 12.0)
     assert free.active_from is None or free.active_from > imp.active_from
     assert imp.ideal_up_to(0.1) < imp.active_from
 
 
 def test_bad_input():
-    params = Params()
+    params = Params.case(2)
     with pytest.raises(ParameterError, match="pi / T"):
         impedance_at(params, 1.0, 1.0, [np.pi / params.period])
     with pytest.raises(ParameterError, match="damping must be >= 0"):
@@ -166,7 +166,7 @@ def _simulated_general(params, k, c, cycles, samples=4000, sub=64, amplitude=1e-
     dict(amplifier_bandwidth=80.0, delay=0.001),
 ])
 def test_device_effects_impedance_is_what_the_law_does_to_a_sinusoid(kw):
-    params = Params(**kw)
+    params = Params(uncertainty=1.0, **kw)
     T = params.period
     for cycles in (4, 40, 400):
         w, simulated = _simulated_general(params, 500.0, 3.0, cycles)
@@ -177,4 +177,5 @@ def test_device_effects_impedance_is_what_the_law_does_to_a_sinusoid(kw):
 
 def test_no_rendered_impedance_through_a_transmission():
     with pytest.raises(ParameterError, match="flexible transmission"):
-        impedance_at(Params(motor_mass=0.005, transmission_stiffness=1e4), 100.0, 1.0, [10.0])
+        impedance_at(Params(motor_mass=0.005, transmission_stiffness=1e4, uncertainty=1.0), 100.0,
+                     1.0, [10.0])

@@ -7,7 +7,7 @@ from hapticsim import Params, compute_metrics
 from hapticsim.loop.trajectory import Trajectory
 
 
-def make(error, *, held=True, t=None, params=Params(), diverged=-1):
+def make(error, *, held=True, t=None, params=Params.case(2), diverged=-1):
     error = np.atleast_2d(np.asarray(error, float))
     n = error.shape[1]
     if t is None:
@@ -74,7 +74,7 @@ def test_continuous_exponential_error():
 
 
 def test_overshoot_and_steady_state():
-    p = Params()
+    p = Params.case(2)
     e = np.r_[np.full(5, 5.0), np.full(5, -0.39), np.full(5, 0.1)]   # F_f peaks at 5.39 N
     m = compute_metrics(make(e, params=p)).row()
     assert m["overshoot"] == pytest.approx(100 * 0.39 / 5.0)
@@ -116,7 +116,7 @@ def _reference_positions(params, k, c, n):
 def test_peak_penetration_is_the_deepest_sample_of_an_independent_recursion(engine):
     from hapticsim import simulate
 
-    p = Params()
+    p = Params.case(2)
     k, c = 20.0, 0.4                       # underdamped: the peak is 1.5 times F_h / k
     traj = simulate(p, [(k, c)], duration=0.3, engine=engine)
     ref = _reference_positions(p, k, c, traj.t.size)
@@ -138,7 +138,7 @@ def test_peak_penetration_without_a_wall_is_the_closed_form_drift():
 def test_peak_penetration_is_measured_from_the_wall_surface():
     from dataclasses import replace
 
-    p = Params(wall="one-sided", wall_position=0.002)
+    p = Params(wall="one-sided", wall_position=0.002, uncertainty=1.0)
     x = np.array([[0.0, 0.001, 0.0035, 0.003, 0.0025]])
     traj = replace(make(np.zeros(5), params=p), x=x)
     assert compute_metrics(traj).peak_penetration[0] == pytest.approx(0.0015, rel=1e-12)
@@ -147,7 +147,7 @@ def test_peak_penetration_is_measured_from_the_wall_surface():
 def test_a_diverged_run_has_a_finite_peak_within_the_bound():
     from hapticsim import simulate
 
-    traj = simulate(Params(), [(1000.0, 12.0)], duration=0.3, engine="discrete")
+    traj = simulate(Params.case(2), [(1000.0, 12.0)], duration=0.3, engine="discrete")
     m = compute_metrics(traj)
     assert m.diverged[0] and np.isfinite(m.peak_penetration[0])
     assert 0.0 < m.peak_penetration[0] <= 1e3

@@ -35,13 +35,14 @@ def test_model_file_defaults_are_table1():
 
 
 def test_timestep_and_wall_follow_params():
-    model = load_model(Params(period=0.0005, delay=0.001, wall_position=0.02), substeps=2)
+    model = load_model(Params(period=0.0005, delay=0.001, wall_position=0.02, uncertainty=1.0),
+                       substeps=2)
     assert model.opt.timestep == pytest.approx(0.00025)
     assert model.body("wall").pos[0] == pytest.approx(0.02)
 
 
 def test_wall_makes_no_contact_force():
-    model = load_model(Params())
+    model = load_model(Params.case(2))
     assert np.all(model.geom_contype == 0) and np.all(model.geom_conaffinity == 0)
 
 

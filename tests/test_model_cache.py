@@ -54,7 +54,7 @@ def test_many_frictional_scenarios_keep_the_model_copies_bounded():
     # Each force is a new compiled model (hapticsim.engines.mujoco.cached_model).
     forces = 1.0 + np.arange(3 * MODELS) / 10
     for f in forces:
-        p = Params(delay=0.002, coulomb=0.2, force=float(f))
+        p = Params(delay=0.002, coulomb=0.2, force=float(f), uncertainty=1.0)
         tr = simulate(p, [(300.0, 2.0)], engine="mujoco", duration=0.01)
         assert len(mujoco_friction._COPIES) <= MODELS
         ref = simulate(p, [(300.0, 2.0)], engine="discrete", duration=0.01)

@@ -173,9 +173,9 @@ def test_flexible_model_reads_back_the_parameters_by_name():
 
 
 def test_rigid_slider_gets_the_lag_and_the_flexible_file_names_every_element():
-    rigid = load_model(Params(amplifier_bandwidth=50.0))
+    rigid = load_model(Params(amplifier_bandwidth=50.0, uncertainty=1.0))
     assert rigid.actuator("coupling").dyntype[0] == mujoco.mjtDyn.mjDYN_FILTER and rigid.na == 1
-    assert load_model(Params()).na == 0
+    assert load_model(Params.case(2)).na == 0
     plain = mujoco.MjModel.from_xml_path(model_path(FLEXIBLE))
     for obj, count in ((mujoco.mjtObj.mjOBJ_BODY, plain.nbody), (mujoco.mjtObj.mjOBJ_JOINT,
                         plain.njnt), (mujoco.mjtObj.mjOBJ_GEOM, plain.ngeom),

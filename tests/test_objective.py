@@ -13,47 +13,47 @@ GAINS = np.array([[30.0, 0.8], [1.6, 0.7], [1000.0, 12.0], [60.0, 1.1], [400.0, 
 
 
 def test_stable_candidates_score_their_metric():
-    obj = Objective(Params(), engine="discrete", duration=0.2)
+    obj = Objective(Params.case(2), engine="discrete", duration=0.2)
     f = obj(GAINS)
-    traj = simulate(Params(), GAINS, engine="discrete", duration=0.2)
+    traj = simulate(Params.case(2), GAINS, engine="discrete", duration=0.2)
     itae = compute_metrics(traj).itae
-    stable = stability(Params(), GAINS).exact_stable
+    stable = stability(Params.case(2), GAINS).exact_stable
     np.testing.assert_array_equal(f[stable], itae[stable])
     assert np.all(np.isfinite(f))
 
 
 def test_every_unstable_candidate_scores_worse_than_no_wall_and_stable_ones():
-    obj = Objective(Params(), engine="discrete", duration=0.2)
+    obj = Objective(Params.case(2), engine="discrete", duration=0.2)
     f = obj(GAINS)
-    stable = stability(Params(), GAINS).exact_stable
-    assert f[~stable].min() > no_wall_score(Params(), "itae", 0.2) > f[stable].max()
+    stable = stability(Params.case(2), GAINS).exact_stable
+    assert f[~stable].min() > no_wall_score(Params.case(2), "itae", 0.2) > f[stable].max()
 
 
 def test_penalty_grows_with_instability():
     # Along k at fixed c, past the boundary: the more unstable, the worse.
     ks = np.array([80.0, 150.0, 400.0, 1000.0])
     g = np.column_stack([ks, np.full(4, 1.2)])
-    rho = stability(Params(), g).spectral_radius
-    f = Objective(Params(), engine="discrete", duration=0.2)(g)
+    rho = stability(Params.case(2), g).spectral_radius
+    f = Objective(Params.case(2), engine="discrete", duration=0.2)(g)
     assert np.all(np.diff(rho) > 0) and np.all(np.diff(f) > 0)
 
 
 def test_robust_worst_and_mean():
     g = GAINS[:2]
-    base = Objective(Params(), engine="discrete", duration=0.1)
+    base = Objective(Params.case(2), engine="discrete", duration=0.1)
     per = [Objective(Params(uncertainty=d), engine="discrete", duration=0.1)(g)
            for d in (-1.0, 0.0, 1.0)]
-    worst = Objective(Params(), engine="discrete", duration=0.1, robust="worst",
+    worst = Objective(Params.case(2), engine="discrete", duration=0.1, robust="worst",
                       deltas=(-1.0, 0.0, 1.0))(g)
-    mean = Objective(Params(), engine="discrete", duration=0.1, robust="mean",
+    mean = Objective(Params.case(2), engine="discrete", duration=0.1, robust="mean",
                      deltas=(-1.0, 0.0, 1.0))(g)
     np.testing.assert_array_equal(worst, np.max(per, axis=0))
     np.testing.assert_allclose(mean, np.mean(per, axis=0), rtol=1e-15)
-    assert base.scenarios() == [Params()]
+    assert base.scenarios() == [Params.case(2)]
 
 
 def test_stable_over_delta():
-    ok = stable_over_delta(Params(), np.array([[1.6, 0.7], [60.0, 1.1], [30.0, 0.8]]))
+    ok = stable_over_delta(Params.case(2), np.array([[1.6, 0.7], [60.0, 1.1], [30.0, 0.8]]))
     for i, g in enumerate([[1.6, 0.7], [60.0, 1.1], [30.0, 0.8]]):
         each = [stability(Params(uncertainty=d), stiffness=g[0], damping=g[1]).row()
                 ["exact_stable"] for d in np.linspace(-1, 1, 41)]
@@ -62,7 +62,7 @@ def test_stable_over_delta():
 
 @pytest.mark.parametrize("engine", ["discrete", "mujoco"])
 def test_bit_identical_across_worker_counts(engine):
-    obj = Objective(Params(), engine=engine, duration=0.1)
+    obj = Objective(Params.case(2), engine=engine, duration=0.1)
     rng = np.random.default_rng(0)
     g = np.column_stack([rng.uniform(0, 100, 13), rng.uniform(0, 2, 13)])
     serial = obj(g, evaluator=Serial())
@@ -76,8 +76,8 @@ def test_bit_identical_across_worker_counts(engine):
 
 
 def test_responses_are_the_rollouts_metrics_by_name_through_workers():
-    obj = Objective(Params(), engine="discrete", duration=0.2, stability_penalty=False)
-    traj = simulate(Params(), GAINS, engine="discrete", duration=0.2)
+    obj = Objective(Params.case(2), engine="discrete", duration=0.2, stability_penalty=False)
+    traj = simulate(Params.case(2), GAINS, engine="discrete", duration=0.2)
     m = compute_metrics(traj)
     with Processes(2) as ev:                      # gathered from two workers' parts
         r = obj.evaluate(GAINS, evaluator=ev)
@@ -92,7 +92,7 @@ def test_responses_are_the_rollouts_metrics_by_name_through_workers():
                                       ({"robust": "worst", "deltas": (2.0,)}, "Delta")])
 def test_bad_options(kw, word):
     with pytest.raises(ParameterError, match=word):
-        Objective(Params(), **kw)
+        Objective(Params.case(2), **kw)
 
 
 def test_friction_makes_the_rollout_the_constraint():
@@ -127,6 +127,7 @@ def test_the_pareto_front_refuses_where_rollouts_decide():
     from hapticsim.tuning.result import as_bounds
 
     box = as_bounds([(0.0, 100.0), (0.0, 2.0)])
-    for p in (Params(coulomb=0.5), Params(passivity_control="tdpa")):
+    for p in (Params(coulomb=0.5, uncertainty=1.0), Params(passivity_control="tdpa",
+                                                           uncertainty=1.0)):
         with pytest.raises(ParameterError, match="does not apply with Coulomb friction"):
             pareto_front(Objective(p, engine="discrete"), box)

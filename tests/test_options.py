@@ -26,7 +26,8 @@ FRICTION = Params(mass=0.02, device_damping=0.03, period=0.002, delay=0.004, psi
                   local_damping=1.5, force_cutoff=20.0)
 HAND = Params(hand_stiffness=50.0, passivity_control="tdpa", velocity_filter="butterworth2",
               velocity_cutoff=80.0, amplifier_bandwidth=300.0, motor_mass=0.004,
-              motor_damping=0.01, transmission_stiffness=5000.0, transmission_damping=0.05)
+              motor_damping=0.01, transmission_stiffness=5000.0, transmission_damping=0.05,
+              uncertainty=1.0)
 
 
 def _parser(module="simulate"):
@@ -55,7 +56,7 @@ def test_every_field_is_declared_and_offered_or_marked_cli_less():
         action = by_dest.get(name)
         assert action is not None, f"Params.{name} has no flag and is not declared CLI-less"
         assert action.option_strings == [_options.flag(name, opt)]
-        assert action.default == getattr(Params(), name)
+        assert action.default == getattr(Params.case(2), name)
         assert action.help.startswith(opt.help) and (not opt.unit or f", {opt.unit}" in action.help)
     assert [c for c in Params.groups()] == list(CONCERNS)
     assert sum(len(v) for v in Params.groups().values()) == len(options)
@@ -63,13 +64,13 @@ def test_every_field_is_declared_and_offered_or_marked_cli_less():
 
 def test_the_command_line_gives_back_every_field():
     moved = {n for n in declared(Params)
-             if getattr(FRICTION, n) != getattr(Params(), n)
-             or getattr(HAND, n) != getattr(Params(), n)}
+             if getattr(FRICTION, n) != getattr(Params.case(2), n)
+             or getattr(HAND, n) != getattr(Params.case(2), n)}
     assert moved == set(declared(Params))    # the two scenarios cover every field
     for params in (FRICTION, HAND):
         args = _parser().parse_args(_command_line(params))
         assert _cli.params_from_args(args) == params
-    assert _cli.params_from_args(_parser().parse_args([])) == Params()
+    assert _cli.params_from_args(_parser().parse_args([])) == Params.case(2)
 
 
 def test_choices_are_the_tuples_the_validation_uses():
@@ -130,6 +131,6 @@ def test_defaults_and_repeatable_flags():
     args = p.parse_args(["--delay", "0", "--delay", "0.002", "--uncertainty", "-1"])
     got = [(q.delay, q.uncertainty) for q in _cli.params_list_from_args(args)]
     assert got == [(0.0, -1.0), (0.002, -1.0)]
-    assert [q.delay for q in _cli.params_list_from_args(p.parse_args([]))] == [Params().delay]
+    assert [q.delay for q in _cli.params_list_from_args(p.parse_args([]))] == [Params.case(2).delay]
     with pytest.raises(ValueError, match="repeatable names no flag"):
         _cli.add_scenario_args(argparse.ArgumentParser(), repeatable=("delays",))

@@ -3,15 +3,40 @@ import math
 import pytest
 
 from hapticsim import Gains, ParameterError, Params
-from hapticsim.loop.paper import CASE1, TABLE5, paper_gains
+from hapticsim.loop.paper import CASE1, CASE2, TABLE5, paper_gains
 
 
-def test_defaults_are_table1_case2():
+def test_defaults_are_table1_as_given():
+    # Params() is the device as given (Delta = 0) at the command line's default td = 10 ms.
     p = Params()
     assert (p.mass, p.device_damping, p.period, p.delay, p.psi, p.omega) == (
         0.01, 0.022, 0.001, 0.01, 0.5, 0.5)
-    assert p.uncertainty == 1.0 and p.force == 5.0 and p.delay_samples == 10
-    assert CASE1.delay == 0.0 and CASE1.uncertainty == 0.0 and CASE1.delay_samples == 0
+    assert p.uncertainty == 0.0 and p.force == 5.0 and p.delay_samples == 10
+    assert (p.effective_mass, p.effective_damping) == (p.mass, p.device_damping)
+    own = Params(mass=0.04, device_damping=0.03)
+    assert (own.effective_mass, own.effective_damping) == (0.04, 0.03)
+
+
+@pytest.mark.parametrize("number, delay, delta", [(1, 0.0, 0.0), (2, 0.01, 1.0)])
+def test_the_papers_cases_by_name(number, delay, delta):
+    p = Params.case(number)
+    assert (p.delay, p.uncertainty) == (delay, delta)
+    assert p == Params(delay=delay, uncertainty=delta) == (CASE1, CASE2)[number - 1]
+    assert p.mass == 0.01 and p.device_damping == 0.022 and p.period == 0.001
+    # keywords replace the case's values and the defaults alike
+    q = Params.case(number, period=0.0005, uncertainty=-0.5)
+    assert (q.period, q.delay, q.uncertainty) == (0.0005, delay, -0.5)
+
+
+@pytest.mark.parametrize("number", [0, 3, "2", True, 2.5])
+def test_a_case_not_in_the_paper_is_refused_in_one_line(number):
+    with pytest.raises(ParameterError, match=r"^case must be one of the paper's cases 1, 2; got"):
+        Params.case(number)
+
+
+def test_a_case_keeps_validating():
+    with pytest.raises(ParameterError, match="delay must be a whole number of periods"):
+        Params.case(2, delay=0.0015)
 
 
 @pytest.mark.parametrize("delta, m_d, b_d", [(1.0, 0.015, 0.033), (0.0, 0.01, 0.022),

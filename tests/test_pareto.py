@@ -20,9 +20,9 @@ def test_non_dominated_by_hand():
 
 
 @pytest.mark.parametrize("params, robust", [
-    pytest.param(Params(), "none", marks=pytest.mark.slow),
+    pytest.param(Params.case(2), "none", marks=pytest.mark.slow),
     pytest.param(Params(delay=0.002, uncertainty=0.0), "none", marks=pytest.mark.slow),
-    pytest.param(Params(), "worst", marks=pytest.mark.slow),
+    pytest.param(Params.case(2), "worst", marks=pytest.mark.slow),
 ])
 def test_front_is_stable_non_dominated_and_unbeaten(params, robust):
     o = Objective(params, engine="discrete", robust=robust)

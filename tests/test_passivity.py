@@ -81,7 +81,7 @@ def test_robust_is_the_smallest_damping():
 
 
 def test_true_velocity_is_not_applicable():
-    p = Params(velocity="true")
+    p = Params(velocity="true", uncertainty=1.0)
     assert np.isnan(required_damping(p, 10.0, 0.1))
     assert not passive(p, 10.0, 0.1)
 
@@ -135,7 +135,7 @@ def _filtered_law(p, k, c):
 ])
 @pytest.mark.parametrize("k, c", [(20.0, 0.0), (100.0, 0.01), (3.0, 0.5)])
 def test_any_linear_law_against_a_dense_sweep_of_its_own_response(kw, k, c):
-    p = Params(**kw)
+    p = Params(uncertainty=1.0, **kw)
     need = float(required_damping(p, k, c))
     assert need == pytest.approx(_dense_required(p, k, c, _filtered_law(p, k, c)), rel=1e-6)
 
@@ -143,9 +143,11 @@ def test_any_linear_law_against_a_dense_sweep_of_its_own_response(kw, k, c):
 def test_a_damper_on_the_backward_difference_needs_more_device_damping_than_itself():
     # the local damper's part of f peaks at theta = pi, 2 c_L / T: b_req(0, 0) = c_L
     for cl in (0.5, 2.0, 15.0):
-        p = Params(passivity_control="local-damping", local_damping=cl, delay=0.002)
+        p = Params(passivity_control="local-damping", local_damping=cl, delay=0.002,
+                   uncertainty=1.0)
         assert float(required_damping(p, 0.0, 0.0)) == pytest.approx(cl, rel=1e-9)
-    p = Params(passivity_control="local-damping")               # c_L = m_D / T = 15 N s/m
+    p = Params(passivity_control="local-damping",
+               uncertainty=1.0)               # c_L = m_D / T = 15 N s/m
     assert np.isnan(passive_stiffness_limit(p, 1.0))
 
 
@@ -164,6 +166,6 @@ def test_the_general_limit_is_the_edge_of_the_test(kw):
 @pytest.mark.parametrize("kw", [dict(amplifier_bandwidth=200.0),
                                 dict(motor_mass=0.005, transmission_stiffness=5e3)])
 def test_not_applicable_between_the_hold_and_a_rigid_handle(kw):
-    p = Params(**kw)
+    p = Params(uncertainty=1.0, **kw)
     assert np.isnan(required_damping(p, 10.0, 0.1)) and np.isnan(passive_stiffness_limit(p, 0.01))
     assert not stability(p, stiffness=10.0, damping=0.1).passive

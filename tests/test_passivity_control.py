@@ -16,7 +16,7 @@ TABLE5_GAINS = [(r.gains.stiffness, r.gains.damping) for r in TABLE5.values()]
 
 
 @pytest.mark.parametrize("engine", ["discrete", "mujoco"])
-@pytest.mark.parametrize("p", [Params(passivity_control="tdpa"),
+@pytest.mark.parametrize("p", [Params(passivity_control="tdpa", uncertainty=1.0),
                                Params(passivity_control="tdpa", delay=0.002, uncertainty=-0.5,
                                       mass=0.05, device_damping=0.1)], ids=["case2", "other"])
 def test_observer_energy_is_the_exact_work_of_the_held_force(engine, p):
@@ -30,7 +30,7 @@ def test_observer_energy_is_the_exact_work_of_the_held_force(engine, p):
 
 
 def test_tdpa_damper_acts_only_on_an_energy_deficit_and_is_capped():
-    p = Params(passivity_control="tdpa")
+    p = Params(passivity_control="tdpa", uncertainty=1.0)
     tr = simulate(p, TABLE5_GAINS, engine="discrete", duration=0.5)
     acting = tr.pc_damping > 0
     assert acting.any()
@@ -42,7 +42,7 @@ def test_tdpa_damper_acts_only_on_an_energy_deficit_and_is_capped():
     assert alpha[1] == 0.0 and alpha[0] == pytest.approx(min(1e-3 / (1e-3 * 0.01), 15.0))
 
 
-@pytest.mark.parametrize("p", [Params(passivity_control="eba"),
+@pytest.mark.parametrize("p", [Params(passivity_control="eba", uncertainty=1.0),
                                Params(passivity_control="eba", delay=0.0, uncertainty=0.0),
                                Params(passivity_control="eba", delay=0.004, mass=0.2,
                                       device_damping=0.5, period=0.002, uncertainty=0.5)],
@@ -63,8 +63,9 @@ def test_a_wall_that_never_runs_short_is_left_untouched(control):
     # Soft stable walls absorb energy from the first sample on: neither controller acts, and
     # MuJoCo gives the plain loop's bits.
     gains = [(20.0, 0.5), (5.0, 0.8)]
-    plain = simulate(Params(), gains, engine="mujoco", duration=0.5)
-    tr = simulate(Params(passivity_control=control), gains, engine="mujoco", duration=0.5)
+    plain = simulate(Params.case(2), gains, engine="mujoco", duration=0.5)
+    tr = simulate(Params(passivity_control=control, uncertainty=1.0), gains, engine="mujoco",
+                  duration=0.5)
     assert np.all(tr.pc_damping == 0)
     for name in ("x", "force", "command", "error"):
         assert np.array_equal(getattr(tr, name), getattr(plain, name)), name
@@ -72,18 +73,19 @@ def test_a_wall_that_never_runs_short_is_left_untouched(control):
 
 @pytest.mark.parametrize("engine", ["discrete", "mujoco"])
 def test_table5_pairs_bounded_with_energy_bounding(engine):
-    plain = simulate(Params(), TABLE5_GAINS, engine=engine, duration=2.0)
+    plain = simulate(Params.case(2), TABLE5_GAINS, engine=engine, duration=2.0)
     assert plain.diverged.all()
-    tr = simulate(Params(passivity_control="eba"), TABLE5_GAINS, engine=engine, duration=2.0)
+    tr = simulate(Params(passivity_control="eba", uncertainty=1.0), TABLE5_GAINS, engine=engine,
+                  duration=2.0)
     assert not tr.diverged.any()
     assert np.abs(tr.x).max() < 0.5 and np.abs(tr.force).max() < 300.0
 
 
 def test_linear_engine_refuses_passivity_control():
     with pytest.raises(ParameterError, match="passivity_control must be none"):
-        simulate(Params(passivity_control="eba"), [(10.0, 0.1)], engine="tf")
+        simulate(Params(passivity_control="eba", uncertainty=1.0), [(10.0, 0.1)], engine="tf")
     with pytest.raises(ParameterError, match="passivity_control must be one of"):
-        Params(passivity_control="pid")
+        Params(passivity_control="pid", uncertainty=1.0)
 
 
 def test_simulate_cli_energy_outputs(run_cli, tmp_path):
@@ -120,15 +122,15 @@ def test_passivity_report_command(run_cli, tmp_path):
 def test_free_travel_is_the_bare_device_on_the_exact_engine():
     from hapticsim.reports.passivity import free_travel
 
-    for p in (Params(), Params(mass=0.05, device_damping=0.0, force=2.0)):
+    for p in (Params.case(2), Params(mass=0.05, device_damping=0.0, force=2.0, uncertainty=1.0)):
         tr = simulate(p, [(0.0, 0.0)], engine="discrete", duration=0.02)  # no wall force
         d = p.delay_samples + 1
         assert free_travel(p, d * p.period) == pytest.approx(tr.x[0, d], rel=1e-12)
 
 
-@pytest.mark.parametrize("p", [Params(passivity_control="local-damping"),
+@pytest.mark.parametrize("p", [Params(passivity_control="local-damping", uncertainty=1.0),
                                Params(passivity_control="local-damping", delay=0.003,
-                                      local_damping=4.0, force_cutoff=80.0)])
+                                      local_damping=4.0, force_cutoff=80.0, uncertainty=1.0)])
 def test_law_impedance_is_what_the_controller_does_to_a_sinusoid(p):
     from hapticsim.loop.passivity_control import LocalDamping
     from hapticsim.reports.passivity import law_impedance
@@ -175,7 +177,7 @@ def _local_damping_reference(p: Params, k: float, c: float, n: int) -> np.ndarra
 
 
 LOCAL_CASES = [
-    Params(passivity_control="local-damping"),
+    Params(passivity_control="local-damping", uncertainty=1.0),
     Params(passivity_control="local-damping", mass=0.05, device_damping=0.1, period=0.0005,
            delay=0.002, uncertainty=-0.5, force=2.0, local_damping=30.0, force_cutoff=12.0),
     Params(passivity_control="local-damping", delay=0.0, uncertainty=0.0, local_damping=4.0),
@@ -216,7 +218,7 @@ def test_a_local_damper_past_2m_over_T_destabilises_the_sampled_loop(ratio, grow
 def test_local_damping_holds_the_zn_pair_within_the_goal(engine):
     # The goal of docs/loop.md's "Passivity control": the paper's ZN pair in case 2 bounded,
     # ripple under 20 % of F_h over the last quarter, penetration within 2 F_h / k.
-    p = Params(passivity_control="local-damping")
+    p = Params(passivity_control="local-damping", uncertainty=1.0)
     k, c = TABLE5["zn"].gains.stiffness, TABLE5["zn"].gains.damping
     tr = simulate(p, [(k, c)], engine=engine, duration=1.0)
     n = tr.t.size

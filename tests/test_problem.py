@@ -22,9 +22,9 @@ RNG = np.random.default_rng(11)
 GAINS = np.column_stack([10 ** RNG.uniform(-2, 2.5, 300), RNG.uniform(0, 3, 300)])
 
 
-@pytest.mark.parametrize("params", [Params(), Params(delay=0.002, uncertainty=-0.4),
+@pytest.mark.parametrize("params", [Params.case(2), Params(delay=0.002, uncertainty=-0.4),
                                     Params(mass=0.003, device_damping=0.01, period=0.0005,
-                                           delay=0.003)])
+                                           delay=0.003, uncertainty=1.0)])
 def test_violation_is_zero_exactly_where_the_root_test_says_stable(params):
     obj = Objective(params, engine="discrete")
     st = stability(params, stiffness=GAINS[:, 0], damping=GAINS[:, 1])
@@ -38,7 +38,7 @@ def test_violation_is_zero_exactly_where_the_root_test_says_stable(params):
 
 
 def test_robust_feasibility_holds_at_every_checked_delta():
-    obj = Objective(Params(), engine="discrete", robust="worst")
+    obj = Objective(Params.case(2), engine="discrete", robust="worst")
     ok = feasible(obj, GAINS)
     ref = np.ones(len(GAINS), dtype=bool)
     worst = np.zeros(len(GAINS))
@@ -53,7 +53,7 @@ def test_robust_feasibility_holds_at_every_checked_delta():
 
 
 def test_infeasible_genes_are_never_simulated():
-    obj = Objective(Params(), engine="discrete")
+    obj = Objective(Params.case(2), engine="discrete")
     prob = Problem(obj, Encoding(as_bounds([(0.0, 2000.0), (0.0, 15.0)])))
     u = np.random.default_rng(0).random((64, 2))
     f, v = prob.evaluate(u)
@@ -63,10 +63,10 @@ def test_infeasible_genes_are_never_simulated():
 
 
 @pytest.mark.parametrize("params, robust, expected", [
-    (Params(), "none", [0.033 / 0.015]),
+    (Params.case(2), "none", [0.033 / 0.015]),
     (Params(uncertainty=0.0), "none", [2.2]),
     # psi = omega: every Delta has the same b_D / m_D.
-    (Params(), "worst", [2.2]),
+    (Params.case(2), "worst", [2.2]),
     (Params(psi=0.2, omega=0.6, uncertainty=0.0), "mean",
      sorted(0.022 * (1 + 0.6 * d) / (0.01 * (1 + 0.2 * d)) for d in (-1, -0.5, 0, 0.5, 1))),
 ])
@@ -76,7 +76,7 @@ def test_pole_ratios_are_the_device_poles(params, robust, expected):
 
 
 def test_pole_ratios_with_a_hand_spring_are_the_real_poles():
-    p = Params(hand_mass=0.02, hand_damping=1.0, hand_stiffness=5.0)
+    p = Params(hand_mass=0.02, hand_damping=1.0, hand_stiffness=5.0, uncertainty=1.0)
     m, b = p.plant_mass, p.plant_damping
     roots = np.roots([m, b, 5.0])
     assert np.all(np.isreal(roots))
@@ -102,7 +102,7 @@ def test_sample_is_feasible_and_seeds_the_pole_line(seeded):
 
 
 def test_sample_without_feasible_genes_returns_the_least_infeasible():
-    obj = Objective(Params(), engine="discrete")
+    obj = Objective(Params.case(2), engine="discrete")
     prob = Problem(obj, Encoding(as_bounds([(300.0, 2000.0), (3.0, 8.0)])))   # Table 3 box
     u = prob.sample(10, np.random.default_rng(0), tries=3)
     v = prob.violation(u)
@@ -121,7 +121,7 @@ def test_pole_design_is_the_deadbeat_wall_where_there_is_one():
     assert c == pytest.approx(p.effective_mass / p.period, rel=1e-6)
     assert k / c == pytest.approx(p.effective_damping / p.effective_mass, rel=1e-12)
     # With the paper's backward difference and delay it is still a stable point on the line.
-    obj2 = Objective(Params())
+    obj2 = Objective(Params.case(2))
     designs = pole_designs(obj2, Encoding(wide_bounds(obj2)))
     assert designs.shape == (1, 2) and feasible(obj2, designs).all()
     assert designs[0, 0] / designs[0, 1] == pytest.approx(0.033 / 0.015, rel=1e-12)

@@ -19,7 +19,7 @@ def synthetic(x, *, period=0.001, diverged=-1, force=None):
     n = x.shape[1]
     z = np.zeros_like(x)
     f = K_WALL * x if force is None else np.asarray(force, dtype=float)[None, :]
-    p = Params(period=period, delay=0.0)
+    p = Params(period=period, delay=0.0, uncertainty=1.0)
     return Trajectory(engine="discrete", params=p, stiffness=np.array([K_WALL]),
                       damping=np.array([0.0]), t=np.arange(n) * period, x=x, v=z, command=f,
                       force=f, error=p.force - f, held=True, horizon=n * period,
@@ -128,7 +128,7 @@ def test_settling_time_needs_the_confirmation_window(last):
         assert np.isinf(ts) and r.label[0] == "undecided"
 
 
-@pytest.mark.parametrize("p", [Params(), Params(delay=0.002, uncertainty=0.0),
+@pytest.mark.parametrize("p", [Params.case(2), Params(delay=0.002, uncertainty=0.0),
                                Params(mass=0.2, device_damping=2.0, period=0.002, delay=0.004,
                                       uncertainty=-0.5)], ids=["case2", "td2", "heavy"])
 def test_linear_loops_follow_the_root_test(p):

@@ -16,7 +16,7 @@ from hapticsim.analysis.regime import STABLE, classify
 from hapticsim.loop.params import ParameterError
 
 
-@pytest.mark.parametrize("p", [Params(), Params(delay=0.002, uncertainty=-0.5, mass=0.03,
+@pytest.mark.parametrize("p", [Params.case(2), Params(delay=0.002, uncertainty=-0.5, mass=0.03,
                                                 device_damping=0.05, period=0.0005)],
                          ids=["case2", "other"])
 def test_lattice_search_is_near_the_certified_optimum_on_a_linear_loop(p):
@@ -45,7 +45,7 @@ def test_global_method_on_rollouts_is_deterministic_and_settles():
 
 
 def test_rollout_global_validates_its_lattice():
-    problem = make_problem(Objective(Params(coulomb=0.5), engine="discrete"),
+    problem = make_problem(Objective(Params(coulomb=0.5, uncertainty=1.0), engine="discrete"),
                            as_bounds([(0.0, 100.0), (0.0, 2.0)]))
     with pytest.raises(ParameterError, match="grid >= 2"):
         rollout_global(problem, grid=1)
@@ -53,7 +53,7 @@ def test_rollout_global_validates_its_lattice():
 
 @pytest.mark.parametrize("p", [pytest.param(Params(delay=0.002, uncertainty=0.0, coulomb=1.0),
                                             marks=pytest.mark.slow),
-                               Params(passivity_control="tdpa")],
+                               Params(passivity_control="tdpa", uncertainty=1.0)],
                          ids=["friction", "tdpa"])
 def test_stiffest_on_rollouts_is_the_top_of_its_settling_run(p):
     obj = Objective(p, engine="discrete", duration=0.3, metric="stiffness")
@@ -71,7 +71,7 @@ def test_local_damping_is_a_linear_law_its_stiffest_wall_certified_by_the_root_t
     # of the exact boundary of the whole loop (the law's low-pass and damper included).
     from hapticsim.analysis.stability_map import trace_boundary
 
-    p = Params(passivity_control="local-damping")
+    p = Params(passivity_control="local-damping", uncertainty=1.0)
     assert not p.rollouts_decide
     res = stiffest_wall(Objective(p, engine="discrete", metric="stiffness"),
                         as_bounds([(0.0, 3000.0), (0.0, 12.0)]))
@@ -84,7 +84,7 @@ def test_a_ripple_bound_admits_a_quiet_limit_cycle_and_refuses_a_loud_one():
     # TDPA holds the paper's GA pair in an oscillation of a few newtons peak to peak that dies
     # out slowly and irregularly (the passivity report): infeasible when the pair must come to
     # rest, feasible under a bound above its ripple, infeasible under one below it.
-    p = Params(passivity_control="tdpa")
+    p = Params(passivity_control="tdpa", uncertainty=1.0)
     gains = np.array([[810.3, 4.26]])
     tr = simulate(p, gains, engine="discrete", duration=1.0)
     assert classify(tr).label[0] == "undecided"
@@ -101,7 +101,7 @@ def test_a_ripple_bound_admits_a_quiet_limit_cycle_and_refuses_a_loud_one():
 
 
 def test_ripple_is_infinite_once_diverged():
-    tr = simulate(Params(), [(1000.0, 12.0), (1.5, 0.7)], engine="discrete", duration=0.3)
+    tr = simulate(Params.case(2), [(1000.0, 12.0), (1.5, 0.7)], engine="discrete", duration=0.3)
     rp = ripple(tr)
     assert rp[0] == np.inf and np.isfinite(rp[1])
     n = tr.t.size
@@ -109,7 +109,7 @@ def test_ripple_is_infinite_once_diverged():
 
 
 def test_stiffest_within_a_ripple_bound_tightens_with_the_bound():
-    p = Params(passivity_control="tdpa")
+    p = Params(passivity_control="tdpa", uncertainty=1.0)
     box = as_bounds([(0.0, 600.0), (0.0, 3.0)])
     found = {}
     for bound in (0.05, 1.0):
@@ -124,7 +124,8 @@ def test_stiffest_within_a_ripple_bound_tightens_with_the_bound():
 
 
 def test_rollout_global_reports_a_status_per_lattice():
-    problem = make_problem(Objective(Params(delay=0.002, coulomb=0.5), engine="discrete",
+    problem = make_problem(Objective(Params(delay=0.002, coulomb=0.5, uncertainty=1.0),
+                                     engine="discrete",
                                      duration=0.1), as_bounds([(0.0, 600.0), (0.0, 3.0)]))
     seen = []
     res = rollout_global(problem, grid=4, zooms=1, zoom_grid=3, polish=0, progress=seen.append)

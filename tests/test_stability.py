@@ -22,7 +22,7 @@ def polynomial_radius(params, k, c):
 
 
 @pytest.mark.parametrize("params", [CASE1, CASE2, Params(delay=0.003, uncertainty=-0.5),
-                                    Params(period=0.0005, delay=0.002)])
+                                    Params(period=0.0005, delay=0.002, uncertainty=1.0)])
 @pytest.mark.parametrize("k, c", [(1000.0, 12.0), (30.0, 0.8), (300.0, 2.0), (5.0, 0.0)])
 def test_spectral_radius_is_the_characteristic_polynomial_root(params, k, c):
     rho = stability(params, stiffness=k, damping=c).spectral_radius
@@ -31,7 +31,7 @@ def test_spectral_radius_is_the_characteristic_polynomial_root(params, k, c):
 
 def test_true_velocity_loop_matrix():
     # u_k = k x_k + c v_k with d = 0: A_cl = Ad - Bd [k, c] on (x, v); x_{k-1} is unused.
-    p = Params(delay=0.0, velocity="true")
+    p = Params(delay=0.0, velocity="true", uncertainty=1.0)
     a = closed_loop_matrix(p, 100.0, 2.0)
     from hapticsim.plants.linear import plant_matrices
 
@@ -41,7 +41,7 @@ def test_true_velocity_loop_matrix():
 
 
 def test_no_wall_is_marginal_not_stable():
-    s = stability(Params(), stiffness=0.0, damping=1.0)
+    s = stability(Params.case(2), stiffness=0.0, damping=1.0)
     assert not s.exact_stable and float(s.spectral_radius) == pytest.approx(1.0, abs=1e-12)
 
 
@@ -55,7 +55,7 @@ def test_no_wall_is_marginal_not_stable():
     ("mpso", False, True, False),
 ])
 def test_conditions_on_table5_gains(name, c5, c6, passive):
-    row = stability(Params(), paper_gains(name)).row()
+    row = stability(Params.case(2), paper_gains(name)).row()
     assert (row["condition5"], row["condition6"], row["passive"]) == (c5, c6, passive)
 
 
@@ -103,10 +103,11 @@ from hapticsim.analysis.stability import (  # noqa: E402
 SCHUR_CASES = {
     "case1 d=0": CASE1,
     "case2 d=10": CASE2,
-    "d=40": Params(delay=0.04),
-    "T=0.1 ms, d=50": Params(period=0.0001, delay=0.005),
-    "true velocity": Params(velocity="true", delay=0.003),
-    "hand": Params(hand_mass=0.02, hand_damping=0.5, hand_stiffness=200.0, delay=0.002),
+    "d=40": Params(delay=0.04, uncertainty=1.0),
+    "T=0.1 ms, d=50": Params(period=0.0001, delay=0.005, uncertainty=1.0),
+    "true velocity": Params(velocity="true", delay=0.003, uncertainty=1.0),
+    "hand": Params(hand_mass=0.02, hand_damping=0.5, hand_stiffness=200.0, delay=0.002,
+                   uncertainty=1.0),
     "heavy, Delta -1": Params(mass=0.3, device_damping=1.5, uncertainty=-1.0, delay=0.006),
 }
 
@@ -156,6 +157,6 @@ def test_stable_over_uncertainty_is_the_intersection_over_delta():
     ref = np.ones(400, dtype=bool)
     for d in deltas:
         ref &= stability(Params(uncertainty=d), stiffness=k, damping=c).exact_stable
-    got = stable_over_uncertainty(Params(), k, c, deltas)
+    got = stable_over_uncertainty(Params.case(2), k, c, deltas)
     assert 0 < ref.sum() < ref.size
     np.testing.assert_array_equal(got, ref)

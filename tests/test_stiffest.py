@@ -17,7 +17,7 @@ from hapticsim.analysis.stability import spectral_radius, stable_over_uncertaint
 from hapticsim.analysis.stability_map import trace_boundary
 
 SCENARIOS = {
-    "case2": Params(),
+    "case2": Params.case(2),
     "case1": Params(delay=0.0, uncertainty=0.0),
     "td1": Params(delay=0.001, uncertainty=0.0),
     "heavy": Params(mass=0.05, device_damping=0.1, period=0.0005, delay=0.002,

@@ -11,7 +11,7 @@ from hapticsim.analysis.stability import STABLE_RADIUS, spectral_radius
 
 @pytest.fixture(scope="module")
 def robust_study():
-    obj = Objective(Params(delay=0.004), engine="discrete", robust="worst")
+    obj = Objective(Params(delay=0.004, uncertainty=1.0), engine="discrete", robust="worst")
     return run_study(obj, ["mpso"], population=10, iterations={"mpso": 6})
 
 
@@ -49,7 +49,7 @@ def test_unstable_rows_say_so_in_words(robust_study):
 
 
 def test_nothing_stable_means_nothing_recommended():
-    obj = Objective(Params(), engine="discrete")
+    obj = Objective(Params.case(2), engine="discrete")
     study = run_study(obj, ["mpso"], bounds="table3", population=6, iterations={"mpso": 2})
     assert study.recommended is None and study.reference is None
     assert not study.stable_region_found
@@ -59,7 +59,8 @@ def test_nothing_stable_means_nothing_recommended():
 
 def test_friction_study_without_a_settling_pair_says_so():
     # Every pair of this box diverges even with friction (k far above what 0.05 N can hold).
-    obj = Objective(Params(delay=0.01, coulomb=0.05), engine="discrete", duration=0.2)
+    obj = Objective(Params(delay=0.01, coulomb=0.05, uncertainty=1.0), engine="discrete",
+                    duration=0.2)
     st = run_study(obj, ["mpso"], bounds=[(5000.0, 6000.0), (0.0, 0.01)], population=4,
                    iterations={"mpso": 2}, baselines=False)
     assert st.recommended is None
@@ -139,4 +140,4 @@ def test_a_pair_the_long_horizon_refutes_is_not_recommended():
 def test_the_rollout_note_names_what_makes_the_loop_nonlinear(kw, words):
     from hapticsim.tuning.study import rollout_note
 
-    assert words in rollout_note(Params(**kw))
+    assert words in rollout_note(Params(uncertainty=1.0, **kw))

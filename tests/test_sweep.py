@@ -9,7 +9,7 @@ from hapticsim.analysis.stability_map import trace_boundary
 
 
 def test_cells_cover_the_grid():
-    grid = cells(Params(), [0.0, 0.002], [0.001, 0.0005], [0.0, 1.0])
+    grid = cells(Params.case(2), [0.0, 0.002], [0.001, 0.0005], [0.0, 1.0])
     assert len(grid) == 8 and {(p.delay, p.period, p.uncertainty) for p in grid} == {
         (td, T, d) for td in (0.0, 0.002) for T in (0.001, 0.0005) for d in (0.0, 1.0)}
 
@@ -18,7 +18,7 @@ def test_a_delay_that_is_not_whole_periods_is_refused():
     from hapticsim import ParameterError
 
     with pytest.raises(ParameterError, match="whole number of periods"):
-        cells(Params(), [0.0015], [0.001], [1.0])
+        cells(Params.case(2), [0.0015], [0.001], [1.0])
 
 
 def _rows(path):
@@ -40,7 +40,7 @@ def test_script_rows(run_cli, tmp_path):
     rows = _rows(tmp_path / "a.csv")
     assert list(rows[0]) == list(COLUMNS) and len(rows) == 2
     for r in rows:
-        p = Params(delay=float(r["delay"]))
+        p = Params(delay=float(r["delay"]), uncertainty=1.0)
         assert float(r["max_stable_stiffness"]) == pytest.approx(
             trace_boundary(p, points=80).max_stable_stiffness, rel=1e-9)
         # eq. (5) at the damping of the maximum, by hand.
@@ -105,7 +105,7 @@ def test_zwidth_columns_against_closed_forms(period):
 def test_zwidth_columns_are_the_linear_parts_under_passivity_control(control):
     from hapticsim.tuning.sweep import stiffest_robust
 
-    plain = Params(delay=0.002)
+    plain = Params(delay=0.002, uncertainty=1.0)
     assert stiffest_robust(plain.with_control(control)) == stiffest_robust(plain)
 
 
@@ -115,7 +115,7 @@ def test_local_damping_zwidth_is_the_root_test_of_its_own_law():
     from hapticsim.analysis.stability import stable_over_uncertainty
     from hapticsim.tuning.sweep import stiffest_robust
 
-    plain = Params(delay=0.002)
+    plain = Params(delay=0.002, uncertainty=1.0)
     k, c = stiffest_robust(plain.with_control("local-damping"))
     assert k > 2 * stiffest_robust(plain)[0]
     assert stable_over_uncertainty(plain.with_control("local-damping"), k, c)
@@ -127,16 +127,16 @@ M_M, B_T = 0.002, 0.1
 AXES = {
     "first-order": ("--velocity-cutoffs", ["--velocity-filter", "first-order"],
                     lambda v: Params(delay=0.002, velocity_filter="first-order",
-                                     velocity_cutoff=v)),
+                                     velocity_cutoff=v, uncertainty=1.0)),
     "butterworth2": ("--velocity-cutoffs", ["--velocity-filter", "butterworth2"],
                      lambda v: Params(delay=0.002, velocity_filter="butterworth2",
-                                      velocity_cutoff=v)),
+                                      velocity_cutoff=v, uncertainty=1.0)),
     "amplifier": ("--amplifier-bandwidths", [],
-                  lambda v: Params(delay=0.002, amplifier_bandwidth=v)),
+                  lambda v: Params(delay=0.002, amplifier_bandwidth=v, uncertainty=1.0)),
     "transmission": ("--transmission-stiffnesses",
                      ["--motor-mass", M_M, "--transmission-damping", B_T],
                      lambda v: Params(delay=0.002, motor_mass=M_M, transmission_damping=B_T,
-                                      transmission_stiffness=v)),
+                                      transmission_stiffness=v, uncertainty=1.0)),
 }
 SWEPT_COLUMN = {"--velocity-cutoffs": "velocity_cutoff",
                 "--amplifier-bandwidths": "amplifier_bandwidth",
@@ -218,7 +218,8 @@ def test_sweep_passive_zwidth_not_applicable_with_a_lag_or_a_transmission(run_cl
 
 
 def _rigid(**changes):
-    return trace_boundary(Params(delay=0.002, **changes), points=80).max_stable_stiffness
+    return trace_boundary(Params(delay=0.002, uncertainty=1.0, **changes),
+                          points=80).max_stable_stiffness
 
 
 @pytest.mark.slow

@@ -111,7 +111,7 @@ def reference(p: Params, k: float, c: float, t: np.ndarray) -> dict:
 
 @pytest.mark.parametrize("name", list(EFFECTS))
 def test_tf_matches_the_odes_without_delay(name):
-    p = Params(delay=0.0, **EFFECTS[name])
+    p = Params(delay=0.0, uncertainty=1.0, **EFFECTS[name])
     tr = simulate(p, GAINS, engine="tf", duration=0.1, options=NO_DELAY)
     ref = reference(p, GAINS.stiffness, GAINS.damping, tr.t)
     assert not tr.diverged.any()
@@ -130,7 +130,7 @@ def test_tf_matches_the_odes_without_delay(name):
 def test_tf_steady_state_is_the_spring_wall(name, model):
     """A stable wall holds x_m = F_h / k on the sensed side (the handle adds F_h / k_t across
     the transmission), with F_f = F_h, u = F_h, no velocity and no error."""
-    p = Params(delay=0.002, **EFFECTS[name])
+    p = Params(delay=0.002, uncertainty=1.0, **EFFECTS[name])
     k = GAINS.stiffness
     # The slowest closed-loop root over these cases is at -10.5 s^-1 (transmission and
     # amplifier, Pade delay), so 1.5 s leaves under 1e-6 of the transient.
@@ -159,7 +159,7 @@ def test_tf_approaches_the_sampled_loop(name):
     difference's lag, O(T^2))."""
     errs = []
     for T in (2e-4, 1e-4):
-        p = Params(period=T, delay=0.0, **EFFECTS[name])
+        p = Params(period=T, delay=0.0, uncertainty=1.0, **EFFECTS[name])
         ex = simulate(p, GAINS, engine="discrete", duration=0.05)
         tf = simulate(p, GAINS, engine="tf", duration=0.05,
                       options={"delay_model": "pade", "pade_order": 2, "zoh_delay": True}
@@ -179,12 +179,12 @@ def test_tf_approaches_the_sampled_loop(name):
 def test_tf_refuses_the_energy_controllers(control):
     """TDPA and energy bounding switch on the observed energy: no transfer function."""
     with pytest.raises(ParameterError) as info:
-        simulate(Params(passivity_control=control), GAINS, engine="tf")
+        simulate(Params(passivity_control=control, uncertainty=1.0), GAINS, engine="tf")
     assert str(info.value) == ("the tf engine is linear and has no energy-based passivity "
                                "control (passivity_control must be none or local-damping "
                                "there); use the mujoco or discrete engine")
 
 
 def test_tf_without_transmission_has_no_motor_position():
-    tr = simulate(Params(**AMPLIFIER), GAINS, engine="tf", duration=0.01)
+    tr = simulate(Params(uncertainty=1.0, **AMPLIFIER), GAINS, engine="tf", duration=0.01)
     assert tr.motor_position is None

@@ -14,12 +14,12 @@ GAINS = np.column_stack([np.linspace(1, 60, 12), np.linspace(0.2, 1.5, 12)])
 
 
 def _simulate(engine, delay):
-    traj = simulate(Params(delay=delay), GAINS, duration=0.1, engine=engine)
+    traj = simulate(Params(delay=delay, uncertainty=1.0), GAINS, duration=0.1, engine=engine)
     return np.concatenate([traj.x.ravel(), traj.force.ravel()])
 
 
 def _tune(engine, method):
-    obj = Objective(Params(delay=0.002), engine=engine, duration=0.05)
+    obj = Objective(Params(delay=0.002, uncertainty=1.0), engine=engine, duration=0.05)
     res = run_method(method, obj, wide_bounds(obj), rng=np.random.default_rng(3),
                      population=8, iterations={"mpso": 3, "ga": 3})
     return np.concatenate([res.x, [res.fun], [h["best"] for h in res.history]])

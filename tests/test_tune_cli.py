@@ -94,7 +94,7 @@ def test_variant_flag(run_cli, tmp_path, variant, kind):
 
 
 def test_discrete_tuning_is_stable_and_beats_the_paper_zn():
-    obj = Objective(Params(), engine="discrete", duration=0.3)
+    obj = Objective(Params.case(2), engine="discrete", duration=0.3)
     study = run_study(obj, ["mpso", "ga"], seed=0, population=20,
                       iterations={"mpso": 15, "ga": 15})
     rows = {r.method: r for r in study.rows}
@@ -122,7 +122,7 @@ def test_no_stable_pair_in_table3_bounds(run_cli, tmp_path):
 
 
 def test_the_library_advises_in_its_own_words_and_the_cli_in_flags():
-    study = run_study(Objective(Params(), engine="discrete", duration=0.05), ["mpso"],
+    study = run_study(Objective(Params.case(2), engine="discrete", duration=0.05), ["mpso"],
                       bounds="table3", population=6, iterations={"mpso": 3})
     words = study.verdict()
     assert words.startswith("no stable pair found: the box holds no exactly stable pair")
@@ -247,7 +247,7 @@ def test_checkpoint_round_trip_is_exact(tmp_path):
     """Rows, the optimizer's arrays and its rng come back with the same bits."""
     from hapticsim.tuning import checkpoint
 
-    obj = Objective(Params(delay=0.002), engine="discrete", duration=0.05)
+    obj = Objective(Params(delay=0.002, uncertainty=1.0), engine="discrete", duration=0.05)
     saved = {}
     run_study(obj, ["mpso"], population=6, iterations={"mpso": 3},
               checkpoint=lambda st: saved.update(st) if st["optimizer"] is not None else None)
@@ -341,7 +341,7 @@ def test_tuning_with_coulomb_friction_on_rollouts(run_cli, tmp_path, engine):
     assert "over 1.5 s:" in last
     # The recommended pair comes to rest on the exact reference over 3 s (15 tuning horizons),
     # and MuJoCo agrees with it to round-off.
-    p = Params(coulomb=0.5)
+    p = Params(coulomb=0.5, uncertainty=1.0)
     tr = simulate(p, [(rec["stiffness"], rec["damping"])], engine="discrete", duration=3.0)
     assert classify(tr).label[0] in STABLE
     other = "discrete" if engine == "mujoco" else "mujoco"
@@ -366,7 +366,8 @@ def test_tuning_with_tdpa_and_a_ripple_bound_is_decided_on_rollouts(run_cli, tmp
     rec, st = doc["recommended"], rows["stiffest"]
     assert rec["ripple"] <= 1.0 and rec["feasible"] and st["ripple"] <= 1.0
     # both hold the bound on the exact reference engine too
-    tr = simulate(Params(passivity_control="tdpa"), [(rec["stiffness"], rec["damping"]),
+    tr = simulate(Params(passivity_control="tdpa", uncertainty=1.0), [(rec["stiffness"],
+                                                                       rec["damping"]),
                                                      (st["stiffness"], st["damping"])],
                   engine="discrete", duration=0.2)
     assert np.all(ripple(tr) <= 1.0 + 1e-6)
@@ -391,9 +392,32 @@ def test_tuning_with_local_damping_is_certified_on_the_root_test(run_cli, tmp_pa
     rec = doc["recommended"]
     assert rec["stiffness"] >= 1000 * (1 - 1e-9) and rec["ripple"] <= 1.0
     assert rec["regime"] == "settles" and rec["feasible"]
-    p = Params(passivity_control="local-damping")
+    p = Params(passivity_control="local-damping", uncertainty=1.0)
     assert stable(p, rec["stiffness"], rec["damping"])          # the root test, the verdict
     tr = simulate(p, [(rec["stiffness"], rec["damping"])], engine="discrete", duration=0.2)
     assert np.all(ripple(tr) <= 1.0 + 1e-6)
     # the stiffest wall is robust: none over Delta in [-1, 1] meets the 1000 N/m floor
     assert "stiffest" not in rows and "stiffest: no wall stable for every Delta" in out
+
+
+@pytest.mark.parametrize("flags, params", [
+    # a device of the user's own means the same in both: the device as given, Delta = 0
+    (("--mass", "0.04", "--device-damping", "0.03"),
+     Params(mass=0.04, device_damping=0.03, uncertainty=0.0, delay=0.01)),
+    (("--mass", "0.04", "--device-damping", "0.03"), Params(mass=0.04, device_damping=0.03)),
+    # and the paper's case 2, by name in both
+    (("--case", "2"), Params.case(2)),
+])
+def test_the_library_and_the_command_line_tune_the_same_words_to_the_same_bits(run_cli, tmp_path,
+                                                                                 flags, params):
+    from hapticsim.tuning import tune
+
+    rc, out, err = run_cli("tune.py", *flags, "--engine", "discrete", *SMALL, "--out", "o")
+    assert rc == 0, err
+    doc = json.loads((tmp_path / "o/results.json").read_text())
+    study = tune(params, engine="discrete", population=6, iterations={"mpso": 3, "ga": 3})
+    rec = study.recommended
+    assert (doc["recommended"]["stiffness"], doc["recommended"]["damping"]) == (
+        rec.stiffness, rec.damping)
+    assert doc["recommended"]["method"] == rec.method
+    assert doc["recommended"]["objective"] == rec.objective

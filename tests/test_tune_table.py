@@ -57,7 +57,7 @@ def test_every_row_has_its_peak_penetration(run_cli, tmp_path):
     rc, out, err = run_cli("tune.py", *SMALL, "--out", "o")
     assert rc == 0, err
     doc = json.loads((tmp_path / "o/results.json").read_text())
-    p = Params()
+    p = Params.case(2)
     for r in doc["methods"]:
         tr = simulate(p, [(r["stiffness"], r["damping"])], duration=0.3, engine="mujoco")
         # Read off the position of an independent rollout; a diverged run's is held at a bound.
@@ -78,7 +78,7 @@ def test_max_peak_penetration_from_the_installed_command(tmp_path):
     assert proc.returncode == 0, proc.stderr
     doc = json.loads((tmp_path / "o/results.json").read_text())
     rec = doc["recommended"]
-    p = Params()
+    p = Params.case(2)
     tr = simulate(p, [(rec["stiffness"], rec["damping"])], duration=0.3, engine="mujoco")
     assert (tr.x[0] - p.wall_position).max() <= bound
     rows = {r["method"]: r for r in doc["methods"]}
@@ -111,7 +111,7 @@ def test_simulate_prints_and_writes_the_peak(run_cli, tmp_path):
                            "--stiffness", "20", "--damping", "0.4", "--json", "s.json")
     assert rc == 0, err
     doc = json.loads((tmp_path / "s.json").read_text())
-    p = Params()
+    p = Params.case(2)
     tr = simulate(p, [(20.0, 0.4)], duration=0.2, engine="discrete")
     peak = (tr.x[0] - p.wall_position).max()
     assert doc["metrics"]["peak_penetration"] == pytest.approx(peak, rel=1e-12)

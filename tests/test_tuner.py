@@ -15,26 +15,30 @@ from hapticsim import Params
 
 #: name: (params, metric, robust, duration, box or None for ``wide``)
 SCENARIOS = {
-    "case 2": (Params(), "itae", "none", 0.3, None),
+    "case 2": (Params.case(2), "itae", "none", 0.3, None),
     "case 1": (Params(delay=0.0, uncertainty=0.0), "itae", "none", 0.3, None),
-    "td 1 ms, Delta 1": (Params(delay=0.001), "itae", "none", 0.3, None),
+    "td 1 ms, Delta 1": (Params(delay=0.001, uncertainty=1.0), "itae", "none", 0.3, None),
     "heavy, T 0.5 ms, td 2 ms": (Params(mass=0.05, device_damping=0.1, period=0.0005,
-                                        delay=0.002), "itae", "none", 0.3, None),
+                                        delay=0.002, uncertainty=1.0), "itae", "none", 0.3, None),
     "td 5 ms, Delta 0.5": (Params(delay=0.005, uncertainty=0.5), "itae", "none", 0.3, None),
-    "case 2, 0.5 s": (Params(), "itae", "none", 0.5, None),
-    "robust worst": (Params(), "itae", "worst", 0.3, None),
-    "robust mean, psi != omega": (Params(psi=0.3, omega=0.7, delay=0.003), "itae", "mean", 0.3,
+    "case 2, 0.5 s": (Params.case(2), "itae", "none", 0.5, None),
+    "robust worst": (Params.case(2), "itae", "worst", 0.3, None),
+    "robust mean, psi != omega": (Params(psi=0.3, omega=0.7, delay=0.003, uncertainty=1.0), "itae",
+                                  "mean", 0.3,
                                   None),
     "stiff device, T 2 ms, Delta -0.5": (Params(mass=0.2, device_damping=1.0, period=0.002,
                                                 delay=0.004, uncertainty=-0.5),
                                          "itae", "none", 0.3, None),
-    "one-sided, IAE": (Params(delay=0.002, wall="one-sided"), "iae", "none", 0.3, None),
+    "one-sided, IAE": (Params(delay=0.002, wall="one-sided", uncertainty=1.0), "iae", "none", 0.3,
+                       None),
     "ISE, true velocity": (Params(delay=0.003, velocity="true", uncertainty=-1.0), "ise",
                            "none", 0.3, None),
-    "ITSE, hand": (Params(delay=0.002, hand_mass=0.01, hand_damping=0.3, hand_stiffness=20.0),
+    "ITSE, hand": (Params(delay=0.002, hand_mass=0.01, hand_damping=0.3, hand_stiffness=20.0,
+                          uncertainty=1.0),
                    "itse", "none", 0.3, None),
-    "a box on a stiffness bound": (Params(), "itae", "none", 0.3, [(0.0, 1.2), (0.0, 3.0)]),
-    "deadbeat: true velocity, no delay": (Params(delay=0.0, velocity="true", period=0.00025),
+    "a box on a stiffness bound": (Params.case(2), "itae", "none", 0.3, [(0.0, 1.2), (0.0, 3.0)]),
+    "deadbeat: true velocity, no delay": (Params(delay=0.0, velocity="true", period=0.00025,
+                                                 uncertainty=1.0),
                                           "itae", "none", 0.3, None),
 }
 FAST = ("case 2", "case 1")
@@ -97,7 +101,7 @@ def test_paper_variant_is_the_printed_algorithm():
 
 
 def test_improved_first_population_is_stable_and_seeded():
-    obj = Objective(Params(), engine="discrete")
+    obj = Objective(Params.case(2), engine="discrete")
     prob = make_problem(obj, wide_bounds(obj))
     u = prob.sample(50, np.random.default_rng(0), seeded=SEEDED)
     g = prob.encoding.decode(u)
@@ -108,7 +112,7 @@ def test_improved_first_population_is_stable_and_seeded():
 @pytest.mark.parametrize("method", ["de", "cmaes"])
 @pytest.mark.parametrize("variant", ["improved", "paper"])
 def test_comparators_run_in_both_variants(method, variant):
-    obj = Objective(Params(delay=0.002), engine="discrete")
+    obj = Objective(Params(delay=0.002, uncertainty=1.0), engine="discrete")
     res = run_method(method, obj, wide_bounds(obj), variant=variant, rng=0, budget=300,
                      population=20)
     assert res.nfev <= 300 and np.all(np.isfinite(res.x)) and res.method == method
@@ -126,7 +130,7 @@ def test_public_tune_docstring_example_runs():
 
 @pytest.mark.parametrize("method", ["global", "ga", "de"])
 def test_every_method_reports_its_progress_as_a_status_in_gains(method):
-    obj = Objective(Params(delay=0.002), engine="discrete")
+    obj = Objective(Params(delay=0.002, uncertainty=1.0), engine="discrete")
     box = wide_bounds(obj)
     seen = []
     res = run_method(method, obj, box, rng=0, population=10, iterations={"ga": 4}, budget=60,

@@ -63,13 +63,13 @@ def test_the_hand_pushes_along_each_point_normal():
 
 
 def test_bad_points_are_one_line_errors():
-    dev = load_device(PHANTOM, Params())
+    dev = load_device(PHANTOM, Params.case(2))
     with pytest.raises(ParameterError, match="3 finite joint positions"):
         at_contact(dev, (0.0, 0.1), (0, -1, 0))
     with pytest.raises(ParameterError, match="not all 0"):
         at_contact(dev, (0.0, 0.1, 0.3), (0, 0, 0))
     with pytest.raises(ParameterError, match="at least one"):
-        study_workspace(PHANTOM, Params(), [])
+        study_workspace(PHANTOM, Params.case(2), [])
 
 
 @pytest.mark.slow

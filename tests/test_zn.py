@@ -23,7 +23,7 @@ def exact_ultimate(params):
     return hi, 2 * np.pi * params.period / abs(np.angle(z))
 
 
-@pytest.mark.parametrize("params", [Params(), Params(uncertainty=0.0),
+@pytest.mark.parametrize("params", [Params.case(2), Params(uncertainty=0.0),
                                     Params(delay=0.003, uncertainty=-0.5)])
 @pytest.mark.parametrize("engine", ["discrete", "mujoco"])
 def test_ultimate_gain_and_period_match_the_root_test(params, engine):
@@ -35,7 +35,7 @@ def test_ultimate_gain_and_period_match_the_root_test(params, engine):
 
 
 def test_classic_pi_rule():
-    p = Params()
+    p = Params.case(2)
     res = ziegler_nichols(p, engine="discrete")
     k_u, t_u = res.extra["ultimate_gain"], res.extra["ultimate_period"]
     assert res.x[1] == pytest.approx(0.45 * k_u)

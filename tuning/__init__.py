@@ -48,7 +48,8 @@ def tune(params=None, *, methods=("global", "ga", "mpso", "zn"), engine: str = "
     Parameters
     ----------
     params : hapticsim.Params, optional
-        Device, loop and input (default: the paper's Table 1 device in its case 2).
+        Device, loop and input (default: ``Params()``, the Table 1 device as given, Delta = 0;
+        ``Params.case(2)`` is the paper's study).
     methods : sequence of str
         From ``global``, ``ga``, ``mpso``, ``zn``, ``de``, ``cmaes``; ``global`` always runs,
         first, as every gap's reference.

@@ -18,7 +18,7 @@ from hapticsim import Gains, ParameterError, Params
 from hapticsim.cli import _options
 from hapticsim.loop.options import declared
 from hapticsim.loop.paper import CASE1, CASE2, TABLE1, TABLE5
-from hapticsim.loop.params import CONCERNS
+from hapticsim.loop.params import CONCERNS, PAPER_CASES
 from hapticsim.output.io import OutputError, prepare_output
 from hapticsim.output.render import GLUnavailable
 
@@ -31,6 +31,8 @@ _FLAGS_OF = (("device model ", "--model "),)
 
 #: The paper's cases as presets of ``--case`` (section 3.1): the delay and Delta each fixes.
 CASES = {1: CASE1, 2: CASE2}
+#: The case a command runs with no scenario flag (unless its own defaults say otherwise).
+CASE_DEFAULT = 2
 
 #: The flags that describe a device of the user's own (their destinations): given any of them,
 #: the device is simulated as given, Delta = 0, unless ``--uncertainty`` or ``--case`` is given.
@@ -68,10 +70,18 @@ def given(args) -> frozenset:
     return getattr(args, "_given", frozenset())
 
 
+def scenario_defaults(defaults: dict | None = None) -> dict:
+    """The command line's scenario defaults: the paper's case 2 (:data:`CASE_DEFAULT`), with a
+    command's own ``defaults`` replacing its values. ``Params()`` is the device as given
+    (Delta = 0); with no device flag the command line runs the paper's study, case 2."""
+    return {**PAPER_CASES[CASE_DEFAULT], **(defaults or {})}
+
+
 def add_scenario_args(parser: argparse.ArgumentParser, *, repeatable: tuple = (),
                       defaults: dict | None = None, preset: bool = True) -> None:
     """The scenario's flags, a group per concern of :class:`Params` (its field declarations:
-    help, unit, choices; defaults: Table 1, case 2, unless ``defaults`` says), and ``--case``.
+    help, unit, choices; defaults: Table 1, case 2 (:func:`scenario_defaults`), unless
+    ``defaults`` says), and ``--case``.
 
     Flags named in ``repeatable`` (``delay``, ``uncertainty``) may be given several times; see
     :func:`params_list_from_args`. The help states the command's own defaults, built from
@@ -79,7 +89,7 @@ def add_scenario_args(parser: argparse.ArgumentParser, *, repeatable: tuple = ()
     sets td and Delta with flags of its own).
     """
     options = declared(Params)
-    base = Params(**(defaults or {}))
+    base = Params(**scenario_defaults(defaults))
     changed = ", ".join(f"{_options.flag(n, options[n])} {v}" for n, v in (defaults or {}).items())
     cases = [n for n, c in CASES.items() if (c.delay, c.uncertainty)
              == (base.delay, base.uncertainty)]
@@ -99,7 +109,7 @@ def add_scenario_args(parser: argparse.ArgumentParser, *, repeatable: tuple = ()
                  "delay and uncertainty (td = 10 ms, Delta = 1); --delay and --uncertainty "
                  "given beside it replace its values (default: none)")
     _options.add_fields(
-        parser, Params, repeatable=repeatable, defaults=defaults,
+        parser, Params, repeatable=repeatable, defaults=scenario_defaults(defaults),
         groups={c: (f"scenario, {c}", words) for c, words in CONCERNS.items()}, intro=intro)
 
 
@@ -257,7 +267,7 @@ def params_from_args(args) -> Params:
 def params_list_from_args(args) -> list[Params]:
     """One Params per combination of the repeated --delay and --uncertainty values (those of
     ``--case`` or a device of the user's own where not given)."""
-    d = Params(**_preset(args))
+    d = Params(**{**scenario_defaults(), **_preset(args)})
 
     def values(v, default):
         if v is None:

@@ -77,7 +77,7 @@ def raw_steps(nstep):
     from hapticsim import Params
     from hapticsim.engines.mujoco import cached_model
 
-    p = Params()
+    p = Params.case(2)
     model = cached_model(p)
     data = mujoco.MjData(model)
     data.ctrl[:] = [p.force, 0.0]
@@ -91,7 +91,7 @@ def population(n, params=None, seed=0):
     from hapticsim import Params
     from hapticsim.analysis.stability import stable
 
-    params = params or Params()
+    params = params or Params.case(2)
     rng = np.random.default_rng(seed)
     out = np.empty((0, 2))
     while out.shape[0] < n:
@@ -182,7 +182,7 @@ def global_vs_mpso(engine, rounds):
     from hapticsim.tuning.objective import Objective
     from hapticsim.tuning.tuner import run_method
 
-    obj = Objective(Params(), engine=engine)
+    obj = Objective(Params.case(2), engine=engine)
     box = named_bounds("wide", obj)
     return paired(lambda: run_method("global", obj, box),
                   lambda: run_method("mpso", obj, box, rng=np.random.default_rng([0, 2])),
@@ -195,7 +195,7 @@ def friction_costs(rounds):
     the exact engine; and the two MuJoCo forms' largest relative ITAE difference from it."""
     from hapticsim import Params, compute_metrics, simulate
 
-    p, g = Params(), population(50)
+    p, g = Params.case(2), population(50)
     pf = p.with_(coulomb=0.5)
     runs = [lambda: simulate(p, g, engine="mujoco", duration=0.3),
             lambda: simulate(pf, g, engine="mujoco", duration=0.3),
@@ -225,7 +225,7 @@ def run(args) -> int:
     from hapticsim.tuning.evaluators import Processes
 
     quick = args.quick
-    p = Params()
+    p = Params.case(2)
     duration = 0.3
     gains = population(50)
     samples = round(duration / p.period)

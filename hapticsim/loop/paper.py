@@ -26,12 +26,13 @@ __all__ = [
     "paper_gains",
 ]
 
-#: Table 1 device in the default scenario (case 2: td = 10 ms, Delta = 1).
+#: Table 1 device as given (Delta = 0, td = 10 ms): ``Params()``.
 TABLE1 = Params()
-#: Section 3.1, case 1: the ideal system, no delay and no uncertainty.
-CASE1 = Params(delay=0.0, uncertainty=0.0)
-#: Section 3.1, case 2: delay and uncertainty (Delta = 1), the paper's default from then on.
-CASE2 = Params(delay=0.01, uncertainty=1.0)
+#: Section 3.1, case 1: the ideal system, no delay and no uncertainty (``Params.case(1)``).
+CASE1 = Params.case(1)
+#: Section 3.1, case 2: delay and uncertainty (td = 10 ms, Delta = 1), the paper's default from
+#: then on (``Params.case(2)``).
+CASE2 = Params.case(2)
 
 #: Table 3's GA bounds, mapped: c = K in [3, 8] N s/m, k = B in [300, 2000] N/m.
 TABLE3_STIFFNESS_BOUNDS = (300.0, 2000.0)

@@ -1,8 +1,9 @@
 """Physical parameter sets and coupling gains, validated on construction.
 
 Every quantity is in SI units: kilograms, seconds, metres, newtons. The defaults are the paper's
-Table 1 device in its case 2 (delay td = 10 ms and uncertainty Delta = 1), the default scenario of
-``docs/loop.md``.
+Table 1 device as given (Delta = 0) with the command line's default delay td = 10 ms: a device of
+the user's own means what the same flags mean on the command line. The paper's two cases are
+:meth:`Params.case` (``Params.case(2)``: td = 10 ms, Delta = 1), docs/loop.md, "Names and units".
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import numpy as np
 from hapticsim.loop import linearity
 from hapticsim.loop.options import concerns, declared, option
 
-__all__ = ["ParameterError", "Params", "Gains", "VELOCITY_ESTIMATES", "WALL_MODES", "FORCE_CUTOFF",
+__all__ = ["ParameterError", "Params", "Gains", "PAPER_CASES", "VELOCITY_ESTIMATES", "WALL_MODES", "FORCE_CUTOFF",
            "FORCE_PROFILES", "PASSIVITY_CONTROLS", "VELOCITY_FILTERS", "LINEAR_FILTERS",
            "CONCERNS"]
 
@@ -41,6 +42,10 @@ CONCERNS = {
     "hardware": "the device's velocity filter, amplifier and flexible transmission (docs/loop.md, "
                 "'Device effects'; all off by default)",
 }
+
+#: The paper's cases (section 3.1), the delay td (s) and the uncertainty Delta each fixes on the
+#: Table 1 device: 1 the ideal system, 2 delay and uncertainty (the paper's study from then on).
+PAPER_CASES = {1: {"delay": 0.0, "uncertainty": 0.0}, 2: {"delay": 0.01, "uncertainty": 1.0}}
 
 # A delay is a whole number of periods when td / T is within this of an integer; the slack only
 # absorbs binary round-off (0.01 / 0.001 = 10.000000000000002), never a real fraction of a period.
@@ -99,6 +104,12 @@ def _choice(name: str, value: str, allowed: tuple[str, ...]) -> str:
 class Params:
     """One haptic device, its sampled-data loop and the user's input (docs/loop.md, "The loop").
 
+    ``Params()`` is the paper's Table 1 device as given: m = 0.01 kg, b = 0.022 N s/m,
+    T = 1 ms, td = 10 ms and Delta = 0, and ``Params(mass=0.04, device_damping=0.03)`` a device
+    of the user's own as given, the same as the flags ``--mass 0.04 --device-damping 0.03``.
+    The paper's cases are named: ``Params.case(2)`` (td = 10 ms, Delta = 1), ``Params.case(1)``
+    (td = 0, Delta = 0), with any field changed by keyword (``Params.case(2, period=0.0005)``).
+
     Parameters
     ----------
     mass : float
@@ -112,7 +123,7 @@ class Params:
     psi, omega : float
         Weights of the uncertainty W(s) = psi m s + Omega b of eq. (4) (Table 1: 0.5, 0.5).
     uncertainty : float
-        Delta of eq. (4), in [-1, 1]; 1 is the paper's case 2, 0 the nominal device.
+        Delta of eq. (4), in [-1, 1]; 0 (the default) the device as given, 1 the paper's case 2.
     force : float
         The user's step force F_h, N, > 0 (into the wall; the paper's 5 N).
     velocity : {"backward", "true"}
@@ -185,7 +196,7 @@ class Params:
     psi: float = option(0.5, concern="device", help="mass uncertainty weight psi of eq. (4)")
     omega: float = option(0.5, concern="device",
                           help="damping uncertainty weight Omega of eq. (4)")
-    uncertainty: float = option(1.0, concern="device", help="Delta of eq. (4) in [-1, 1]",
+    uncertainty: float = option(0.0, concern="device", help="Delta of eq. (4) in [-1, 1]",
                                 note="1 is case 2, 0 nominal")
     force: float = option(5.0, concern="input", help="user's step force F_h", unit="N")
     velocity: str = option("backward", concern="loop", help="velocity estimate",
@@ -470,6 +481,36 @@ class Params:
         if self.force_profile == "ramp":
             return self.force * np.clip(t / self.ramp_time, 0.0, 1.0)
         return np.full_like(t, self.force)
+
+    @classmethod
+    def case(cls, number: int, **changes) -> "Params":
+        """The paper's case ``number`` (section 3.1, :data:`PAPER_CASES`) on the Table 1 device,
+        with ``changes`` (any field, by keyword) replacing its values.
+
+        Parameters
+        ----------
+        number : {1, 2}
+            1: the ideal system, td = 0 and Delta = 0; 2: delay and uncertainty, td = 10 ms and
+            Delta = 1.
+        **changes
+            Fields that replace the case's or the defaults' values (``delay=0.002``).
+
+        Raises
+        ------
+        ParameterError
+            If ``number`` is not one of the paper's cases, or a value breaks its rule.
+
+        Examples
+        --------
+        >>> Params.case(2).effective_mass     # m (1 + psi Delta) = 0.01 (1 + 0.5)
+        0.015
+        >>> Params.case(2, delay=0.002).delay_samples
+        2
+        """
+        if isinstance(number, bool) or number not in PAPER_CASES:
+            raise ParameterError(f"case must be one of the paper's cases "
+                                 f"{', '.join(map(str, PAPER_CASES))}; got {number!r}")
+        return cls(**{**PAPER_CASES[number], **changes})
 
     def with_(self, **changes) -> "Params":
         """A copy with some fields changed (validated again)."""

@@ -23,15 +23,18 @@ __all__ = ["MATCH_CASES", "GRID", "ZWIDTH_FRICTION", "match_engines", "reproduce
 
 #: Scenarios of the engine match: (label, params, [(k, c), ...]).
 MATCH_CASES = (
-    ("free sliding (no wall), f_c = 0.5 N", Params(coulomb=0.5, delay=0.0), [(0.0, 0.0)]),
-    ("breakaway: f_c = 4 N > F_h = 3 N", Params(coulomb=4.0, force=3.0), [(50.0, 0.3)]),
+    ("free sliding (no wall), f_c = 0.5 N", Params(coulomb=0.5, delay=0.0, uncertainty=1.0),
+     [(0.0, 0.0)]),
+    ("breakaway: f_c = 4 N > F_h = 3 N", Params.case(2, coulomb=4.0, force=3.0), [(50.0, 0.3)]),
     ("wall, td = 10 ms, Delta = 0, f_c = 0.5 N", Params(coulomb=0.5, uncertainty=0.0),
      [(50.0, 0.3), (20.0, 0.5), (100.0, 0.8)]),
-    ("wall, case 2, f_c = 2 N", Params(coulomb=2.0), [(50.0, 0.3), (20.0, 0.5), (200.0, 1.0)]),
+    ("wall, case 2, f_c = 2 N", Params.case(2, coulomb=2.0),
+     [(50.0, 0.3), (20.0, 0.5), (200.0, 1.0)]),
     ("wall, td = 2 ms, f_c = 1 N, linearly unstable", Params(coulomb=1.0, delay=0.002,
                                                              uncertainty=0.0), [(300.0, 0.3)]),
     ("wall, td = 2 ms, q = 1 mm, f_c = 0.2 N", Params(coulomb=0.2, quantization=1e-3,
-                                                      delay=0.002), [(300.0, 0.5)]),
+                                                      delay=0.002, uncertainty=1.0),
+     [(300.0, 0.5)]),
     ("high coupling damping, 50 g device, td = 2 ms, f_c = 0.2 N",
      Params(mass=0.05, device_damping=0.05, delay=0.002, uncertainty=0.0, coulomb=0.2),
      [(1059.84, 10.0078), (1000.0, 12.0), (3363.4, 14.7)]),

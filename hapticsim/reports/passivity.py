@@ -90,7 +90,7 @@ def outcomes(params: Params, gains, *, engine: str = "mujoco", duration: float =
 
 def _zwidth(engine: str, samples: int, points: int) -> list:
     rows = []
-    for label, base in (("case 2 (td = 10 ms, Delta = 1)", Params()),
+    for label, base in (("case 2 (td = 10 ms, Delta = 1)", Params.case(2)),
                         ("td = 2 ms, Delta = 0", Params(delay=0.002, uncertainty=0.0))):
         lin = trace_boundary(base)
         c = np.linspace(float(lin.damping[-1]) / points, float(lin.damping[-1]), points)
@@ -139,7 +139,7 @@ def law_impedance(params: Params, stiffness: float, damping: float, frequency) -
 
 def _local_costs(engine: str, duration: float) -> dict:
     """Section 5's numbers for the ZN pair in case 2."""
-    base = Params()
+    base = Params.case(2)
     zn = TABLE5["zn"].gains
     k, c = zn.stiffness, zn.damping
     on = base.with_(passivity_control="local-damping")
@@ -153,8 +153,8 @@ def _local_costs(engine: str, duration: float) -> dict:
     mass_rows = []
     for delta in (-1.0, 0.0, 1.0):
         for damper in LOCAL_DAMPERS:
-            p = Params(uncertainty=delta, passivity_control="local-damping",
-                       local_damping=damper)
+            p = Params.case(2, uncertainty=delta, passivity_control="local-damping",
+                            local_damping=damper)
             r = outcome_rows(p, (k, c), engine=engine, duration=duration)[0]
             r.update({"uncertainty": delta, "damper": damper,
                       "bound": 2.0 * p.plant_mass / p.period})
@@ -172,7 +172,7 @@ def _tuning(engine: str, progress) -> list:
     engine and over ten tuning horizons (:func:`hapticsim.tuning.confirm.check`)."""
 
     rows = []
-    base = Params()
+    base = Params.case(2)
     bound = TUNE_RIPPLE * abs(base.force)
     for control in PASSIVITY_CONTROLS:
         for goal in ("itae", "stiffness"):
@@ -210,7 +210,8 @@ def reproduce(*, engine: str = "mujoco", duration: float = DURATION, samples: in
     """Every number of the report."""
     say = progress or (lambda text: None)
     say("Table 5 pairs")
-    table5 = outcomes(Params(), [(r.gains.stiffness, r.gains.damping) for r in TABLE5.values()],
+    table5 = outcomes(Params.case(2),
+                      [(r.gains.stiffness, r.gains.damping) for r in TABLE5.values()],
                       engine=engine, duration=duration)
     for row, name in zip(table5, list(TABLE5) * len(PASSIVITY_CONTROLS)):
         row["pair"] = f"paper {name}"
@@ -425,7 +426,8 @@ def _render_local(d: dict) -> list:
     for delta in sorted({r["uncertainty"] for r in d["mass"]}):
         ok = [f"{r['damper']:g}" for r in d["mass"]
               if r["uncertainty"] == delta and r["label"] in STABLE]
-        default = Params(uncertainty=delta, passivity_control="local-damping").local_damper
+        default = Params.case(2, uncertainty=delta,
+                              passivity_control="local-damping").local_damper
         per.append(f"Delta = {delta:g}: {', '.join(ok) or 'none'} (the default m_D / T = "
                    f"{default:.3g})")
     out += ["", "  Dampers that bring the pair to rest, per device: " + "; ".join(per)
