@@ -16,9 +16,9 @@ import numpy as np
 from hapticsim.loop import linearity
 from hapticsim.loop.options import concerns, declared, option
 
-__all__ = ["ParameterError", "Params", "Gains", "PAPER_CASES", "VELOCITY_ESTIMATES", "WALL_MODES", "FORCE_CUTOFF",
-           "FORCE_PROFILES", "PASSIVITY_CONTROLS", "VELOCITY_FILTERS", "LINEAR_FILTERS",
-           "CONCERNS"]
+__all__ = ["ParameterError", "Params", "Gains", "PAPER_CASES", "VELOCITY_ESTIMATES", "WALL_MODES",
+           "FORCE_CUTOFF", "FORCE_PROFILES", "PASSIVITY_CONTROLS", "VELOCITY_FILTERS",
+           "LINEAR_FILTERS", "CONCERNS"]
 
 VELOCITY_ESTIMATES = ("backward", "true")
 WALL_MODES = ("coupled", "one-sided")
