@@ -22,9 +22,9 @@ made one space, so that the text and the output may wrap lines where they like.
 Every fenced block that uses ``hapticsim`` and every indented block with a ``$ hapticsim``
 line must carry a marker (:func:`test_every_example_is_marked`). The commands run in a fresh
 folder through the installed entry point (``hapticsim``) and this interpreter (``python``,
-``.venv/bin/python``, ``scripts/*.py``); a relative file flag's folder is made first, so that
-``--plot docs/response_case2.png`` writes into the test's folder and never into the
-repository.
+``.venv/bin/python``, ``scripts/*.py``); ``models/`` is the repository's, and a relative file
+flag's folder is made first, so that ``--plot docs/response_case2.png`` writes into the test's
+folder and never into the repository.
 """
 
 from __future__ import annotations
@@ -46,6 +46,8 @@ FENCE = re.compile(r"^```(\w*)\n(.*?)^```", re.S | re.M)
 #: An indented code block: after a blank line, lines of 4 spaces (blank lines within it).
 INDENTED = re.compile(r"(?:^\n)((?:^ {4}.*\n)(?:^(?: {4}.*)?\n)*)", re.M)
 TIERS = ("fast", "slow", "skip")
+#: The repository's folders an example reads (``--model models/phantom_premium.xml``).
+INPUTS = ("models/",)
 #: An example's limit, s: far above any (the slow ones take under a minute on one core).
 TIMEOUT = 900
 
@@ -204,8 +206,13 @@ def _run(ex: Example, cwd: Path, *, cache: bool = True) -> str:
             argv = [sys.executable, "-c", command]
         else:
             argv = [str(a) for a in _argv(command)]
-            for word in argv[1:]:      # a relative file flag's folder must exist: make it here
-                if "/" in word and not word.startswith(("-", "/")) and Path(word).suffix:
+            for word in argv[1:]:
+                if word.startswith(INPUTS):       # the repository's models, read where they are
+                    top = word.split("/")[0]
+                    if not (cwd / top).exists():
+                        (cwd / top).symlink_to(ROOT / top, target_is_directory=True)
+                elif "/" in word and not word.startswith(("-", "/")) and Path(word).suffix:
+                    # a relative file flag's folder must exist: make it here
                     (cwd / word).parent.mkdir(parents=True, exist_ok=True)
         proc = subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True,
                               timeout=TIMEOUT)
