@@ -10,8 +10,9 @@ it, which names its tier and the strings the document quotes from its output::
 
 The first line is ``doc-test: fast``, ``doc-test: slow`` or ``doc-test: skip REASON``, with
 ``needs=ID`` to run an earlier example of the same document first in the same folder (one that
-writes the log another reads), ``id=ID`` to name this one and ``exit=N`` for the exit status of
-its last command where it is not 0. ``run: COMMAND`` lines give the
+writes the log another reads), ``id=ID`` to name this one, ``exit=N`` for the exit status of
+its last command where it is not 0 and ``gl`` for one that renders (skipped, as
+tests/test_render.py is, where no headless OpenGL backend loads). ``run: COMMAND`` lines give the
 commands (for an example written in the prose, or the part of a block that is run); without
 them the example is the code block after the marker: a ```` ```python ```` block runs whole, a
 ```` ```bash ```` block line by line, an indented block its ``$ `` lines. Each ``expect:``
@@ -65,6 +66,7 @@ class Example:
     name: str = ""
     needs: str = ""
     exit: int = 0
+    gl: bool = False                                # it renders: skipped without OpenGL
     expect: list = field(default_factory=list)
     runs: list = field(default_factory=list)        # ("bash", command) or ("python", code)
 
@@ -114,6 +116,8 @@ def examples(doc: str) -> list:
                 ex.needs = word[6:]
             elif word.startswith("exit="):
                 ex.exit = int(word[5:])
+            elif word == "gl":
+                ex.gl = True
             else:
                 ex.reason += word + " "
         for line in lines[1:]:
@@ -226,6 +230,11 @@ def _run(ex: Example, cwd: Path, *, cache: bool = True) -> str:
 
 
 def _check(ex: Example, tmp_path: Path) -> None:
+    if ex.gl:
+        from conftest import GL_BACKEND
+
+        if GL_BACKEND is None:
+            pytest.skip("no headless OpenGL backend here")
     chain = []
     need = ex
     while need.needs:
