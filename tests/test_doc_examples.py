@@ -69,6 +69,7 @@ class Example:
     gl: bool = False                                # it renders: skipped without OpenGL
     expect: list = field(default_factory=list)
     runs: list = field(default_factory=list)        # ("bash", command) or ("python", code)
+    block_at: int | None = None                     # offset of the code block it marks
 
     @property
     def id(self) -> str:
@@ -130,6 +131,8 @@ def examples(doc: str) -> list:
                 raise ValueError(f"{ex.id}: a marker line is 'expect: ...' or 'run: ...', "
                                  f"got {line!r}")
         block = _next_block(text, m.end())
+        if block and text[m.end():block[2]].strip():
+            block = None            # prose first: the marker's run: lines are the example
         ex.block_at = block[2] if block else None
         if not ex.runs and block and tier != "skip":
             ex.runs = _commands(block[0], block[1])
@@ -147,7 +150,7 @@ def _prose(doc: str) -> str:
 
 def test_every_example_is_marked():
     """A fenced block that uses hapticsim, or an indented block with a ``$ hapticsim`` line,
-    has a marker right before it (no other code block between them)."""
+    has a marker right before it (nothing but blank lines between them)."""
     unmarked = []
     for doc in DOCS:
         text = (ROOT / doc).read_text()
