@@ -182,3 +182,12 @@ def test_device_effects_are_named_and_make_the_loop_general_but_linear():
                           "b_t = 0 N s/m")
     assert Params().hardware == () and not Params().general_loop
     assert Params(passivity_control="local-damping").general_loop
+
+
+def test_the_case_docstring_examples_run():
+    import doctest
+
+    import hapticsim.loop.params
+
+    result = doctest.testmod(hapticsim.loop.params)
+    assert result.attempted >= 2 and result.failed == 0

@@ -421,3 +421,6 @@ def test_the_library_and_the_command_line_tune_the_same_words_to_the_same_bits(r
         rec.stiffness, rec.damping)
     assert doc["recommended"]["method"] == rec.method
     assert doc["recommended"]["objective"] == rec.objective
+    # every row too, the paper's Table 5 rows only for the paper's device in both
+    assert [(m["method"], m["stiffness"], m["damping"], m["objective"]) for m in doc["methods"]] \
+        == [(r.method, r.stiffness, r.damping, r.objective) for r in study.rows]

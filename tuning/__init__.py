@@ -42,7 +42,7 @@ def tune(params=None, *, methods=("global", "ga", "mpso", "zn"), engine: str = "
          metric: str = "itae", robust: str = "none", duration: float = 0.3, bounds="wide",
          seed: int = 0, variant: str = "improved", population: int | None = None,
          iterations: dict | None = None, budget: int | None = None, workers: int = 1,
-         progress=None, constraints=None):
+         progress=None, constraints=None, baselines: bool | None = None):
     """Tune the wall's stiffness and damping for ``params`` and describe every answer.
 
     Parameters
@@ -79,6 +79,9 @@ def tune(params=None, *, methods=("global", "ga", "mpso", "zn"), engine: str = "
         ``progress(method, status)`` after every iteration.
     constraints : hapticsim.tuning.constraints.Constraints, optional
         Stiffness floor, overshoot, settling, passivity, stability margin (feasibility first).
+    baselines : bool, optional
+        Add the paper's Table 5 pairs as rows; None (the default) adds them for the paper's
+        device (its mass and damping) only, as ``hapticsim tune`` does.
 
     Returns
     -------
@@ -104,13 +107,16 @@ def tune(params=None, *, methods=("global", "ga", "mpso", "zn"), engine: str = "
     from hapticsim.tuning.study import run_study
 
     from hapticsim import Params
-    from hapticsim.loop.paper import TABLE4
+    from hapticsim.loop.paper import TABLE1, TABLE4
 
-    objective = Objective(Params() if params is None else params, engine=engine, metric=metric,
+    params = Params() if params is None else params
+    if baselines is None:
+        baselines = (params.mass, params.device_damping) == (TABLE1.mass, TABLE1.device_damping)
+    objective = Objective(params, engine=engine, metric=metric,
                           duration=duration, robust=robust,
                           **({} if constraints is None else {"constraints": constraints}))
     with make_evaluator(workers=workers) as evaluator:
         return run_study(objective, methods, bounds=bounds, seed=seed, variant=variant,
                          population=population or TABLE4["population"],
                          iterations=iterations, budget=budget,
-                         evaluator=evaluator, progress=progress)
+                         evaluator=evaluator, progress=progress, baselines=baselines)
