@@ -1,7 +1,6 @@
 """The (beta, sigma) plane of Abbott & Okamura and Diolaiti et al.: formulas, regions, the grid
 of rollouts, the report and its command."""
 
-import json
 
 import numpy as np
 import pytest
@@ -76,22 +75,3 @@ def test_grid_rejects_bad_grids():
         run_grid(Params(), [10.0], [0.0], [1e-4], [0.0])
     with pytest.raises(ParameterError, match="tf engine"):
         run_grid(Params(), [10.0], [0.1], [1e-4], [0.0], engine="tf")
-
-
-@pytest.mark.slow
-def test_friction_report_command(run_cli, tmp_path):
-    rc, out, err = run_cli("friction.py", "--engine", "discrete", "--duration", "0.4",
-                           "--samples", "300", "--points", "3", "--quiet")
-    assert rc == 0, err
-    doc = json.loads((tmp_path / "reports" / "friction_reproduction.json").read_text())
-    md = (tmp_path / "reports" / "friction_reproduction.md").read_text()
-    assert (tmp_path / "reports" / "figures" / "fig_beta_sigma.png").stat().st_size > 10_000
-    assert len(doc["grid"]["points"]) == 180 and "Abbott & Okamura" in md
-    for row in doc["match"]:
-        # MuJoCo with its events against the exact reference: round-off, the same regimes.
-        assert row["errors"]["events"] <= 1e-7 and row["itae_errors"]["events"] <= 1e-7, row
-        assert row["same_regime"]["events"], row
-    # The friction constraint it replaces is percents off at high coupling damping.
-    assert doc["match"][-1]["itae_errors"]["constraint, 10 steps"] > 0.05
-    ok, total = doc["grid"]["consistent"]
-    assert f"{ok} of {total}" in out

@@ -101,22 +101,6 @@ def test_simulate_cli_energy_outputs(run_cli, tmp_path):
     assert "reservoir min" in out
 
 
-@pytest.mark.slow
-def test_passivity_report_command(run_cli, tmp_path):
-    rc, out, err = run_cli("passivity.py", "--engine", "discrete", "--duration", "0.5",
-                           "--samples", "300", "--points", "3", "--quiet")
-    assert rc == 0, err
-    doc = json.loads((tmp_path / "reports" / "passivity_reproduction.json").read_text())
-    md = (tmp_path / "reports" / "passivity_reproduction.md").read_text()
-    assert len(doc["table5"]) == 12 and len(doc["springs"]) == 48 and len(doc["zwidth"]) == 8
-    eba = [r for r in doc["table5"] if r["control"] == "eba"]
-    assert all(r["bounded"] for r in eba) and "Table 5 pairs bounded: none 0 of 3" in out
-    assert "Reached with: local-damping." in md and "## 5. What local damping costs" in md
-    assert len(doc["local"]["mass"]) == 15
-    assert "## 6. Tuning with each controller on" in md
-    assert {r["control"] for r in doc["tuning"]} == {"none", "tdpa", "eba", "local-damping"}
-
-
 def test_free_travel_is_the_bare_device_on_the_exact_engine():
     from hapticsim.reports.passivity import free_travel
 

@@ -124,7 +124,7 @@ def test_a_report_whose_markdown_fails_to_render_writes_nothing(run_cli, tmp_pat
     import importlib
 
     reports = importlib.import_module(f"hapticsim.reports.{stem}")
-    folder = tmp_path / "reports"
+    folder = tmp_path / "out" / {"paper": "report"}.get(stem, stem)     # the default --out
     (folder / "figures").mkdir(parents=True)
     (folder / f"{stem}_reproduction.md").write_text("the committed report\n")
     (folder / "figures" / "fig_x.png").write_bytes(b"old figure")

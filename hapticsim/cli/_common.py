@@ -191,12 +191,13 @@ def paper_device(args, params: Params) -> bool:
             and params.device_damping == TABLE1.device_damping)
 
 
-def add_report_args(parser: argparse.ArgumentParser, *, duration: float, what: str,
+def add_report_args(parser: argparse.ArgumentParser, *, out: str, duration: float, what: str,
                     points: int, files: str) -> None:
-    """The flags of the report commands (friction, passivity): folder (``files``: the names
-    written there), engine, horizons, the Z-width search's size, quiet."""
-    parser.add_argument("--out", metavar="DIR", default="reports",
-                        help=f"report folder, created if missing (%(default)s): {files}")
+    """The flags of the report commands (friction, passivity): folder (``out`` by default;
+    ``files``: the names written there), engine, horizons, the Z-width search's size, quiet."""
+    parser.add_argument("--out", metavar="DIR", default=out,
+                        help="report folder, created if missing (%(default)s; the committed "
+                             f"copy: scripts/regenerate_reports.sh): {files}")
     parser.add_argument("--engine", choices=("mujoco", "discrete"), default="mujoco",
                         help="engine of the rollouts (%(default)s)")
     parser.add_argument("--duration", type=float, default=duration,

@@ -5,7 +5,8 @@ fixed file names that its ``--help`` lists. A file flag (``--csv FILE``, ...) pu
 elsewhere; the folder it names must exist, so that a mistyped path is an error and not a new
 folder. The commands whose result is what they print (simulate, map) write files only when
 asked: ``--out DIR`` writes all of them, a file flag that one. The others always write, by
-default into ``out/<command>/`` (the report commands into ``reports/``).
+default into ``out/<command>/`` (the report commands too: the committed ``reports/`` are
+written only when asked, by ``scripts/regenerate_reports.sh``).
 """
 
 from __future__ import annotations

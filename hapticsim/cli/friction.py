@@ -1,4 +1,4 @@
-"""Write reports/friction_reproduction.md: Coulomb friction and quantisation on MuJoCo.
+"""Write the friction report (friction_reproduction.md): Coulomb friction and quantisation on MuJoCo.
 
 Measures MuJoCo's dry friction against the exact event-driven reference, rolls out pure-spring
 walls over a grid of K, f_c, q and td and places them on the (beta, sigma) plane against Abbott &
@@ -17,7 +17,7 @@ from hapticsim.output.report import ReportFiles
 
 def add_arguments(p):
     """The subcommand's flags."""
-    _cli.add_report_args(p, duration=1.0, what="grid", points=8,
+    _cli.add_report_args(p, out="out/friction", duration=1.0, what="grid", points=8,
                          files="friction_reproduction.md, friction_reproduction.json, "
                                "figures/*.png")
 

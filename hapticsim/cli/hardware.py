@@ -1,4 +1,4 @@
-"""Write reports/hardware.md: the velocity cut-off under quantisation, amplifier and transmission.
+"""Write the hardware report (hardware.md): the velocity cut-off under quantisation, amplifier and transmission.
 
 On MuJoCo rollouts, for each cut-off of the first-order and Butterworth velocity filters at two
 encoder steps, the largest stiffness whose wall settles with a force ripple within 2 % of F_h
@@ -29,8 +29,9 @@ FILTERS = ("first-order", "butterworth2")
 
 def add_arguments(p):
     """The subcommand's flags."""
-    p.add_argument("--out", metavar="DIR", default="reports",
-                   help="report folder, created if missing (%(default)s): hardware.md, "
+    p.add_argument("--out", metavar="DIR", default="out/hardware",
+                   help="report folder, created if missing (%(default)s; the committed copy: "
+                        "scripts/regenerate_reports.sh): hardware.md, "
                         "hardware.json, figures/fig_cutoff_study.png, "
                         "figures/fig_zwidth_hardware.png")
     p.add_argument("--engine", choices=("mujoco", "discrete"), default="mujoco",

@@ -270,6 +270,8 @@ def run(args) -> int:
                                                     min(b_d, smap.damping_range[1]), 60,
                                                     endpoint=False))
         an = analytic_boundaries(first.params, c_line)
+        if not passivity_applies(first.params):
+            del an["passive"]             # its test is of another loop: not drawn, not listed
         label = (lambda p: f"td = {p.delay * 1e3:g} ms, Delta = {p.uncertainty:g}")
         files[outputs["png"]] = plot_stability_map(
             [(label(b.params), b.damping, b.stiffness) for b in smap.boundaries],

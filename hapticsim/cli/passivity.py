@@ -1,4 +1,4 @@
-"""Write reports/passivity_reproduction.md: TDPA, energy bounding and local damping, on MuJoCo.
+"""Write the passivity report (passivity_reproduction.md): TDPA, energy bounding and local damping, on MuJoCo.
 
 For the paper's Table 5 pairs in case 2 and stiff pure springs at td = 0, 1 and 10 ms, each
 passivity controller's outcome (bounded, regime, penetration, ripple, ITAE), the largest
@@ -23,7 +23,7 @@ from hapticsim.cli import _common as _cli
 
 def add_arguments(p):
     """The subcommand's flags."""
-    _cli.add_report_args(p, duration=DURATION, what="outcome", points=6,
+    _cli.add_report_args(p, out="out/passivity", duration=DURATION, what="outcome", points=6,
                          files="passivity_reproduction.md, passivity_reproduction.json")
 
 

@@ -1,4 +1,4 @@
-"""Write reports/paper_reproduction.md: the paper's Table 5 and claims, recomputed.
+"""Write the paper-reproduction report (paper_reproduction.md): the paper's Table 5 and claims, recomputed.
 
 Evaluates the paper's gains on MuJoCo and on its transfer-function model for case 1 and case 2,
 tunes with the certified global search, GA, m-PSO, ZN, DE and CMA-ES (GA and m-PSO also as the
@@ -22,9 +22,10 @@ from hapticsim.output.report import ReportFiles
 
 def add_arguments(p):
     """The subcommand's flags."""
-    p.add_argument("--out", metavar="DIR", default="reports",
-                   help="report folder, created if missing (%(default)s): "
-                        "paper_reproduction.md, paper_reproduction.json, figures/*.png")
+    p.add_argument("--out", metavar="DIR", default="out/report",
+                   help="report folder, created if missing (%(default)s; the committed copy: "
+                        "scripts/regenerate_reports.sh): paper_reproduction.md, "
+                        "paper_reproduction.json, figures/*.png")
     p.add_argument("--engine", choices=("mujoco", "discrete"), default="mujoco",
                    help="tuning engine (%(default)s)")
     p.add_argument("--seed", type=int, default=0)

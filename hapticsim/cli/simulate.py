@@ -231,7 +231,8 @@ def run(args) -> int:
 
         title = (f"{label}: k = {gains.stiffness:g} N/m, c = {gains.damping:g} N s/m; "
                  f"T = {params.period} s, td = {params.delay} s, Delta = {params.uncertainty}")
-        files[outputs["plot"]] = plot_responses(runs, title=title)
+        files[outputs["plot"]] = plot_responses(runs, title=title,
+                                                legend=_engine_legend(engines, tf_options))
         if passivity:
             from hapticsim.output.plotting import plot_energy
 
@@ -242,6 +243,21 @@ def run(args) -> int:
     if files:
         written = ReportFiles(files).write()
         print("wrote " + ", ".join(str(f) for f in written))
+
+
+def _engine_legend(engines, tf_options: dict) -> dict:
+    """The response figure's legend per engine: the sampled engines by name, the tf model with
+    its delay approximation and, where that approximation passes a step at once (Taylor's
+    1 - tau s, a Pade form), why its curves jump at t = 0."""
+    model = tf_options["delay_model"]
+    delay = {"taylor": "Taylor delay 1 - td s", "lag": "lag delay 1 / (1 + td s)",
+             "pade": f"Pade delay of order {tf_options['pade_order']}", "none": "no delay"}[model]
+    tf = f"tf model, {delay}"
+    if model in ("taylor", "pade"):
+        tf += (": its e and F_f jump at t = 0, since the approximation answers the step at "
+               "once where the delay would wait td")
+    words = {"mujoco": "MuJoCo", "discrete": "exact discrete model", "tf": tf}
+    return {e: words.get(e, e) for e in engines}
 
 
 main = _cli.standalone(__name__, prog="simulate.py")

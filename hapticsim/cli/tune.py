@@ -337,7 +337,9 @@ def write_outputs(out: Path, study, params, args) -> dict:
                                **study.objective.engine_options) for r in study.rows}
     files[out / "responses.png"] = plot_responses(
         runs, title=f"{study.objective.engine}: T = {params.period} s, td = {params.delay} s, "
-                    f"Delta = {params.uncertainty}")
+                    f"Delta = {params.uncertainty}",
+        legend={r.method: f"{r.method}: k = {r.stiffness:.4g} N/m, c = {r.damping:.4g} N s/m"
+                for r in study.rows})
     files[out / "convergence.png"] = plot_convergence(
         {r.method: r.result.history for r in study.rows if r.result is not None},
         ylabel=f"best {study.objective.metric.upper()}")

@@ -9,7 +9,9 @@ import numpy as np
 
 matplotlib.use("Agg")  # files only: no display is needed or used
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.colors  # noqa: E402
 import matplotlib.text  # noqa: E402
+import matplotlib.ticker  # noqa: E402
 from matplotlib.transforms import Bbox  # noqa: E402
 
 from hapticsim.loop.trajectory import Trajectory  # noqa: E402
@@ -27,19 +29,57 @@ def figure_png(fig, *, dpi: int = 110) -> bytes:
     return buf.getvalue()
 
 
-def plot_responses(runs: dict[str, Trajectory], *, title: str = "") -> bytes:
+#: Line styles for curves that may coincide: each drawn thinner and more broken than the one
+#: before, so that a curve drawn over another leaves it visible.
+_CURVES = (("-", 3.2, None), ("--", 2.0, None), (":", 2.2, None), ("-.", 1.4, None),
+           ("-", 0.9, "o"), ("-", 0.9, "s"), ("-", 0.9, "^"), ("-", 0.9, "v"), ("-", 0.9, "D"))
+
+
+def coincident(a: Trajectory, b: Trajectory, *, rtol: float = 1e-3) -> bool:
+    """True when run 0 of ``a`` and of ``b`` are one curve at a figure's resolution: the same
+    time grid, x within ``rtol`` of its largest magnitude and F_f within ``rtol`` of F_h."""
+    if a.t.shape != b.t.shape or not np.allclose(a.t, b.t):
+        return False
+    scale_x = rtol * max(float(np.max(np.abs(a.x[0]))), 1e-12)
+    scale_f = rtol * abs(a.params.force)
+    with np.errstate(invalid="ignore"):
+        return bool(np.all(np.abs(a.x[0] - b.x[0]) <= scale_x)
+                    and np.all(np.abs(a.force[0] - b.force[0]) <= scale_f))
+
+
+def plot_responses(runs: dict[str, Trajectory], *, title: str = "",
+                   legend: dict | None = None) -> bytes:
     """PNG bytes of e(t), x(t) and F_f(t), one curve per labelled run (run 0 of each trajectory).
 
-    Held signals of the sampled engines are drawn as steps over each period.
+    Held signals of the sampled engines are drawn as steps over each period. Each curve has its
+    own line style, later ones thinner and broken, so that curves that coincide all show; the
+    legend, below the plots, says which coincide.
+
+    Parameters
+    ----------
+    runs : dict of label -> Trajectory
+    legend : dict of label -> str, optional
+        The legend's text for a run (its gains, what its engine's curve shows); the label
+        where absent.
     """
-    fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
-    for label, traj in runs.items():
+    fig, axes = plt.subplots(3, 1, figsize=(7, 8.5), sharex=True)
+    legend = legend or {}
+    n_marks = 12
+    drawn = []
+    for i, (label, traj) in enumerate(runs.items()):
+        ls, lw, marker = _CURVES[i % len(_CURVES)]
         t_ms = traj.t * 1e3
-        style = {"where": "post"} if traj.held else {}
-        draw = "step" if traj.held else "plot"
-        getattr(axes[0], draw)(t_ms, traj.error[0], label=label, **style)
-        axes[1].plot(t_ms, traj.x[0] * 1e3, label=label)
-        getattr(axes[2], draw)(t_ms, traj.force[0], label=label, **style)
+        every = max(1, t_ms.size // n_marks)      # staggered, so that markers do not stack
+        same = [other for other, tr in drawn if coincident(tr, traj)]
+        text = legend.get(label, label) + (f" (coincides with {', '.join(same)})" if same
+                                           else "")
+        style = {"ls": ls, "lw": lw, "marker": marker, "ms": 4, "mfc": "none",
+                 "markevery": (i * every // len(_CURVES), every), "color": f"C{i % 10}"}
+        step = {"drawstyle": "steps-post"} if traj.held else {}
+        axes[0].plot(t_ms, traj.error[0], label=text, **style, **step)
+        axes[1].plot(t_ms, traj.x[0] * 1e3, **style)
+        axes[2].plot(t_ms, traj.force[0], **style, **step)
+        drawn.append((label, traj))
         at = traj.diverged_at(0)
         if at is not None:
             for ax in axes:
@@ -53,15 +93,22 @@ def plot_responses(runs: dict[str, Trajectory], *, title: str = "") -> bytes:
             hi = max(get(tr).max() for tr in sound)
             pad = 0.25 * (hi - lo or 1.0)
             ax.set_ylim(lo - pad, hi + pad)
+    if sound and len(sound) < len(runs):
+        axes[0].plot([], [], color="0.5", lw=0.8, ls=":", label="a run leaves the divergence "
+                     "bounds (off the scale)")
     fh = next(iter(runs.values())).params.force
-    axes[2].axhline(fh, color="0.4", lw=0.8, ls="--", label="F_h")
+    axes[2].axhline(fh, color="0.4", lw=0.8, ls="--")
+    axes[0].plot([], [], color="0.4", lw=0.8, ls="--", label=f"F_h = {fh:g} N (bottom panel)")
     axes[0].set_ylabel("error e (N)")
     axes[1].set_ylabel("position x (mm)")
     axes[2].set_ylabel("feedback force F_f (N)")
     axes[2].set_xlabel("time (ms)")
     for ax in axes:
         ax.grid(True, alpha=0.3)
-    axes[0].legend(loc="best", fontsize=8)
+    handles, labels = axes[0].get_legend_handles_labels()
+    # Below the plots, so that it covers no curve.
+    axes[2].legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.28),
+                   fontsize=8, ncol=1 if max(map(len, labels)) > 45 else 2, frameon=False)
     if title:
         fig.suptitle(title, fontsize=10)
     return figure_png(fig)
@@ -125,27 +172,36 @@ def plot_stability_map(boundaries: list, *, field=None, analytic=None, empirical
     boundaries : list of (label, damping, stiffness)
         Exact boundaries k*(c), one curve each.
     field : (K, C, rho), optional
-        Spectral radius on a grid, drawn shaded (its colour bar is capped at 1.2).
+        Spectral radius on a grid, shaded on a diverging scale centred on 1 (blue stable, red
+        unstable; its colour bar runs from at most 0.8 to 1.2).
     analytic : dict of name -> (damping, stiffness), optional
-        Boundaries of the analytic conditions.
+        Boundaries of the analytic conditions (leave out ``passive`` where the passivity test
+        does not apply).
     empirical : (k, c, stable), optional
         Classified simulation points: filled stable, hollow growing; or regime labels
         (:data:`hapticsim.analysis.regime.REGIMES`), one marker each.
     points : list of (label, k, c), optional
-        Labelled gain pairs.
+        Labelled gain pairs; pairs that coincide at the figure's scale share one marker and
+        one label.
     friction : (damping, stiffness), optional
         The largest stiffness whose rollout settles at each damping (with Coulomb friction or
         passivity control).
     nonlinear : str
         What makes the loop nonlinear, for that curve's label.
     """
-    fig, ax = plt.subplots(figsize=(8, 6))
+    fig, ax = plt.subplots(figsize=(8, 7))
     if field is not None:
         k, c, rho = field
-        mesh = ax.pcolormesh(k, c, np.minimum(rho, 1.2), shading="auto", cmap="viridis",
-                             vmin=min(0.8, float(np.nanmin(rho))), vmax=1.2, alpha=0.85)
-        fig.colorbar(mesh, ax=ax, label="spectral radius (capped at 1.2)")
-        ax.contour(k, c, rho, levels=[1.0], colors="white", linewidths=0.6)
+        lo = min(0.99, float(np.nanmin(rho)))
+        # Diverging about rho = 1, so that stable and unstable pairs never share a colour.
+        norm = matplotlib.colors.TwoSlopeNorm(vmin=lo, vcenter=1.0, vmax=1.2)
+        mesh = ax.pcolormesh(k, c, np.minimum(rho, 1.2), shading="auto", cmap="RdBu_r",
+                             norm=norm, alpha=0.75)
+        bar = fig.colorbar(mesh, ax=ax, label="spectral radius (blue < 1: stable, red > 1: "
+                                              "unstable; capped at 1.2)")
+        bar.ax.axhline(1.0, color="k", lw=0.8)
+        bar.set_ticks(np.unique(np.round(np.r_[np.linspace(lo, 1.0, 3), 1.1, 1.2], 3)))
+        bar.ax.yaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%.3g"))
     styles = {"condition5": ("eq. (5) Hulin", "--"), "condition6": ("eq. (6) Gil", "-."),
               "passive": ("passivity (exact, with delay)", ":")}
     passive = None
@@ -156,18 +212,23 @@ def plot_stability_map(boundaries: list, *, field=None, analytic=None, empirical
             # label, and it is drawn above the shading in a colour that stands out.
             ok = np.isfinite(kk)
             passive = (float(np.max(kk[ok])), float(np.max(np.asarray(cc)[ok])))
+            extent = (f"k < {passive[0]:.3g} N/m, c < {passive[1]:.3g} N s/m"
+                      if passive[1] > 0 else f"k < {passive[0]:.3g} N/m at c = 0 only")
             ax.plot(kk, cc, ls, color="tab:red", lw=2.4, zorder=4, clip_on=False,
-                    label=f"{label}: k < {passive[0]:.3g} N/m, c < {passive[1]:.3g} N s/m")
+                    label=f"{label}: {extent}")
             continue
         ax.plot(kk, cc, ls, color="0.15", lw=1.2, label=label)
     for label, cc, kk in boundaries:
-        ax.plot(kk, cc, lw=2.0, label=f"exact boundary {label}")
+        ax.plot(kk, cc, lw=2.0, color="k" if len(boundaries) == 1 else None,
+                label=f"exact boundary {label}")
     if friction is not None:
         fc, fk = friction
         ax.plot(fk, fc, "-", color="magenta", lw=2.2, marker="s", ms=3,
                 label=f"{engine} with {nonlinear}: largest k at rest")
+    marks = []
     if empirical is not None:
         ek, ec, est = (np.ravel(a) for a in empirical)
+        marks = list(zip(ek, ec))
         if est.dtype == bool:
             ax.scatter(ek[est], ec[est], s=22, c="white", edgecolors="k",
                        label=f"{engine}: bounded")
@@ -179,8 +240,6 @@ def plot_stability_map(boundaries: list, *, field=None, analytic=None, empirical
                     ax.scatter(ek[sel], ec[sel], s=24, c=colour, marker=marker,
                                edgecolors="k" if marker != "x" else None,
                                label=f"{engine}: {text}")
-    for label, k, c in points or []:
-        ax.plot(k, c, "o", ms=6, mfc="orange", mec="k")
     if log:
         ax.set_xscale("log")
         ax.set_yscale("symlog", linthresh=0.1)
@@ -188,6 +247,20 @@ def plot_stability_map(boundaries: list, *, field=None, analytic=None, empirical
         ax.set_xlim(*xlim)
     if ylim:
         ax.set_ylim(*ylim)
+    if points:
+        ax.plot([], [], "o", ms=6, mfc="orange", mec="k", label="gain pairs (labelled)")
+    ax.set_xlabel("virtual stiffness k (N/m)  [paper's B]")
+    ax.set_ylabel("virtual damping c (N s/m)  [paper's K]")
+    # Below the axes, so that it covers no marker or curve.
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.11), ncol=2,
+              frameon=False)
+    if title:
+        ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    merged = merge_coincident(ax, points or [])
+    for _, k, c in merged:
+        ax.plot(k, c, "o", ms=6, mfc="orange", mec="k", zorder=5)
+    renderer = fig.canvas.get_renderer()
     note = None
     if passive is not None:
         x0, x1 = ax.get_xlim()
@@ -197,23 +270,33 @@ def plot_stability_map(boundaries: list, *, field=None, analytic=None, empirical
                                xytext=(60, 40), textcoords="offset points", fontsize=8,
                                color="tab:red", arrowprops={"arrowstyle": "->",
                                                             "color": "tab:red", "lw": 1.0})
-    ax.set_xlabel("virtual stiffness k (N/m)  [paper's B]")
-    ax.set_ylabel("virtual damping c (N s/m)  [paper's K]")
-    legend = ax.legend(fontsize=7, loc="best", framealpha=0.85)
-    if title:
-        ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    renderer = fig.canvas.get_renderer()
-    # The legend's best place is fixed before the labels go in, so that they can avoid it.
-    box = legend.get_window_extent(renderer)
-    for code in ("upper right", "upper left", "lower left", "lower right", "right",
-                 "center left", "center right", "lower center", "upper center", "center"):
-        legend.set_loc(code)
-        if np.allclose(legend.get_window_extent(renderer).extents, box.extents, atol=1.0):
-            break
-    avoid = [box] + ([] if note is None else [_text_box(note, renderer)])
-    spread_labels(ax, [(label, k, c) for label, k, c in points or []], avoid=avoid)
+    avoid = [] if note is None else [_text_box(note, renderer)]
+    # The rollouts' markers are obstacles too: a label never sits on one.
+    r = 4.0
+    avoid += [Bbox.from_extents(px - r, py - r, px + r, py + r)
+              for px, py in (ax.transData.transform(marks) if marks else [])]
+    spread_labels(ax, merged, avoid=avoid)
     return figure_png(fig)
+
+
+def merge_coincident(ax, points, *, pixels: float = 6.0) -> list:
+    """``points`` (label, x, y) with those within ``pixels`` of an earlier one at the axes'
+    final scale merged into it: one point, the labels joined by commas (in order)."""
+    merged, where = [], []
+    for label, x, y in points:
+        px = ax.transData.transform((x, y))
+        for i, q in enumerate(where):
+            if np.hypot(*(px - q)) <= pixels:
+                lbl, mx, my = merged[i]
+                if label not in lbl.replace("\n", " ").split(", "):
+                    # Joined by commas, a line per few names so that the label stays compact.
+                    sep = ",\n" if len(lbl.rsplit("\n", 1)[-1]) + len(label) > 28 else ", "
+                    merged[i] = (f"{lbl}{sep}{label}", mx, my)
+                break
+        else:
+            merged.append((label, x, y))
+            where.append(px)
+    return merged
 
 
 def _text_box(ann, renderer):

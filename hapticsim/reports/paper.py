@@ -189,18 +189,32 @@ def _figures(table5: dict, tuned: dict, duration: float, smap) -> dict:
         [r.overshoot for r in TABLE5.values()] + [m["overshoot"] for _, m in c1],
         horizon=duration)
     figs["fig_landscape_case1.png"] = _landscape(CASE1, tuned["case1"], duration)
+    figs["fig_stability_map_case2.png"] = stability_map_figure(tuned, smap)
+    return figs
+
+
+def stability_map_figure(tuned: dict, smap) -> bytes:
+    """The case-2 map (``fig_stability_map_case2.png``): the spectral radius, the exact and
+    analytic boundaries, the rollouts and every gain pair: the Table 5 pairs as printed, the
+    tuned rows of ``tuned`` (the report's ``tuned`` block) and the robust ones."""
     b = smap.boundaries[0]
     c_line = np.linspace(*smap.damping_range, 200)
     an = analytic_boundaries(CASE2, c_line)
-    pts = paper + own + [(f"robust {_label(r)}", r["stiffness"], r["damping"])
-                         for r in tuned["case2_robust_worst"]["rows"]]
-    figs["fig_stability_map_case2.png"] = plot_stability_map(
+
+    def name(r):
+        # "paper" names both the printed Table 5 pairs and the tuner runs with the paper's
+        # settings: the labels tell them apart.
+        return r["method"] + (" (paper's settings)" if r.get("variant") == "paper" else "")
+
+    pts = ([(f"Table 5 {n}", r.gains.stiffness, r.gains.damping) for n, r in TABLE5.items()]
+           + [(name(r), r["stiffness"], r["damping"]) for r in tuned["case2"]["rows"]]
+           + [(f"robust {name(r)}", r["stiffness"], r["damping"])
+              for r in tuned["case2_robust_worst"]["rows"]])
+    return plot_stability_map(
         [("td = 10 ms, Delta = 1", b.damping, b.stiffness)], field=smap.field,
-        analytic={n: (c_line, an[n]) for n in an}, empirical=smap.empirical,
-        points=[(f"paper {lbl}" if lbl in TABLE5 else lbl, k, c) for lbl, k, c in pts],
+        analytic={n: (c_line, an[n]) for n in an}, empirical=smap.empirical, points=pts,
         xlim=smap.stiffness_range, ylim=smap.damping_range, log=True,
         title="Case 2: spectral radius, exact and analytic boundaries, every gain pair")
-    return figs
 
 
 def _landscape(params: Params, block: dict, duration: float, n: int = 160) -> bytes:

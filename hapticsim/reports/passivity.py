@@ -47,6 +47,9 @@ TUNE_BOX = ((0.0, 3000.0), (0.0, 15.0))
 TUNE_BUDGET = {"population": 12, "iterations": {"ga": 40, "mpso": 25}}
 #: Frequencies of the rendered-impedance table, Hz.
 IMPEDANCE_FREQUENCIES = (1.0, 3.0, 10.0, 30.0, 100.0)
+#: The controllers whose outcome rows amplify round-off (each such row records its
+#: ``roundoff_sensitivity``; the report says so beside their tables).
+ROUNDOFF_SENSITIVE = ("tdpa",)
 #: The outcome runs' horizon, s: ten tuning horizons (:data:`hapticsim.tuning.confirm.LONG`).
 DURATION = 3.0
 
@@ -77,6 +80,13 @@ def outcome_rows(params: Params, gains, *, engine: str = "mujoco", duration: flo
                 sensitivity=lambda i=i: sensitivity(params, g[i, 0], g[i, 1],
                                                     duration=duration))
             r["exact_regime"] = ex_reg.describe(i)
+    if params.passivity_control in ROUNDOFF_SENSITIVE:
+        # The controller switches on the sign of the observed energy: record how far the
+        # exact engine's own ITAE moves with a part in 1e10 of k, the scale on which a rerun
+        # on another machine may move this row.
+        for i, r in enumerate(rows):
+            r["roundoff_sensitivity"] = sensitivity(params, g[i, 0], g[i, 1],
+                                                    duration=duration)
     return rows
 
 
@@ -255,6 +265,19 @@ def _outcome_cells(r: dict) -> str:
             f"{_agreement(r.get('engines_agree'))}")
 
 
+#: Said beside the outcome tables: which of their rows a rerun elsewhere may change, and by how
+#: much (tests/test_committed_reports.py compares the committed report so).
+ROUNDOFF_NOTE = (
+    "**Sensitive to round-off: the `tdpa` rows of sections 1 and 2.** TDPA switches its "
+    "damper on the sign of the energy it has observed, so its runs amplify round-off: a part "
+    "in 1e10 of k moves the exact engine's own ITAE by up to several percent (each row's "
+    "`roundoff_sensitivity` in the JSON; the exact-engine cell states it where MuJoCo and the "
+    "exact engine part by more than 1 %). Rerun on another machine (another CPU, compiler or "
+    "MuJoCo build), a `tdpa` row's ITAE and its exact-engine cell move within twice that "
+    "sensitivity, and the cell may switch between `agrees` and `agrees within the loop's "
+    "sensitivity`; the other rows rerun to the digits shown.")
+
+
 def render_markdown(data: dict) -> str:
     """The report's text from :func:`reproduce`'s data."""
     lines = [
@@ -287,6 +310,7 @@ def render_markdown(data: dict) -> str:
               "F_h/k (m) | ripple (N) | exact engine |", "|---|---|---|---|---|---|---|---|---|"]
     for r in data["springs"]:
         lines.append(f"| {r['delay'] * 1e3:g} | {r['stiffness']:g} | {_outcome_cells(r)} |")
+    lines += ["", ROUNDOFF_NOTE]
     lines += ["", "## 3. Empirical Z-width with each controller", "",
               f"The largest stiffness whose {data['samples']}-sample rollout comes to rest "
               "(extended up to 4 x where undecided), at each of "
