@@ -1,4 +1,4 @@
-"""Write the friction report (friction_reproduction.md): Coulomb friction and quantisation on MuJoCo.
+"""The friction report: Coulomb friction and quantisation on MuJoCo.
 
 Measures MuJoCo's dry friction against the exact event-driven reference, rolls out pure-spring
 walls over a grid of K, f_c, q and td and places them on the (beta, sigma) plane against Abbott &

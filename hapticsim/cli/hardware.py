@@ -1,4 +1,4 @@
-"""Write the hardware report (hardware.md): the velocity cut-off under quantisation, amplifier and transmission.
+"""The hardware report: the velocity cut-off under quantisation, amplifier and transmission.
 
 On MuJoCo rollouts, for each cut-off of the first-order and Butterworth velocity filters at two
 encoder steps, the largest stiffness whose wall settles with a force ripple within 2 % of F_h

@@ -1,4 +1,4 @@
-"""Write the passivity report (passivity_reproduction.md): TDPA, energy bounding and local damping, on MuJoCo.
+"""The passivity report: TDPA, energy bounding and local damping, on MuJoCo.
 
 For the paper's Table 5 pairs in case 2 and stiff pure springs at td = 0, 1 and 10 ms, each
 passivity controller's outcome (bounded, regime, penetration, ripple, ITAE), the largest

@@ -1,4 +1,4 @@
-"""Write the paper-reproduction report (paper_reproduction.md): the paper's Table 5 and claims, recomputed.
+"""The paper-reproduction report: the paper's Table 5 and claims, recomputed.
 
 Evaluates the paper's gains on MuJoCo and on its transfer-function model for case 1 and case 2,
 tunes with the certified global search, GA, m-PSO, ZN, DE and CMA-ES (GA and m-PSO also as the
