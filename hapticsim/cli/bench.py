@@ -322,11 +322,15 @@ def run(args) -> int:
     for ax, vary, unit in zip(axes, ("population", "horizon_s", "delay_s"),
                               ("candidates", "horizon (s)", "delay (s)")):
         rows = [g for g in growth if g["vary"] == vary]
-        ax.plot([r["value"] for r in rows], [r["ratio_to_raw"] for r in rows], "o-")
-        ax.axhline(1.25, color="0.5", ls="--", lw=0.8)
+        ax.plot([r["value"] for r in rows], [r["ratio_to_raw"] for r in rows], "o-",
+                label="MuJoCo engine, 1 worker")
+        # The reference the ratio is measured against: raw mj_step costs 1 by definition.
+        ax.axhline(1.0, color="0.5", ls="--", lw=0.8, label="raw mj_step (= 1)")
+        ax.set_ylim(bottom=min(0.9, ax.get_ylim()[0]))
         ax.set_xlabel(unit)
-        ax.set_ylabel("cost / raw mj_step")
+        ax.set_ylabel("cost per sample / raw mj_step")
         ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=7)
     # Both files rendered first, then written together or not at all (the report contract).
     ReportFiles({out / "bench.json": json_text(res), out / "bench.png": figure_png(fig)}).write()
 

@@ -95,28 +95,50 @@ def _hardware_words(rows) -> dict:
             for g in groups}
 
 
-def _plot(rows) -> bytes:
+def _fixed_effects(params, swept) -> str:
+    """Words naming the device effects of ``params`` that every cell shares (those not in
+    ``swept``), for the figures' titles; "" for none."""
+    words = []
+    if params.velocity_filter != "none" and "velocity_cutoff" not in swept:
+        words.append(f"{params.velocity_filter} velocity filter at {params.velocity_cutoff:g} "
+                     "Hz")
+    if params.amplifier_bandwidth is not None and "amplifier_bandwidth" not in swept:
+        words.append(f"amplifier bandwidth {params.amplifier_bandwidth:g} Hz")
+    if params.transmission_stiffness is not None and "transmission_stiffness" not in swept:
+        words.append(f"transmission k_t = {params.transmission_stiffness:g} N/m")
+    return ", ".join(words)
+
+
+def _plot(rows, fixed: str = "") -> bytes:
+    """The largest stable stiffness against td: a colour per (T, Delta, swept device effect),
+    solid with markers for the exact root test and dashed for eq. (5) at the same c; the key
+    for the two styles and the colours below the axes."""
+    from matplotlib.lines import Line2D
+
     from hapticsim.output.plotting import figure_png, plt
 
-    fig, ax = plt.subplots(figsize=(7, 4.5))
     words = _hardware_words(rows)
     groups = sorted({(r["period"], r["uncertainty"], _hardware(r)) for r in rows})
-    for T, dl, hw in groups:
+    fig, ax = plt.subplots(figsize=(7, 4.5 + 0.18 * len(groups)))
+    handles = [Line2D([], [], color="0.3", marker="o", label="exact (root test)"),
+               Line2D([], [], color="0.3", ls="--", label="eq. (5) at the same c")]
+    for i, (T, dl, hw) in enumerate(groups):
         sel = sorted((r for r in rows if (r["period"], r["uncertainty"], _hardware(r))
                       == (T, dl, hw)), key=lambda r: r["delay"])
         td = [r["delay"] * 1e3 for r in sel]
         at = f"T = {T * 1e3:g} ms, Delta = {dl:g}" + (f", {words[hw]}" if words[hw] else "")
-        line, = ax.plot(td, [r["max_stable_stiffness"] for r in sel], "o-",
-                        label=f"exact, {at}")
-        ax.plot(td, [r["condition5_stiffness"] for r in sel], "--", color=line.get_color(),
-                label=f"eq. (5) at the same c, {at}")
+        colour = f"C{i % 10}"
+        ax.plot(td, [r["max_stable_stiffness"] for r in sel], "o-", color=colour)
+        ax.plot(td, [r["condition5_stiffness"] for r in sel], "--", color=colour)
+        handles.append(Line2D([], [], color=colour, lw=6, label=at))
     ax.set_yscale("log")
     ax.set_xlabel("delay td (ms)")
     ax.set_ylabel("largest stable stiffness (N/m)")
     ax.grid(True, alpha=0.3, which="both")
-    ax.legend(fontsize=7)
-    ax.set_title("largest stable stiffness against the delay: exact (root test) and eq. (5)",
-                 fontsize=9)
+    ax.legend(handles=handles, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14),
+              ncol=2, frameon=False)
+    ax.set_title("largest stable stiffness against the delay: exact (root test) and eq. (5)"
+                 + (f"\n{fixed}" if fixed else ""), fontsize=9)
     return figure_png(fig)
 
 
@@ -151,7 +173,7 @@ def zwidth_table(rows, passive: bool) -> str:
     return "\n".join(out)
 
 
-def _zwidth_plot(rows, passive: bool) -> bytes:
+def _zwidth_plot(rows, passive: bool, fixed: str = "") -> bytes:
     from hapticsim.output.plotting import plot_zwidth
 
     curves = {}
@@ -162,7 +184,8 @@ def _zwidth_plot(rows, passive: bool) -> bytes:
             curves["passive for every Delta" + (f", {at}" if at else "")] = _zwidth_grid(
                 rows, "passive_max_stiffness", hw)[2]
     return plot_zwidth(periods, delays, curves,
-                       title="Z-width: the stiffest wall against loop rate and delay")
+                       title="Z-width: the stiffest wall against loop rate and delay"
+                             + (f"\n{fixed}" if fixed else ""))
 
 
 def _dest(flag: str) -> str:
@@ -260,8 +283,9 @@ def run(args) -> int:
     w.writerows(rows)
     files = {outputs["csv"]: buf.getvalue()}
     if rows:
-        files.update({outputs["png"]: _plot(rows),
-                      outputs["zwidth"]: _zwidth_plot(rows, args.passive)})
+        fixed = _fixed_effects(base, axes)
+        files.update({outputs["png"]: _plot(rows, fixed),
+                      outputs["zwidth"]: _zwidth_plot(rows, args.passive, fixed)})
     ReportFiles(files).write()
     print(f"{'td s':>7} {'T s':>7} {'Delta':>6} "
           + "".join(f"{_AXES[n][1] + ' ' + _AXES[n][2]:>10} " for n in axes)

@@ -157,7 +157,8 @@ def run(args) -> int:
                 verdict = str(classify(traj).label[0])
             name = label if control == "none" else f"{label}, {control}"
             panels.append(Panel(f"{name} ({verdict})", traj,
-                                params.force_limit or 4 * abs(params.force)))
+                                params.force_limit or 4 * abs(params.force),
+                                "the force limit" if params.force_limit else "4 F_h"))
             print(f"{name:<26} k = {k:<8.5g} c = {c:<7.4g} {verdict:<11} peak force "
                   f"{abs(traj.force[0]).max():.3g} N, deepest {traj.x[0].max() * 1e3:.3g} mm")
 

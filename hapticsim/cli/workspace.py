@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import io
+from pathlib import Path
 
 import numpy as np
 
@@ -108,7 +109,7 @@ def run(args) -> int:
         [f"{i + 1}" for i in range(len(study.points))],
         [p.max_stable_stiffness for p in study.points], [p.itae_gains[0] for p in study.points],
         [p.effective_mass for p in study.points], robust=k,
-        title=f"{args.model}: T = {params.period} s, td = {params.delay} s")
+        title=f"{Path(args.model).name}: T = {params.period} s, td = {params.delay} s")
     ReportFiles({outputs["csv"]: buf.getvalue(), outputs["json"]: json_text(doc),
                  outputs["png"]: png}).write()
     print(f"wrote {outputs['json']}, {outputs['csv']} and {outputs['png']}")

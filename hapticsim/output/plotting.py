@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import textwrap
 
 import matplotlib
 import numpy as np
@@ -70,7 +71,8 @@ def plot_responses(runs: dict[str, Trajectory], *, title: str = "",
         ls, lw, marker = _CURVES[i % len(_CURVES)]
         t_ms = traj.t * 1e3
         every = max(1, t_ms.size // n_marks)      # staggered, so that markers do not stack
-        same = [other for other, tr in drawn if coincident(tr, traj)]
+        same = [legend.get(other, other).split(":")[0] for other, tr in drawn
+                if coincident(tr, traj)]
         text = legend.get(label, label) + (f" (coincides with {', '.join(same)})" if same
                                            else "")
         style = {"ls": ls, "lw": lw, "marker": marker, "ms": 4, "mfc": "none",
@@ -106,9 +108,11 @@ def plot_responses(runs: dict[str, Trajectory], *, title: str = "",
     for ax in axes:
         ax.grid(True, alpha=0.3)
     handles, labels = axes[0].get_legend_handles_labels()
-    # Below the plots, so that it covers no curve.
+    # Below the plots, so that it covers no curve; long entries wrap within the figure's width.
+    wide = max(map(len, labels)) > 45
+    labels = [textwrap.fill(lbl, 95, subsequent_indent="  ") for lbl in labels]
     axes[2].legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.28),
-                   fontsize=8, ncol=1 if max(map(len, labels)) > 45 else 2, frameon=False)
+                   fontsize=8, ncol=1 if wide else 2, frameon=False)
     if title:
         fig.suptitle(title, fontsize=10)
     return figure_png(fig)
@@ -116,18 +120,34 @@ def plot_responses(runs: dict[str, Trajectory], *, title: str = "",
 
 def plot_convergence(histories: dict[str, list[dict]], *, ylabel: str = "best objective"
                      ) -> bytes:
-    """PNG bytes of the best objective against evaluations spent, one curve per method."""
+    """PNG bytes of the best objective against evaluations spent, one curve per method.
+
+    A method with a single recorded value (a direct computation, not a search) is drawn as one
+    marker, one with none (a rule) is left out, and one with no positive value to place on the
+    log axis is named in the title.
+    """
     fig, ax = plt.subplots(figsize=(7, 4))
+    left_out = []
     for label, hist in histories.items():
-        if hist:
-            ax.step([h["nfev"] for h in hist], [h["best"] for h in hist], where="post",
-                    label=label)
+        pts = [(h["nfev"], h["best"]) for h in hist
+               if np.isfinite(h["best"]) and h["best"] > 0]
+        if not hist:
+            continue                     # a rule (ZN), not a search: nothing to draw
+        if not pts:
+            left_out.append(label)
+        elif len(pts) == 1:
+            ax.plot(*pts[0], "D", ms=7, mec="k", label=f"{label} (one value, no search)")
+        else:
+            nfev, best = zip(*pts)
+            ax.step(nfev, best, where="post", label=label)
     ax.set_xlabel("objective evaluations (rollouts)")
     ax.set_ylabel(ylabel)
     ax.set_yscale("log")
     ax.grid(True, alpha=0.3, which="both")
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
+    if left_out:
+        ax.set_title("not drawn (no positive value): " + ", ".join(left_out), fontsize=9)
     return figure_png(fig)
 
 
@@ -135,6 +155,9 @@ def plot_bars(labels: list[str], settling: list, overshoot: list, *, horizon: fl
     """PNG bytes of settling time and peak overshoot per method (the paper's figures 15-16).
 
     A settling time that never happened within the horizon is drawn at the horizon, hatched.
+    Overshoots that span more than two decades go on a log axis whose floor is below the
+    smallest positive one; a zero overshoot is then a hatched stub at the floor, and every bar
+    carries its value.
     """
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.8))
     ts = [horizon if s is None else s for s in settling]
@@ -145,9 +168,29 @@ def plot_bars(labels: list[str], settling: list, overshoot: list, *, horizon: fl
             bar.set_alpha(0.5)
     a1.set_ylabel("settling time t_s (s)")
     a1.set_title("t_s (hatched: not settled in the horizon)", fontsize=9)
-    a2.bar(labels, overshoot, color="tab:orange")
+    mp = np.array([np.nan if v is None else float(v) for v in overshoot])
+    positive = mp[np.isfinite(mp) & (mp > 0)]
+    log = positive.size > 0 and positive.max() > 100 * positive.min()
+    if log:
+        floor = 10.0 ** np.floor(np.log10(positive.min() / 2))
+        height = np.where(np.isfinite(mp) & (mp > 0), mp, floor * 1.6)
+        bars = a2.bar(labels, height - floor, bottom=floor, color="tab:orange")
+        a2.set_yscale("log")
+        a2.set_ylim(floor, positive.max() * 8)
+        a2.set_title("log axis" + ("; hatched: no overshoot (0 %)"
+                                   if (np.nan_to_num(mp) <= 0).any() else ""), fontsize=9)
+    else:
+        height = np.nan_to_num(mp)
+        bars = a2.bar(labels, height, color="tab:orange")
+        a2.set_title("peak overshoot", fontsize=9)
+    for bar, v, h in zip(bars, mp, height):
+        if not np.isfinite(v) or v <= 0:
+            bar.set_hatch("//")
+            bar.set_alpha(0.5)
+        a2.annotate("-" if not np.isfinite(v) else f"{v:.3g}",
+                    (bar.get_x() + bar.get_width() / 2, h), xytext=(0, 2),
+                    textcoords="offset points", ha="center", va="bottom", fontsize=7)
     a2.set_ylabel("peak overshoot M_p (%)")
-    a2.set_yscale("symlog", linthresh=10)
     for ax in (a1, a2):
         ax.tick_params(axis="x", rotation=45, labelsize=8)
         ax.grid(True, axis="y", alpha=0.3)
@@ -466,7 +509,8 @@ def plot_zwidth(periods, delays, stiffness: dict, *, title: str = "") -> bytes:
     ax.set_xlabel("delay td, ms")
     ax.set_ylabel("largest stiffness, N/m")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=7, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.14),
+              frameon=False)
     if title:
         ax.set_title(title, fontsize=9)
     return figure_png(fig)
@@ -546,22 +590,26 @@ def plot_zwidth_friction(curves, *, title: str = "") -> bytes:
 def plot_workspace(labels, max_stiffness, tuned_stiffness, effective_mass, *, robust=None,
                    title: str = "") -> bytes:
     """PNG bytes of a workspace study: per point the largest stable stiffness and the tuned
-    stiffness (N/m, log axis), and the effective mass along the normal (g)."""
+    stiffness (N/m, a linear axis from 0), and the effective mass along the normal (g)."""
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
     x = np.arange(len(labels))
     a1.bar(x - 0.2, max_stiffness, 0.4, label="largest stable k (linearised)")
     a1.bar(x + 0.2, tuned_stiffness, 0.4, label="ITAE-optimal k")
     if robust is not None:
         a1.axhline(robust, color="k", ls="--", lw=1, label="robust k (every point)")
-    a1.set_yscale("log")
+    # A linear axis from 0: bar heights compare as the stiffnesses do.
+    a1.set_ylim(0, 1.25 * np.nanmax(np.r_[max_stiffness, tuned_stiffness,
+                                          robust if robust is not None else 0.0]))
     a1.set_ylabel("stiffness (N/m)")
     a2.bar(x, np.asarray(effective_mass) * 1e3, 0.5, color="tab:green")
     a2.set_ylabel("effective mass along the normal (g)")
     for ax in (a1, a2):
         ax.set_xticks(x)
-        ax.set_xticklabels(labels, fontsize=7, rotation=20)
+        ax.set_xticklabels(labels, fontsize=8)
+        ax.set_xlabel("workspace point")
         ax.grid(True, axis="y", alpha=0.3)
-    a1.legend(fontsize=7)
+    a1.legend(fontsize=7, loc="upper center", ncol=3, bbox_to_anchor=(0.5, 1.13),
+              frameon=False)
     if title:
         fig.suptitle(title, fontsize=9)
     return figure_png(fig)
@@ -588,6 +636,23 @@ def plot_energy(runs: dict, *, control: str, title: str = "") -> bytes:
     return figure_png(fig)
 
 
+def negative_bands(frequency, values) -> list:
+    """The frequency bands (f_lo, f_hi), Hz, over which ``values`` < 0, each from its first to
+    its last grid point."""
+    neg = np.asarray(values) < 0
+    edges = np.flatnonzero(np.diff(np.r_[0, neg.astype(int), 0]))
+    return [(float(frequency[a]), float(frequency[b - 1])) for a, b in zip(edges[::2],
+                                                                          edges[1::2])]
+
+
+def _bands_words(bands, most: int = 3) -> str:
+    """Bands as words: each listed, or the first ``most`` and how many more."""
+    words = [f"{lo:.3g}-{hi:.3g} Hz" for lo, hi in bands[:most]]
+    if len(bands) > most:
+        words.append(f"{len(bands) - most} more bands up to {bands[-1][1]:.3g} Hz")
+    return ", ".join(words)
+
+
 def plot_impedance(imp, *, title: str = "") -> bytes:
     """PNG bytes of a rendered impedance beside the ideal spring-damper: magnitude (N/m,
     log-log) and phase (degrees) against frequency, with the Nyquist frequency marked.
@@ -596,28 +661,32 @@ def plot_impedance(imp, *, title: str = "") -> bytes:
     ----------
     imp : hapticsim.analysis.impedance.Impedance
     """
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 7), sharex=True)
     f = imp.frequency
     a1.loglog(f, imp.magnitude, color="C0", lw=1.8, label="rendered: sampled, delayed, held")
     a1.loglog(f, np.abs(imp.ideal), "--", color="0.2", lw=1.2, label="ideal k + c jw")
     a2.semilogx(f, imp.phase, color="C0", lw=1.8, label="rendered")
     a2.semilogx(f, imp.ideal_phase, "--", color="0.2", lw=1.2, label="ideal")
     active = imp.active_from
+    bands = negative_bands(f, imp.rendered_damping)
     for ax in (a1, a2):
         ax.axvline(imp.nyquist, color="tab:red", lw=1.0, ls=":",
                    label=f"Nyquist 1/(2T) = {imp.nyquist:g} Hz" if ax is a1 else None)
-        if active is not None:
-            # Shaded where Im Z < 0: there the wall returns energy to the handle.
+        if active is not None and bands:
+            # Shaded where Im Z < 0: there the wall returns energy to the handle. The delay
+            # turns the sign over and back, so the label lists the bands, gaps included.
             ax.fill_between(f, 0, 1, where=imp.rendered_damping < 0, color="tab:red",
-                            alpha=0.08, transform=ax.get_xaxis_transform(),
-                            label=(f"negative rendered damping (from {active:.3g} Hz)"
+                            alpha=0.12, transform=ax.get_xaxis_transform(),
+                            label=(f"Im Z < 0, the wall returns energy: {_bands_words(bands)}"
                                    if ax is a1 else None))
         ax.grid(True, which="both", alpha=0.3)
     a1.set_ylabel("|Z| = |F / X| (N/m)")
     a2.set_ylabel("phase of Z (deg)")
     a2.set_xlabel("frequency (Hz)")
-    a1.legend(fontsize=8, loc="upper left")
-    a2.legend(fontsize=8, loc="lower left")
+    # One key for both panels, below them, so that it covers no curve or band.
+    handles, labels = a1.get_legend_handles_labels()
+    a2.legend(handles, [textwrap.fill(lbl, 90, subsequent_indent="  ") for lbl in labels],
+              fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.25), frameon=False)
     a1.set_title(title or f"rendered impedance: k = {imp.stiffness:g} N/m, c = "
                  f"{imp.damping:g} N s/m, T = {imp.period * 1e3:g} ms, "
                  f"td = {imp.delay * 1e3:g} ms", fontsize=9)

@@ -103,11 +103,13 @@ def select_gl_backend(candidates=None) -> str:
 
 @dataclass(frozen=True)
 class Panel:
-    """One labelled run to draw: its trajectory (run 0) and the force range of its bar."""
+    """One labelled run to draw: its trajectory (run 0), the force range of its bar, N, and what
+    that range is (said in the frame beside the bar's scale, e.g. ``"the force limit"``)."""
 
     label: str
     trajectory: object
     force_scale: float
+    scale_name: str = "4 F_h"
 
 
 @dataclass(frozen=True)
@@ -319,10 +321,33 @@ def _scale_bar(draw, w: int, h: int, framing: Framing) -> None:
     draw.text((left - 4 - text_w, y - 4), label, fill=(255, 255, 255))
 
 
+#: The materials the colour key names, in its order, and the words for each.
+KEY_MATERIALS = (("handle_mat", "handle"), ("motor_mat", "motor side"), ("wall_mat", "wall"))
+
+
+def colour_key(model) -> list[tuple[tuple[int, int, int], str]]:
+    """The colour key of a scene: (RGB 0-255, name) of each of :data:`KEY_MATERIALS` that
+    ``model`` has (a translucent one blended over mid grey, as it looks on the floor), and the
+    drawn spring where the model has a motor side."""
+    import mujoco
+
+    key = []
+    for mat, name in KEY_MATERIALS:
+        i = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_MATERIAL, mat)
+        if i >= 0:
+            r, g, b, a = model.mat_rgba[i]
+            rgb = a * np.array([r, g, b]) + (1 - a) * 0.5
+            key.append((tuple(int(round(255 * v)) for v in rgb), name))
+            if mat == "motor_mat":
+                key.append((tuple(int(round(255 * v)) for v in SPRING_RGBA[:3]), "spring"))
+    return key
+
+
 def _overlay(img: np.ndarray, lines: list[str], force_fraction: float,
-             framing: Framing | None = None) -> np.ndarray:
-    """Text readout at the top left, a wall-force bar along the bottom (orange) and, with a
-    ``framing``, its scale bar at the bottom right."""
+             framing: Framing | None = None, key=()) -> np.ndarray:
+    """Text readout at the top left, the colour ``key`` ((RGB, name) pairs) at the top right, a
+    wall-force bar along the bottom (orange) and, with a ``framing``, its scale bar at the
+    bottom right."""
     require("PIL", "video", "the video's readout")
     from PIL import Image, ImageDraw
 
@@ -332,6 +357,12 @@ def _overlay(img: np.ndarray, lines: list[str], force_fraction: float,
     y = 3
     for line in lines:
         draw.text((5, y), line, fill=(255, 255, 255))
+        y += 12
+    y = 3
+    for rgb, name in key:
+        text_w = draw.textlength(name)
+        draw.rectangle([w - 15, y + 1, w - 6, y + 9], fill=rgb, outline=(255, 255, 255))
+        draw.text((w - 19 - text_w, y), name, fill=(255, 255, 255))
         y += 12
     bar = int(round(np.clip(force_fraction, 0.0, 1.0) * (w - 10)))
     draw.rectangle([5, h - 9, w - 5, h - 4], outline=(90, 90, 90))
@@ -373,6 +404,7 @@ def render_panels(panels: list[Panel], *, fps: int = 30, slowmo: float = 20.0,
     model.cam_pos[cam] = framing.position
     model.cam_fovy[cam] = framing.fovy
     renderer = _renderer(model, width, height)
+    key = colour_key(model)
     n_frames = max(1, int(np.floor(sim_end * fps * slowmo + 1e-9)))
     frames = []
     try:
@@ -389,14 +421,19 @@ def render_panels(panels: list[Panel], *, fps: int = 30, slowmo: float = 20.0,
                 img = renderer.render()
                 if overlay:
                     pen = (tr.x[0, k] - tr.params.wall_position) * 1e3
+                    force = abs(tr.force[0, k])
                     lines = [panel.label, f"t = {t * 1e3:6.1f} ms",
                              f"wall force {tr.force[0, k]:6.2f} N",
                              f"penetration {pen:6.2f} mm"]
                     if tr.motor_position is not None:
                         stretch = (tr.x[0, k] - tr.motor_position[0, k]) * 1e3
                         lines.append(f"spring x_h - x_m {stretch:6.2f} mm")
-                    img = _overlay(img, lines, abs(tr.force[0, k]) / panel.force_scale,
-                                   framing)
+                    # The bar's scale, and whether the force has reached its end (where a
+                    # force limit holds it, or the bar stops).
+                    reached = force >= panel.force_scale * (1.0 - 1e-9)
+                    lines.append(f"bar full at {panel.force_scale:g} N ({panel.scale_name})"
+                                 + (": reached" if reached else ""))
+                    img = _overlay(img, lines, force / panel.force_scale, framing, key)
                 tiles.append(img)
             frames.append(np.concatenate(tiles, axis=1))
             if progress is not None:
