@@ -1,7 +1,8 @@
 """Render the handle hitting the virtual wall, off screen, into an MP4 (H.264) or GIF.
 
 Several gain pairs are shown side by side (or one after another), each labelled, with an
-on-frame readout of time, wall force and penetration, a force bar and a scale bar in mm. The
+on-frame readout of time, wall force and penetration, a force bar with its full scale (the
+force limit), a colour key (handle, wall) and a scale bar in mm. The
 camera is zoomed on the contact: one framing for all panels holds the handle's face over the
 run and the wall surface, with a margin. By default: the paper's
 ZN, GA and m-PSO gains of Table 5 and the certified global ITAE optimum for the same device and

@@ -327,8 +327,8 @@ KEY_MATERIALS = (("handle_mat", "handle"), ("motor_mat", "motor side"), ("wall_m
 
 def colour_key(model) -> list[tuple[tuple[int, int, int], str]]:
     """The colour key of a scene: (RGB 0-255, name) of each of :data:`KEY_MATERIALS` that
-    ``model`` has (a translucent one blended over mid grey, as it looks on the floor), and the
-    drawn spring where the model has a motor side."""
+    ``model`` has (as it looks lit: an opaque one lightened, a translucent one blended over mid
+    grey), and the drawn spring where the model has a motor side."""
     import mujoco
 
     key = []
@@ -336,7 +336,10 @@ def colour_key(model) -> list[tuple[tuple[int, int, int], str]]:
         i = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_MATERIAL, mat)
         if i >= 0:
             r, g, b, a = model.mat_rgba[i]
-            rgb = a * np.array([r, g, b]) + (1 - a) * 0.5
+            # As the headlight shows it: an opaque body lighter than its material, a
+            # translucent one over the mid-grey scene behind it.
+            rgb = np.array([r, g, b])
+            rgb = rgb + 0.35 * (1 - rgb) if a >= 1 else a * rgb + (1 - a) * 0.5
             key.append((tuple(int(round(255 * v)) for v in rgb), name))
             if mat == "motor_mat":
                 key.append((tuple(int(round(255 * v)) for v in SPRING_RGBA[:3]), "spring"))
