@@ -58,7 +58,9 @@ def test_each_subcommand_has_a_script_that_runs_exactly_it(monkeypatch, capsys, 
 
 
 def test_no_script_without_a_subcommand():
-    scripts = sorted(p.name for p in SCRIPTS.iterdir() if p.name != "__pycache__")
+    # Beside the subcommands' shells, only the committed reports' regeneration (docs/outputs.md).
+    scripts = sorted(p.name for p in SCRIPTS.iterdir()
+                     if p.name not in ("__pycache__", "regenerate_reports.sh"))
     assert scripts == sorted(f"{name}.py" for name in SUBCOMMANDS)
 
 
