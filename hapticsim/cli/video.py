@@ -1,7 +1,8 @@
 """Render the handle hitting the virtual wall, off screen, into an MP4 (H.264) or GIF.
 
 Several gain pairs are shown side by side (or one after another), each labelled, with an
-on-frame readout of time, wall force and penetration, a force bar and a scale bar in mm. The
+on-frame readout of time, wall force and penetration, a force bar with its full scale (the
+force limit), a colour key (handle, wall) and a scale bar in mm. The
 camera is zoomed on the contact: one framing for all panels holds the handle's face over the
 run and the wall surface, with a margin. By default: the paper's
 ZN, GA and m-PSO gains of Table 5 and the certified global ITAE optimum for the same device and
@@ -167,7 +168,8 @@ def run(args) -> int:
                 verdict = str(classify(traj).label[0])
             name = label if control == "none" else f"{label}, {control}"
             panels.append(Panel(f"{name} ({verdict})", traj,
-                                params.force_limit or 4 * abs(params.force)))
+                                params.force_limit or 4 * abs(params.force),
+                                "the force limit" if params.force_limit else "4 F_h"))
             say(f"{name:<26} k = {k:<8.5g} c = {c:<7.4g} {verdict:<11} peak force "
                 f"{abs(traj.force[0]).max():.3g} N, deepest {traj.x[0].max() * 1e3:.3g} mm")
 
