@@ -19,14 +19,34 @@ the renderer do), so that :func:`hapticsim.output.render.select_gl_backend` can 
 OpenGL backend first: MuJoCo fixes it at import.
 """
 
-from hapticsim.analysis.metrics import Metrics, compute_metrics
-from hapticsim.analysis.stability import Stability, stability
-from hapticsim.engines import ENGINES, simulate
-from hapticsim.loop.params import Gains, ParameterError, Params
-from hapticsim.loop.trajectory import Trajectory
+import importlib
+
+#: The facade's names and the module each comes from. They are imported on first use (PEP 562),
+#: so that the command line can answer Ctrl-C pressed while NumPy, SciPy and the engines load
+#: (hapticsim.cli.main) in one line instead of a traceback from the middle of an import.
+_FACADE = {
+    "Metrics": "hapticsim.analysis.metrics", "compute_metrics": "hapticsim.analysis.metrics",
+    "Stability": "hapticsim.analysis.stability", "stability": "hapticsim.analysis.stability",
+    "ENGINES": "hapticsim.engines", "simulate": "hapticsim.engines",
+    "Gains": "hapticsim.loop.params", "ParameterError": "hapticsim.loop.params",
+    "Params": "hapticsim.loop.params", "Trajectory": "hapticsim.loop.trajectory",
+}
 
 __all__ = [
     "ENGINES", "Gains", "Metrics", "ParameterError", "Params", "Stability", "Trajectory",
     "compute_metrics", "simulate", "stability",
 ]
 __version__ = "0.1.0"
+
+
+def __getattr__(name):
+    module = _FACADE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'hapticsim' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value          # the next look-up finds it without this function
+    return value
+
+
+def __dir__():
+    return sorted({*globals(), *_FACADE})

@@ -4,7 +4,8 @@
 
 import sys
 
-from hapticsim.cli.map import main
+from hapticsim.cli import run_script
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # The command is imported inside run_script's Ctrl-C guard (hapticsim.cli.interruptible).
+    sys.exit(run_script("hapticsim.cli.map", prog="map.py"))

@@ -20,11 +20,18 @@
 from __future__ import annotations
 
 import importlib
+import os
+import sys
 
 from hapticsim import __version__
-from hapticsim.cli._common import Parser, configure, guarded
 
-__all__ = ["main", "SUBCOMMANDS"]
+__all__ = ["main", "SUBCOMMANDS", "interruptible", "run_script", "quiet_stdout"]
+
+#: Exit status of a command stopped by Ctrl-C (128 + SIGINT, as a shell reports it).
+EXIT_INTERRUPTED = 130
+#: Exit status when stdout's reader has gone (``| head``): 128 + SIGPIPE, what a shell reports
+#: for a program that SIGPIPE ends.
+EXIT_BROKEN_PIPE = 141
 
 #: Subcommand name -> the module that implements it.
 SUBCOMMANDS = {
@@ -43,8 +50,10 @@ SUBCOMMANDS = {
 }
 
 
-def build_parser() -> Parser:
+def build_parser():
     """The ``hapticsim`` parser with every subcommand."""
+    from hapticsim.cli._common import Parser, configure
+
     parser = Parser(prog="hapticsim", description="A virtual-wall simulator and haptic "
                     "interface controller tuner: one program, a subcommand per job.",
                     epilog="hapticsim COMMAND --help describes each command.")
@@ -58,7 +67,53 @@ def build_parser() -> Parser:
     return parser
 
 
+def interruptible(start):
+    """``start()``, which imports and runs a command, with Ctrl-C while the libraries load (NumPy,
+    SciPy, MuJoCo take seconds) as one line on stderr and exit 130, as during the run
+    (:func:`hapticsim.cli._common.guarded`).
+
+    The command modules are imported here, inside the guard, and not at the top of the entry
+    point: an import that Ctrl-C stops would otherwise end in a traceback.
+    """
+    try:
+        return start()
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:          # --help into a closed pipe
+        return quiet_stdout()
+
+
+def quiet_stdout() -> int:
+    """Point stdout at ``/dev/null`` once its reader has gone, so that the interpreter's last
+    flush does not fail again; the exit status, :data:`EXIT_BROKEN_PIPE`. Nothing is printed:
+    the reader asked for no more."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):    # no descriptor to redirect: nothing more is written
+        pass
+    return EXIT_BROKEN_PIPE
+
+
 def main(argv=None) -> int:
     """Run ``hapticsim`` with ``argv`` (default: the process's arguments); the exit status."""
-    args = build_parser().parse_args(argv)
-    return guarded(args._run, args)
+    def start():
+        from hapticsim.cli._common import guarded
+
+        args = build_parser().parse_args(argv)
+        return guarded(args._run, args)
+
+    return interruptible(start)
+
+
+def run_script(module_name: str, *, prog: str, argv=None) -> int:
+    """Run the subcommand ``module_name`` as the program ``prog`` (``scripts/*.py``), importing
+    it inside the Ctrl-C guard of :func:`interruptible`."""
+    def start():
+        from hapticsim.cli._common import standalone
+
+        return standalone(module_name, prog=prog)(argv)
+
+    return interruptible(start)

@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 from hapticsim import Gains, ParameterError, Params
-from hapticsim.cli import _options
+from hapticsim.cli import EXIT_INTERRUPTED, _options, quiet_stdout
 from hapticsim.loop.options import declared
 from hapticsim.loop.paper import CASE1, CASE2, TABLE1, TABLE5
 from hapticsim.loop.params import CONCERNS
@@ -339,16 +339,27 @@ def flag_words(text: str, flags) -> str:
 def guarded(run, args) -> int:
     """``run(args)``, with input and output errors as one line on stderr and exit 2.
 
-    Ctrl-C ends with exit 130 after ``run`` has had its chance to keep what is done.
+    Ctrl-C ends with exit 130 after ``run`` has had its chance to keep what is done. A reader
+    that stops reading (``hapticsim simulate ... | head``) ends the command quietly with exit
+    141, what a shell reports for a program that SIGPIPE ends (128 + 13): stdout goes to
+    ``/dev/null`` so that the interpreter's last flush does not fail again.
     """
     try:
-        return run(args) or 0
+        status = run(args) or 0
+        sys.stdout.flush()           # a closed pipe is found here, not at the exit
+        return status
     except (ParameterError, OutputError, GLUnavailable) as exc:
         print(f"error: {flag_words(str(exc), _FLAGS_OF)}", file=sys.stderr)
         return EXIT_USAGE
+    except BrokenPipeError:
+        return quiet_stdout()
+    except MemoryError as exc:     # what a guard before the allocation did not foresee
+        print(f"error: not enough memory for this run ({exc}); ask for a smaller one",
+              file=sys.stderr)
+        return EXIT_USAGE
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
 
 
 def standalone(module_name: str, *, prog: str):
