@@ -114,7 +114,7 @@ def test_an_error_while_rendering_writes_no_file(tmp_path, monkeypatch, capsys):
     rc, _, err = _run("simulate", [*QUICK["simulate"], "--out", "d"], tmp_path, monkeypatch,
                       capsys)
     assert rc == 2 and "figure failed" in err
-    assert [p for p in (tmp_path / "d").iterdir()] == []
+    assert not (tmp_path / "d").exists()        # not even the folder: it is made to write
 
 
 def test_video_out_is_a_folder(tmp_path, monkeypatch, capsys):

@@ -163,6 +163,7 @@ def save(folder, *, settings: dict, state: dict) -> None:
     doc["arrays"] = sorted(w.arrays)
     buf = io.BytesIO()
     np.savez(buf, **w.arrays)
+    Path(folder).mkdir(parents=True, exist_ok=True)   # the run's folder, made when first needed
     write_atomic(Path(folder) / _NPZ, buf.getvalue())
     write_atomic(Path(folder) / _JSON, json.dumps(doc, allow_nan=True))
 

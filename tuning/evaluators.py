@@ -106,23 +106,34 @@ class DaskEvaluator(Serial):
         Scheduler address of an existing cluster (``tcp://host:8786``).
     local_workers : int, optional
         Start a ``LocalCluster`` of this many single-threaded worker processes instead.
+    timeout : float
+        Seconds to wait for the scheduler at ``address`` to answer.
+
+    Raises
+    ------
+    ParameterError
+        If both or neither of ``address`` and ``local_workers`` are given, or the scheduler
+        does not answer within ``timeout``.
     """
 
-    def __init__(self, *, address: str | None = None, local_workers: int | None = None):
-        distributed = require("dask.distributed", "dask", "the Dask evaluator")
-        Client, LocalCluster = distributed.Client, distributed.LocalCluster
+    def __init__(self, *, address: str | None = None, local_workers: int | None = None,
+                 timeout: float = 5.0):
         if (address is None) == (local_workers is None):
             raise ParameterError("give either a scheduler address or a local worker count")
+        if address is None and (int(local_workers) != local_workers or local_workers < 1):
+            raise ParameterError(f"local workers must be a whole number >= 1, "
+                                 f"got {local_workers!r}")
+        if not timeout > 0:
+            raise ParameterError(f"timeout must be > 0 s, got {timeout!r}")
+        distributed = require("dask.distributed", "dask", "the Dask evaluator")
+        Client, LocalCluster = distributed.Client, distributed.LocalCluster
         self._cluster = None
         if address is None:
-            if int(local_workers) != local_workers or local_workers < 1:
-                raise ParameterError(f"local workers must be a whole number >= 1, "
-                                     f"got {local_workers!r}")
             self._cluster = LocalCluster(n_workers=int(local_workers), threads_per_worker=1,
                                          processes=True, dashboard_address=None)
             self._client = Client(self._cluster)
         else:
-            self._client = Client(address)
+            self._client = _connect(Client, address, timeout)
         self._client.run(_single_threaded)
         self.workers = max(1, len(self._client.scheduler_info().get("workers", {})) or 1)
 
@@ -139,12 +150,44 @@ class DaskEvaluator(Serial):
             self._cluster.close()
 
 
+def _connect(Client, address: str, timeout: float):
+    """A Dask client of the scheduler at ``address``, or a ParameterError that says it did not
+    answer: Dask's own retries and log lines are kept quiet, the one line says why."""
+    import logging
+
+    quiet = [logging.getLogger(n) for n in ("distributed", "distributed.client",
+                                             "distributed.comm", "distributed.core")]
+    levels = [q.level for q in quiet]
+    for q in quiet:
+        q.setLevel(logging.CRITICAL)
+    try:
+        return Client(address, timeout=timeout)
+    except (OSError, TimeoutError, ValueError) as exc:
+        why = " ".join(str(exc).split()) or type(exc).__name__
+        raise ParameterError(f"scheduler at {address} cannot be reached within {timeout:g} s "
+                             f"({why}); is the cluster running?") from None
+    finally:
+        for q, level in zip(quiet, levels):
+            q.setLevel(level)
+
+
 def make_evaluator(*, workers: int = 1, scheduler: str | None = None,
-                   dask_local: int | None = None):
+                   dask_local: int | None = None, timeout: float = 5.0):
     """The evaluator a command line asks for: Dask if an address or local count is given,
-    local processes for ``workers`` > 1, otherwise serial."""
-    if scheduler is not None or dask_local is not None:
-        return DaskEvaluator(address=scheduler, local_workers=dask_local)
+    local processes for ``workers`` > 1, otherwise serial (``timeout``: seconds to wait for the
+    scheduler).
+
+    Raises
+    ------
+    ParameterError
+        If ``workers`` is not a whole number >= 1, or more than one of ``workers`` > 1,
+        ``scheduler`` and ``dask_local`` is given, or the scheduler cannot be reached.
+    """
     if int(workers) != workers or workers < 1:
         raise ParameterError(f"workers must be a whole number >= 1, got {workers!r}")
+    if workers > 1 and (scheduler is not None or dask_local is not None):
+        raise ParameterError("workers > 1 runs local processes; a Dask cluster (scheduler or "
+                             "local workers) has its own: give one of them")
+    if scheduler is not None or dask_local is not None:
+        return DaskEvaluator(address=scheduler, local_workers=dask_local, timeout=timeout)
     return Processes(workers) if workers > 1 else Serial()

@@ -377,6 +377,9 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
     for m in methods:
         if m not in METHODS:
             raise ParameterError(f"method must be one of {', '.join(METHODS)}; got {m!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ParameterError(f"seed must be a whole number >= 0 (NumPy's seeds are), got "
+                             f"{seed!r}")
     on_rollouts = objective.params.rollouts_decide
     # Every gap is measured against the global row: the certified search, or where the rollout
     # decides (friction, passivity control) the lattice search on rollouts, not certified.

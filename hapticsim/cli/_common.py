@@ -272,6 +272,71 @@ def params_list_from_args(args) -> list[Params]:
     return out
 
 
+def whole(least: int):
+    """An argparse ``type``: a whole number >= ``least``, refused before the command starts
+    (argparse names the flag)."""
+    def convert(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a whole number >= {least}, got "
+                                             f"{text!r}") from None
+        if value < least:
+            raise argparse.ArgumentTypeError(f"must be a whole number >= {least}, got {value}")
+        return value
+
+    convert.__name__ = f"whole number >= {least}"
+    return convert
+
+
+#: An rng seed: NumPy's seeds are whole numbers >= 0.
+seed_type = whole(0)
+
+
+def add_evaluator_args(parser: argparse.ArgumentParser) -> None:
+    """Where the candidates are evaluated: ``--workers N`` local processes, or a Dask cluster,
+    an existing one (``--scheduler``) or one started here (``--dask-local``); one of the three."""
+    parser.add_argument("--workers", type=whole(1), default=1,
+                        help="local processes: this one and N - 1 workers (%(default)s)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="Dask scheduler of an existing cluster (its workers do the work; "
+                             f"refused if it does not answer within {DASK_CONNECT_TIMEOUT:g} s)")
+    parser.add_argument("--dask-local", type=whole(1), metavar="N",
+                        help="start a Dask LocalCluster of N workers")
+
+
+#: Seconds to wait for a Dask scheduler to answer (``--scheduler``).
+DASK_CONNECT_TIMEOUT = 5.0
+
+
+def evaluator_from_args(args):
+    """The evaluator of :func:`add_evaluator_args`'s flags, started (a Dask scheduler reached)
+    before the command prints or writes anything.
+
+    Raises
+    ------
+    ParameterError
+        If more than one of ``--workers`` (other than 1), ``--scheduler`` and ``--dask-local``
+        is given, or the scheduler cannot be reached.
+    """
+    from hapticsim.tuning.evaluators import make_evaluator
+
+    chosen = [flag for flag, on in (("--workers", args.workers != 1),
+                                    ("--scheduler", args.scheduler is not None),
+                                    ("--dask-local", args.dask_local is not None)) if on]
+    if len(chosen) > 1:
+        raise ParameterError(f"{' and '.join(chosen)} cannot be given together: --workers "
+                             "runs local processes, --scheduler an existing Dask cluster and "
+                             "--dask-local a cluster started here; give one of them")
+    try:
+        return make_evaluator(workers=args.workers, scheduler=args.scheduler,
+                              dask_local=args.dask_local, timeout=DASK_CONNECT_TIMEOUT)
+    except ParameterError as exc:
+        raise ParameterError(flag_words(str(exc), (("scheduler at ", "--scheduler "),
+                                                   ("local workers ", "--dask-local "),
+                                                   ("workers ", "--workers ")))) from None
+
+
 def add_gain_args(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("gains (k, c); the paper's (K, B) are (c, k)")
     g.add_argument("--stiffness", type=float, help="virtual stiffness k, N/m")

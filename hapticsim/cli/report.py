@@ -27,7 +27,8 @@ def add_arguments(p):
                         "paper_reproduction.md, paper_reproduction.json, figures/*.png")
     p.add_argument("--engine", choices=("mujoco", "discrete"), default="mujoco",
                    help="tuning engine (%(default)s)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_cli.seed_type, default=0,
+                   help="random seed, a whole number >= 0 (%(default)s)")
     p.add_argument("--population", type=int, default=TABLE4["population"])
     p.add_argument("--iterations", type=int, help="m-PSO iterations and GA generations "
                                                   "(default 50 and 150)")

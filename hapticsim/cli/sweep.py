@@ -20,7 +20,6 @@ from hapticsim.cli import _common as _cli
 from hapticsim.cli._outputs import OutputFile, add_output_args, output_paths
 from hapticsim.loop.params import ParameterError
 from hapticsim.output.report import ReportFiles
-from hapticsim.tuning.evaluators import make_evaluator
 from hapticsim.tuning.sweep import COLUMNS, HARDWARE_AXES, cells, sweep_cell
 
 #: The files of --out DIR (and the flag that puts each elsewhere).
@@ -65,11 +64,9 @@ def add_arguments(p):
     p.add_argument("--passive", action="store_true",
                    help="also the stiffest wall that is passive for every Delta (exact test "
                         "with delay)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=1,
-                   help="local processes: this one and N - 1 workers")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address")
-    p.add_argument("--dask-local", type=int, metavar="N", help="start a Dask LocalCluster")
+    p.add_argument("--seed", type=_cli.seed_type, default=0,
+                   help="random seed, a whole number >= 0 (%(default)s)")
+    _cli.add_evaluator_args(p)
     add_output_args(p, FILES, default="out/sweep")
     p.add_argument("--quiet", action="store_true")
     _cli.add_scenario_args(p, preset=False)
@@ -225,14 +222,13 @@ def run(args) -> int:
               + " ms x Delta = " + ", ".join(f"{d:g}" for d in deltas)
               + "".join(f" x {_AXES[n][1]} = " + ", ".join(f"{x:g}" for x in v)
                         + f" {_AXES[n][2]}" for n, v in axes.items()))
-    print(_cli.scenario_words(args, grid[0], why=why, varied=varied))
     paths = output_paths(args, FILES)
     outputs = dict(zip(("csv", "png", "zwidth"), (paths[f.name] for f in FILES)))
     rows = []
-    evaluator = make_evaluator(workers=args.workers, scheduler=args.scheduler,
-                               dask_local=args.dask_local)
+    evaluator = _cli.evaluator_from_args(args)      # before any line: a refusal is one line
     t0 = time.monotonic()
     try:
+        print(_cli.scenario_words(args, grid[0], why=why, varied=varied))
         for i, cell in enumerate(grid):
             rows.append(sweep_cell(cell, engine=args.engine, population=args.population,
                                    iterations=args.iterations, robust=args.robust,

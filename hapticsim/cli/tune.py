@@ -30,7 +30,6 @@ from hapticsim.tuning import checkpoint as checkpoints
 from hapticsim.tuning.bounds import named_bounds
 from hapticsim.tuning.confirm import LONG
 from hapticsim.tuning.constraints import Constraints
-from hapticsim.tuning.evaluators import make_evaluator
 from hapticsim.tuning.objective import OBJECTIVES, ROBUST_MODES, Objective
 from hapticsim.tuning.pareto import pareto_front
 from hapticsim.tuning.problem import ROOT_TEST_REFUSAL
@@ -98,7 +97,8 @@ def add_arguments(p):
                         "constraint sweep of the global method): pareto.csv, pareto.png")
     p.add_argument("--pareto-points", type=int, default=16, metavar="N",
                    help="stiffness floors of the --pareto sweep (%(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (%(default)s)")
+    p.add_argument("--seed", type=_cli.seed_type, default=0,
+                   help="random seed, a whole number >= 0 (%(default)s)")
     p.add_argument("--population", type=int, default=TABLE4["population"],
                    help="population of every method (%(default)s, Table 4)")
     p.add_argument("--iterations", type=int,
@@ -119,11 +119,7 @@ def add_arguments(p):
                         "(%(default)s)")
     p.add_argument("--duration", type=float, default=0.3,
                    help="horizon of each rollout, s (%(default)s)")
-    p.add_argument("--workers", type=int, default=1,
-                   help="local processes: this one and N - 1 workers (%(default)s)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler of an existing cluster")
-    p.add_argument("--dask-local", type=int, metavar="N",
-                   help="start a Dask LocalCluster of N workers")
+    _cli.add_evaluator_args(p)
     p.add_argument("--out", metavar="DIR", default="out/tune",
                    help=out_help(_OUTPUTS, default="out/tune"))
     p.add_argument("--resume", metavar="DIR",
@@ -514,9 +510,10 @@ def job_from_args(args) -> Job:
                bounds=bounds, out=out, baselines=baselines)
 
 
-def search(job: Job, resume: dict | None):
+def search(job: Job, resume: dict | None, evaluator=None):
     """(the study, the Pareto front or None): the methods run with progress lines and a
-    checkpoint after every iteration, from ``resume`` (a checkpoint's state) when given."""
+    checkpoint after every iteration, from ``resume`` (a checkpoint's state) when given, on
+    ``evaluator`` (default: the one the flags ask for), which this closes."""
     args = job.args
     iterations = ({"mpso": args.iterations, "ga": args.iterations} if args.iterations else None)
     totals = {m: args.iterations or n for m, n in DEFAULT_ITERATIONS.items()}
@@ -528,8 +525,8 @@ def search(job: Job, resume: dict | None):
         # Written whole after every iteration: a killed run loses at most the one in progress.
         checkpoints.save(job.out, settings=settings, state=state)
 
-    evaluator = make_evaluator(workers=args.workers, scheduler=args.scheduler,
-                               dask_local=args.dask_local)
+    if evaluator is None:
+        evaluator = _cli.evaluator_from_args(args)
     try:
         study = run_study(job.objective, job.methods, bounds=job.bounds, seed=args.seed,
                           baselines=job.baselines,
@@ -655,11 +652,17 @@ def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
     args, state = resumed(args)
     job = job_from_args(args)
-    print(_cli.scenario_words(args, job.params), flush=True)
-    cost = _cli.mujoco_cost_words(args, job.params)
-    if cost:
-        print(cost, flush=True)
-    study, front = search(job, state)
+    # Started (a Dask scheduler reached) before anything is printed: a refusal is one line.
+    evaluator = _cli.evaluator_from_args(args)
+    try:
+        print(_cli.scenario_words(args, job.params), flush=True)
+        cost = _cli.mujoco_cost_words(args, job.params)
+        if cost:
+            print(cost, flush=True)
+    except BaseException:
+        evaluator.close()
+        raise
+    study, front = search(job, state, evaluator)
     print_study(job, study, front)
     return finish(job, study, front)
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from hapticsim.loop.trajectory import Trajectory
 
-__all__ = ["OutputError", "prepare_output", "stage", "remove_quietly", "write_atomic",
+__all__ = ["OutputError", "prepare_output", "check_writable", "stage", "make_folders", "remove_folders", "remove_quietly", "write_atomic",
            "json_text", "json_ready", "trajectory_csv"]
 
 
@@ -21,7 +21,11 @@ class OutputError(OSError):
 
 
 def prepare_output(path, *, what: str = "output") -> Path:
-    """Make sure ``path``'s folder exists and is writable, before the work that fills it.
+    """Check that ``path`` can be written, before the work that fills it; nothing is created.
+
+    The folders ``path`` needs are made when its file is written (:class:`ReportFiles`
+    creates them, and removes them again if the report fails), so that a run refused or
+    stopped before it writes leaves no empty folder behind.
 
     Parameters
     ----------
@@ -33,19 +37,43 @@ def prepare_output(path, *, what: str = "output") -> Path:
     Raises
     ------
     OutputError
-        If the folder cannot be created or written, or ``path`` is a folder.
+        If ``path`` is a folder, or an existing file that is read-only, or its folder (its
+        nearest existing one) is not a writable folder.
     """
     path = Path(path)
     if path.is_dir():
         raise OutputError(f"{what}: {path} is a folder, expected a file name")
+    if os.path.lexists(path):
+        check_writable(path, what=what)
     folder = path.parent
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(f"{what}: cannot create folder {folder}: {exc.strerror or exc}") from None
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise OutputError(f"{what}: folder {folder} is not writable")
+    existing = folder
+    while not os.path.lexists(existing) and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise OutputError(f"{what}: cannot create folder {folder}: {existing} is not a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        which = "is not writable" if existing == folder else f"cannot be created in {existing}"
+        raise OutputError(f"{what}: folder {folder} {which}")
     return path
+
+
+def check_writable(path, *, what: str = "output") -> None:
+    """Refuse to replace the existing file ``path`` where it is read-only: its mode has no write
+    bit (what ``chmod a-w`` asks, and the superuser too is held to it) or this process may not
+    write it.
+
+    Raises
+    ------
+    OutputError
+        Naming ``what``, the path and the rule.
+    """
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return                             # gone, or a dangling link: written as new
+    if not mode & 0o222 or not os.access(path, os.W_OK):
+        raise OutputError(f"{what}: {path} is read-only; a file that exists is replaced only "
+                          "where it may be written (make it writable or choose another path)")
 
 
 def stage(path, data: str | bytes) -> Path:
@@ -75,6 +103,31 @@ def stage(path, data: str | bytes) -> Path:
         remove_quietly(tmp)
         raise
     return Path(tmp)
+
+
+def make_folders(folder) -> list[Path]:
+    """Create ``folder`` and its missing parents; the ones created, outermost first (for
+    :func:`remove_folders` to take back)."""
+    folder = Path(folder)
+    missing = []
+    while not folder.exists() and folder != folder.parent:
+        missing.append(folder)
+        folder = folder.parent
+    made = []
+    for path in reversed(missing):
+        path.mkdir()
+        made.append(path)
+    return made
+
+
+def remove_folders(made) -> None:
+    """Remove the folders of :func:`make_folders`, innermost first, where they are still empty
+    (one that is not holds what something else wrote)."""
+    for folder in reversed(list(made)):
+        try:
+            Path(folder).rmdir()
+        except OSError:
+            pass
 
 
 def remove_quietly(path) -> None:

@@ -35,6 +35,7 @@ import numpy as np
 
 from hapticsim.loop.extras import require
 from hapticsim.loop.params import ParameterError
+from hapticsim.output.io import make_folders, remove_folders
 
 __all__ = ["GLUnavailable", "select_gl_backend", "Panel", "Framing", "contact_framing",
            "scale_bar_length", "render_panels", "write_video", "BACKENDS", "INSTALL_HINT"]
@@ -423,7 +424,14 @@ def write_video(path, frames: list[np.ndarray], *, fps: int = 30) -> None:
     ext = path.suffix.lower()
     if ext not in (".mp4", ".gif"):
         raise ParameterError(f"video file must end in .mp4 or .gif, got {path.name!r}")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=ext, dir=path.parent)
+    # The folder is made here, when the frames are ready (hapticsim.output.io.prepare_output
+    # only checks that it can be), and removed again if the video cannot be written.
+    made = make_folders(path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=ext, dir=path.parent)
+    except BaseException:
+        remove_folders(made)
+        raise
     os.close(fd)
     try:
         if ext == ".mp4":
@@ -438,4 +446,5 @@ def write_video(path, frames: list[np.ndarray], *, fps: int = 30) -> None:
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
+        remove_folders(made)
         raise

@@ -18,7 +18,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
 
-from hapticsim.output.io import OutputError, remove_quietly, stage
+from hapticsim.output.io import (
+    OutputError,
+    check_writable,
+    make_folders,
+    remove_folders,
+    remove_quietly,
+    stage,
+)
 
 __all__ = ["ReportFiles"]
 
@@ -71,16 +78,19 @@ class ReportFiles:
         Raises
         ------
         OutputError
-            If a file cannot be written (the message names it). The folder is then as it was:
+            If a file cannot be written, or one that exists is read-only (checked for every file
+            before any is written; the message names it). The folder is then as it was:
             the files this call had replaced have their old content and the files and folders
             it had created are gone.
         """
         targets = [Path(folder) / name for name in self.files]
+        for target in targets:              # every target checked before any is touched
+            check_writable(target, what="report file")
         created, staged, replaced = [], [], []
         target = targets[0]
         try:
             for target, data in zip(targets, self.files.values()):
-                created += _make_folders(target.parent)
+                created += make_folders(target.parent)
                 staged.append(stage(target, data))
             for tmp, target in zip(staged, targets):
                 replaced.append((target, _keep(target)))
@@ -96,19 +106,6 @@ class ReportFiles:
             if backup is not None:
                 remove_quietly(backup)
         return targets
-
-
-def _make_folders(folder: Path) -> list[Path]:
-    """Create ``folder`` and its missing parents; the ones created, outermost first."""
-    missing = []
-    while not folder.exists() and folder != folder.parent:
-        missing.append(folder)
-        folder = folder.parent
-    made = []
-    for path in reversed(missing):
-        path.mkdir()
-        made.append(path)
-    return made
 
 
 def _keep(target: Path) -> Path | None:
@@ -135,8 +132,4 @@ def _undo(replaced, staged, created) -> None:
             os.replace(backup, target)
     for tmp in staged:                     # the renamed ones are gone already
         remove_quietly(tmp)
-    for folder in reversed(created):
-        try:
-            folder.rmdir()
-        except OSError:                    # not empty: something else wrote into it
-            pass
+    remove_folders(created)
