@@ -30,7 +30,7 @@ from hapticsim import ENGINES, compute_metrics, simulate, stability
 from hapticsim.analysis.regime import classify
 from hapticsim.analysis.stability import stable_over_uncertainty
 from hapticsim.loop.paper import DEFAULT_ITERATIONS, TABLE4, TABLE5
-from hapticsim.loop.params import ParameterError
+from hapticsim.loop.params import MAX_GAIN, ParameterError
 from hapticsim.output.io import json_ready
 
 __all__ = ["METHODS", "DEFAULT_METHODS", "BOX_NAMES", "VARIANTS", "Study", "Row", "run_study",
@@ -387,6 +387,10 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
     b = named_bounds(bounds, objective) if isinstance(bounds, str) else as_bounds(bounds, _NAMES)
     if np.any(b.lower < 0):
         raise ParameterError("stiffness and damping bounds must be >= 0")
+    if np.any(b.upper > MAX_GAIN):
+        raise ParameterError(f"stiffness and damping bounds must be <= {MAX_GAIN:g} (N/m, N s/m: "
+                             f"hapticsim.loop.params.MAX_GAIN), got upper bounds "
+                             f"{b.upper[0]:g}, {b.upper[1]:g}")
     floor = objective.constraints.min_stiffness
     search = b
     if floor > b.lower[0]:

@@ -353,7 +353,12 @@ def gains_from_args(args) -> tuple[str, Gains]:
     if given:
         if args.stiffness is None or args.damping is None:
             raise ParameterError("--stiffness and --damping must be given together")
-        return "custom", Gains(stiffness=args.stiffness, damping=args.damping)
+        try:
+            return "custom", Gains(stiffness=args.stiffness, damping=args.damping)
+        except ParameterError as exc:
+            raise ParameterError(flag_words(str(exc), (("stiffness must", "--stiffness must"),
+                                                       ("damping must", "--damping must")))
+                                 ) from None
     name = args.paper_gains or "zn"
     return name, TABLE5[name].gains
 

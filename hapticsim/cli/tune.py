@@ -23,7 +23,7 @@ from hapticsim.cli import _common as _cli
 from hapticsim.cli._outputs import OutputFile, out_help
 from hapticsim.loop.extras import require
 from hapticsim.loop.paper import DEFAULT_ITERATIONS, TABLE4
-from hapticsim.loop.params import ParameterError, Params
+from hapticsim.loop.params import MAX_GAIN, ParameterError, Params
 from hapticsim.output.io import json_text, prepare_output
 from hapticsim.output.report import ReportFiles
 from hapticsim.tuning import checkpoint as checkpoints
@@ -469,6 +469,10 @@ def bounds_from_args(args, objective) -> SearchBounds:
             if pair[0] < 0:
                 raise ParameterError(f"{flag} must be >= 0 (a wall's gains are not negative), "
                                      f"got {pair[0]}")
+            if pair[1] > MAX_GAIN:
+                raise ParameterError(f"{flag} must be <= {MAX_GAIN:g} (a wall stiffer or more "
+                                     f"damped than any device can sense; MuJoCo cannot "
+                                     f"integrate its forces), got {pair[1]:g}")
     if None in given:
         named = named_bounds(args.bounds, objective)
         given = [g if g is not None else [named.lower[i], named.upper[i]]

@@ -17,7 +17,13 @@ from hapticsim.loop.options import concerns, declared, option
 
 __all__ = ["ParameterError", "Params", "Gains", "VELOCITY_ESTIMATES", "WALL_MODES", "FORCE_CUTOFF",
            "FORCE_PROFILES", "PASSIVITY_CONTROLS", "VELOCITY_FILTERS", "LINEAR_FILTERS",
-           "CONCERNS"]
+           "CONCERNS", "MAX_GAIN"]
+
+#: The largest stiffness (N/m) and damping (N s/m) a virtual wall may have: 1e8 N/m holds a 5 N
+#: push to 50 nm, finer than any device senses, and keeps the first forces of a diverging run
+#: within what MuJoCo integrates (it resets a state past 1e10, as with a 1e30 N/m wall); the
+#: tuners' boxes, and so the overflow-free arithmetic of their searches, stay within it too.
+MAX_GAIN = 1e8
 
 VELOCITY_ESTIMATES = ("backward", "true")
 WALL_MODES = ("coupled", "one-sided")
@@ -500,17 +506,22 @@ class Gains:
     Parameters
     ----------
     stiffness : float
-        k, N/m, >= 0.
+        k, N/m, in [0, :data:`MAX_GAIN`].
     damping : float
-        c, N s/m, >= 0.
+        c, N s/m, in [0, :data:`MAX_GAIN`].
     """
 
     stiffness: float
     damping: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "stiffness", _nonnegative("stiffness", self.stiffness))
-        object.__setattr__(self, "damping", _nonnegative("damping", self.damping))
+        for name, unit in (("stiffness", "N/m"), ("damping", "N s/m")):
+            value = _nonnegative(name, getattr(self, name))
+            if value > MAX_GAIN:
+                raise ParameterError(f"{name} must be <= {MAX_GAIN:g} {unit} (a wall stiffer "
+                                     f"than any device can sense; MuJoCo cannot integrate its "
+                                     f"forces), got {shown(value)}")
+            object.__setattr__(self, name, value)
 
     @classmethod
     def from_paper(cls, K: float, B: float) -> "Gains":
