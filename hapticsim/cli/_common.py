@@ -406,6 +406,17 @@ def flag_words(text: str, flags) -> str:
     return text
 
 
+def field_flags(text: str) -> str:
+    """``text`` with each scenario field the library names in it (``amplifier_bandwidth``: the
+    names with an underscore, which prose never has) replaced by its flag."""
+    import re
+
+    for name, opt in declared(Params).items():
+        if "_" in name and name in text:
+            text = re.sub(rf"(?<![\w-]){name}\b", _options.flag(name, opt), text)
+    return text
+
+
 def guarded(run, args) -> int:
     """``run(args)``, with input and output errors as one line on stderr and exit 2.
 
@@ -419,7 +430,7 @@ def guarded(run, args) -> int:
         sys.stdout.flush()           # a closed pipe is found here, not at the exit
         return status
     except (ParameterError, OutputError, GLUnavailable) as exc:
-        print(f"error: {flag_words(str(exc), _FLAGS_OF)}", file=sys.stderr)
+        print(f"error: {field_flags(flag_words(str(exc), _FLAGS_OF))}", file=sys.stderr)
         return EXIT_USAGE
     except BrokenPipeError:
         return quiet_stdout()

@@ -49,7 +49,7 @@ from mujoco import rollout
 
 from hapticsim.engines.model_cache import PerThread
 from hapticsim.engines.mujoco_friction import RK4_STEP, EventFrictionPlant, stretch_substeps
-from hapticsim.engines.sampled import run_sampled
+from hapticsim.engines.sampled import MAX_BLOCK, run_sampled
 from hapticsim.loop.coupling import as_gain_arrays
 from hapticsim.loop.params import ParameterError, Params
 from hapticsim.loop.trajectory import Bounds, Trajectory
@@ -400,6 +400,32 @@ def device_substeps(params: Params) -> int:
     return max(1, int(np.ceil(params.period * rate / RK4_STEP - 1e-9)))
 
 
+def check_substeps(params: Params, substeps: int, runs: int) -> None:
+    """Refuse RK4 steps per period whose control block (a block of periods at ``substeps``
+    steps each, for ``runs`` runs) would not fit in :data:`hapticsim.engines.MEMORY_LIMIT`,
+    before it is allocated.
+
+    Raises
+    ------
+    ParameterError
+        Naming the scenario setting that asks for the steps (the amplifier's bandwidth, the
+        transmission's stiffness), the count and the limit.
+    """
+    from hapticsim.engines import check_memory
+
+    block = max(1, min(params.delay_samples, MAX_BLOCK))
+    causes = []
+    if params.has_amplifier:
+        causes.append(f"amplifier_bandwidth {params.amplifier_bandwidth:g} Hz")
+    if params.has_transmission:
+        causes.append(f"transmission_stiffness {params.transmission_stiffness:g} N/m")
+    why = (" and ".join(causes) + " (MuJoCo's RK4 step must be short against the fastest mode)"
+           if causes else "substeps")
+    check_memory(block * float(substeps), runs,
+                 what=f"{why} asks for {float(substeps):.3g} RK4 steps per period; a block of "
+                      f"{block} periods")
+
+
 def default_substeps(params: Params, friction: str = "events") -> int:
     """RK4 steps per period (per stretch between friction events): 1 unless the period is long
     against the device's time constant (:func:`~hapticsim.engines.mujoco_friction.stretch_substeps`,
@@ -454,6 +480,7 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
         plant = EventFrictionPlant(params, base, substeps=substeps)
     else:
         sub = default_substeps(params, friction) if substeps is None else substeps
+        check_substeps(params, sub, batch)
         kind = FlexiblePlant if params.has_transmission else MujocoPlant
         plant = kind(params, batch, substeps=sub, threads=threads,
                      model=cached_model(params, sub, friction))
