@@ -246,5 +246,13 @@ def test_classify_rejects_bad_options():
         classify(tr, band=1.5)
     with pytest.raises(ParameterError, match="confirm"):
         classify(tr, confirm=0.9)
-    with pytest.raises(ParameterError, match="16 samples"):
-        classify(synthetic(np.zeros(10)))
+
+
+@pytest.mark.parametrize("samples", [2, 10, 15])
+def test_a_run_too_short_to_classify_is_undecided(samples):
+    # Fewer samples than the trend's windows need: no verdict, the horizon stated.
+    reg = classify(synthetic(np.zeros(samples)))
+    assert list(reg.label) == ["undecided"] and reg.describe(0).startswith("undecided within")
+    assert reg.horizon[0] == pytest.approx(samples * 1e-3)
+    gone = classify(synthetic(np.zeros(samples), diverged=1))   # it left the bounds: a verdict
+    assert list(gone.label) == ["diverges"] and gone.diverged_at[0] == pytest.approx(1e-3)

@@ -197,7 +197,12 @@ def classify(traj: Trajectory, *, tolerance: float = 0.02, rest: float = 1e-7,
     Raises
     ------
     ParameterError
-        If an option is out of range or the run has fewer than 16 samples.
+        If an option is out of range.
+
+    Notes
+    -----
+    A run of fewer than :data:`MIN_SAMPLES` samples is too short to tell a regime from: it is
+    ``undecided`` (``diverges`` where it left the bounds), its trajectory as it is.
     """
     if not 0.0 < tolerance < 1.0:
         raise ParameterError(f"tolerance must lie in (0, 1), got {tolerance!r}")
@@ -210,8 +215,8 @@ def classify(traj: Trajectory, *, tolerance: float = 0.02, rest: float = 1e-7,
     tr = traj.at_samples()
     x = tr.x
     b, n = x.shape
-    if n < 16:
-        raise ParameterError(f"a regime needs at least 16 samples, got {n}")
+    if n < MIN_SAMPLES:
+        return _too_short(tr, confirm)
     dt = float(tr.t[1] - tr.t[0])
     half_n = n // 2
     half = x[:, n - half_n:]
@@ -295,6 +300,26 @@ def classify(traj: Trajectory, *, tolerance: float = 0.02, rest: float = 1e-7,
     diverged_at = np.where(left, tr.t[np.maximum(tr.diverged_index, 0)], np.inf)
     return Regimes(label=label.astype(object), amplitude=amplitude, frequency=frequency,
                    growth=growth, steady_error=tr.error[:, -1].copy(), diverged_at=diverged_at,
+                   horizon=np.full(b, n * dt), window=np.full(b, q * dt))
+
+
+#: The fewest samples a run is classified on: the windows of the trend (an eighth of the
+#: horizon each, over its last half) need at least two samples each.
+MIN_SAMPLES = 16
+
+
+def _too_short(tr: Trajectory, confirm: float) -> Regimes:
+    """The regimes of runs too short to classify: ``diverges`` where a run left the bounds,
+    else ``undecided`` (within its horizon)."""
+    b, n = tr.x.shape
+    dt = float(tr.t[1] - tr.t[0]) if n > 1 else float(tr.params.period)
+    left = tr.diverged
+    label = np.where(left, "diverges", "undecided").astype(object)
+    q = confirmation_samples(n, confirm)
+    return Regimes(label=label, amplitude=np.where(left, np.inf, np.nan),
+                   frequency=np.full(b, np.nan), growth=np.where(left, np.inf, np.nan),
+                   steady_error=tr.error[:, -1].copy(),
+                   diverged_at=np.where(left, tr.t[np.maximum(tr.diverged_index, 0)], np.inf),
                    horizon=np.full(b, n * dt), window=np.full(b, q * dt))
 
 
