@@ -137,25 +137,29 @@ def read_log(path) -> DeviceLog:
     """
     name = str(path)
     try:
-        with open(path, newline="") as fh:
-            rows = list(csv.reader(fh))
-    except (OSError, UnicodeDecodeError) as exc:
+        # utf-8-sig: a spreadsheet program's CSV starts with a byte-order mark, read past here.
+        with open(path, newline="", encoding="utf-8-sig") as fh:
+            reader = csv.reader(fh)
+            rows = [(reader.line_num, r) for r in reader if r and any(c.strip() for c in r)]
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise ParameterError(f"{name}: cannot read the log: "
                              f"{getattr(exc, 'strerror', None) or exc}") from None
-    rows = [r for r in rows if r and any(c.strip() for c in r)]
     if not rows:
         raise ParameterError(f"{name}: empty file (a log has the header t,x,force and a row per "
                              "sample)")
-    source, index = _columns(rows[0], name)
+    source, index = _columns(rows[0][1], name)
     data = np.empty((len(rows) - 1, 3))
-    for i, row in enumerate(rows[1:]):
+    width = max(index.values()) + 1            # the cells a row needs: up to the last column read
+    for i, (line, row) in enumerate(rows[1:]):
+        if len(row) < width:
+            raise ParameterError(f"{name} line {line}: short row: {len(row)} cells where the "
+                                 f"header {','.join(rows[0][1])} needs {width}")
         for j, col in enumerate(LOG_COLUMNS):
             try:
                 data[i, j] = float(row[index[col]])
-            except (ValueError, IndexError):
-                cell = row[index[col]] if index[col] < len(row) else "nothing"
-                raise ParameterError(f"{name} line {i + 2}: column {col} must be a number; got "
-                                     f"{cell!r}") from None
+            except ValueError:
+                raise ParameterError(f"{name} line {line}: column {col} must be a number; got "
+                                     f"{row[index[col]]!r}") from None
     return check_log(data[:, 0], data[:, 1], data[:, 2], source=source, name=name)
 
 
