@@ -1,12 +1,13 @@
 """Checkpoints of a tuning run in a format that cannot run code: JSON and a NumPy ``.npz``.
 
 A checkpoint is a folder's ``checkpoint.json`` (the run's settings, the finished rows, and the
-running GA or m-PSO: every attribute, its rng's bit-generator state included) and
-``checkpoint.npz`` (every array it refers to by name, read with ``allow_pickle=False``). Floats
-are written with ``repr``, which reads back to the same bits, so a resumed run is bit-identical
-to one that was never interrupted. Only the optimizer classes of :data:`OPTIMIZERS` are rebuilt;
-anything else, or a file that does not parse, is a :class:`CheckpointError` with one line that
-says why.
+running GA or m-PSO: every attribute, its rng's bit-generator state included; or the running
+global search's record of its evaluations, :class:`~hapticsim.tuning.global_search.SearchRecord`)
+and ``checkpoint.npz`` (every array it refers to by name, read with ``allow_pickle=False``).
+Floats are written with ``repr``, which reads back to the same bits, so a resumed run is
+bit-identical to one that was never interrupted. Only the classes of :data:`OPTIMIZERS` are
+rebuilt; anything else, or a file that does not parse, is a :class:`CheckpointError` with one
+line that says why.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from pathlib import Path
 import numpy as np
 from hapticsim.tuning.confirm import Check
 from hapticsim.tuning.ga import GA
+from hapticsim.tuning.global_search import SearchRecord
 from hapticsim.tuning.pso import MPSO
 from hapticsim.tuning.result import OptimizeResult, SearchBounds
 
@@ -28,8 +30,8 @@ __all__ = ["save", "load", "exists", "remove", "CheckpointError", "OPTIMIZERS", 
 
 FORMAT = "hapticsim tune checkpoint"
 VERSION = 1
-#: The optimizer classes a checkpoint may hold.
-OPTIMIZERS = {"MPSO": MPSO, "GA": GA}
+#: The optimizer classes a checkpoint may hold (SearchRecord: the global search's evaluations).
+OPTIMIZERS = {"MPSO": MPSO, "GA": GA, "SearchRecord": SearchRecord}
 _JSON, _NPZ = "checkpoint.json", "checkpoint.npz"
 
 

@@ -38,13 +38,16 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+import time
+
 import numpy as np
 from hapticsim.tuning.result import OptimizeResult, Status
 from scipy.optimize import minimize
 
 from hapticsim.loop.params import ParameterError
 
-__all__ = ["Certificate", "global_search", "polish", "GRID", "TOL", "SAFETY"]
+__all__ = ["Certificate", "global_search", "polish", "GRID", "TOL", "SAFETY", "SearchRecord",
+           "Replay"]
 
 #: Cells per side of the first grid.
 GRID = 33
@@ -414,3 +417,88 @@ def polish(problem, x0, *, step, budget: int, evaluator=None, restarts: int = 4)
             break
         best_f, best_x = float(res.fun), np.asarray(res.x, dtype=float)
     return best_f, best_x, used
+
+
+class SearchRecord:
+    """Every batch a search has evaluated so far, in order: its genes ``u`` (n, 2), values
+    ``f`` and violations ``v`` (n,), and the size of each call (``calls``).
+
+    The search is a deterministic function of these values, so a search run again with them
+    served back (:class:`Replay`) passes through the same states bit for bit and goes on from
+    where the record ends: the checkpoint of an interrupted global search
+    (:mod:`hapticsim.tuning.checkpoint` writes it as it writes a GA or m-PSO).
+    """
+
+    def __init__(self):
+        self.u = np.zeros((0, 2))
+        self.f = np.zeros(0)
+        self.v = np.zeros(0)
+        self.calls = []
+
+    def add(self, u, f, v) -> None:
+        """Append one call's batch."""
+        self.u = np.concatenate([self.u, np.asarray(u, dtype=float).reshape(-1, 2)])
+        self.f = np.concatenate([self.f, np.asarray(f, dtype=float).ravel()])
+        self.v = np.concatenate([self.v, np.asarray(v, dtype=float).ravel()])
+        self.calls.append(int(np.asarray(u).shape[0]))
+
+    def best(self):
+        """(value, genes) of the best feasible point evaluated, or (inf, None)."""
+        ok = np.flatnonzero(self.v == 0)
+        if not ok.size:
+            return float("inf"), None
+        i = ok[int(np.argmin(self.f[ok]))]
+        return float(self.f[i]), self.u[i].copy()
+
+
+class Replay:
+    """Problems whose evaluations come from a :class:`SearchRecord` while it lasts and are
+    recorded after it: :meth:`wrap` a problem, hand it to the search.
+
+    Parameters
+    ----------
+    record : SearchRecord
+        What was evaluated before (empty for a fresh search); extended in place.
+    saved : callable, optional
+        ``saved(record)`` after new evaluations, at most every ``every`` seconds (the first at
+        once), to checkpoint the record.
+    every : float
+        Seconds between two calls of ``saved``.
+    """
+
+    def __init__(self, record: SearchRecord, *, saved=None, every: float = 0.5):
+        self.record, self.saved, self.every = record, saved, float(every)
+        self._call = self._row = 0
+        self._last = -float("inf")
+
+    def wrap(self, problem):
+        """``problem`` with its evaluations replayed and recorded (its encoding unchanged)."""
+        return _Replayed(self, problem)
+
+    def evaluate(self, problem, u, evaluator=None):
+        u = np.asarray(u, dtype=float)
+        n, rec = u.shape[0], self.record
+        if self._call < len(rec.calls):
+            rows = slice(self._row, self._row + n)
+            if rec.calls[self._call] != n or not np.array_equal(rec.u[rows], u):
+                raise ParameterError("the checkpoint's global search does not match this run "
+                                     "(another scenario or program version): start it afresh")
+            f, v = rec.f[rows].copy(), rec.v[rows].copy()
+        else:
+            f, v = problem.evaluate(u, evaluator=evaluator)
+            rec.add(u, f, v)
+            now = time.monotonic()
+            if self.saved is not None and now - self._last >= self.every:
+                self._last = now
+                self.saved(rec)
+        self._call += 1
+        self._row += n
+        return f, v
+
+
+class _Replayed:
+    def __init__(self, replay: Replay, problem):
+        self._replay, self._problem, self.encoding = replay, problem, problem.encoding
+
+    def evaluate(self, u, evaluator=None):
+        return self._replay.evaluate(self._problem, u, evaluator=evaluator)

@@ -33,7 +33,7 @@ import numpy as np
 from hapticsim.tuning.comparators import minimize_cmaes, minimize_de
 from hapticsim.tuning.encoding import Encoding
 from hapticsim.tuning.ga import GA
-from hapticsim.tuning.global_search import global_search, polish
+from hapticsim.tuning.global_search import Replay, SearchRecord, global_search, polish
 from hapticsim.tuning.objective import no_wall_score
 from hapticsim.tuning.optimizer import run
 from hapticsim.tuning.problem import Problem
@@ -126,7 +126,35 @@ def _penalised(problem: Problem, evaluator):
     return lambda genes: objective(problem.encoding.decode(genes), evaluator=evaluator)
 
 
-def _global(objective, bounds, *, evaluator, report):
+def _global(objective, bounds, *, evaluator, report, checkpoint=None, record=None):
+    """:func:`_certified` (or its counterparts where it does not apply), stopped by Ctrl-C with
+    what it found so far: the certified search keeps a :class:`SearchRecord` of its
+    evaluations, handed to ``checkpoint(record)`` as it goes and when interrupted, and from
+    ``record`` goes on from where a checkpoint ended (the result bit-identical to a run that
+    was never interrupted); the others start again."""
+    rec = record if isinstance(record, SearchRecord) else SearchRecord()
+    replay = Replay(rec, saved=checkpoint)
+    try:
+        return _certified(objective, bounds, evaluator=evaluator, report=report, replay=replay)
+    except KeyboardInterrupt:
+        certified = (objective.metric != "stiffness" and not objective.params.rollouts_decide)
+        if checkpoint is not None:
+            checkpoint(rec if certified else None)
+        bf, bx = rec.best() if certified else (float("inf"), None)
+        if bx is None:
+            return OptimizeResult(x=np.full(2, np.nan), fun=float("inf"), nfev=0, nit=0,
+                                  success=False, message="interrupted", method="global")
+        enc = make_problem(objective.on_search_engine(), bounds, graded=False).encoding
+        res = OptimizeResult(x=np.full(2, np.nan) if bx is None else bx, fun=bf,
+                             nfev=int(np.sum(rec.v == 0)), nit=0, success=False,
+                             message="interrupted", method="global",
+                             history=[] if bx is None else [
+                                 {"nit": 0, "nfev": int(np.sum(rec.v == 0)), "best": bf,
+                                  "mean": float("nan"), "x": bx.tolist()}])
+        return _in_gains(res, enc)
+
+
+def _certified(objective, bounds, *, evaluator, report, replay):
     """The certified search (with the pole-cancelling designs as candidates), on the exact
     engine when tuning on MuJoCo (which it matches to 1e-10), then a Nelder-Mead on the tuning
     engine itself from the answer, which the reported score comes from. Where the rollout's
@@ -141,12 +169,12 @@ def _global(objective, bounds, *, evaluator, report):
     search = objective.on_search_engine()
     search_engine = search.engine
     problem = make_problem(search, bounds, graded=False)
-    res = global_search(problem, evaluator=evaluator, candidates=problem.designs(),
-                        progress=report)
+    res = global_search(replay.wrap(problem), evaluator=evaluator,
+                        candidates=problem.designs(), progress=report)
     extra = {"search_engine": search_engine}
     if search_engine == objective.engine or not np.isfinite(res.fun):
         return _in_gains(res, problem.encoding, **extra)
-    final = make_problem(objective, bounds, graded=False)
+    final = replay.wrap(make_problem(objective, bounds, graded=False))
     f0, _ = final.evaluate(res.x[None, :], evaluator=evaluator)
     pf, px, used = polish(final, res.x, step=1e-4, budget=40, evaluator=evaluator)
     fun, x = (pf, px) if pf < f0[0] else (float(f0[0]), res.x)
@@ -216,7 +244,8 @@ def run_method(method: str, objective, bounds, *, variant: str = "improved", rng
             checkpoint(opt)
 
     if method == "global":
-        return _global(objective, bounds, evaluator=evaluator, report=report)
+        return _global(objective, bounds, evaluator=evaluator, report=report,
+                       checkpoint=checkpoint, record=optimizer)
     if method == "zn":
         fn = objective.bind(evaluator)
         try:
