@@ -78,8 +78,15 @@ def interruptible(start):
     try:
         return start()
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        print("interrupted", file=sys.stderr, flush=True)
+        # Ended here, not by returning: an import that Ctrl-C stopped inside the interpreter's
+        # own code runner leaves it set to end the process by SIGINT at exit (status -2, not
+        # 130); nothing was written yet that an orderly exit would finish.
+        try:
+            sys.stdout.flush()
+        except OSError:
+            pass
+        os._exit(EXIT_INTERRUPTED)
     except BrokenPipeError:          # --help into a closed pipe
         return quiet_stdout()
 

@@ -1,0 +1,158 @@
+"""Bad input, Ctrl-C and a closed pipe on the command line: one line on stderr, the exit code the
+help states, no traceback and no file left behind; each case a fresh interpreter, as a user runs
+it."""
+
+import json
+import os
+import signal
+import stat
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+COMMAND = [sys.executable, "-m", "hapticsim"]
+
+
+def _run(args, cwd, **kw):
+    proc = subprocess.run([*COMMAND, *map(str, args)], cwd=cwd, capture_output=True, text=True,
+                          timeout=300, **kw)
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+def _files(folder: Path) -> list:
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
+
+
+def _one_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+# (arguments, words the one line must hold)
+REFUSED = [
+    (["tune", "--scheduler", "tcp://127.0.0.1:1", "--engine", "discrete", "--out", "o"],
+     ["--scheduler tcp://127.0.0.1:1 cannot be reached within 5 s"]),
+    (["tune", "--seed", "-1", "--out", "o"], ["--seed", "whole number >= 0"]),
+    (["sweep", "--seed", "-1", "--out", "o"], ["--seed", "whole number >= 0"]),
+    (["tune", "--workers", "0", "--out", "o"], ["--workers", "whole number >= 1"]),
+    (["tune", "--workers", "2", "--dask-local", "2", "--out", "o"],
+     ["--workers and --dask-local cannot be given together"]),
+    (["tune", "--scheduler", "tcp://127.0.0.1:1", "--dask-local", "1", "--out", "o"],
+     ["--scheduler and --dask-local cannot be given together"]),
+    (["tune", "--stiffness-bounds", "0", "1e308", "--engine", "discrete", "--out", "o"],
+     ["--stiffness-bounds must be <= 1e+08"]),
+    (["simulate", "--stiffness", "1e30", "--damping", "1", "--out", "o"],
+     ["--stiffness must be <= 1e+08 N/m"]),
+    (["simulate", "--amplifier-bandwidth", "1e12", "--out", "o"],
+     ["--amplifier-bandwidth 1e+12 Hz", "RK4 steps per period", "GiB limit"]),
+    (["simulate", "--amplifier-bandwidth", "-1", "--out", "o"],
+     ["--amplifier-bandwidth must be > 0"]),
+]
+
+
+@pytest.mark.parametrize("args, words", REFUSED, ids=lambda v: " ".join(v[:3])
+                         if isinstance(v, list) and v and v[0] in ("tune", "simulate", "sweep")
+                         else "")
+def test_a_refusal_is_one_line_exit_2_and_no_file(tmp_path, args, words):
+    rc, out, err = _run(args, tmp_path)
+    line = _one_line(err)
+    assert rc == 2 and out == ""
+    for w in words:
+        assert w in line
+    assert _files(tmp_path) == []                # not even the --out folder
+
+
+def test_an_existing_read_only_file_is_kept_and_nothing_is_written(tmp_path):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "simulate.json").write_text("kept\n")
+    (out / "simulate.json").chmod(stat.S_IRUSR | stat.S_IRGRP)
+    rc, stdout, err = _run(["simulate", "--engine", "discrete", "--duration", "0.05", "--out",
+                            "o"], tmp_path)
+    line = _one_line(err)
+    assert rc == 2 and stdout == "" and "simulate.json is read-only" in line
+    assert _files(tmp_path) == ["o", "o/simulate.json"]      # no temporary, no new csv
+    assert (out / "simulate.json").read_text() == "kept\n"
+
+
+@pytest.mark.parametrize("bom", [False, True])
+def test_identify_reads_a_csv_with_a_byte_order_mark(tmp_path, bom):
+    import numpy as np
+
+    t = np.arange(400) * 1e-3
+    force = np.where(t < 0.2, 1.0, -1.0)
+    x = np.cumsum(np.cumsum(force)) * 1e-6        # any excited motion: the reading is tested
+    text = "t,x,force\n" + "".join(f"{a:.17g},{b:.17g},{c:.17g}\n" for a, b, c in zip(t, x, force))
+    (tmp_path / "log.csv").write_bytes(("\ufeff" if bom else "").encode() + text.encode())
+    rc, out, err = _run(["identify", "log.csv"], tmp_path)
+    assert "Traceback" not in err and "column" not in err, err
+    assert rc in (0, 3) and "m = " in out
+
+
+def test_a_short_csv_row_is_named_with_its_line(tmp_path):
+    (tmp_path / "log.csv").write_text("t,x,force\n0,0,1\n\n0.001,0\n")
+    rc, out, err = _run(["identify", "log.csv"], tmp_path)
+    line = _one_line(err)
+    assert rc == 2 and "log.csv line 4: short row: 2 cells" in line
+    assert _files(tmp_path) == ["log.csv"]
+
+
+def test_a_short_run_gives_its_trajectory_and_calls_the_regime_undecided(tmp_path):
+    rc, out, err = _run(["simulate", "--engine", "discrete", "--duration", "0.01", "--csv",
+                         "s.csv"], tmp_path)
+    assert rc == 0 and "Traceback" not in err, err
+    assert "undecided within 0.01 s" in out
+    assert len((tmp_path / "s.csv").read_text().splitlines()) == 1 + 10
+
+
+@pytest.mark.parametrize("command", [["simulate", "--engine", "discrete"], ["map"],
+                                     ["tune", "--engine", "discrete", "--quiet"]])
+@pytest.mark.parametrize("after", [0.3, 1.0, 2.0])
+def test_ctrl_c_while_starting_is_one_line_and_exit_130(tmp_path, command, after):
+    proc = subprocess.Popen([*COMMAND, *command, "--out", "o"], cwd=tmp_path, text=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    time.sleep(after)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    if proc.returncode == 0:                  # finished before the signal (a fast machine)
+        return
+    assert proc.returncode == 130 and _one_line(err).startswith("interrupted")
+
+
+def test_a_closed_pipe_ends_quietly_with_exit_141(tmp_path):
+    # The reader has gone before the command writes its first line (as head does after one).
+    cmd = " ".join([*map(str, COMMAND), "simulate", "--engine", "discrete", "--duration",
+                    "0.05", "--engine", "tf"])
+    proc = subprocess.run(["bash", "-c", f"set -o pipefail; {cmd} | true"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 141 and proc.stderr == ""
+
+
+TUNE = ["tune", "--engine", "discrete", "--method", "global", "--no-paper-gains", "--quiet"]
+
+
+@pytest.mark.slow
+def test_ctrl_c_in_the_global_search_keeps_its_best_and_resume_is_bit_identical(tmp_path):
+    rc, _, err = _run([*TUNE, "--out", "whole"], tmp_path)
+    assert rc == 0, err
+    out = tmp_path / "cut"
+    proc = subprocess.Popen([*COMMAND, *TUNE, "--out", "cut"], cwd=tmp_path, text=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    while not (out / "checkpoint.json").exists() and proc.poll() is None:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)           # within the global search: its first checkpoint
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130 and "continue with --resume" in _one_line(err)
+    cut = json.loads((out / "results.json").read_text())
+    assert cut["interrupted"] is True and (out / "checkpoint.npz").exists()
+    rc, _, err = _run(["tune", "--resume", "cut", "--quiet"], tmp_path)
+    assert rc == 0, err
+    whole = json.loads((tmp_path / "whole" / "results.json").read_text())
+    resumed = json.loads((out / "results.json").read_text())
+    assert resumed["methods"] == whole["methods"]        # floats compared as written: bits
+    assert resumed["recommended"] == whole["recommended"] and not resumed["interrupted"]
+    assert not (out / "checkpoint.json").exists()
