@@ -46,8 +46,10 @@ def test_each_subcommand_has_a_script_that_runs_exactly_it(monkeypatch, capsys, 
     tree = ast.parse(path.read_text())
     imports = [ast.unparse(n) for n in ast.walk(tree) if isinstance(n, (ast.Import,
                                                                          ast.ImportFrom))]
-    assert imports == ["import sys", f"from {SUBCOMMANDS[name]} import main"]
-    assert ast.unparse(tree.body[-1]) == "if __name__ == '__main__':\n    sys.exit(main())"
+    # The subcommand is imported inside run_script, where Ctrl-C during its imports is one line.
+    assert imports == ["import sys", "from hapticsim.cli import run_script"]
+    assert ast.unparse(tree.body[-1]) == ("if __name__ == '__main__':\n    sys.exit(run_script("
+                                          f"'{SUBCOMMANDS[name]}', prog='{name}.py'))")
     monkeypatch.setattr(sys, "argv", [str(path), "--help"])
     with pytest.raises(SystemExit) as done:
         runpy.run_path(str(path), run_name="__main__")

@@ -49,8 +49,12 @@ REFUSED = [
      ["--stiffness must be <= 1e+08 N/m"]),
     (["simulate", "--amplifier-bandwidth", "1e12", "--out", "o"],
      ["--amplifier-bandwidth 1e+12 Hz", "RK4 steps per period", "GiB limit"]),
+    (["map", "--amplifier-bandwidth", "1e12", "--out", "o"],
+     ["--amplifier-bandwidth 1e+12 Hz", "RK4 steps per period", "GiB limit"]),
+    (["tune", "--amplifier-bandwidth", "1e12", "--out", "o"],
+     ["--amplifier-bandwidth 1e+12 Hz", "RK4 steps per period", "GiB limit"]),
     (["simulate", "--amplifier-bandwidth", "-1", "--out", "o"],
-     ["--amplifier-bandwidth must be > 0"]),
+     ["amplifier_bandwidth must be > 0"]),
 ]
 
 

@@ -185,6 +185,22 @@ def mujoco_cost_words(args, params: Params) -> str:
             "MuJoCo is checked against, keeps its cost")
 
 
+def check_mujoco_steps(params: Params, *, runs: int = 1) -> None:
+    """Refuse, before anything is printed, an amplifier or a transmission whose MuJoCo RK4
+    steps per period would not fit in memory (:func:`hapticsim.engines.mujoco.check_substeps`,
+    which the engine applies again where it allocates), naming the flag."""
+    if not (params.has_amplifier or params.has_transmission):
+        return
+    from hapticsim.engines.mujoco import check_substeps, default_substeps
+
+    try:
+        check_substeps(params, default_substeps(params), runs)
+    except ParameterError as exc:
+        raise ParameterError(flag_words(str(exc), (
+            ("amplifier_bandwidth ", "--amplifier-bandwidth "),
+            ("transmission_stiffness ", "--transmission-stiffness ")))) from None
+
+
 def paper_device(args, params: Params) -> bool:
     """Whether the device is the paper's Table 1 device (no --model; its mass and damping)."""
     return (not getattr(args, "model", None) and params.mass == TABLE1.mass
@@ -406,17 +422,6 @@ def flag_words(text: str, flags) -> str:
     return text
 
 
-def field_flags(text: str) -> str:
-    """``text`` with each scenario field the library names in it (``amplifier_bandwidth``: the
-    names with an underscore, which prose never has) replaced by its flag."""
-    import re
-
-    for name, opt in declared(Params).items():
-        if "_" in name and name in text:
-            text = re.sub(rf"(?<![\w-]){name}\b", _options.flag(name, opt), text)
-    return text
-
-
 def guarded(run, args) -> int:
     """``run(args)``, with input and output errors as one line on stderr and exit 2.
 
@@ -430,7 +435,7 @@ def guarded(run, args) -> int:
         sys.stdout.flush()           # a closed pipe is found here, not at the exit
         return status
     except (ParameterError, OutputError, GLUnavailable) as exc:
-        print(f"error: {field_flags(flag_words(str(exc), _FLAGS_OF))}", file=sys.stderr)
+        print(f"error: {flag_words(str(exc), _FLAGS_OF)}", file=sys.stderr)
         return EXIT_USAGE
     except BrokenPipeError:
         return quiet_stdout()

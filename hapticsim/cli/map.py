@@ -139,6 +139,9 @@ def run(args) -> int:
                              ">= 100")
     paths = output_paths(args, FILES)
     outputs = {f.flag[2:]: paths[f.name] for f in FILES if f.name in paths}
+    if args.empirical and args.engine == "mujoco":
+        for p in params_list:
+            _cli.check_mujoco_steps(p)
     print(_cli.scenario_words(args, params_list[0], varied="; ".join(
         f"also td = {p.delay * 1e3:g} ms, Delta = {p.uncertainty:g}" for p in params_list[1:])))
     if model:

@@ -78,6 +78,8 @@ def run(args) -> int:
     params = _cli.params_from_args(args)
     label, gains = _cli.gains_from_args(args)
     engines = list(dict.fromkeys(args.engine or ["mujoco"]))
+    if "mujoco" in engines:
+        _cli.check_mujoco_steps(params)
     paths = output_paths(args, FILES)
     outputs = {key: paths[f.name] for key, f in zip(("csv", "json", "plot", "bode"), FILES)
                if f.name in paths}

@@ -495,6 +495,8 @@ def job_from_args(args) -> Job:
     methods = _methods(args)
     _check_pareto(args, params)
     params, model = _cli.model_params(args, params)
+    if args.engine == "mujoco":
+        _cli.check_mujoco_steps(params, runs=args.population)
     if model and params.has_friction:
         raise ParameterError("--coulomb cannot be used with --model: friction lives on the "
                              "model's joints (frictionloss)")

@@ -46,14 +46,15 @@ def prepare_output(path, *, what: str = "output") -> Path:
     if os.path.lexists(path):
         check_writable(path, what=what)
     folder = path.parent
+    try:                       # made and taken back: the permission bits do not tell it all
+        remove_folders(make_folders(folder))
+    except OSError as exc:
+        raise OutputError(f"{what}: cannot create folder {folder}: {exc.strerror or exc}") from None
     existing = folder
-    while not os.path.lexists(existing) and existing != existing.parent:
+    while not existing.is_dir() and existing != existing.parent:
         existing = existing.parent
-    if not existing.is_dir():
-        raise OutputError(f"{what}: cannot create folder {folder}: {existing} is not a folder")
     if not os.access(existing, os.W_OK | os.X_OK):
-        which = "is not writable" if existing == folder else f"cannot be created in {existing}"
-        raise OutputError(f"{what}: folder {folder} {which}")
+        raise OutputError(f"{what}: folder {existing} is not writable")
     return path
 
 
