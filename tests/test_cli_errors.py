@@ -153,6 +153,7 @@ def test_ctrl_c_in_the_global_search_keeps_its_best_and_resume_is_bit_identical(
     assert proc.returncode == 130 and "continue with --resume" in _one_line(err)
     cut = json.loads((out / "results.json").read_text())
     assert cut["interrupted"] is True and (out / "checkpoint.npz").exists()
+    assert [r["method"] for r in cut["methods"]] == ["global"]     # the best pair found so far
     rc, _, err = _run(["tune", "--resume", "cut", "--quiet"], tmp_path)
     assert rc == 0, err
     whole = json.loads((tmp_path / "whole" / "results.json").read_text())

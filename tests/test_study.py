@@ -140,3 +140,18 @@ def test_the_rollout_note_names_what_makes_the_loop_nonlinear(kw, words):
     from hapticsim.tuning.study import rollout_note
 
     assert words in rollout_note(Params(**kw))
+
+
+def test_a_continued_reference_search_leaves_one_global_row():
+    # An infeasible global row (here an unstable pair) beside a feasible rival: the reference
+    # search goes on from the rival and its row replaces the first, never stands beside it.
+    from hapticsim.tuning.result import as_bounds
+    from hapticsim.tuning.study import _reference_holds, describe
+
+    obj = Objective(Params(delay=0.01, uncertainty=1.0), engine="discrete", duration=0.3)
+    box = as_bounds([(0.0, 3000.0), (0.0, 20.0)])
+    rows = [describe(obj, "global", [2900.0, 0.1]), describe(obj, "mpso", [1.6, 0.7])]
+    assert not rows[0].feasible and rows[1].feasible
+    out = _reference_holds(obj, box, rows, None)
+    assert [r.method for r in out].count("global") == 1
+    assert next(r for r in out if r.method == "global").feasible

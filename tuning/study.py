@@ -494,8 +494,8 @@ def _reference_holds(objective: Objective, box, rows: list, evaluator, first=Non
                   message=f"{first.message}; continued from {best.method}",
                   extra={**first.extra, "certificate": new_cert})
     row = describe(objective, "global", x, nfev=res.nfev, result=res)
-    if ref is None:
-        return [row] + rows
+    if ref is None:      # one global row: the continued search's replaces an infeasible first
+        return [row] + [r for r in rows if r.method != "global"]
     return [row if r is ref else r for r in rows]
 
 
