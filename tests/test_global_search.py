@@ -188,3 +188,37 @@ def test_finds_the_deadbeat_wall_a_grid_cannot_see(params):
     assert res.fun == pytest.approx(f_h * T ** 2 / 2, rel=1e-6)
     np.testing.assert_allclose(res.x, [params.effective_damping / T, params.effective_mass / T],
                                rtol=1e-6)
+
+
+class _Stops(Analytic):
+    """An analytic problem that Ctrl-C stops at its ``at``-th evaluation call."""
+
+    def __init__(self, fn, at):
+        super().__init__(fn)
+        self.at, self.calls = at, 0
+
+    def evaluate(self, u, evaluator=None):
+        self.calls += 1
+        if self.calls == self.at:
+            raise KeyboardInterrupt
+        return super().evaluate(u, evaluator)
+
+
+@pytest.mark.parametrize("at", [2, 5, 40])    # after the first grid, refining, polishing
+def test_a_search_resumed_from_its_record_is_bit_identical(at):
+    from hapticsim.tuning import checkpoint
+    from hapticsim.tuning.global_search import Replay, SearchRecord
+
+    fn = LANDSCAPES["two basins"][0]
+    whole = global_search(Analytic(fn))
+    record = SearchRecord()
+    with pytest.raises(KeyboardInterrupt):
+        global_search(Replay(record).wrap(_Stops(fn, at)))
+    assert 0 < len(record.calls) == at - 1
+    w = checkpoint._Writer()                  # through the checkpoint's own encoding
+    saved = w.optimizer(record)
+    again = checkpoint._Reader(w.arrays).optimizer(saved)
+    fresh = Analytic(fn)
+    resumed = global_search(Replay(again).wrap(fresh))
+    assert resumed.x.tobytes() == whole.x.tobytes() and resumed.fun == whole.fun
+    assert repr(resumed.history) == repr(whole.history) and resumed.extra == whole.extra
