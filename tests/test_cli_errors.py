@@ -161,3 +161,16 @@ def test_ctrl_c_in_the_global_search_keeps_its_best_and_resume_is_bit_identical(
     assert resumed["methods"] == whole["methods"]        # floats compared as written: bits
     assert resumed["recommended"] == whole["recommended"] and not resumed["interrupted"]
     assert not (out / "checkpoint.json").exists()
+
+
+@pytest.mark.parametrize("after", [0.3, 1.5])
+def test_ctrl_c_while_a_script_starts_is_one_line_and_exit_130(tmp_path, after):
+    script = Path(__file__).resolve().parents[1] / "scripts" / "simulate.py"
+    proc = subprocess.Popen([sys.executable, str(script), "--engine", "discrete"], cwd=tmp_path,
+                            text=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    time.sleep(after)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    if proc.returncode == 0:
+        return
+    assert proc.returncode == 130 and _one_line(err) == "interrupted"

@@ -138,3 +138,14 @@ def test_a_report_whose_markdown_fails_to_render_writes_nothing(run_cli, tmp_pat
     with pytest.raises(RuntimeError, match="a rendering bug"):
         run_cli(command, "--engine", "discrete", "--quiet")
     assert _snapshot(folder) == before
+
+
+def test_a_read_only_file_is_refused_before_any_file_is_written(tmp_path):
+    # Every target is checked first: the writable one is not replaced, no temporary is left.
+    (tmp_path / "a.md").write_text("old a\n")
+    (tmp_path / "r.json").write_text("old r\n")
+    (tmp_path / "r.json").chmod(0o444)
+    with pytest.raises(OutputError, match="r.json is read-only"):
+        ReportFiles({"a.md": "new a\n", "new.csv": "x\n", "r.json": "{}\n"}).write(tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.md", "r.json"]
+    assert (tmp_path / "a.md").read_text() == "old a\n"
