@@ -12,8 +12,9 @@ import numpy as np
 
 from hapticsim.loop.trajectory import Trajectory
 
-__all__ = ["OutputError", "prepare_output", "check_writable", "stage", "make_folders", "remove_folders", "remove_quietly", "write_atomic",
-           "json_text", "json_ready", "trajectory_csv"]
+__all__ = ["OutputError", "prepare_output", "check_writable", "stage", "make_folders",
+           "remove_folders", "remove_quietly", "write_atomic", "json_text", "json_ready",
+           "trajectory_csv"]
 
 
 class OutputError(OSError):
