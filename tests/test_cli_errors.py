@@ -174,3 +174,16 @@ def test_ctrl_c_while_a_script_starts_is_one_line_and_exit_130(tmp_path, after):
     if proc.returncode == 0:
         return
     assert proc.returncode == 130 and _one_line(err) == "interrupted"
+
+
+@pytest.mark.slow
+def test_ctrl_c_to_the_whole_command_with_local_workers_is_one_line(tmp_path):
+    # A terminal sends SIGINT to every process of the command, the pool's workers too.
+    proc = subprocess.Popen([*COMMAND, *TUNE, "--workers", "2", "--out", "w"], cwd=tmp_path,
+                            text=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    while not (tmp_path / "w" / "checkpoint.json").exists() and proc.poll() is None:
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130 and "continue with --resume" in _one_line(err)

@@ -29,6 +29,16 @@ def _single_threaded() -> None:
     threadpool_limits(limits=1)
 
 
+def _local_worker() -> None:
+    """A local worker process: single-threaded BLAS, and Ctrl-C left to the main process, which
+    keeps what is done and shuts the pool down (the terminal sends SIGINT to every process of
+    the command; a worker that took it would end in a traceback of its own)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _single_threaded()
+
+
 def _slices(n: int, parts: int) -> list[np.ndarray]:
     # Interleaved (candidate i to part i mod parts): neighbours in a population tend to cost
     # alike (a diverging run stops early), so dealing them out balances the parts better.
@@ -70,7 +80,7 @@ class Processes(Serial):
             raise ParameterError(f"workers must be a whole number >= 1, got {workers!r}")
         self.workers = int(workers)
         self._pool = (ProcessPoolExecutor(max_workers=self.workers - 1,
-                                          initializer=_single_threaded)
+                                          initializer=_local_worker)
                       if self.workers > 1 else None)
         self._threads = None
 
