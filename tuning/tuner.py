@@ -145,7 +145,7 @@ def _global(objective, bounds, *, evaluator, report, checkpoint=None, record=Non
             return OptimizeResult(x=np.full(2, np.nan), fun=float("inf"), nfev=0, nit=0,
                                   success=False, message="interrupted", method="global")
         enc = make_problem(objective.on_search_engine(), bounds, graded=False).encoding
-        res = OptimizeResult(x=np.full(2, np.nan) if bx is None else bx, fun=bf,
+        res = OptimizeResult(x=bx, fun=bf,
                              nfev=int(np.sum(rec.v == 0)), nit=0, success=False,
                              message="interrupted", method="global",
                              history=[] if bx is None else [
