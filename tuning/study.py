@@ -30,7 +30,7 @@ from hapticsim import ENGINES, compute_metrics, simulate, stability
 from hapticsim.analysis.regime import classify
 from hapticsim.analysis.stability import stable_over_uncertainty
 from hapticsim.loop.paper import DEFAULT_ITERATIONS, TABLE4, TABLE5
-from hapticsim.loop.params import ParameterError
+from hapticsim.loop.params import MAX_GAIN, ParameterError
 from hapticsim.output.io import json_ready
 
 __all__ = ["METHODS", "DEFAULT_METHODS", "BOX_NAMES", "VARIANTS", "Study", "Row", "run_study",
@@ -377,6 +377,9 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
     for m in methods:
         if m not in METHODS:
             raise ParameterError(f"method must be one of {', '.join(METHODS)}; got {m!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ParameterError(f"seed must be a whole number >= 0 (NumPy's seeds are), got "
+                             f"{seed!r}")
     on_rollouts = objective.params.rollouts_decide
     # Every gap is measured against the global row: the certified search, or where the rollout
     # decides (friction, passivity control) the lattice search on rollouts, not certified.
@@ -384,6 +387,10 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
     b = named_bounds(bounds, objective) if isinstance(bounds, str) else as_bounds(bounds, _NAMES)
     if np.any(b.lower < 0):
         raise ParameterError("stiffness and damping bounds must be >= 0")
+    if np.any(b.upper > MAX_GAIN):
+        raise ParameterError(f"stiffness and damping bounds must be <= {MAX_GAIN:g} (N/m, N s/m: "
+                             f"hapticsim.loop.params.MAX_GAIN), got upper bounds "
+                             f"{b.upper[0]:g}, {b.upper[1]:g}")
     floor = objective.constraints.min_stiffness
     search = b
     if floor > b.lower[0]:
@@ -487,8 +494,8 @@ def _reference_holds(objective: Objective, box, rows: list, evaluator, first=Non
                   message=f"{first.message}; continued from {best.method}",
                   extra={**first.extra, "certificate": new_cert})
     row = describe(objective, "global", x, nfev=res.nfev, result=res)
-    if ref is None:
-        return [row] + rows
+    if ref is None:      # one global row: the continued search's replaces an infeasible first
+        return [row] + [r for r in rows if r.method != "global"]
     return [row if r is ref else r for r in rows]
 
 

@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 from hapticsim import Gains, ParameterError, Params
-from hapticsim.cli import _options, _table
+from hapticsim.cli import EXIT_INTERRUPTED, _options, _table, quiet_stdout
 from hapticsim.loop.options import declared
 from hapticsim.loop.paper import CASE1, CASE2, TABLE1, TABLE5
 from hapticsim.loop.params import CONCERNS, PAPER_CASES
@@ -202,6 +202,22 @@ def mujoco_cost_words(args, params: Params) -> str:
         "checked against, keeps its cost")
 
 
+def check_mujoco_steps(params: Params, *, runs: int = 1) -> None:
+    """Refuse, before anything is printed, an amplifier or a transmission whose MuJoCo RK4
+    steps per period would not fit in memory (:func:`hapticsim.engines.mujoco.check_substeps`,
+    which the engine applies again where it allocates), naming the flag."""
+    if not (params.has_amplifier or params.has_transmission):
+        return
+    from hapticsim.engines.mujoco import check_substeps, default_substeps
+
+    try:
+        check_substeps(params, default_substeps(params), runs)
+    except ParameterError as exc:
+        raise ParameterError(flag_words(str(exc), (
+            ("amplifier_bandwidth ", "--amplifier-bandwidth "),
+            ("transmission_stiffness ", "--transmission-stiffness ")))) from None
+
+
 def paper_device(args, params: Params) -> bool:
     """Whether the device is the paper's Table 1 device (no --model; its mass and damping)."""
     return (not getattr(args, "model", None) and params.mass == TABLE1.mass
@@ -291,6 +307,71 @@ def params_list_from_args(args) -> list[Params]:
     return out
 
 
+def whole(least: int):
+    """An argparse ``type``: a whole number >= ``least``, refused before the command starts
+    (argparse names the flag)."""
+    def convert(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a whole number >= {least}, got "
+                                             f"{text!r}") from None
+        if value < least:
+            raise argparse.ArgumentTypeError(f"must be a whole number >= {least}, got {value}")
+        return value
+
+    convert.__name__ = f"whole number >= {least}"
+    return convert
+
+
+#: An rng seed: NumPy's seeds are whole numbers >= 0.
+seed_type = whole(0)
+
+
+def add_evaluator_args(parser: argparse.ArgumentParser) -> None:
+    """Where the candidates are evaluated: ``--workers N`` local processes, or a Dask cluster,
+    an existing one (``--scheduler``) or one started here (``--dask-local``); one of the three."""
+    parser.add_argument("--workers", type=whole(1), default=1,
+                        help="local processes: this one and N - 1 workers (%(default)s)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="Dask scheduler of an existing cluster (its workers do the work; "
+                             f"refused if it does not answer within {DASK_CONNECT_TIMEOUT:g} s)")
+    parser.add_argument("--dask-local", type=whole(1), metavar="N",
+                        help="start a Dask LocalCluster of N workers")
+
+
+#: Seconds to wait for a Dask scheduler to answer (``--scheduler``).
+DASK_CONNECT_TIMEOUT = 5.0
+
+
+def evaluator_from_args(args):
+    """The evaluator of :func:`add_evaluator_args`'s flags, started (a Dask scheduler reached)
+    before the command prints or writes anything.
+
+    Raises
+    ------
+    ParameterError
+        If more than one of ``--workers`` (other than 1), ``--scheduler`` and ``--dask-local``
+        is given, or the scheduler cannot be reached.
+    """
+    from hapticsim.tuning.evaluators import make_evaluator
+
+    chosen = [flag for flag, on in (("--workers", args.workers != 1),
+                                    ("--scheduler", args.scheduler is not None),
+                                    ("--dask-local", args.dask_local is not None)) if on]
+    if len(chosen) > 1:
+        raise ParameterError(f"{' and '.join(chosen)} cannot be given together: --workers "
+                             "runs local processes, --scheduler an existing Dask cluster and "
+                             "--dask-local a cluster started here; give one of them")
+    try:
+        return make_evaluator(workers=args.workers, scheduler=args.scheduler,
+                              dask_local=args.dask_local, timeout=DASK_CONNECT_TIMEOUT)
+    except ParameterError as exc:
+        raise ParameterError(flag_words(str(exc), (("scheduler at ", "--scheduler "),
+                                                   ("local workers ", "--dask-local "),
+                                                   ("workers ", "--workers ")))) from None
+
+
 def add_gain_args(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("gains (k, c); the paper's (K, B) are (c, k)")
     g.add_argument("--stiffness", type=float, help="virtual stiffness k, N/m")
@@ -307,7 +388,12 @@ def gains_from_args(args) -> tuple[str, Gains]:
     if given:
         if args.stiffness is None or args.damping is None:
             raise ParameterError("--stiffness and --damping must be given together")
-        return "custom", Gains(stiffness=args.stiffness, damping=args.damping)
+        try:
+            return "custom", Gains(stiffness=args.stiffness, damping=args.damping)
+        except ParameterError as exc:
+            raise ParameterError(flag_words(str(exc), (("stiffness must", "--stiffness must"),
+                                                       ("damping must", "--damping must")))
+                                 ) from None
     name = args.paper_gains or "zn"
     return name, TABLE5[name].gains
 
@@ -434,16 +520,27 @@ def flag_words(text: str, flags) -> str:
 def guarded(run, args) -> int:
     """``run(args)``, with input and output errors as one line on stderr and exit 2.
 
-    Ctrl-C ends with exit 130 after ``run`` has had its chance to keep what is done.
+    Ctrl-C ends with exit 130 after ``run`` has had its chance to keep what is done. A reader
+    that stops reading (``hapticsim simulate ... | head``) ends the command quietly with exit
+    141, what a shell reports for a program that SIGPIPE ends (128 + 13): stdout goes to
+    ``/dev/null`` so that the interpreter's last flush does not fail again.
     """
     try:
-        return run(args) or 0
+        status = run(args) or 0
+        sys.stdout.flush()           # a closed pipe is found here, not at the exit
+        return status
     except (ParameterError, OutputError, GLUnavailable) as exc:
         print(f"error: {flag_words(str(exc), _FLAGS_OF)}", file=sys.stderr)
         return EXIT_USAGE
+    except BrokenPipeError:
+        return quiet_stdout()
+    except MemoryError as exc:     # what a guard before the allocation did not foresee
+        print(f"error: not enough memory for this run ({exc}); ask for a smaller one",
+              file=sys.stderr)
+        return EXIT_USAGE
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
 
 
 def standalone(module_name: str, *, prog: str):

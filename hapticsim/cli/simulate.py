@@ -150,6 +150,8 @@ def run(args) -> int:
     else:
         params = _cli.params_from_args(args)
     engines = list(dict.fromkeys(args.engine or ["mujoco"]))
+    if "mujoco" in engines:
+        _cli.check_mujoco_steps(params)
     paths = output_paths(args, FILES)
     outputs = {key: paths[f.name] for key, f in zip(("csv", "json", "plot", "bode"), FILES)
                if f.name in paths}

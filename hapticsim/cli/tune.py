@@ -24,7 +24,7 @@ from hapticsim.cli import _table
 from hapticsim.cli._outputs import OutputFile, out_help
 from hapticsim.loop.extras import require
 from hapticsim.loop.paper import DEFAULT_ITERATIONS, TABLE4
-from hapticsim.loop.params import ParameterError, Params
+from hapticsim.loop.params import MAX_GAIN, ParameterError, Params
 from hapticsim.output.io import json_text, prepare_output
 from hapticsim.output.report import ReportFiles
 from hapticsim.output.scenario import Scenario, file_sha256
@@ -32,7 +32,6 @@ from hapticsim.tuning import checkpoint as checkpoints
 from hapticsim.tuning.bounds import named_bounds
 from hapticsim.tuning.confirm import LONG
 from hapticsim.tuning.constraints import Constraints
-from hapticsim.tuning.evaluators import make_evaluator
 from hapticsim.tuning.objective import OBJECTIVES, ROBUST_MODES, Objective
 from hapticsim.tuning.pareto import pareto_front
 from hapticsim.tuning.problem import ROOT_TEST_REFUSAL
@@ -100,7 +99,8 @@ def add_arguments(p):
                         "constraint sweep of the global method): pareto.csv, pareto.png")
     p.add_argument("--pareto-points", type=int, default=16, metavar="N",
                    help="stiffness floors of the --pareto sweep (%(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (%(default)s)")
+    p.add_argument("--seed", type=_cli.seed_type, default=0,
+                   help="random seed, a whole number >= 0 (%(default)s)")
     p.add_argument("--population", type=int, default=TABLE4["population"],
                    help="population of every method (%(default)s, Table 4)")
     p.add_argument("--iterations", type=int,
@@ -121,11 +121,7 @@ def add_arguments(p):
                         "(%(default)s)")
     p.add_argument("--duration", type=float, default=0.3,
                    help="horizon of each rollout, s (%(default)s)")
-    p.add_argument("--workers", type=int, default=1,
-                   help="local processes: this one and N - 1 workers (%(default)s)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler of an existing cluster")
-    p.add_argument("--dask-local", type=int, metavar="N",
-                   help="start a Dask LocalCluster of N workers")
+    _cli.add_evaluator_args(p)
     p.add_argument("--out", metavar="DIR", default="out/tune",
                    help=out_help(_OUTPUTS, default="out/tune"))
     p.add_argument("--resume", metavar="DIR",
@@ -504,6 +500,10 @@ def bounds_from_args(args, objective) -> SearchBounds:
             if pair[0] < 0:
                 raise ParameterError(f"{flag} must be >= 0 (a wall's gains are not negative), "
                                      f"got {pair[0]}")
+            if pair[1] > MAX_GAIN:
+                raise ParameterError(f"{flag} must be <= {MAX_GAIN:g} (a wall stiffer or more "
+                                     f"damped than any device can sense; MuJoCo cannot "
+                                     f"integrate its forces), got {pair[1]:g}")
     if None in given:
         named = named_bounds(args.bounds, objective)
         given = [g if g is not None else [named.lower[i], named.upper[i]]
@@ -526,6 +526,8 @@ def job_from_args(args) -> Job:
     methods = _methods(args)
     _check_pareto(args, params)
     params, model = _cli.model_params(args, params)
+    if args.engine == "mujoco":
+        _cli.check_mujoco_steps(params, runs=args.population)
     if model and params.has_friction:
         raise ParameterError("--coulomb cannot be used with --model: friction lives on the "
                              "model's joints (frictionloss)")
@@ -545,9 +547,10 @@ def job_from_args(args) -> Job:
                bounds=bounds, out=out, baselines=baselines)
 
 
-def search(job: Job, resume: dict | None):
+def search(job: Job, resume: dict | None, evaluator=None):
     """(the study, the Pareto front or None): the methods run with progress lines and a
-    checkpoint after every iteration, from ``resume`` (a checkpoint's state) when given."""
+    checkpoint after every iteration, from ``resume`` (a checkpoint's state) when given, on
+    ``evaluator`` (default: the one the flags ask for), which this closes."""
     args = job.args
     iterations = ({"mpso": args.iterations, "ga": args.iterations} if args.iterations else None)
     totals = {m: args.iterations or n for m, n in DEFAULT_ITERATIONS.items()}
@@ -561,8 +564,8 @@ def search(job: Job, resume: dict | None):
         # Written whole after every iteration: a killed run loses at most the one in progress.
         checkpoints.save(job.out, settings=settings, state=state)
 
-    evaluator = make_evaluator(workers=args.workers, scheduler=args.scheduler,
-                               dask_local=args.dask_local)
+    if evaluator is None:
+        evaluator = _cli.evaluator_from_args(args)
     try:
         study = run_study(job.objective, job.methods, bounds=job.bounds, seed=args.seed,
                           baselines=job.baselines,
@@ -694,11 +697,17 @@ def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
     args, state = resumed(args)
     job = job_from_args(args)
-    print(_cli.scenario_words(args, job.params), flush=True)
-    cost = _cli.mujoco_cost_words(args, job.params)
-    if cost:
-        print(cost, flush=True)
-    study, front = search(job, state)
+    # Started (a Dask scheduler reached) before anything is printed: a refusal is one line.
+    evaluator = _cli.evaluator_from_args(args)
+    try:
+        print(_cli.scenario_words(args, job.params), flush=True)
+        cost = _cli.mujoco_cost_words(args, job.params)
+        if cost:
+            print(cost, flush=True)
+    except BaseException:
+        evaluator.close()
+        raise
+    study, front = search(job, state, evaluator)
     print_study(job, study, front)
     return finish(job, study, front)
 
