@@ -16,6 +16,14 @@ from hapticsim.loop.params import ParameterError
 
 CASE2 = Params()
 
+def _verdict(out: str) -> str:
+    """The verdict the run prints last, as one line (it is wrapped at 100 columns, the
+    continuation indented): the lines after the one that says what was written, joined."""
+    lines = out.strip().splitlines()
+    i = max(j for j, line in enumerate(lines) if line.startswith("wrote "))
+    return " ".join(line.strip() for line in lines[i + 1:])
+
+
 
 def _brute_constrained(o, box, n=160):
     """The best objective of a grid over the box (log in k and c) among pairs that meet every
@@ -99,7 +107,7 @@ def test_a_floor_above_the_box_is_no_feasible_pair(run_cli, tmp_path):
     rc, out, err = run_cli("tune.py", "--engine", "discrete", "--quiet", "--out", "o",
                            "--method", "mpso", "--min-stiffness", "500")
     assert rc == 3
-    assert out.strip().splitlines()[-1].startswith("no feasible pair found: the stiffness floor")
+    assert _verdict(out).startswith("no feasible pair found: the stiffness floor")
     doc = json.loads((tmp_path / "o" / "results.json").read_text())
     assert doc["recommended"] is None
 
@@ -116,7 +124,7 @@ def test_constrained_run_on_the_command_line(run_cli, tmp_path):
     zn = next(m for m in doc["methods"] if m["method"] == "zn") if any(
         m["method"] == "zn" for m in doc["methods"]) else None
     assert zn is None or zn["feasible"] == (not zn["violated"] and zn["verdict"] == "stable")
-    assert "meets k >= 10 N/m, M_p <= 30%" in out.strip().splitlines()[-1]
+    assert "meets k >= 10 N/m, M_p <= 30%" in _verdict(out)
 
 
 # Two devices (no other test's) where a stiffness floor at three times the free optimum's k

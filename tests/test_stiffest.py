@@ -26,7 +26,8 @@ SCENARIOS = {
 
 
 def _objective(p, **kw):
-    return Objective(p, engine="discrete", metric="stiffness", **kw)
+    # The routine against the boundary itself: no gain margin (test_gain_margin keeps one).
+    return Objective(p, engine="discrete", metric="stiffness", **{"gain_margin": 1.0, **kw})
 
 
 def _brute(p, box, ok, n=400, c_top=None):
@@ -159,8 +160,57 @@ def test_device_effects_stiffest_wall_is_certified_on_the_whole_loop(kw):
     p = Params(delay=0.002, uncertainty=0.0, **kw)
     top = trace_boundary(p, rtol=1e-7)
     box = as_bounds([(0.0, 2.0 * top.max_stable_stiffness), (0.0, 3.0 * top.damping_at_max)])
-    res = stiffest_wall(Objective(p, engine="discrete", metric="stiffness"), box)
+    res = stiffest_wall(Objective(p, engine="discrete", metric="stiffness", gain_margin=1.0), box)
     assert res.success and res.extra["certificate"]["certified"] is True
     assert res.x[0] == pytest.approx(top.max_stable_stiffness, rel=1e-3)
     rigid = trace_boundary(Params(delay=0.002, uncertainty=0.0)).max_stable_stiffness
     assert abs(res.x[0] - rigid) > 0.01 * rigid
+
+
+#: The device of issue 29: a 40 g device at 2 kHz with a filtered velocity and an amplifier lag.
+ISSUE_DEVICE = Params(mass=0.04, device_damping=0.03, period=0.0005, delay=0.0015,
+                      uncertainty=0.0, velocity_filter="first-order", velocity_cutoff=100.0,
+                      amplifier_bandwidth=500.0)
+
+
+@pytest.mark.parametrize("p, margin", [
+    (ISSUE_DEVICE, None), (ISSUE_DEVICE, 1.25), (SCENARIOS["td1"], None),
+    (SCENARIOS["heavy"], 3.0)], ids=["issue-default", "issue-1.25", "td1-default", "heavy-3"])
+def test_gain_margin(p, margin):
+    from hapticsim.tuning.objective import DEFAULT_GAIN_MARGIN
+
+    from hapticsim.analysis.stability import stable
+    from hapticsim.analysis.stability_map import boundary_stiffness
+
+    o = Objective(p, engine="discrete", metric="stiffness", gain_margin=margin)
+    g = DEFAULT_GAIN_MARGIN if margin is None else margin
+    assert o.margin == g
+    res = stiffest_wall(o, wide_bounds(o))
+    k, c = res.x
+    edge = float(boundary_stiffness(p, [c], rtol=1e-9)[0])
+    # At most 1/G of the boundary at its damping, and no further below than the search's
+    # precision: k may grow by G, and no more, before the loop goes unstable.
+    assert k <= edge / g * (1 + 1e-6)
+    assert k >= edge / g * (1 - 1e-5)
+    assert stable(p, g * k, c) and stable(p, k, c)
+    assert not stable(p, g * k * (1 + 1e-4), c)
+    # Its stiffest wall is 1/G of the Z-width's largest (the margin scales k alone).
+    top = trace_boundary(p, rtol=1e-7).max_stable_stiffness
+    assert k == pytest.approx(top / g, rel=1e-4)
+
+
+def test_gain_margin_by_default_only_on_the_stiffness_objective():
+    from hapticsim.tuning.objective import DEFAULT_GAIN_MARGIN
+
+    p = SCENARIOS["td1"]
+    assert Objective(p, metric="stiffness").margin == DEFAULT_GAIN_MARGIN == 2.0
+    assert Objective(p, metric="itae").margin == 1.0
+    assert Objective(p, metric="itae", gain_margin=1.5).margin == 1.5
+
+
+@pytest.mark.parametrize("bad", [0.5, 0.0, -2.0, float("nan"), float("inf"), True])
+def test_gain_margin_refused_below_one(bad):
+    from hapticsim.loop.params import ParameterError
+
+    with pytest.raises(ParameterError, match="gain_margin must be a finite number >= 1"):
+        Objective(SCENARIOS["td1"], metric="stiffness", gain_margin=bad)

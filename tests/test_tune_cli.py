@@ -19,6 +19,14 @@ from hapticsim import Params
 
 SMALL = ["--population", "6", "--iterations", "3", "--quiet"]
 
+def _verdict(out: str) -> str:
+    """The verdict the run prints last, as one line (it is wrapped at 100 columns, the
+    continuation indented): the lines after the one that says what was written, joined."""
+    lines = out.strip().splitlines()
+    i = max(j for j, line in enumerate(lines) if line.startswith("wrote "))
+    return " ".join(line.strip() for line in lines[i + 1:])
+
+
 
 def test_mujoco_end_to_end(run_cli, tmp_path):
     rc, out, err = run_cli("tune.py", "--engine", "mujoco", *SMALL, "--out", "o")
@@ -53,7 +61,7 @@ def test_mujoco_end_to_end(run_cli, tmp_path):
     # The recommended pair is the best exactly stable row, and the last line says so.
     stable = [m for m in doc["methods"] if m["feasible"]]
     assert doc["recommended"]["method"] == min(stable, key=lambda m: m["objective"])["method"]
-    last = out.strip().splitlines()[-1]
+    last = _verdict(out)
     assert last.startswith("recommended: k = ") and "exactly stable" in last
     hist = (tmp_path / "o/history.csv").read_text().splitlines()
     assert hist[0] == "method,iteration,nfev,best,mean,stiffness,damping"
@@ -108,7 +116,7 @@ def test_no_stable_pair_in_table3_bounds(run_cli, tmp_path):
     rc, out, err = run_cli("tune.py", "--engine", "discrete", "--bounds", "table3",
                               "--method", "mpso", *SMALL, "--out", "t3")
     assert rc == 3, err                                     # done, but nothing to recommend
-    last = out.strip().splitlines()[-1]
+    last = _verdict(out)
     assert last.startswith("no stable pair found: the box holds no exactly stable pair")
     doc = json.loads((tmp_path / "t3/results.json").read_text())
     assert doc["stable_region_found"] is False and doc["recommended"] is None
@@ -336,7 +344,7 @@ def test_tuning_with_coulomb_friction_on_rollouts(run_cli, tmp_path, engine):
     assert "n/a" in out and "not applicable" in out
     rec = doc["recommended"]
     assert rec["regime"] in STABLE and rec["confirmed"]
-    last = out.strip().splitlines()[-1]
+    last = _verdict(out)
     assert f"{rec['verdict'].split(';')[0]} on {engine} with Coulomb friction f_c = 0.5 N" in last
     assert "over 1.5 s:" in last
     # The recommended pair comes to rest on the exact reference over 3 s (15 tuning horizons),

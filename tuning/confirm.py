@@ -17,7 +17,9 @@ divergence. So every row of a study is checked twice (:func:`check`):
   to rest (``settles`` or ``steady-error``), or, under a ripple bound, holds a limit cycle within
   it. Where the root test is the verdict (the linear loop) it decides stability: the long run,
   at the scenario's own Delta, is shown beside it and must not contradict it (a stable pair
-  that diverges, an unstable one that comes to rest).
+  that diverges, an unstable one that comes to rest), and a stable pair is confirmed only where
+  that run comes to rest too: a wall at the edge of stability is stable by the root test and
+  still rings for longer than any horizon, which no user can take for a wall.
 
 A study recommends only a confirmed pair on which the engines agree
 (:attr:`hapticsim.tuning.study.Study.recommended`).
@@ -113,7 +115,8 @@ class Check:
     def _holds(self, rows) -> bool:
         if self.exact_stable is None:
             return _accepted_rows(rows, self.ripple_bound)
-        return not _contradicts(rows, self.exact_stable)
+        return not _contradicts(rows, self.exact_stable) and (
+            not self.exact_stable or _accepted_rows(rows, self.ripple_bound))
 
     def to_dict(self) -> dict:
         return {"engines_agree": self.engines, "long_horizon": self.horizon,
@@ -207,8 +210,11 @@ def check(objective, x, *, trajectory=None, exact_trajectory=None,
     bound = objective.constraints.max_ripple
     if p.rollouts_decide or exact_stable is None:
         held = all(_accepted_rows(rows, bound) for rows in long.values())
-    else:                               # the root test decides; the long runs must not disagree
-        held = not any(_contradicts(rows, exact_stable) for rows in long.values())
+    else:
+        # The root test decides; the long runs must not disagree, and a stable pair's must come
+        # to rest (module docstring).
+        held = not any(_contradicts(rows, exact_stable) for rows in long.values()) and (
+            not exact_stable or all(_accepted_rows(rows, bound) for rows in long.values()))
     return Check(engines=engines, horizon=horizon, long=long,
                  confirmed=bool(held and (engines is None or engines["agree"])),
                  ripple_bound=bound,

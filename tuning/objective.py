@@ -21,7 +21,13 @@ Delta of :data:`hapticsim.analysis.stability.CHECK_DELTAS` (:meth:`Objective.che
 ``metric="stiffness"`` asks for the stiffest wall: the score is the wall's compliance 1 / k (m/N),
 so that minimising it maximises k and a row's gap, compliance over the best compliance less 1, is
 k_best / k - 1. It needs no rollout unless a constraint is read from one
-(:mod:`hapticsim.tuning.constraints`).
+(:mod:`hapticsim.tuning.constraints`). Its answer would sit on the stability boundary, where the
+wall rings for ever, so it keeps a **stiffness gain margin** G (``gain_margin``,
+:data:`DEFAULT_GAIN_MARGIN` by default, docs/walls.md): a pair is feasible only where G k at the
+same damping is still exactly stable, so the stiffest answer is 1 / G of the boundary's stiffness
+at its damping. Any objective takes the same margin when ``gain_margin`` is given (a transparency
+optimum does not sit on the boundary, so none is kept by default). The margin is a root test and
+applies where the root test decides (not where the rollout's regime is the verdict).
 
 With Coulomb friction (``params.coulomb > 0``) or passivity control the root test describes only the
 loop's linear part, so the rollout decides: every pair is simulated, its regime read
@@ -44,7 +50,8 @@ from hapticsim.analysis.regime import STABLE, classify
 from hapticsim.analysis.stability import CHECK_DELTAS, spectral_radius, stable_over_uncertainty
 from hapticsim.loop.params import ParameterError
 
-__all__ = ["Objective", "OBJECTIVES", "ROBUST_MODES", "DEFAULT_DELTAS", "no_wall_score",
+__all__ = ["Objective", "OBJECTIVES", "ROBUST_MODES", "DEFAULT_DELTAS", "DEFAULT_GAIN_MARGIN",
+           "no_wall_score",
            "stable_over_delta", "regime_violation", "Responses", "RESPONSE_COLUMNS"]
 
 
@@ -99,6 +106,18 @@ OBJECTIVES = METRIC_NAMES + ("stiffness",)
 _SOFTEST = 1e6
 #: Delta values a robust objective scores over.
 DEFAULT_DELTAS = (-1.0, -0.5, 0.0, 0.5, 1.0)
+#: The stiffness gain margin a wall designed at the stability boundary keeps by default: the
+#: classical 6 dB (the loop stays stable while k doubles; docs/walls.md says why).
+DEFAULT_GAIN_MARGIN = 2.0
+
+
+def check_gain_margin(value) -> float:
+    """``value`` as a gain margin (a finite number >= 1), else :class:`ParameterError`."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) \
+            or not np.isfinite(value) or value < 1.0:
+        raise ParameterError(f"gain_margin must be a finite number >= 1 (1: the stability "
+                             f"boundary itself), got {value!r}")
+    return float(value)
 
 
 def regime_violation(regimes, penetration) -> np.ndarray:
@@ -166,6 +185,11 @@ class Objective:
     constraints : Constraints
         What a feasible pair must meet besides exact stability
         (:mod:`hapticsim.tuning.constraints`).
+    gain_margin : float, optional
+        The stiffness gain margin G >= 1 a feasible pair keeps: G k at the same damping is
+        exactly stable at every Delta the objective must hold (1: the boundary itself). None:
+        :data:`DEFAULT_GAIN_MARGIN` for the stiffness objective, 1 for a transparency metric
+        (:attr:`margin`).
     """
 
     params: Params
@@ -177,8 +201,11 @@ class Objective:
     stability_penalty: bool = True
     engine_options: dict = field(default_factory=dict)
     constraints: Constraints = NONE
+    gain_margin: float | None = None
 
     def __post_init__(self):
+        if self.gain_margin is not None:
+            check_gain_margin(self.gain_margin)
         if self.metric not in OBJECTIVES:
             raise ParameterError(f"objective must be one of {', '.join(OBJECTIVES)}; "
                                  f"got {self.metric!r}")
@@ -198,6 +225,14 @@ class Objective:
                 f"a robust objective needs psi < 1 and omega < 1, so that m (1 + psi Delta) > 0 "
                 f"and b (1 + omega Delta) >= 0 for every Delta in [-1, 1]; got psi = "
                 f"{self.params.psi}, omega = {self.params.omega}")
+
+    @property
+    def margin(self) -> float:
+        """The stiffness gain margin a feasible pair keeps: ``gain_margin``, or by default
+        :data:`DEFAULT_GAIN_MARGIN` for the stiffness objective and 1 (none) otherwise."""
+        if self.gain_margin is not None:
+            return float(self.gain_margin)
+        return DEFAULT_GAIN_MARGIN if self.metric == "stiffness" else 1.0
 
     def scenarios(self) -> list[Params]:
         """The parameter sets a candidate is scored on (one, or one per robust Delta)."""

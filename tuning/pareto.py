@@ -109,7 +109,9 @@ def pareto_front(objective, bounds, *, points: int = 16, evaluator=None, progres
     require_root_test(objective, "the Pareto front")
     search = objective.on_search_engine()
     bounds = as_bounds(bounds)
-    top = stiffest_wall(replace(search, metric="stiffness"), bounds, evaluator=evaluator)
+    # The front's stiff end keeps the objective's own gain margin, as every point of it does.
+    top = stiffest_wall(replace(search, metric="stiffness", gain_margin=search.margin), bounds,
+                        evaluator=evaluator)
     if not top.success:
         raise ParameterError("no feasible wall in the box: the Pareto front is empty")
     k_top = float(top.x[0])

@@ -4,8 +4,9 @@
 gains (:mod:`hapticsim.tuning.encoding`), and each gain pair gets an objective value and a
 constraint violation, 0 where the pair is feasible: exactly stable at every Delta the objective must
 hold (the scenario's own, or every value of :data:`hapticsim.analysis.stability.CHECK_DELTAS` for a
-robust objective), else the largest ``spectral radius - STABLE_RADIUS`` over the Delta values where
-it is not. The Schur-Cohn test decides; eigenvalues are computed only for the pairs that fail it.
+robust objective), and at G k where the objective keeps a stiffness gain margin G
+(:attr:`hapticsim.tuning.objective.Objective.margin`), else the largest ``spectral radius -
+STABLE_RADIUS`` over the Delta values where it is not. The Schur-Cohn test decides; eigenvalues are computed only for the pairs that fail it.
 
 The objective's other constraints (:mod:`hapticsim.tuning.constraints`) add to the violation:
 those on the gains (stability margin, stiffness floor, passivity) before any rollout, those read
@@ -65,14 +66,28 @@ def _radius(objective) -> float:
 
 def stable_enough(objective, gains) -> np.ndarray:
     """True for each (k, c) row exactly stable at every Delta ``objective`` must hold (with
-    every root inside the objective's ``max_spectral_radius`` when it sets one). With Coulomb
+    every root inside the objective's ``max_spectral_radius`` when it sets one), and at G k
+    for the objective's stiffness gain margin G. With Coulomb
     friction the root test does not apply (the rollout's regime decides, in
     :meth:`Problem.evaluate`) and every row passes here."""
     gains = np.atleast_2d(np.asarray(gains, dtype=float))
     if objective.params.rollouts_decide:
         return np.ones(gains.shape[0], dtype=bool)
-    return stable_over_uncertainty(objective.params, gains[:, 0], gains[:, 1],
-                                   objective.check_deltas(), radius=_radius(objective))
+    p, deltas, radius = objective.params, objective.check_deltas(), _radius(objective)
+    ok = stable_over_uncertainty(p, gains[:, 0], gains[:, 1], deltas, radius=radius)
+    g = _margin(objective)
+    if g > 1.0 and ok.any():
+        # The gain margin: the wall stays stable while its stiffness grows by G (the stable
+        # stiffnesses at a damping need not reach down to 0 with device effects, so k itself
+        # is tested too).
+        ok[ok] = stable_over_uncertainty(p, g * gains[ok, 0], gains[ok, 1], deltas,
+                                         radius=radius)
+    return ok
+
+
+def _margin(objective) -> float:
+    """The objective's stiffness gain margin (1 for an objective without one)."""
+    return float(getattr(objective, "margin", 1.0))
 
 
 def feasible(objective, gains) -> np.ndarray:
@@ -97,6 +112,8 @@ def violation(objective, gains, *, graded: bool = True) -> np.ndarray:
     out = bad.astype(float)
     if graded and bad.any():
         k, c = gains[bad, 0], gains[bad, 1]
+        # Graded at G k, where the gain margin asks for stability.
+        k = _margin(objective) * k
         worst = np.zeros(k.size)
         for p in objective.check_scenarios():
             rho = np.where(stable(p, k, c, radius=radius), 0.0, 1.0)

@@ -27,14 +27,16 @@ from hapticsim.tuning.stiffest import stiffest_wall
 from hapticsim.tuning.tuner import METHODS, VARIANTS, make_problem, run_method
 
 from hapticsim import ENGINES, compute_metrics, simulate, stability
-from hapticsim.analysis.regime import classify
+from hapticsim.analysis.regime import STABLE, classify
 from hapticsim.analysis.stability import stable_over_uncertainty
+from hapticsim.analysis.stability_map import top_of_feasible
 from hapticsim.loop.paper import DEFAULT_ITERATIONS, TABLE4, TABLE5
 from hapticsim.loop.params import ParameterError
 from hapticsim.output.io import json_ready
 
 __all__ = ["METHODS", "DEFAULT_METHODS", "BOX_NAMES", "VARIANTS", "Study", "Row", "run_study",
-           "rollout_note", "describe", "verdict", "ADVICE"]
+           "rollout_note", "describe", "verdict", "ADVICE", "DEFAULT_TRAVEL", "boundary_at",
+           "radius_words"]
 
 #: What ``tune.py`` runs when no method is named: the paper's study and its reference.
 DEFAULT_METHODS = ("global", "ga", "mpso", "zn")
@@ -49,7 +51,14 @@ ADVICE = {
     "budget": "population= and iterations=",
     "floor": "Constraints.min_stiffness",
     "wide": "bounds='wide'",
+    "penetration": "a steady penetration bound (Constraints.from_penetration)",
+    "peak": "a peak penetration bound (Constraints.max_peak_penetration)",
+    "stiffness": "the stiffness objective (metric='stiffness')",
 }
+
+#: The device's travel a recommended wall's penetration is checked against by default, m: of the
+#: order of a desktop device's range along one axis (docs/walls.md, "Penetration and travel").
+DEFAULT_TRAVEL = 0.1
 
 
 def verdict(exact_stable: bool, stable_all_delta: bool, robust: bool) -> str:
@@ -98,10 +107,29 @@ class Row:
     peak_penetration: float = float("nan")
 
     @property
+    def at_rest(self) -> bool:
+        """The rollout on the tuning horizon comes to rest (``settles`` or ``steady-error``;
+        under a ripple bound, a limit cycle within it): a wall that limit-cycles, diverges or is
+        undecided there is never recommended, whatever the root test says."""
+        label = self.regime.get("regime")
+        if label is None or label in STABLE:
+            return True
+        bound = None if self.check is None else self.check.ripple_bound
+        return bool(bound is not None and label == "limit-cycle" and self.ripple <= bound)
+
+    @property
     def confirmed(self) -> bool:
-        """Feasible, confirmed over the long horizon, and agreed on by the engines
-        (:mod:`hapticsim.tuning.confirm`)."""
-        return self.feasible and (self.check is None or self.check.confirmed)
+        """Feasible, at rest on the tuning horizon (:attr:`at_rest`), confirmed over the long
+        horizon, and agreed on by the engines (:mod:`hapticsim.tuning.confirm`)."""
+        return self.feasible and self.at_rest and (self.check is None or self.check.confirmed)
+
+    def unconfirmed_words(self) -> str:
+        """Why a feasible row is not confirmed, in words ('' when it is)."""
+        parts = [] if self.at_rest else [f"its rollout on the tuning horizon is "
+                                         f"{_regime_words(self.regime)}"]
+        if self.check is not None and self.check.words():
+            parts.append(self.check.words())
+        return "; ".join(parts)
 
     def to_dict(self) -> dict:
         out = {"method": self.method, "stiffness": self.stiffness, "damping": self.damping,
@@ -133,6 +161,7 @@ class Study:
     interrupted: bool = False
     variant: str = "improved"
     why: str = ""
+    travel: float = DEFAULT_TRAVEL
 
     @property
     def reference(self) -> Row | None:
@@ -151,8 +180,44 @@ class Study:
 
     @property
     def unconfirmed(self) -> list:
-        """Feasible rows that the exact engine or the long horizon does not confirm."""
+        """Feasible rows that do not come to rest, or that the exact engine or the long horizon
+        does not confirm."""
         return [r for r in self.rows if r.feasible and not r.confirmed]
+
+    def boundary(self) -> dict | None:
+        """The stability boundary at the recommended damping: ``{"stiffness", "damping",
+        "gain_margin"}`` (N/m, N s/m, and the boundary's stiffness over the recommended one),
+        the largest exactly stable k there at every Delta the objective holds (the Z-width's
+        edge: a limit, never a wall to render); None without a recommendation or where the
+        rollout decides (the root test sees only the loop's linear part)."""
+        r = self.recommended
+        if r is None or self.objective.params.rollouts_decide:
+            return None
+        k = boundary_at(self.objective, r.damping)
+        return {"stiffness": k, "damping": r.damping,
+                "gain_margin": float(k / r.stiffness) if r.stiffness > 0 else float("inf")}
+
+    def warnings(self) -> list:
+        """What makes the recommended wall unfit to use, as dicts with ``kind`` and ``words``
+        (empty when nothing does): ``{"kind": "penetration", "steady", "peak", "travel"}`` (m)
+        where its steady penetration F_h / k or its peak penetration exceeds the device's
+        :attr:`travel`."""
+        r = self.recommended
+        if r is None:
+            return []
+        steady, peak = r.penetration, r.peak_penetration
+        over = [name for name, x in (("steady", steady), ("peak", peak))
+                if np.isfinite(x) and x > self.travel or x == float("inf")]
+        if not over:
+            return []
+        fh = abs(self.objective.params.force)
+        words = (f"the wall is physically useless: a {fh:g} N push sits "
+                 f"{_length(steady)} inside it (peak {_length(peak)}), beyond the device's "
+                 f"travel of {_length(self.travel)}: the hand passes through it; "
+                 f"{ADVICE['penetration']}, {ADVICE['peak']} or {ADVICE['stiffness']} designs a "
+                 "wall within it")
+        return [{"kind": "penetration", "steady": steady, "peak": peak, "travel": self.travel,
+                 "exceeded": over, "words": words}]
 
     def verdict(self) -> str:
         """The study's verdict in one line: the recommended pair, its stability, objective and
@@ -166,12 +231,13 @@ class Study:
                      f"{o.metric.upper()} {r.objective:.6g} against {none:.6g} with no wall")
             return (f"recommended: k = {r.stiffness:.6g} N/m, c = {r.damping:.6g} N s/m "
                     f"({r.method}): {r.verdict} on {o.engine} with {o.params.rollout_reason} "
-                    f"({rollout_note(o.params)}); {_confirmed_words(r)}; {score}, steady "
-                    f"penetration F_h / k = {r.penetration:.4g} m")
+                    f"({rollout_note(o.params)}); {_confirmed_words(r)}; {score}; "
+                    f"{_penetration_words(r)}" + self._warning_words())
         if r is None and self.unconfirmed:
-            bad = "; ".join(f"{u.method}: {u.check.words()}" for u in self.unconfirmed)
-            return (f"no pair recommended: every feasible row fails its confirmation on the "
-                    f"exact engine or over the long horizon ({bad})")
+            bad = "; ".join(f"{u.method}: {u.unconfirmed_words()}" for u in self.unconfirmed)
+            return (f"no pair recommended: every feasible row fails its confirmation: it does "
+                    f"not come to rest, or the exact engine or the long horizon does not "
+                    f"confirm it ({bad})")
         if r is None and o.params.rollouts_decide and not self.why:
             cons = o.constraints
             goal = ("comes to rest or stays within the ripple bound"
@@ -188,7 +254,7 @@ class Study:
             why = self.why or "the box holds feasible pairs, but no method ended on one"
             return (f"no {'feasible' if o.constraints.active else 'stable'} pair found: "
                     f"{why}")
-        s = r.stability
+        st = r.stability
         held = ("stable for every Delta in [-1, 1]" if r.stable_all_delta else
                 f"not stable for every Delta in [-1, 1] ({ADVICE['robust']} tunes for that)")
         cert = ""
@@ -198,18 +264,80 @@ class Study:
             cert = (f"; global optimum certified within {100 * c['gap_bound']:.2g}%"
                     if c["certified"] else "; global optimum not certified")
         if o.metric == "stiffness":
-            score = f"the stiffest wall found, steady penetration F_h / k = {r.penetration:.4g} m"
+            score = "the stiffest wall found" + (f" with a gain margin of {o.margin:g}"
+                                                 if o.margin > 1 else " (no gain margin)")
         else:
             none = no_wall_score(o.params, o.metric, o.duration)
             useless = "" if r.objective < none else " (no better than no wall at all)"
             score = (f"{o.metric.upper()} {r.objective:.6g} against {none:.6g} with no wall"
-                     f"{useless}, steady penetration F_h / k = {r.penetration:.4g} m")
+                     f"{useless}")
         cons = (f"; meets {o.constraints.describe()}" if o.constraints.active else "")
         agreed = f"; {_confirmed_words(r)}" if r.check is not None and r.check.engines else ""
+        edge = self.boundary()
+        ratio = edge["gain_margin"]
+        edge_words = (f"; the boundary (the Z-width's edge, never a wall to render) at c = "
+                      f"{edge['damping']:.6g} N s/m is k = {edge['stiffness']:.6g} N/m, "
+                      f"{ratio:.4g} x the recommended" if np.isfinite(edge["stiffness"]) else "")
         return (f"recommended: k = {r.stiffness:.6g} N/m, c = {r.damping:.6g} N s/m "
-                f"({r.method}): exactly stable (spectral radius {s['spectral_radius']:.6g}), "
-                f"{held}, {'passive' if s['passive'] else 'not passive'}{cons}{agreed}; {score}"
-                + ("" if r.gap is None else f", gap {100 * r.gap:+.2f}%") + cert)
+                f"({r.method}): exactly stable (spectral radius "
+                f"{radius_words(st['spectral_radius'])}), {held}, "
+                f"{'passive' if st['passive'] else 'not passive'}{cons}{agreed}; {score}"
+                + ("" if r.gap is None else f", gap {100 * r.gap:+.2f}%") + cert
+                + f"; {_penetration_words(r)}{edge_words}" + self._warning_words())
+
+    def _warning_words(self) -> str:
+        """The recommendation's warnings, to append to its line ('' without any)."""
+        return "".join(f"; WARNING: {w['words']}" for w in self.warnings())
+
+
+def _regime_words(regime: dict) -> str:
+    """A row's regime dict in words (as :meth:`hapticsim.analysis.regime.Regimes.describe`)."""
+    label = regime.get("regime", "?")
+    if label == "limit-cycle" and regime.get("amplitude") is not None:
+        f = regime.get("frequency")
+        return (f"limit-cycle ({regime['amplitude'] * 1e3:.3g} mm"
+                + (f" at {f:.3g} Hz)" if f is not None else ")"))
+    if label == "undecided" and regime.get("regime_horizon") is not None:
+        return f"undecided within {regime['regime_horizon']:.4g} s"
+    return label
+
+
+def _length(x: float) -> str:
+    """A length in words, m (``inf`` spelt out for a wall of no stiffness)."""
+    return "infinitely far" if x == float("inf") else f"{x:.3g} m"
+
+
+def _penetration_words(r: Row) -> str:
+    """The recommended wall's steady and peak penetration, in words."""
+    peak = ("diverged" if r.metrics.get("diverged") else
+            f"{r.peak_penetration:.4g} m" if np.isfinite(r.peak_penetration) else "n/a")
+    steady = f"{r.penetration:.4g} m" if np.isfinite(r.penetration) else "inf"
+    return f"penetration: steady F_h / k = {steady}, peak {peak}"
+
+
+def radius_words(rho: float) -> str:
+    """A spectral radius with the digits that tell it from 1 (``0.9999999988``, not ``1``)."""
+    gap = abs(1.0 - float(rho))
+    if gap == 0 or gap >= 1e-5 or not np.isfinite(gap):
+        return f"{rho:.6g}"
+    return f"{rho:.{int(np.ceil(-np.log10(gap))) + 2}f}"
+
+
+def boundary_at(objective: Objective, damping: float, *, rtol: float = 1e-7) -> float:
+    """The stability boundary's stiffness at ``damping``, N/m: the largest k exactly stable at
+    every Delta the objective must hold (the Z-width's edge there; NaN where even a vanishing
+    stiffness is unstable), by the stability map's scan and bisection to ``rtol``."""
+    deltas = objective.check_deltas()
+    scenarios = objective.check_scenarios()
+    # Beyond eq. (6) at every Delta: surely unstable (as the stability map's scan starts).
+    k_top = max(4.0 * (p.effective_damping + damping) / p.period + 10.0 for p in scenarios)
+
+    def ok(k, c):
+        return stable_over_uncertainty(objective.params, k, c, deltas)
+
+    scan = 192 if objective.params.hardware else 48
+    return float(top_of_feasible(ok, np.array([float(damping)]), 1e-6 * k_top, k_top,
+                                 rtol=rtol, scan=scan)[0])
 
 
 def _confirmed_words(r: Row) -> str:
@@ -301,10 +429,14 @@ def violated(objective, x, response) -> tuple:
     gains = np.asarray(x, dtype=float)[None, :]
     robust = objective.robust != "none"
     out = []
-    if c.max_spectral_radius is not None and not stable_enough(objective, gains)[0] \
-            and stable_over_uncertainty(objective.params, gains[:, 0], gains[:, 1],
-                                        objective.check_deltas())[0]:
-        out.append("max_spectral_radius")
+    if not stable_enough(objective, gains)[0] and stable_over_uncertainty(
+            objective.params, gains[:, 0], gains[:, 1], objective.check_deltas())[0]:
+        # Exactly stable, but not enough: within the spectral radius bound, or not at G k.
+        at_k = replace(objective, gain_margin=1.0)
+        if c.max_spectral_radius is not None and not stable_enough(at_k, gains)[0]:
+            out.append("max_spectral_radius")
+        if objective.margin > 1.0 and stable_enough(at_k, gains)[0]:
+            out.append("gain_margin")
     if c.min_stiffness > 0 and gains[0, 0] < c.min_stiffness:
         out.append("min_stiffness")
     if c.passive and c.gain_violation(objective.params, gains, robust=robust)[0] > 0:
@@ -331,7 +463,8 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
               variant: str = "improved", population: int = TABLE4["population"],
               iterations: dict | None = None,
               budget: int | None = None, evaluator=None, progress=None, baselines: bool = True,
-              checkpoint=None, resume: dict | None = None, walls: bool = True) -> Study:
+              checkpoint=None, resume: dict | None = None, walls: bool = True,
+              travel: float = DEFAULT_TRAVEL) -> Study:
     """Tune with each of ``methods`` and describe every result and the paper's Table 5 pairs.
 
     Parameters
@@ -371,9 +504,15 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
     walls : bool
         Add the row ``stiffest``: the stiffest wall of the box stable for every Delta in
         [-1, 1] that meets the constraints (:func:`hapticsim.tuning.stiffest.stiffest_wall`;
-        on rollouts where they decide, at the objective's own Delta values),
-        beside the objective's own optimum.
+        on rollouts where they decide, at the objective's own Delta values), beside the
+        objective's own optimum. It keeps the objective's ``gain_margin`` where one is given,
+        else :data:`~hapticsim.tuning.objective.DEFAULT_GAIN_MARGIN`.
+    travel : float
+        The device's travel, m: the recommendation warns where its steady or peak penetration
+        exceeds it (:meth:`Study.warnings`).
     """
+    if not (isinstance(travel, (int, float)) and np.isfinite(travel) and travel > 0):
+        raise ParameterError(f"travel must be a finite length > 0 m, got {travel!r}")
     for m in methods:
         if m not in METHODS:
             raise ParameterError(f"method must be one of {', '.join(METHODS)}; got {m!r}")
@@ -441,7 +580,8 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
         why = ""
     return Study(objective=objective, seed=seed, bounds=tuple(map(tuple, np.column_stack(
         [(search or b).lower, (search or b).upper]).tolist())), rows=_with_gaps(rows),
-        stable_region_found=not why, interrupted=interrupted, variant=variant, why=why)
+        stable_region_found=not why, interrupted=interrupted, variant=variant, why=why,
+        travel=float(travel))
 
 
 def _reference_holds(objective: Objective, box, rows: list, evaluator, first=None) -> list:

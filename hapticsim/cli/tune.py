@@ -31,13 +31,14 @@ from hapticsim.tuning.bounds import named_bounds
 from hapticsim.tuning.confirm import LONG
 from hapticsim.tuning.constraints import Constraints
 from hapticsim.tuning.evaluators import make_evaluator
-from hapticsim.tuning.objective import OBJECTIVES, ROBUST_MODES, Objective
+from hapticsim.tuning.objective import DEFAULT_GAIN_MARGIN, OBJECTIVES, ROBUST_MODES, Objective
 from hapticsim.tuning.pareto import pareto_front
 from hapticsim.tuning.problem import ROOT_TEST_REFUSAL
 from hapticsim.tuning.result import SearchBounds, as_bounds
 from hapticsim.tuning.study import (
     ADVICE,
     BOX_NAMES,
+    DEFAULT_TRAVEL,
     DEFAULT_METHODS,
     METHODS,
     STIFFEST,
@@ -93,6 +94,16 @@ def add_arguments(p):
                         "for every Delta in [-1, 1] when robust)")
     g.add_argument("--max-spectral-radius", type=float, metavar="R",
                    help="every closed-loop root inside radius R < 1 (a stability margin)")
+    g.add_argument("--gain-margin", type=float, metavar="G",
+                   help="stiffness gain margin G >= 1: the wall stays exactly stable while k "
+                        "grows by G at the same damping, so a wall designed at the stability "
+                        f"boundary is 1/G of it (default {DEFAULT_GAIN_MARGIN:g}, 6 dB, for "
+                        "--objective stiffness and the stiffest row; none for a transparency "
+                        "metric; 1: the boundary itself; docs/walls.md)")
+    p.add_argument("--travel", type=float, default=DEFAULT_TRAVEL, metavar="X",
+                   help="the device's travel, m: the recommendation warns where its steady or "
+                        "peak penetration exceeds it (%(default)s: a desktop device's range "
+                        "along one axis; docs/walls.md)")
     p.add_argument("--pareto", action="store_true",
                    help="also the front of stiffness against the objective (an epsilon-"
                         "constraint sweep of the global method): pareto.csv, pareto.png")
@@ -314,7 +325,11 @@ def write_outputs(out: Path, study, params, args) -> dict:
         "reference": None if ref is None else {"method": ref.method,
                                                "objective": ref.objective},
         "methods": [r.to_dict() for r in study.rows],
-        "recommended": None if rec is None else rec.to_dict(),
+        "recommended": None if rec is None else {**rec.to_dict(),
+                                                 "warnings": study.warnings()},
+        "boundary": study.boundary(),
+        "gain_margin": study.objective.margin,
+        "travel": study.travel,
         "verdict": verdict_words(study),
     }
     if params.rollouts_decide:
@@ -365,13 +380,22 @@ _OUTPUTS = (OutputFile("results.json", "every method's row, the recommendation, 
 #: hapticsim.tuning.study.ADVICE).
 ADVICE_FLAGS = {"robust": "--robust worst", "box": "--stiffness-bounds and --damping-bounds",
                 "budget": "--population and --iterations",
-                "floor": "--min-stiffness or --max-penetration", "wide": "--bounds wide"}
+                "floor": "--min-stiffness or --max-penetration", "wide": "--bounds wide",
+                "penetration": "--max-penetration", "peak": "--max-peak-penetration",
+                "stiffness": "--objective stiffness"}
 
 
 def verdict_words(study) -> str:
     """The study's verdict with the settings it advises changing named by their flags."""
     return _cli.flag_words(study.verdict(),
                            [(ADVICE[key], ADVICE_FLAGS[key]) for key in ADVICE])
+
+
+def verdict_lines(study) -> str:
+    """:func:`verdict_words` as printed: wrapped at :data:`WIDTH` columns, the continuation
+    indented (results.json has it on one line)."""
+    return "\n".join(textwrap.wrap(verdict_words(study), WIDTH, subsequent_indent="  ",
+                                    break_long_words=False, break_on_hyphens=False))
 
 
 def constraints_from_args(args, params) -> Constraints:
@@ -498,10 +522,18 @@ def job_from_args(args) -> Job:
     if model and params.has_friction:
         raise ParameterError("--coulomb cannot be used with --model: friction lives on the "
                              "model's joints (frictionloss)")
+    margin = getattr(args, "gain_margin", None)    # a checkpoint of before the flag: none
+    if margin is not None and not (margin >= 1 and margin < float("inf")):
+        raise ParameterError(f"--gain-margin must be a finite number >= 1 (1: the stability "
+                             f"boundary itself), got {margin!r}")
+    travel = getattr(args, "travel", DEFAULT_TRAVEL)
+    if not (travel > 0 and travel < float("inf")):
+        raise ParameterError(f"--travel must be a finite length > 0 m, got {travel!r}")
     objective = Objective(params, engine=args.engine, metric=args.objective,
                           duration=args.duration, robust=args.robust,
                           constraints=constraints_from_args(args, params),
-                          engine_options={"model": model} if model else {})
+                          engine_options={"model": model} if model else {},
+                          gain_margin=margin)
     bounds = bounds_from_args(args, objective)
     _check_sizes(args)
     out = Path(args.out)
@@ -536,7 +568,8 @@ def search(job: Job, resume: dict | None):
                           variant=args.variant, population=args.population,
                           iterations=iterations, budget=args.budget,
                           evaluator=evaluator, progress=Progress(args.quiet, totals),
-                          checkpoint=checkpoint, resume=resume)
+                          checkpoint=checkpoint, resume=resume,
+                          travel=getattr(args, "travel", DEFAULT_TRAVEL))
         front = None
         if args.pareto and not study.interrupted and study.stable_region_found:
             front = pareto_front(job.objective, as_bounds([list(x) for x in study.bounds]),
@@ -647,7 +680,7 @@ def finish(job: Job, study, front) -> int:
               f"--resume {out}", file=sys.stderr)
         return 130
     checkpoints.remove(out)
-    print(verdict_words(study))
+    print(verdict_lines(study))
     return 0 if study.recommended is not None else EXIT_NO_STABLE_PAIR
 
 
