@@ -140,3 +140,117 @@ def test_the_rollout_note_names_what_makes_the_loop_nonlinear(kw, words):
     from hapticsim.tuning.study import rollout_note
 
     assert words in rollout_note(Params(**kw))
+
+
+#: The device of issue 29: a 40 g device at 2 kHz with a filtered velocity and an amplifier lag.
+ISSUE_DEVICE = Params(mass=0.04, device_damping=0.03, period=0.0005, delay=0.0015,
+                      uncertainty=0.0, velocity_filter="first-order", velocity_cutoff=100.0,
+                      amplifier_bandwidth=500.0)
+
+
+@pytest.fixture(scope="module")
+def edge_studies():
+    """The stiffest wall of the issue's device on the exact engine: with the default gain
+    margin, and with none (the boundary itself)."""
+    out = {}
+    for margin in (None, 1.0):
+        obj = Objective(ISSUE_DEVICE, engine="discrete", metric="stiffness", gain_margin=margin)
+        out[margin] = run_study(obj, ["global"], baselines=False, walls=False)
+    return out
+
+
+def test_the_stiffest_wall_keeps_its_gain_margin_and_settles(edge_studies):
+    from hapticsim.tuning.objective import DEFAULT_GAIN_MARGIN
+
+    from hapticsim.analysis.stability import stable
+    from hapticsim.analysis.stability_map import boundary_stiffness
+
+    study = edge_studies[None]
+    rec = study.recommended
+    assert rec is not None and rec.method == "global" and rec.confirmed
+    g = DEFAULT_GAIN_MARGIN
+    # The boundary at its damping, from the root test's own boundary routine: the wall is at
+    # most 1/G of it, G k is stable and G k (1 + 1e-4) is not.
+    edge = float(boundary_stiffness(ISSUE_DEVICE, [rec.damping], rtol=1e-9)[0])
+    assert edge == pytest.approx(1959.9, rel=1e-4)        # the issue's number, at c = 9.74
+    assert rec.damping == pytest.approx(9.74, rel=1e-3)
+    assert rec.stiffness <= edge / g * (1 + 1e-6)
+    assert stable(ISSUE_DEVICE, g * rec.stiffness, rec.damping)
+    assert not stable(ISSUE_DEVICE, g * rec.stiffness * (1 + 1e-4), rec.damping)
+    b = study.boundary()
+    assert b["stiffness"] == pytest.approx(edge, rel=1e-6) and b["damping"] == rec.damping
+    assert b["gain_margin"] == pytest.approx(g, rel=1e-5)
+    # It comes to rest on the tuning horizon and over the confirmation horizon (10 x), with a
+    # force ripple under 2 % of F_h.
+    from hapticsim.analysis.metrics import ripple
+    from hapticsim.analysis.regime import classify
+
+    from hapticsim import simulate
+
+    fh = abs(ISSUE_DEVICE.force)
+    assert rec.regime["regime"] == "settles"
+    assert rec.check.horizon == pytest.approx(3.0)
+    assert all(r["regime"] == "settles" for r in rec.check.long["discrete"])
+    for horizon in (0.3, 3.0):      # independently of the study's own rollouts
+        tr = simulate(ISSUE_DEVICE, [(rec.stiffness, rec.damping)], duration=horizon,
+                      engine="discrete")
+        assert classify(tr).label[0] == "settles" and ripple(tr)[0] < 0.02 * fh
+    line = study.verdict()
+    assert "with a gain margin of 2" in line
+    assert (f"the boundary (the Z-width's edge, never a wall to render) at c = "
+            f"{rec.damping:.6g} N s/m is k = {edge:.6g} N/m") in line
+
+
+def test_a_wall_that_limit_cycles_is_never_recommended(edge_studies):
+    # At the boundary itself (gain margin 1) the root test says stable (spectral radius
+    # 1 - 1e-9) and the wall rings for ever: the study recommends nothing rather than that, and
+    # says why.
+    study = edge_studies[1.0]
+    row = study.rows[0]
+    assert row.feasible and row.stability["exact_stable"]
+    assert row.stability["spectral_radius"] > 1 - 1e-6
+    assert row.regime["regime"] == "limit-cycle"
+    assert [r["regime"] for r in row.check.long["discrete"]] == ["limit-cycle"]
+    assert not row.at_rest and not row.confirmed
+    assert study.recommended is None and study.boundary() is None
+    line = study.verdict()
+    assert line.startswith("no pair recommended: every feasible row fails its confirmation")
+    assert "global: over 3 s: discrete limit-cycle (" in line
+
+
+@pytest.mark.parametrize("rho, words", [
+    (0.9999999988, "0.99999999880"), (0.997802, "0.997802"), (1.0, "1"),
+    (1.0000012, "1.00000120")])
+def test_radius_words_tell_the_edge_from_one(rho, words):
+    from hapticsim.tuning.study import radius_words
+
+    assert radius_words(rho) == words
+
+
+@pytest.mark.parametrize("travel, warned", [(0.1, True), (5.0, False)])
+def test_a_wall_beyond_the_travel_is_said_to_be_useless(travel, warned):
+    # The paper's case 2 ITAE optimum: k = 1.58 N/m, a 5 N push 3.16 m inside the wall.
+    obj = Objective(Params(uncertainty=1.0, delay=0.01), engine="discrete")
+    study = run_study(obj, ["global"], baselines=False, walls=False, travel=travel)
+    rec = study.recommended
+    assert rec.penetration == pytest.approx(5.0 / rec.stiffness) and rec.penetration > 3.0
+    w = study.warnings()
+    line = study.verdict()
+    assert f"penetration: steady F_h / k = {rec.penetration:.4g} m, peak " in line
+    if not warned:
+        assert w == [] and "WARNING" not in line
+        return
+    assert [x["kind"] for x in w] == ["penetration"]
+    assert w[0]["steady"] == rec.penetration and w[0]["peak"] == rec.peak_penetration
+    assert w[0]["travel"] == travel and w[0]["exceeded"] == ["steady", "peak"]
+    assert f"WARNING: {w[0]['words']}" in line
+    assert "beyond the device's travel of 0.1 m" in line
+
+
+@pytest.mark.parametrize("travel", [0.0, -1.0, float("nan"), float("inf")])
+def test_the_travel_must_be_a_length(travel):
+    from hapticsim.loop.params import ParameterError
+
+    obj = Objective(Params(uncertainty=1.0, delay=0.01), engine="discrete")
+    with pytest.raises(ParameterError, match="travel must be a finite length > 0 m"):
+        run_study(obj, ["global"], travel=travel)

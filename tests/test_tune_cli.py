@@ -53,7 +53,8 @@ def test_mujoco_end_to_end(run_cli, tmp_path):
     assert st["stable_all_delta"] and st["feasible"]
     for m in doc["methods"]:
         assert m["penetration"] == pytest.approx(5.0 / m["stiffness"], rel=1e-12)
-    assert by["global"]["penetration"] > 1.0 and st["penetration"] < 0.25
+    # (the stiffest robust wall keeps the default gain margin of 2: half the Z-width's, 0.21 m)
+    assert by["global"]["penetration"] > 1.0 and st["penetration"] < 0.5
     assert "F_h/k m" in out and "\nstiffest " in out
     # The global row is scored on MuJoCo after its search on the exact engine, and certified.
     assert ref["search_engine"] == "discrete" and ref["final_engine"] == "mujoco"
@@ -155,6 +156,11 @@ def test_the_library_advises_in_its_own_words_and_the_cli_in_flags():
     (["--mass", "-0.01"], ["mass", "> 0"]),
     (["--out", "/proc/nope"], ["--out", "cannot create folder"]),
     (["--robust", "median"], ["--robust", "invalid choice"]),
+    (["--gain-margin", "0.5"], ["--gain-margin", ">= 1"]),
+    (["--gain-margin", "nan"], ["--gain-margin", ">= 1"]),
+    (["--gain-margin", "inf"], ["--gain-margin", "finite"]),
+    (["--travel", "0"], ["--travel", "> 0 m"]),
+    (["--travel", "-0.1"], ["--travel", "> 0 m"]),
 ])
 def test_bad_input_one_line_exit_2(run_cli, tmp_path, args, words):
     rc, _, err = run_cli("tune.py", "--engine", "discrete", *SMALL, "--out", "bad", *args)
@@ -405,3 +411,51 @@ def test_tuning_with_local_damping_is_certified_on_the_root_test(run_cli, tmp_pa
     assert np.all(ripple(tr) <= 1.0 + 1e-6)
     # the stiffest wall is robust: none over Delta in [-1, 1] meets the 1000 N/m floor
     assert "stiffest" not in rows and "stiffest: no wall stable for every Delta" in out
+
+
+def test_the_recommendation_states_its_penetration_and_the_travel(run_cli, tmp_path):
+    # The paper's case 2 ITAE optimum (k = 1.58 N/m): kept, and said to be beyond the travel,
+    # with the flags that design a wall within it; results.json says the same.
+    rc, out, _ = run_cli("tune.py", "--engine", "discrete", "--method", "global",
+                         "--no-paper-gains", *SMALL, "--out", "o")
+    assert rc == 0
+    doc = json.loads((tmp_path / "o/results.json").read_text())
+    rec = doc["recommended"]
+    (w,) = rec["warnings"]
+    assert w["kind"] == "penetration" and w["travel"] == 0.1 == doc["travel"]
+    assert w["steady"] == rec["penetration"] > 3.0 and w["peak"] == rec["peak_penetration"]
+    last = _verdict(out)
+    assert last == doc["verdict"]
+    assert f"penetration: steady F_h / k = {rec['penetration']:.4g} m" in last
+    assert "beyond the device's travel of 0.1 m" in last
+    for flag in ("--max-penetration", "--max-peak-penetration", "--objective stiffness"):
+        assert flag in last
+    b = doc["boundary"]
+    assert b["damping"] == rec["damping"] and b["stiffness"] > 10 * rec["stiffness"]
+    assert doc["gain_margin"] == 1.0
+    # Every line of the verdict within 100 columns, and the recommendation's first.
+    lines = out.strip().splitlines()
+    i = max(j for j, line in enumerate(lines) if line.startswith("wrote "))
+    assert lines[i + 1].startswith("recommended: k = ")
+    assert max(map(len, lines[i + 1:])) <= 100 and len(lines) > i + 2
+    # A travel beyond the penetration: no warning.
+    rc, out, _ = run_cli("tune.py", "--engine", "discrete", "--method", "global",
+                         "--no-paper-gains", *SMALL, "--travel", "10", "--out", "p")
+    doc = json.loads((tmp_path / "p/results.json").read_text())
+    assert rc == 0 and doc["recommended"]["warnings"] == [] and "WARNING" not in out
+
+
+def test_the_gain_margin_flag_reaches_the_stiffest_wall(run_cli, tmp_path):
+    from hapticsim.analysis.stability import stable
+
+    rc, out, _ = run_cli("tune.py", "--engine", "discrete", "--method", "global",
+                         "--no-paper-gains", "--objective", "stiffness", "--gain-margin", "1.5",
+                         *SMALL, "--out", "o")
+    assert rc == 0
+    doc = json.loads((tmp_path / "o/results.json").read_text())
+    rec, b = doc["recommended"], doc["boundary"]
+    p = Params(**{k: v for k, v in doc["params"].items() if k in Params.__dataclass_fields__})
+    assert doc["gain_margin"] == 1.5 and b["gain_margin"] == pytest.approx(1.5, rel=1e-5)
+    assert stable(p, 1.5 * rec["stiffness"], rec["damping"])
+    assert not stable(p, 1.5 * rec["stiffness"] * (1 + 1e-4), rec["damping"])
+    assert "the stiffest wall found with a gain margin of 1.5" in _verdict(out)

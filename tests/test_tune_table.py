@@ -71,7 +71,9 @@ def test_every_row_has_its_peak_penetration(run_cli, tmp_path):
 
 def test_max_peak_penetration_from_the_installed_command(tmp_path):
     exe = str(BIN)
-    bound = 0.4
+    # Above the stiffest robust wall's peak at the default gain margin (0.52 m), below the ITAE
+    # optimum's (1.5 m).
+    bound = 0.6
     proc = subprocess.run([exe, "tune", *SMALL, "--max-peak-penetration", str(bound),
                            "--out", "o"], capture_output=True, text=True, cwd=tmp_path,
                           timeout=600)
@@ -86,7 +88,7 @@ def test_max_peak_penetration_from_the_installed_command(tmp_path):
     assert rows["stiffest"]["peak_penetration"] <= bound and rows["stiffest"]["feasible"]
     for r in doc["methods"]:
         assert ("max_peak_penetration" in r["violated"]) == (r["peak_penetration"] > bound)
-    assert "constraints: peak penetration <= 0.4 m" in proc.stdout
+    assert "constraints: peak penetration <= 0.6 m" in proc.stdout
     assert max(map(len, _table(proc.stdout))) <= 100
 
 

@@ -86,6 +86,12 @@ class Check:
     exact_stable: bool | None = None
 
     @property
+    def at_rest(self) -> bool:
+        """Every long run comes to rest (``settles`` or ``steady-error``), or holds a limit
+        cycle within the ripple bound."""
+        return all(_accepted_rows(rows, self.ripple_bound) for rows in self.long.values())
+
+    @property
     def agree(self) -> bool:
         return self.engines is None or bool(self.engines["agree"])
 

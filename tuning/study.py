@@ -108,15 +108,13 @@ class Row:
 
     @property
     def at_rest(self) -> bool:
-        """The rollout on the tuning horizon comes to rest (``settles`` or ``steady-error``;
-        under a ripple bound, a limit cycle within it): a wall that limit-cycles, diverges or is
-        undecided there is never recommended, whatever the root test says."""
-        label = self.regime.get("regime")
-        if label is None or label in STABLE:
-            return True
-        bound = None if self.check is None else self.check.ripple_bound
-        return bool(bound is not None and label == "limit-cycle" and self.ripple <= bound)
-
+        """The wall comes to rest: every run over the confirmation horizon (``settles`` or
+        ``steady-error``; under a ripple bound, a limit cycle within it), or without one the
+        rollout on the tuning horizon. A wall that limit-cycles, diverges or is undecided there
+        is never recommended, whatever the root test says."""
+        if self.check is not None:
+            return self.check.at_rest
+        return self.regime.get("regime") in (None,) + STABLE
     @property
     def confirmed(self) -> bool:
         """Feasible, at rest on the tuning horizon (:attr:`at_rest`), confirmed over the long
@@ -125,11 +123,9 @@ class Row:
 
     def unconfirmed_words(self) -> str:
         """Why a feasible row is not confirmed, in words ('' when it is)."""
-        parts = [] if self.at_rest else [f"its rollout on the tuning horizon is "
-                                         f"{_regime_words(self.regime)}"]
-        if self.check is not None and self.check.words():
-            parts.append(self.check.words())
-        return "; ".join(parts)
+        if self.check is not None:
+            return self.check.words()
+        return "" if self.at_rest else f"its rollout is {_regime_words(self.regime)}"
 
     def to_dict(self) -> dict:
         out = {"method": self.method, "stiffness": self.stiffness, "damping": self.damping,
@@ -211,11 +207,15 @@ class Study:
         if not over:
             return []
         fh = abs(self.objective.params.force)
-        words = (f"the wall is physically useless: a {fh:g} N push sits "
-                 f"{_length(steady)} inside it (peak {_length(peak)}), beyond the device's "
-                 f"travel of {_length(self.travel)}: the hand passes through it; "
-                 f"{ADVICE['penetration']}, {ADVICE['peak']} or {ADVICE['stiffness']} designs a "
-                 "wall within it")
+        o = self.objective
+        advice = (f"the stiffest wall this loop keeps stable with a gain margin of {o.margin:g}; "
+                  "a shorter period or delay, or more device damping, reach a stiffer one"
+                  if o.metric == "stiffness" else
+                  f"{ADVICE['penetration']}, {ADVICE['peak']} or {ADVICE['stiffness']} designs a "
+                  "wall within it")
+        words = (f"a {fh:g} N push sits {_length(steady)} inside the wall (peak "
+                 f"{_length(peak)}), beyond the device's travel of {_length(self.travel)}: the "
+                 f"hand goes through it, a wall of no use; {advice}")
         return [{"kind": "penetration", "steady": steady, "peak": peak, "travel": self.travel,
                  "exceeded": over, "words": words}]
 

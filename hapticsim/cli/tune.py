@@ -14,7 +14,7 @@ import io
 import sys
 import textwrap
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from hapticsim import ENGINES, simulate
@@ -591,7 +591,8 @@ def _legend(job: Job) -> str:
         "stiffest wall whose rollout comes to rest"
         + (" or stays within the ripple bound" if cons.max_ripple is not None else "")
         + " and meets the constraints"
-        if params.rollouts_decide else "stiffest: the stiffest wall stable for every Delta")
+        if params.rollouts_decide else "stiffest: the stiffest wall stable for every Delta"
+        + _margin_words(replace(job.objective, metric="stiffness").margin))
     if not args.wide:
         text = (peak_words + "gap: objective against the global row; t_s: confirmed by the "
                 "band holding over the last quarter of the horizon; "
@@ -614,6 +615,12 @@ def _legend(job: Job) -> str:
             + ("ripple: the force's peak to peak over the last quarter; " if
                params.rollouts_decide or cons.max_ripple is not None else "")
             + stiffest_words)
+
+
+def _margin_words(margin: float) -> str:
+    """The stiffest row's gain margin, in words."""
+    return (f" with a gain margin of {margin:g} (1/{margin:g} of the boundary's stiffness)"
+            if margin > 1 else " (no gain margin: at the boundary)")
 
 
 def _no_stiffest_words(job: Job, study) -> str | None:
