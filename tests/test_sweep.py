@@ -281,3 +281,31 @@ def test_sweep_over_a_device_effect_tends_to_the_ideal_device(run_cli, axis):
 def test_sweep_device_axis_bad_input(run_cli, flags, words):
     rc, out, err = run_cli("sweep.py", "--quiet", *flags)
     assert rc == 2 and words in err and len(err.strip().splitlines()) == 1, err
+
+
+@pytest.mark.parametrize("g", [1.0, 2.0, 4.0])
+def test_the_recommended_wall_keeps_the_gain_margin(g):
+    # The cell's recommended wall: stable for every Delta while k grows by G and no further,
+    # 1/G of the robust Z-width (the boundary, stiffest_robust's default).
+    import numpy as np
+    from hapticsim.tuning.sweep import stiffest_robust
+
+    from hapticsim.analysis.stability import stable_over_uncertainty
+
+    p = Params(delay=0.002, uncertainty=1.0)
+    k0, _ = stiffest_robust(p)
+    k, c = stiffest_robust(p, gain_margin=g)
+    assert k == pytest.approx(k0 / g, rel=1e-4)
+    deltas = np.linspace(-1.0, 1.0, 41)
+    assert stable_over_uncertainty(p, g * k, c, deltas)
+    assert not stable_over_uncertainty(p, g * k * (1 + 1e-4), c, deltas)
+
+
+def test_the_sweep_cell_recommends_with_the_default_gain_margin():
+    from hapticsim.tuning.objective import DEFAULT_GAIN_MARGIN
+    from hapticsim.tuning.sweep import sweep_cell
+
+    r = sweep_cell(Params(delay=0.004, uncertainty=1.0), population=4, iterations=1)
+    assert r["gain_margin"] == DEFAULT_GAIN_MARGIN
+    assert r["recommended_stiffness"] == pytest.approx(
+        r["robust_max_stiffness"] / DEFAULT_GAIN_MARGIN, rel=1e-4)

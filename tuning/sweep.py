@@ -12,6 +12,10 @@ Beside them, the device's Z-width as a wall designer reads it: the stiffest wall
 Delta in [-1, 1] (:func:`hapticsim.tuning.stiffest.stiffest_wall`, root test at the 41 Delta
 values of :data:`hapticsim.analysis.stability.CHECK_DELTAS`), and, on request, the stiffest that is
 also passive for every Delta (the exact test with delay, :mod:`hapticsim.analysis.passivity`).
+Those are boundaries; the wall the cell recommends (``recommended_stiffness``,
+``recommended_damping``) is the stiffest stable for every Delta with the stiffness gain margin G
+(``gain_margin``, :data:`hapticsim.tuning.objective.DEFAULT_GAIN_MARGIN` by default): the loop
+stays stable while its k grows by G, so it is 1/G of the robust Z-width at its damping.
 
 The device effects (docs/loop.md, "Device effects") enter the boundary and the stiffest walls
 through the root test of the whole linear loop (:mod:`hapticsim.plants.closed_loop`); eq. (5) is
@@ -29,7 +33,12 @@ import itertools
 import numpy as np
 from hapticsim.tuning.bounds import named_bounds, wide_bounds
 from hapticsim.tuning.constraints import Constraints
-from hapticsim.tuning.objective import Objective, stable_over_delta
+from hapticsim.tuning.objective import (
+    DEFAULT_GAIN_MARGIN,
+    Objective,
+    check_gain_margin,
+    stable_over_delta,
+)
 from hapticsim.tuning.stiffest import stiffest_wall
 from hapticsim.tuning.tuner import run_method
 
@@ -50,7 +59,8 @@ COLUMNS = ("delay", "period", "uncertainty", *HARDWARE_AXES, "max_stable_stiffne
            "itae_stable",
            "robust_stiffness", "robust_damping", "robust_objective", "robust_stable_all_delta",
            "robust_max_stiffness", "robust_max_damping", "passive_max_stiffness",
-           "passive_max_damping", "itae_regime")
+           "passive_max_damping", "itae_regime", "gain_margin", "recommended_stiffness",
+           "recommended_damping")
 
 
 def cells(base: Params, delays, periods, deltas, *, velocity_cutoffs=None,
@@ -85,11 +95,14 @@ def cells(base: Params, delays, periods, deltas, *, velocity_cutoffs=None,
 def sweep_cell(params: Params, *, engine: str = "discrete", metric: str = "itae",
                duration: float = 0.3, population: int = 20, iterations: int = 20,
                robust: bool = False, seed: int = 0, evaluator=None, bounds=None,
-               passive: bool = False, model=None) -> dict:
+               passive: bool = False, model=None,
+               gain_margin: float = DEFAULT_GAIN_MARGIN) -> dict:
     """One row of the sweep (keys :data:`COLUMNS`; robust tuning entries None unless
     ``robust``, passive Z-width entries None unless ``passive`` and the passivity test applies).
     With ``model`` (a device MJCF), ``params`` is its linearisation and the tuning's rollouts
-    simulate the device."""
+    simulate the device. The recommended wall keeps the stiffness gain margin ``gain_margin``
+    (>= 1; 1: the robust Z-width itself)."""
+    gain_margin = check_gain_margin(gain_margin)
     options = {"model": model} if model else {}
     b = trace_boundary(params.linear_part(), points=80)
     k5 = float(analytic_boundaries(params, [b.damping_at_max])["condition5"][0])
@@ -122,6 +135,9 @@ def sweep_cell(params: Params, *, engine: str = "discrete", metric: str = "itae"
                    robust_objective=rr.fun,
                    robust_stable_all_delta=bool(stable_over_delta(params, rr.x[None, :])[0]))
     row.update(zip(("robust_max_stiffness", "robust_max_damping"), stiffest_robust(params)))
+    row["gain_margin"] = gain_margin
+    row.update(zip(("recommended_stiffness", "recommended_damping"),
+                   stiffest_robust(params, gain_margin=gain_margin)))
     # The passivity test does not describe a loop with an amplifier lag, a flexible
     # transmission or the measured velocity (hapticsim.analysis.passivity.applies): no passive
     # Z-width there, rather than 0.
@@ -131,10 +147,11 @@ def sweep_cell(params: Params, *, engine: str = "discrete", metric: str = "itae"
     return row
 
 
-def stiffest_robust(params: Params, *, passive: bool = False) -> tuple:
+def stiffest_robust(params: Params, *, passive: bool = False, gain_margin: float = 1.0) -> tuple:
     """(k, c) of the stiffest wall stable (and, with ``passive``, passive) for every Delta in
-    [-1, 1], N/m and N s/m; (0, None) when there is none."""
+    [-1, 1], N/m and N s/m; (0, None) when there is none. ``gain_margin`` G keeps G k stable too
+    (1, the default: the robust Z-width, a boundary)."""
     walls = Objective(params.linear_part(), engine="discrete", metric="stiffness", robust="worst",
-                      constraints=Constraints(passive=passive))
+                      constraints=Constraints(passive=passive), gain_margin=gain_margin)
     res = stiffest_wall(walls, wide_bounds(walls))
     return (float(res.x[0]), float(res.x[1])) if res.success else (0.0, None)

@@ -21,6 +21,7 @@ from hapticsim.cli._outputs import OutputFile, add_output_args, output_paths
 from hapticsim.loop.params import ParameterError
 from hapticsim.output.report import ReportFiles
 from hapticsim.tuning.evaluators import make_evaluator
+from hapticsim.tuning.objective import DEFAULT_GAIN_MARGIN
 from hapticsim.tuning.sweep import COLUMNS, HARDWARE_AXES, cells, sweep_cell
 
 #: The files of --out DIR (and the flag that puts each elsewhere).
@@ -65,6 +66,11 @@ def add_arguments(p):
     p.add_argument("--passive", action="store_true",
                    help="also the stiffest wall that is passive for every Delta (exact test "
                         "with delay)")
+    p.add_argument("--gain-margin", type=float, default=DEFAULT_GAIN_MARGIN, metavar="G",
+                   help="stiffness gain margin G >= 1 of each cell's recommended wall: the "
+                        "stiffest stable for every Delta while k grows by G, 1/G of the Z-width "
+                        "at its damping (%(default)s, 6 dB; 1: the Z-width itself; "
+                        "docs/walls.md)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=1,
                    help="local processes: this one and N - 1 workers")
@@ -134,9 +140,13 @@ def _zwidth_grid(rows, key, hardware=None):
 
 def zwidth_table(rows, passive: bool) -> str:
     """The stiffest wall stable for every Delta (and passive, with ``passive``) as a T x td
-    table, N/m."""
+    table, N/m, and the recommended wall (that with the gain margin)."""
     out = []
+    g = rows[0].get("gain_margin") if rows else None
     keys = [("robust_max_stiffness", "stable for every Delta in [-1, 1]")]
+    if g is not None:
+        keys.append(("recommended_stiffness",
+                     f"stable for every Delta with gain margin {g:g}, recommended"))
     if passive:
         keys.append(("passive_max_stiffness", "stable and passive for every Delta in [-1, 1]"))
     for key, what in keys:
@@ -212,6 +222,9 @@ def run(args) -> int:
     base, model = _cli.model_params(args, _cli.params_from_args(first))
     if args.population < 2 or args.iterations < 1:
         raise ParameterError("--population must be >= 2 and --iterations >= 1")
+    if not (args.gain_margin >= 1 and args.gain_margin < float("inf")):
+        raise ParameterError(f"--gain-margin must be a finite number >= 1 (1: the Z-width "
+                             f"itself), got {args.gain_margin!r}")
     own = _cli.own_device(args)
     deltas = args.deltas if args.deltas is not None else [0.0 if own else 1.0]
     grid = cells(base, args.delays, args.periods, deltas,
@@ -237,7 +250,8 @@ def run(args) -> int:
             rows.append(sweep_cell(cell, engine=args.engine, population=args.population,
                                    iterations=args.iterations, robust=args.robust,
                                    seed=args.seed, evaluator=evaluator,
-                                   passive=args.passive, model=model))
+                                   passive=args.passive, model=model,
+                                   gain_margin=args.gain_margin))
             r = rows[-1]
             if not args.quiet:
                 hw = "".join(f", {_AXES[n][1]} = {getattr(cell, n):g} {_AXES[n][2]}"
