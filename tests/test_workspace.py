@@ -82,3 +82,28 @@ def test_workspace_command(run_cli, tmp_path):
     assert (tmp_path / "w.png").read_bytes()[:4] == b"\x89PNG"
     rc, _, err = run_cli("workspace.py", "--model", PHANTOM, "--point", "0,1:0,1,0")
     assert rc == 2 and "--point must give 3 joint positions" in err
+
+
+def test_every_tuned_wall_keeps_the_gain_margin(study):
+    # Each point's wall and the robust pair stay exactly stable while k grows by G (the
+    # default 2), at each point's own linearisation.
+    from hapticsim.tuning.objective import DEFAULT_GAIN_MARGIN
+
+    from hapticsim.analysis.stability import stable
+    from hapticsim.plants.device import linearised
+
+    p = Params(uncertainty=0.0, delay=0.001, force=1.0)
+    dev = load_device(PHANTOM, p)
+    g = study.gain_margin
+    assert g == DEFAULT_GAIN_MARGIN and study.to_dict()["gain_margin"] == g
+    for pt, (q, n) in zip(study.points, POINTS):
+        lp = linearised(p, at_contact(dev, q, n))
+        for k, c in (pt.itae_gains, study.robust_gains):
+            assert stable(lp, g * k, c)
+        assert pt.itae_gains[0] <= pt.max_stable_stiffness / g
+
+
+def test_a_gain_margin_below_one_is_refused():
+    with pytest.raises(ParameterError, match="gain_margin must be a finite number >= 1"):
+        study_workspace(PHANTOM, Params(uncertainty=0.0, delay=0.001, force=1.0), POINTS[:1],
+                        gain_margin=0.5)

@@ -20,6 +20,7 @@ from hapticsim.cli._outputs import OutputFile, add_output_args, output_paths
 from hapticsim.loop.params import ParameterError
 from hapticsim.output.io import json_ready, json_text
 from hapticsim.output.report import ReportFiles
+from hapticsim.tuning.objective import DEFAULT_GAIN_MARGIN
 
 #: The files of --out DIR (and the flag that puts each elsewhere).
 FILES = (OutputFile("workspace.json", "the study: every point, the robust gains", "--json"),
@@ -38,6 +39,9 @@ def add_arguments(p):
                         "normal and with the two other world axes)")
     p.add_argument("--max-penetration", type=float, default=0.005,
                    help="the tuned walls hold F_h within this, m (%(default)s)")
+    p.add_argument("--gain-margin", type=float, default=DEFAULT_GAIN_MARGIN, metavar="G",
+                   help="stiffness gain margin G >= 1 of every tuned wall: stable while k grows "
+                        "by G (%(default)s, 6 dB; 1: up to the boundary; docs/walls.md)")
     p.add_argument("--duration", type=float, default=0.3, help="horizon, s (%(default)s)")
     add_output_args(p, FILES, default="out/workspace")
     _cli.add_scenario_args(p, defaults={"uncertainty": 0.0, "delay": 0.001, "force": 1.0})
@@ -61,6 +65,9 @@ def run(args) -> int:
     from hapticsim.plants.device import load_device
     from hapticsim.studies.workspace import study_workspace
 
+    if not (args.gain_margin >= 1 and args.gain_margin < float("inf")):
+        raise ParameterError(f"--gain-margin must be a finite number >= 1 (1: up to the "
+                             f"boundary), got {args.gain_margin!r}")
     params = _cli.params_from_args(args)
     dev = load_device(args.model, params)
     if args.point:
@@ -73,7 +80,8 @@ def run(args) -> int:
     outputs = {f.flag[2:]: paths[f.name] for f in FILES}
     print(_cli.scenario_words(args, params, varied="m_D and b_D at each point below"))
     study = study_workspace(args.model, params, points, duration=args.duration,
-                            max_penetration=args.max_penetration)
+                            max_penetration=args.max_penetration,
+                            gain_margin=args.gain_margin)
     head = (f"{'point':>5} {'configuration':>24} {'normal':>18} {'m_eff g':>8} {'b_eff':>7} "
             f"{'k_max N/m':>10} {'k ITAE':>9} {'c ITAE':>7} {'ITAE lin':>10} {'ITAE mujoco':>12}"
             "  regime")
