@@ -309,3 +309,12 @@ def test_the_sweep_cell_recommends_with_the_default_gain_margin():
     assert r["gain_margin"] == DEFAULT_GAIN_MARGIN
     assert r["recommended_stiffness"] == pytest.approx(
         r["robust_max_stiffness"] / DEFAULT_GAIN_MARGIN, rel=1e-4)
+
+
+@pytest.mark.parametrize("value", ["0.5", "nan", "inf"])
+def test_the_gain_margin_flag_is_refused_below_one(run_cli, tmp_path, value):
+    rc, _, err = run_cli("sweep.py", "--delays", "0.002", "--gain-margin", value, "--quiet",
+                         "--csv", "s.csv")
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert "--gain-margin must be a finite number >= 1" in err
+    assert not (tmp_path / "s.csv").exists()

@@ -107,3 +107,12 @@ def test_a_gain_margin_below_one_is_refused():
     with pytest.raises(ParameterError, match="gain_margin must be a finite number >= 1"):
         study_workspace(PHANTOM, Params(uncertainty=0.0, delay=0.001, force=1.0), POINTS[:1],
                         gain_margin=0.5)
+
+
+@pytest.mark.parametrize("value", ["0.5", "nan", "inf"])
+def test_the_gain_margin_flag_is_refused_below_one(run_cli, tmp_path, value):
+    rc, _, err = run_cli("workspace.py", "--model", PHANTOM, "--gain-margin", value,
+                         "--json", "w.json")
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert "--gain-margin must be a finite number >= 1" in err
+    assert not (tmp_path / "w.json").exists()
