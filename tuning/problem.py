@@ -6,7 +6,8 @@ constraint violation, 0 where the pair is feasible: exactly stable at every Delt
 hold (the scenario's own, or every value of :data:`hapticsim.analysis.stability.CHECK_DELTAS` for a
 robust objective), and at G k where the objective keeps a stiffness gain margin G
 (:attr:`hapticsim.tuning.objective.Objective.margin`), else the largest ``spectral radius -
-STABLE_RADIUS`` over the Delta values where it is not. The Schur-Cohn test decides; eigenvalues are computed only for the pairs that fail it.
+STABLE_RADIUS`` over the Delta values where it is not. The Schur-Cohn test decides; eigenvalues
+are computed only for the pairs that fail it.
 
 The objective's other constraints (:mod:`hapticsim.tuning.constraints`) add to the violation:
 those on the gains (stability margin, stiffness floor, passivity) before any rollout, those read

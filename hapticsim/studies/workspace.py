@@ -14,8 +14,9 @@ linearisation. Each point's
 optimum is then simulated on MuJoCo with the device itself, for its regime and its ITAE there.
 
 The **robust gains** for the whole workspace minimise the worst ITAE over the points among the
-pairs exactly stable at every point (with the gain margin): a log-spaced grid over the box, then Nelder-Mead from its
-best pair, on the points' exact linearised models; they are checked on MuJoCo at every point too.
+pairs exactly stable at every point (with the gain margin): a log-spaced grid over the box, then
+Nelder-Mead from its best pair, on the points' exact linearised models; they are checked on MuJoCo
+at every point too.
 """
 
 from __future__ import annotations
