@@ -73,7 +73,8 @@ def test_local_damping_is_a_linear_law_its_stiffest_wall_certified_by_the_root_t
 
     p = Params(passivity_control="local-damping")
     assert not p.rollouts_decide
-    res = stiffest_wall(Objective(p, engine="discrete", metric="stiffness"),
+    # (at the boundary itself: no gain margin)
+    res = stiffest_wall(Objective(p, engine="discrete", metric="stiffness", gain_margin=1.0),
                         as_bounds([(0.0, 3000.0), (0.0, 12.0)]))
     top = trace_boundary(p, rtol=1e-7)
     assert res.success and res.extra["certificate"]["certified"] is True
