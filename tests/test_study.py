@@ -254,3 +254,22 @@ def test_the_travel_must_be_a_length(travel):
     obj = Objective(Params(uncertainty=1.0, delay=0.01), engine="discrete")
     with pytest.raises(ParameterError, match="travel must be a finite length > 0 m"):
         run_study(obj, ["global"], travel=travel)
+
+
+@pytest.mark.slow
+def test_the_stiffest_wall_with_its_margin_settles_on_mujoco():
+    # The issue's command on MuJoCo: the recommended wall (the stiffness objective's global
+    # pair, searched on the exact engine) comes to rest on MuJoCo and on the exact engine over
+    # the confirmation horizon, the engines agree, and the force ripple is under 2 % of F_h.
+    from hapticsim.tuning.bounds import wide_bounds
+    from hapticsim.tuning.stiffest import stiffest_wall
+    from hapticsim.tuning.study import describe
+
+    obj = Objective(ISSUE_DEVICE, engine="mujoco", metric="stiffness")
+    res = stiffest_wall(obj, wide_bounds(obj))
+    row = describe(obj, "global", res.x)
+    assert row.confirmed and row.check.agree
+    fh = abs(ISSUE_DEVICE.force)
+    for engine in ("mujoco", "discrete"):
+        (long,) = row.check.long[engine]
+        assert long["regime"] == "settles" and long["ripple"] < 0.02 * fh

@@ -6,7 +6,10 @@ other row's reference), adds the paper's Table 5 gains as fixed baseline rows, a
 gain pair the same way: its objective on the tuning engine and its gap to the global optimum, its
 stability (exact, eqs. 5-6, passivity, and for every Delta in [-1, 1]) in numbers and in words, and
 its ITAE on the other two engines. :attr:`Study.recommended` is the best exactly stable pair of all
-rows (stable for every Delta in [-1, 1] when the objective is robust), or None when no row is. A
+rows (stable for every Delta in [-1, 1] when the objective is robust) that comes to rest over the
+confirmation horizon, or None when no row is; :meth:`Study.boundary` is the stability boundary at
+its damping and :meth:`Study.warnings` what makes it unfit to use (a penetration beyond the
+device's travel). A
 Ctrl-C ends the running method with its best point so far and skips the rest;
 :attr:`Study.interrupted` says so.
 """
@@ -115,10 +118,11 @@ class Row:
         if self.check is not None:
             return self.check.at_rest
         return self.regime.get("regime") in (None,) + STABLE
+
     @property
     def confirmed(self) -> bool:
-        """Feasible, at rest on the tuning horizon (:attr:`at_rest`), confirmed over the long
-        horizon, and agreed on by the engines (:mod:`hapticsim.tuning.confirm`)."""
+        """Feasible, at rest (:attr:`at_rest`), confirmed over the long horizon, and agreed on
+        by the engines (:mod:`hapticsim.tuning.confirm`)."""
         return self.feasible and self.at_rest and (self.check is None or self.check.confirmed)
 
     def unconfirmed_words(self) -> str:
@@ -203,7 +207,7 @@ class Study:
             return []
         steady, peak = r.penetration, r.peak_penetration
         over = [name for name, x in (("steady", steady), ("peak", peak))
-                if np.isfinite(x) and x > self.travel or x == float("inf")]
+                if (np.isfinite(x) and x > self.travel) or x == float("inf")]
         if not over:
             return []
         fh = abs(self.objective.params.force)
