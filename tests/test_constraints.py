@@ -18,10 +18,10 @@ CASE2 = Params()
 
 def _verdict(out: str) -> str:
     """The verdict the run prints last, as one line (it is wrapped at 100 columns, the
-    continuation indented): the lines after the one that says what was written, joined."""
+    continuation indented): its first line, the last one not indented, and the rest, joined."""
     lines = out.strip().splitlines()
-    i = max(j for j, line in enumerate(lines) if line.startswith("wrote "))
-    return " ".join(line.strip() for line in lines[i + 1:])
+    i = max(j for j, line in enumerate(lines) if not line.startswith(" "))
+    return " ".join(line.strip() for line in lines[i:])
 
 
 

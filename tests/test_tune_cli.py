@@ -21,10 +21,10 @@ SMALL = ["--population", "6", "--iterations", "3", "--quiet"]
 
 def _verdict(out: str) -> str:
     """The verdict the run prints last, as one line (it is wrapped at 100 columns, the
-    continuation indented): the lines after the one that says what was written, joined."""
+    continuation indented): its first line, the last one not indented, and the rest, joined."""
     lines = out.strip().splitlines()
-    i = max(j for j, line in enumerate(lines) if line.startswith("wrote "))
-    return " ".join(line.strip() for line in lines[i + 1:])
+    i = max(j for j, line in enumerate(lines) if not line.startswith(" "))
+    return " ".join(line.strip() for line in lines[i:])
 
 
 
@@ -435,9 +435,9 @@ def test_the_recommendation_states_its_penetration_and_the_travel(run_cli, tmp_p
     assert doc["gain_margin"] == 1.0
     # Every line of the verdict within 100 columns, and the recommendation's first.
     lines = out.strip().splitlines()
-    i = max(j for j, line in enumerate(lines) if line.startswith("wrote "))
-    assert lines[i + 1].startswith("recommended: k = ")
-    assert max(map(len, lines[i + 1:])) <= 100 and len(lines) > i + 2
+    i = max(j for j, line in enumerate(lines) if not line.startswith(" "))
+    assert lines[i].startswith("recommended: k = ")
+    assert max(map(len, lines[i:])) <= 100 and len(lines) > i + 1
     # A travel beyond the penetration: no warning.
     rc, out, _ = run_cli("tune.py", "--engine", "discrete", "--method", "global",
                          "--no-paper-gains", *SMALL, "--travel", "10", "--out", "p")

@@ -394,10 +394,10 @@ def verdict_words(study) -> str:
 
 def verdict_lines(study) -> str:
     """:func:`verdict_words` as printed: wrapped at :data:`WIDTH` columns, the continuation
-    indented (results.json has it on one line)."""
+    indented by four (results.json has it on one line)."""
     # A number keeps its unit on its line (a no-break space while wrapping).
     text = _UNIT.sub("\u00a0", verdict_words(study).replace("N s/m", "N\u00a0s/m"))
-    lines = textwrap.wrap(text, WIDTH, subsequent_indent="  ", break_long_words=False,
+    lines = textwrap.wrap(text, WIDTH, subsequent_indent="    ", break_long_words=False,
                           break_on_hyphens=False)
     return "\n".join(lines).replace("\u00a0", " ")
 
