@@ -19,6 +19,14 @@ from hapticsim import Params
 
 SMALL = ["--population", "6", "--iterations", "3", "--quiet"]
 
+def _verdict(out: str) -> str:
+    """The verdict the run prints last, as one line (it is wrapped at 100 columns, the
+    continuation indented): its first line, the last one not indented, and the rest, joined."""
+    lines = out.strip().splitlines()
+    i = max(j for j, line in enumerate(lines) if not line.startswith(" "))
+    return " ".join(line.strip() for line in lines[i:])
+
+
 
 def test_mujoco_end_to_end(run_cli, tmp_path):
     rc, out, err = run_cli("tune.py", "--engine", "mujoco", *SMALL, "--out", "o")
@@ -45,7 +53,8 @@ def test_mujoco_end_to_end(run_cli, tmp_path):
     assert st["stable_all_delta"] and st["feasible"]
     for m in doc["methods"]:
         assert m["penetration"] == pytest.approx(5.0 / m["stiffness"], rel=1e-12)
-    assert by["global"]["penetration"] > 1.0 and st["penetration"] < 0.25
+    # (the stiffest robust wall keeps the default gain margin of 2: half the Z-width's, 0.21 m)
+    assert by["global"]["penetration"] > 1.0 and st["penetration"] < 0.5
     assert " F_h/k " in out and "\nstiffest " in out
     # The global row is scored on MuJoCo after its search on the exact engine, and certified.
     assert ref["search_engine"] == "discrete" and ref["final_engine"] == "mujoco"
@@ -53,7 +62,7 @@ def test_mujoco_end_to_end(run_cli, tmp_path):
     # The recommended pair is the best exactly stable row, and the last line says so.
     stable = [m for m in doc["methods"] if m["feasible"]]
     assert doc["recommended"]["method"] == min(stable, key=lambda m: m["objective"])["method"]
-    last = out.strip().splitlines()[-1]
+    last = _verdict(out)
     assert last.startswith("recommended: k = ") and "exactly stable" in last
     hist = (tmp_path / "o/history.csv").read_text().splitlines()
     assert hist[0] == "method,iteration,nfev,best,mean,stiffness,damping"
@@ -108,7 +117,7 @@ def test_no_stable_pair_in_table3_bounds(run_cli, tmp_path):
     rc, out, err = run_cli("tune.py", "--engine", "discrete", "--bounds", "table3",
                               "--method", "mpso", *SMALL, "--out", "t3")
     assert rc == 3, err                                     # done, but nothing to recommend
-    last = out.strip().splitlines()[-1]
+    last = _verdict(out)
     assert last.startswith("no stable pair found: the box holds no exactly stable pair")
     doc = json.loads((tmp_path / "t3/results.json").read_text())
     assert doc["stable_region_found"] is False and doc["recommended"] is None
@@ -147,6 +156,11 @@ def test_the_library_advises_in_its_own_words_and_the_cli_in_flags():
     (["--mass", "-0.01"], ["mass", "> 0"]),
     (["--out", "/proc/nope"], ["--out", "cannot create folder"]),
     (["--robust", "median"], ["--robust", "invalid choice"]),
+    (["--gain-margin", "0.5"], ["--gain-margin", ">= 1"]),
+    (["--gain-margin", "nan"], ["--gain-margin", ">= 1"]),
+    (["--gain-margin", "inf"], ["--gain-margin", "finite"]),
+    (["--travel", "0"], ["--travel", "> 0 m"]),
+    (["--travel", "-0.1"], ["--travel", "> 0 m"]),
 ])
 def test_bad_input_one_line_exit_2(run_cli, tmp_path, args, words):
     rc, _, err = run_cli("tune.py", "--engine", "discrete", *SMALL, "--out", "bad", *args)
@@ -336,7 +350,7 @@ def test_tuning_with_coulomb_friction_on_rollouts(run_cli, tmp_path, engine):
     assert "n/a" in out and "not applicable" in out
     rec = doc["recommended"]
     assert rec["regime"] in STABLE and rec["confirmed"]
-    last = out.strip().splitlines()[-1]
+    last = _verdict(out)
     assert f"{rec['verdict'].split(';')[0]} on {engine} with Coulomb friction f_c = 0.5 N" in last
     assert "over 1.5 s:" in last
     # The recommended pair comes to rest on the exact reference over 3 s (15 tuning horizons),
@@ -424,3 +438,51 @@ def test_the_library_and_the_command_line_tune_the_same_words_to_the_same_bits(r
     # every row too, the paper's Table 5 rows only for the paper's device in both
     assert [(m["method"], m["stiffness"], m["damping"], m["objective"]) for m in doc["methods"]] \
         == [(r.method, r.stiffness, r.damping, r.objective) for r in study.rows]
+
+
+def test_the_recommendation_states_its_penetration_and_the_travel(run_cli, tmp_path):
+    # The paper's case 2 ITAE optimum (k = 1.58 N/m): kept, and said to be beyond the travel,
+    # with the flags that design a wall within it; results.json says the same.
+    rc, out, _ = run_cli("tune.py", "--engine", "discrete", "--method", "global",
+                         "--no-paper-gains", *SMALL, "--out", "o")
+    assert rc == 0
+    doc = json.loads((tmp_path / "o/results.json").read_text())
+    rec = doc["recommended"]
+    (w,) = rec["warnings"]
+    assert w["kind"] == "penetration" and w["travel"] == 0.1 == doc["travel"]
+    assert w["steady"] == rec["penetration"] > 3.0 and w["peak"] == rec["peak_penetration"]
+    last = _verdict(out)
+    assert last == doc["verdict"]
+    assert f"penetration: steady F_h / k = {rec['penetration']:.4g} m" in last
+    assert "beyond the device's travel of 0.1 m" in last
+    for flag in ("--max-penetration", "--max-peak-penetration", "--objective stiffness"):
+        assert flag in last
+    b = doc["boundary"]
+    assert b["damping"] == rec["damping"] and b["stiffness"] > 10 * rec["stiffness"]
+    assert doc["gain_margin"] == 1.0
+    # Every line of the verdict within 100 columns, and the recommendation's first.
+    lines = out.strip().splitlines()
+    i = max(j for j, line in enumerate(lines) if not line.startswith(" "))
+    assert lines[i].startswith("recommended: k = ")
+    assert max(map(len, lines[i:])) <= 100 and len(lines) > i + 1
+    # A travel beyond the penetration: no warning.
+    rc, out, _ = run_cli("tune.py", "--engine", "discrete", "--method", "global",
+                         "--no-paper-gains", *SMALL, "--travel", "10", "--out", "p")
+    doc = json.loads((tmp_path / "p/results.json").read_text())
+    assert rc == 0 and doc["recommended"]["warnings"] == [] and "WARNING" not in out
+
+
+def test_the_gain_margin_flag_reaches_the_stiffest_wall(run_cli, tmp_path):
+    from hapticsim.analysis.stability import stable
+
+    rc, out, _ = run_cli("tune.py", "--engine", "discrete", "--method", "global",
+                         "--no-paper-gains", "--objective", "stiffness", "--gain-margin", "1.5",
+                         *SMALL, "--out", "o")
+    assert rc == 0
+    doc = json.loads((tmp_path / "o/results.json").read_text())
+    rec, b = doc["recommended"], doc["boundary"]
+    p = Params(**{k: v for k, v in doc["params"].items() if k in Params.__dataclass_fields__})
+    assert doc["gain_margin"] == 1.5 and b["gain_margin"] == pytest.approx(1.5, rel=1e-5)
+    assert stable(p, 1.5 * rec["stiffness"], rec["damping"])
+    assert not stable(p, 1.5 * rec["stiffness"] * (1 + 1e-4), rec["damping"])
+    assert "the stiffest wall found with a gain margin of 1.5" in _verdict(out)

@@ -101,3 +101,37 @@ def test_the_first_line_says_the_effective_masses_the_table_shows(run_cli, tmp_p
     assert "m_D" not in first
     assert f"m_eff = {min(masses):.4g} to {max(masses):.4g} g" in first
     assert max(masses) > 1.2 * min(masses)
+
+
+def test_every_tuned_wall_keeps_the_gain_margin(study):
+    # Each point's wall and the robust pair stay exactly stable while k grows by G (the
+    # default 2), at each point's own linearisation.
+    from hapticsim.tuning.objective import DEFAULT_GAIN_MARGIN
+
+    from hapticsim.analysis.stability import stable
+    from hapticsim.plants.device import linearised
+
+    p = Params(uncertainty=0.0, delay=0.001, force=1.0)
+    dev = load_device(PHANTOM, p)
+    g = study.gain_margin
+    assert g == DEFAULT_GAIN_MARGIN and study.to_dict()["gain_margin"] == g
+    for pt, (q, n) in zip(study.points, POINTS):
+        lp = linearised(p, at_contact(dev, q, n))
+        for k, c in (pt.itae_gains, study.robust_gains):
+            assert stable(lp, g * k, c)
+        assert pt.itae_gains[0] <= pt.max_stable_stiffness / g
+
+
+def test_a_gain_margin_below_one_is_refused():
+    with pytest.raises(ParameterError, match="gain_margin must be a finite number >= 1"):
+        study_workspace(PHANTOM, Params(uncertainty=0.0, delay=0.001, force=1.0), POINTS[:1],
+                        gain_margin=0.5)
+
+
+@pytest.mark.parametrize("value", ["0.5", "nan", "inf"])
+def test_the_gain_margin_flag_is_refused_below_one(run_cli, tmp_path, value):
+    rc, _, err = run_cli("workspace.py", "--model", PHANTOM, "--gain-margin", value,
+                         "--json", "w.json")
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert "--gain-margin must be a finite number >= 1" in err
+    assert not (tmp_path / "w.json").exists()

@@ -23,6 +23,7 @@ from hapticsim.loop.params import ParameterError
 from hapticsim.output.io import json_ready, json_text
 from hapticsim.output.scenario import Scenario
 from hapticsim.output.report import ReportFiles
+from hapticsim.tuning.objective import DEFAULT_GAIN_MARGIN
 
 #: The files of --out DIR (and the flag that puts each elsewhere).
 FILES = (OutputFile("workspace.json", "the study: every point, the robust gains", "--json"),
@@ -41,6 +42,9 @@ def add_arguments(p):
                         "normal and with the two other world axes)")
     p.add_argument("--max-penetration", type=float, default=0.005,
                    help="the tuned walls hold F_h within this, m (%(default)s)")
+    p.add_argument("--gain-margin", type=float, default=DEFAULT_GAIN_MARGIN, metavar="G",
+                   help="stiffness gain margin G >= 1 of every tuned wall: stable while k grows "
+                        "by G (%(default)s, 6 dB; 1: up to the boundary; docs/walls.md)")
     p.add_argument("--duration", type=float, default=0.3, help="horizon, s (%(default)s)")
     add_output_args(p, FILES, default="out/workspace")
     _cli.add_scenario_args(p, defaults={"uncertainty": 0.0, "delay": 0.001, "force": 1.0})
@@ -83,6 +87,9 @@ def run(args) -> int:
     from hapticsim.plants.device import load_device
     from hapticsim.studies.workspace import study_workspace
 
+    if not (args.gain_margin >= 1 and args.gain_margin < float("inf")):
+        raise ParameterError(f"--gain-margin must be a finite number >= 1 (1: up to the "
+                             f"boundary), got {args.gain_margin!r}")
     params = _cli.params_from_args(args)
     dev = load_device(args.model, params)
     if args.point:
@@ -95,7 +102,8 @@ def run(args) -> int:
     outputs = {f.flag[2:]: paths[f.name] for f in FILES}
     print(_cli.scenario_words(args, params, device=_device_words(args.model, dev, points)))
     study = study_workspace(args.model, params, points, duration=args.duration,
-                            max_penetration=args.max_penetration)
+                            max_penetration=args.max_penetration,
+                            gain_margin=args.gain_margin)
     configs = [",".join(f"{v:.3g}" for v in pt.qpos) for pt in study.points]
     normals = [",".join(f"{v:.3g}" for v in pt.normal) for pt in study.points]
     wq = max(map(len, configs + ["configuration"])) + 1
