@@ -85,9 +85,9 @@ def test_every_line_a_command_prints_fits_100_columns(run_cli, tmp_path, name):
     assert rc in (0, 3), err
     lines = out.splitlines()
     if args[0] == "tune":
-        # The verdict, the last line, is wrapped by its own words (tuning.study's verdict).
-        assert lines[-1].startswith(("recommended: ", "no "))
-        lines = lines[:-1]
+        # The verdict is the last statement, wrapped like the rest.
+        last = max(i for i, line in enumerate(lines) if not line.startswith(" "))
+        assert lines[last].startswith(("recommended: ", "no "))
     long = [line for line in lines if len(line) > WIDTH]
     assert not long, "\n".join(long)
     assert len(lines) > 3

@@ -5,6 +5,7 @@ it never reads 1 unless it is, and prose wraps with a hanging indent."""
 
 from __future__ import annotations
 
+import re
 import textwrap
 
 __all__ = ["METRIC_UNITS", "WIDTH", "command", "header", "radius", "say", "unit", "with_words",
@@ -61,15 +62,23 @@ def radius(rho: float, digits: int = 6) -> str:
 WIDTH = 100
 
 
+#: The space between a number and its unit, which a wrap keeps on one line.
+_UNIT = re.compile(r"(?<=\d) (?=(N\u00a0s/m|N/m|m|s|N|Hz|%|x)(?![\w/]))")
+
+
 def wrapped(text: str, *, indent: str = "    ") -> str:
     """``text`` (one or more lines) with each line wrapped at :data:`WIDTH` columns: a line's
     continuation keeps its leading spaces and ``indent`` more, so that it reads as the same
-    statement; words are never broken (a path longer than the width keeps its line)."""
+    statement; words are never broken (a path longer than the width keeps its line), and a
+    number keeps its unit on its line."""
     out = []
     for line in text.split("\n"):
         lead = line[:len(line) - len(line.lstrip(" "))]
-        out += textwrap.wrap(line, WIDTH, subsequent_indent=lead + indent,
-                             break_long_words=False, break_on_hyphens=False) or [""]
+        # No-break spaces while wrapping: between a number and its unit, and inside N s/m.
+        line = _UNIT.sub("\u00a0", line.replace("N s/m", "N\u00a0s/m"))
+        out += [w.replace("\u00a0", " ") for w in textwrap.wrap(
+            line, WIDTH, subsequent_indent=lead + indent, break_long_words=False,
+            break_on_hyphens=False)] or [""]
     return "\n".join(out)
 
 

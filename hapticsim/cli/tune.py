@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import re
 import sys
 import textwrap
 import time
@@ -417,15 +416,7 @@ def verdict_words(study) -> str:
 def verdict_lines(study) -> str:
     """:func:`verdict_words` as printed: wrapped at :data:`WIDTH` columns, the continuation
     indented by four (results.json has it on one line)."""
-    # A number keeps its unit on its line (a no-break space while wrapping).
-    text = _UNIT.sub("\u00a0", verdict_words(study).replace("N s/m", "N\u00a0s/m"))
-    lines = textwrap.wrap(text, WIDTH, subsequent_indent="    ", break_long_words=False,
-                          break_on_hyphens=False)
-    return "\n".join(lines).replace("\u00a0", " ")
-
-
-#: The space between a number and its unit.
-_UNIT = re.compile(r"(?<=\d) (?=(N\u00a0s/m|N/m|m|s|N|Hz|%|x)(?![\w/]))")
+    return _table.wrapped(verdict_words(study))
 
 
 def constraints_from_args(args, params) -> Constraints:
