@@ -96,7 +96,8 @@ def test_amplifier_step_response_is_the_first_order_lag():
     #                    - (1 - e^{-a t}) / a) / (a - r)].
     p = Params(delay=0.0, uncertainty=0.0, amplifier_bandwidth=80.0)
     u, n = 2.0, 40
-    plant = mj_engine.MujocoPlant(p, 1, substeps=mj_engine.default_substeps(p))
+    plant = mj_engine.MujocoPlant(p, 1, substeps=mj_engine.default_substeps(
+        p, horizon=n * p.period))
     try:
         xp, v = plant.advance(np.full((n, 1), u), np.zeros(n), np.ones(1, dtype=bool))
         model = plant.model
@@ -186,18 +187,83 @@ def test_rigid_slider_gets_the_lag_and_the_flexible_file_names_every_element():
         assert all(mujoco.mj_id2name(plain, obj, i) for i in range(start, count))
 
 
-def test_substeps_follow_the_fastest_mode():
+def steps_for(rate, period, horizon):
+    """RK4 steps per period for (rate h)^4 rate t / 120 <= 1e-6 / 4, written out."""
+    largest_step = (120 * 1e-6 / (4 * rate * horizon)) ** 0.25
+    return int(np.ceil(period * rate / largest_step - 1e-9))
+
+
+@pytest.mark.parametrize("horizon", [0.05, 0.3, 3.0])
+def test_substeps_follow_the_fastest_mode_and_the_horizon(horizon):
     base = Params(delay=0.0, uncertainty=0.0)
-    assert mj_engine.default_substeps(base) == 1
+    assert mj_engine.default_substeps(base, horizon=horizon) == 1
     amp = base.with_(amplifier_bandwidth=100.0)
-    # h * 2 pi f_a <= RK4_STEP: ceil(0.001 * 628.3 / 0.01) = 63.
-    assert mj_engine.default_substeps(amp) == 63
+    assert mj_engine.default_substeps(amp, horizon=horizon) == steps_for(
+        2 * np.pi * 100.0, 0.001, horizon)
     flex = base.with_(**TRANSMISSION)
     a = np.array([[0, 1, 0, 0], [-2000 / 0.005, -0.06 / 0.005, 2000 / 0.005, 0.05 / 0.005],
                   [0, 0, 0, 1], [2000 / 0.01, 0.05 / 0.01, -2000 / 0.01, -(0.022 + 0.05) / 0.01]])
     fastest = np.max(np.abs(np.linalg.eigvals(a)))
     assert fastest == pytest.approx(np.sqrt(2000 * (1 / 0.005 + 1 / 0.01)), rel=0.05)
-    assert mj_engine.default_substeps(flex) == int(np.ceil(0.001 * fastest / 0.01))
+    assert mj_engine.fastest_rate(flex) == pytest.approx(fastest, rel=1e-12)
+    assert mj_engine.default_substeps(flex, horizon=horizon) == steps_for(fastest, 0.001,
+                                                                          horizon)
+
+
+def test_a_longer_run_takes_a_shorter_step():
+    # The error estimate grows as t (|lambda| h)^4: 16 x the horizon, half the step.
+    n = [mj_engine.rk4_substeps(3000.0, 0.001, t) for t in (0.2, 3.2)]
+    assert n[1] == pytest.approx(2 * n[0], abs=1)
+    assert mj_engine.rk4_substeps(3000.0, 0.001, 1e-9) == mj_engine.rk4_substeps(
+        3000.0, 0.001, 0.001)                     # a run is at least one period long
+
+
+#: The stiffest transmission of the tests (the issue's flexible device): resonance 3086 rad/s,
+#: 3.1 rad per 1 ms period.
+STIFF = Params(mass=0.007, device_damping=0.011, motor_mass=0.003, motor_damping=0.011,
+               transmission_stiffness=20000.0, transmission_damping=0.2, delay=0.0,
+               uncertainty=0.0)
+#: Around the Z-width's top (k* = 1036 N/m at c = 0.522 N s/m): where the loop's slowest mode
+#: is the resonance, so that RK4's phase error on it lasts the run (the worst runs measured):
+#: stable just below k*, growing slowly just above it, and leaving the bounds at 0.50 s at
+#: 1.3 k*.
+WORST = [(932.7, 0.522), (1026.0, 0.522), (1046.7, 0.522), (1347.3, 0.522)]
+
+
+@pytest.mark.parametrize("duration, pairs", [
+    (0.6, [1, 3]), pytest.param(3.0, [0, 1, 2, 3], marks=pytest.mark.slow, id="3.0-the-map")])
+def test_mujoco_meets_the_promise_on_the_stiffest_transmission(duration, pairs):
+    # The fast tier takes the stable run nearest k* and the fastest-growing one; the slow tier
+    # all four over the map's horizon of 3000 samples.
+    assert mj_engine.fastest_rate(STIFF) == pytest.approx(3086.1, rel=1e-4)
+    gains = [WORST[i] for i in pairs]
+    verdict = stability(STIFF, stiffness=[k for k, _ in gains],
+                        damping=[c for _, c in gains]).exact_stable
+    assert list(verdict) == [k < 1036.35 for k, _ in gains]
+    mj, _ = compare(STIFF, gains, duration)
+    assert mj.diverged_index[-1] > 0
+
+
+def test_the_stiffest_transmission_is_the_binding_case():
+    # A quarter of the steps the engine takes misses 1e-6 on the same runs: the estimate's
+    # (|lambda| h)^4 leaves no room to spare there (docs/measurements.md).
+    n = mj_engine.default_substeps(STIFF, horizon=0.6) // 4
+    gains = [WORST[1], WORST[3]]
+    mj = simulate(STIFF, gains, engine="mujoco", duration=0.6, options={"substeps": n})
+    ex = simulate(STIFF, gains, engine="discrete", duration=0.6)
+    valid = np.where(ex.diverged_index >= 0, ex.diverged_index + 1, ex.t.size)
+    assert scale_gap(mj.x, ex.x, valid) > AGREEMENT
+
+
+@pytest.mark.parametrize("threads", [2, 3])
+def test_rollout_threads_give_the_same_runs(threads):
+    p = case("both", "first-order", 0.01)
+    gains = [(5.0, 0.1), (300.0, 0.0), (50.0, 0.5)]
+    one = simulate(p, gains, engine="mujoco", duration=0.05)
+    many = simulate(p, gains, engine="mujoco", duration=0.05, options={"threads": threads})
+    np.testing.assert_array_equal(one.x, many.x)
+    np.testing.assert_array_equal(one.force, many.force)
+    np.testing.assert_array_equal(one.motor_position, many.motor_position)
 
 
 def test_a_block_rolled_out_in_pieces_is_the_same(monkeypatch):

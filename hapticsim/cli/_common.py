@@ -167,22 +167,25 @@ def scenario_words(args, loop: Params, *, varied: str = "", why: str | None = No
             + (f"; {varied}" if varied else ""))
 
 
-def mujoco_cost_words(args, params: Params) -> str:
+def mujoco_cost_words(args, params: Params, *, horizon: float | None = None) -> str:
     """A note on MuJoCo's cost with an amplifier lag or a flexible transmission ("" otherwise):
-    its RK4 step must be short against the fastest mode (docs/measurements.md), so each
-    rollout takes many steps per period, while the exact engine's cost does not change."""
+    its RK4 step must be short against the fastest mode for the run to stay within 1e-6 of the
+    exact solution over its horizon (``horizon`` s, default ``args.duration``;
+    docs/measurements.md), so each rollout takes many steps per period, while the exact engine's
+    cost does not change."""
     if getattr(args, "engine", None) != "mujoco" or not (params.has_amplifier
                                                          or params.has_transmission):
         return ""
     from hapticsim.engines.mujoco import default_substeps
 
-    n = default_substeps(params)
+    horizon = float(args.duration if horizon is None else horizon)
+    n = default_substeps(params, horizon=horizon)
     what = " and ".join(w for w, on in (("an amplifier lag", params.has_amplifier),
                                          ("a flexible transmission", params.has_transmission))
                         if on)
-    return (f"note: with {what} MuJoCo takes {n} RK4 steps per period (the slider alone 1), "
-            f"each rollout about {n} x as long; the exact engine (--engine discrete), which "
-            "MuJoCo is checked against, keeps its cost")
+    return (f"note: with {what} MuJoCo takes {n} RK4 steps per period over a {horizon:g} s "
+            f"rollout (the slider alone 1), each rollout about {n} x as long; the exact engine "
+            "(--engine discrete), which MuJoCo is checked against, keeps its cost")
 
 
 def paper_device(args, params: Params) -> bool:

@@ -163,7 +163,8 @@ def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "muj
     if model is not None:
         from hapticsim.engines.mujoco import default_substeps
         from hapticsim.plants.device import Device, linearised, load_device
-        sub = default_substeps(params) if opts.get("substeps") is None else opts["substeps"]
+        sub = (default_substeps(params, horizon=duration) if opts.get("substeps") is None
+               else opts["substeps"])
         if engine == "mujoco":
             # A Device (e.g. one placed by hapticsim.plants.device.at_contact) is taken as it is.
             device = model if isinstance(model, Device) else load_device(model, params,

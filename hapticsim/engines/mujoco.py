@@ -26,8 +26,11 @@ faster modes: the amplifier's activation (the actuator ``coupling``'s first-orde
 dynamics, part of MuJoCo's state and so of the full-physics states the rollouts carry) and the
 transmission's resonance sqrt(k_t (1/m_m + 1/m)) on the two-body scenario
 (``models/haptic_slider_flexible.xml``). The engine then takes enough RK4 steps per period that
-each is short against the fastest eigenvalue of the device (:func:`device_substeps`), and the
-loop reads the motor side (the encoder's coordinate) while the trajectory's ``x`` is the handle
+the run stays within 1e-6 of the exact ZOH solution over its whole horizon: RK4's error on the
+fastest mode, (|lambda| h)^4 / 120 of its rate per step, accumulates over the run
+(:func:`rk4_substeps`, the one function that sizes it), so a longer run takes a shorter step (a
+transmission at 3086 rad/s: 231 steps per 1 ms period over 0.3 s, 410 over 3 s). The loop
+reads the motor side (the encoder's coordinate) while the trajectory's ``x`` is the handle
 (:class:`FlexiblePlant`).
 
 With Coulomb friction (``params.coulomb > 0``) the engine locates the stick and slip events itself
@@ -48,7 +51,7 @@ import numpy as np
 from mujoco import rollout
 
 from hapticsim.engines.model_cache import PerThread
-from hapticsim.engines.mujoco_friction import RK4_STEP, EventFrictionPlant, stretch_substeps
+from hapticsim.engines.mujoco_friction import EventFrictionPlant, stretch_substeps
 from hapticsim.engines.sampled import run_sampled
 from hapticsim.loop.coupling import as_gain_arrays
 from hapticsim.loop.params import ParameterError, Params
@@ -58,13 +61,20 @@ from hapticsim.plants.linear import continuous_device
 from hapticsim.plants.mjcf import FRICTION_FORMS, ModelIndex, load_model
 
 __all__ = ["MujocoPlant", "FlexiblePlant", "simulate", "cached_model", "default_substeps",
-           "device_substeps", "FRICTION_SUBSTEPS"]
+           "device_substeps", "rk4_substeps", "fastest_rate", "FRICTION_SUBSTEPS",
+           "RK4_TOLERANCE", "RK4_SAFETY"]
 
 mujoco_warnings.route()
 
 #: MuJoCo resets any state whose entries pass 1e10 (mjMAXVAL); divergence must be caught first.
 MAX_POSITION_BOUND = 1e5
 MAX_FORCE_BOUND = 1e9
+#: The agreement with the exact ZOH solution the RK4 step is sized for with a device effect
+#: (:func:`rk4_substeps`): relative to a run's scale, over its whole horizon.
+RK4_TOLERANCE = 1e-6
+#: The margin of :func:`rk4_substeps` over its error estimate (the worst run measured reaches
+#: 1.6 times it).
+RK4_SAFETY = 4.0
 #: RK4 steps per sample period with MuJoCo's friction constraint (``friction="constraint"``: the
 #: error of a stick or slip instant is below one step).
 FRICTION_SUBSTEPS = 10
@@ -385,30 +395,60 @@ class DevicePlant(_Rollouts):
         return self._done(xp, v)
 
 
-def device_substeps(params: Params) -> int:
-    """RK4 steps per period that keep each step within :data:`RK4_STEP` of the fastest
-    continuous mode of the device: h max|lambda(A)| <= RK4_STEP with A of
-    :func:`hapticsim.plants.linear.continuous_device` (the amplifier's rate 2 pi f_a, the
-    transmission's resonance sqrt(k_t (1/m_m + 1/m)), the handle's m / b).
+def rk4_substeps(rate: float, period: float, horizon: float, *,
+                 tolerance: float = RK4_TOLERANCE) -> int:
+    """RK4 steps per period that keep a run within ``tolerance`` of the exact ZOH solution over
+    ``horizon`` s when the fastest continuous mode of the device has rate ``rate`` (|lambda|,
+    1/s): the one place the engine sizes its step for a device effect.
 
-    RK4's error per step on a mode exp(lambda t) is about |h lambda|^5 / 120 of it (a decay's
-    amplitude, an oscillation's phase), below 1e-12 at this step, so a run of thousands of
-    periods stays well within 1e-6 of the exact ZOH solution.
+    RK4 at step h moves an eigenvalue lambda to lambda (1 + O((|lambda| h)^4 / 120)): a
+    mode's phase (an oscillation's) or decay rate is off by (|lambda| h)^4 / 120 of it, and the
+    closed loop carries that error for the whole run, so over t it grows to about
+    (|lambda| h)^4 |lambda| t / 120 of the run's scale. The step is the longest that keeps this
+    estimate within ``tolerance`` / :data:`RK4_SAFETY`; the worst run measured (a pair just past
+    the boundary whose growing mode is the transmission's resonance, docs/measurements.md)
+    reaches 1.6 times the estimate.
+
+    Parameters
+    ----------
+    rate : float
+        The fastest mode's |lambda|, 1/s (> 0).
+    period : float
+        The sample period T, s.
+    horizon : float
+        The run's length, s (at least one period is assumed).
+    tolerance : float
+        Agreement with the exact solution, relative to the run's scale.
     """
+    t = max(float(horizon), float(period))
+    step = (120.0 * tolerance / (RK4_SAFETY * rate * t)) ** 0.25     # largest |lambda| h
+    return max(1, int(np.ceil(period * rate / step - 1e-9)))
+
+
+def fastest_rate(params: Params) -> float:
+    """|lambda| of the device's fastest continuous mode, 1/s (the amplifier's rate 2 pi f_a,
+    the transmission's resonance sqrt(k_t (1/m_m + 1/m)), the handle's b / m): the largest
+    eigenvalue modulus of :func:`hapticsim.plants.linear.continuous_device`'s A."""
     a, _, _ = continuous_device(params)
-    rate = float(np.max(np.abs(np.linalg.eigvals(a))))
-    return max(1, int(np.ceil(params.period * rate / RK4_STEP - 1e-9)))
+    return float(np.max(np.abs(np.linalg.eigvals(a))))
 
 
-def default_substeps(params: Params, friction: str = "events") -> int:
-    """RK4 steps per period (per stretch between friction events): 1 unless the period is long
-    against the device's time constant (:func:`~hapticsim.engines.mujoco_friction.stretch_substeps`,
-    exact to round-off); with an amplifier lag or a transmission as many as
-    :func:`device_substeps` asks; :data:`FRICTION_SUBSTEPS` with MuJoCo's friction constraint."""
+def device_substeps(params: Params, *, horizon: float) -> int:
+    """RK4 steps per period of a device with an amplifier lag or a transmission over a run of
+    ``horizon`` s: :func:`rk4_substeps` at the device's :func:`fastest_rate`."""
+    return rk4_substeps(fastest_rate(params), params.period, horizon)
+
+
+def default_substeps(params: Params, friction: str = "events", *, horizon: float) -> int:
+    """RK4 steps per period (per stretch between friction events) of a run of ``horizon`` s: 1
+    unless the period is long against the device's time constant
+    (:func:`~hapticsim.engines.mujoco_friction.stretch_substeps`, exact to round-off); with an
+    amplifier lag or a transmission as many as :func:`device_substeps` asks;
+    :data:`FRICTION_SUBSTEPS` with MuJoCo's friction constraint."""
     if params.has_friction and friction == "constraint":
         return FRICTION_SUBSTEPS
     if params.has_amplifier or params.has_transmission:
-        return device_substeps(params)
+        return max(device_substeps(params, horizon=horizon), stretch_substeps(params))
     return stretch_substeps(params)
 
 
@@ -446,14 +486,15 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
         raise ParameterError("amplifier_bandwidth and a flexible transmission are the shipped "
                              "slider's only: unset them to run a device model")
     if device is not None:
-        sub = default_substeps(params) if substeps is None else substeps
+        sub = default_substeps(params, horizon=duration) if substeps is None else substeps
         plant = DevicePlant(params, batch, device, substeps=sub, threads=threads)
     elif params.has_friction and friction == "events":
         base = MujocoPlant(params, batch, threads=threads,
                            model=cached_model(params, 1, "events"))
         plant = EventFrictionPlant(params, base, substeps=substeps)
     else:
-        sub = default_substeps(params, friction) if substeps is None else substeps
+        sub = (default_substeps(params, friction, horizon=duration) if substeps is None
+               else substeps)
         kind = FlexiblePlant if params.has_transmission else MujocoPlant
         plant = kind(params, batch, substeps=sub, threads=threads,
                      model=cached_model(params, sub, friction))
