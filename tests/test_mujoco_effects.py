@@ -188,8 +188,8 @@ def test_rigid_slider_gets_the_lag_and_the_flexible_file_names_every_element():
 
 
 def steps_for(rate, period, horizon):
-    """RK4 steps per period for (rate h)^4 rate t / 120 <= 1e-6 / 4, written out."""
-    largest_step = (120 * 1e-6 / (4 * rate * horizon)) ** 0.25
+    """RK4 steps per period for (rate h)^4 rate t / 120 <= 1e-6 / 8, written out."""
+    largest_step = (120 * 1e-6 / (8 * rate * horizon)) ** 0.25
     return int(np.ceil(period * rate / largest_step - 1e-9))
 
 

@@ -145,7 +145,23 @@ def test_map_json_is_the_whole_loops_boundary(run_cli, tmp_path, flags, kw):
     assert abs(m["max_stable_stiffness"] - rigid) > 0.01 * rigid
 
 
+@pytest.mark.parametrize("flags", [[], ["--amplifier-bandwidth", "150"]], ids=["rigid", "amplifier"])
+def test_map_is_the_same_for_any_number_of_workers(run_cli, tmp_path, flags):
+    # The grid's rollouts spread over threads: every run is its own rollout, so the map (every
+    # regime and every rollout's figures in map.json) is bit-identical.
+    docs = []
+    for n in ("1", "3"):
+        rc, out, err = run_cli("map.py", "--delay", "0.002", "--uncertainty", "0", "--empirical",
+                               "3", "--samples", "300", "--workers", n, "--json", f"m{n}.json",
+                               *flags)
+        assert rc == 0, err
+        docs.append((tmp_path / f"m{n}.json").read_text())
+    assert docs[0] == docs[1]
+    assert json.loads(docs[0])["empirical"]["counts"]
+
+
 @pytest.mark.parametrize("args, word", [(["--damping-range", "5", "1"], "--damping-range"),
+                                        (["--workers", "0"], "--workers"),
                                         (["--delay", "0.0005", "--period", "0.001"], "delay"),
                                         (["--results", "missing.json"], "--results")])
 def test_script_bad_input(run_cli, args, word):

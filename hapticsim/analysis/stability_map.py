@@ -31,7 +31,7 @@ from hapticsim.analysis.metrics import oscillation_growth
 from hapticsim.analysis.regime import STABLE, decide
 from hapticsim.analysis.stability import STABLE_RADIUS, analytic_limits, spectral_radius, stable
 from hapticsim.engines import simulate
-from hapticsim.loop.params import Params
+from hapticsim.loop.params import ParameterError, Params
 
 __all__ = ["Boundary", "StabilityMap", "trace_boundary", "top_of_feasible", "feasible_bracket",
            "maximise_stiffness", "analytic_boundaries",
@@ -270,14 +270,23 @@ def condition_errors(boundary: Boundary) -> dict[str, dict]:
     return out
 
 
+def _threads(engine: str, threads: int) -> dict:
+    """The options that spread a batch's MuJoCo rollouts over ``threads`` threads (each run is
+    its own rollout, so the numbers do not depend on the count); none for the other engines."""
+    if int(threads) != threads or threads < 1:
+        raise ParameterError(f"threads must be a whole number >= 1, got {threads!r}")
+    return {"options": {"threads": int(threads)}} if engine == "mujoco" and threads > 1 else {}
+
+
 def empirical_stability(params: Params, stiffness, damping, *, engine: str = "mujoco",
-                        samples: int = 3000, model=None):
+                        samples: int = 3000, model=None, threads: int = 1):
     """True where a long simulated run on ``engine`` does not grow (linear coupled loop).
-    ``model``: a device MJCF (:mod:`hapticsim.plants.device`) to simulate in place of the slider."""
+    ``model``: a device MJCF (:mod:`hapticsim.plants.device`) to simulate in place of the slider;
+    ``threads``: MuJoCo's rollout threads."""
     k, c = np.broadcast_arrays(np.asarray(stiffness, float), np.asarray(damping, float))
     p = params.linear_part()
     traj = simulate(p, np.column_stack([k.ravel(), c.ravel()]), engine=engine,
-                    duration=samples * p.period, model=model)
+                    duration=samples * p.period, model=model, **_threads(engine, threads))
     return (oscillation_growth(traj) < 1.0).reshape(k.shape)
 
 
@@ -287,24 +296,26 @@ ROLLOUT_CAP = 4
 
 def rollout_regimes(params: Params, stiffness, damping, *, engine: str = "mujoco",
                     samples: int = 3000, model=None, cap: float = ROLLOUT_CAP,
-                    runs: bool = False):
+                    runs: bool = False, threads: int = 1):
     """The regime (:data:`hapticsim.analysis.regime.REGIMES`) of a run of ``samples`` periods at
     each (k, c), with every nonlinearity of ``params`` kept, extended up to ``cap`` times that
     horizon where it is undecided (:func:`hapticsim.analysis.regime.decide`); an array of the gains'
     shape. With ``runs``, also each run's trajectory at the horizon that decided it (a list in
-    the gains' flat order)."""
+    the gains' flat order). ``threads``: MuJoCo's rollout threads (the same numbers for any
+    count)."""
     k, c = np.broadcast_arrays(np.asarray(stiffness, float), np.asarray(damping, float))
     gains = np.column_stack([k.ravel(), c.ravel()])
     duration = samples * params.period
+    spread = _threads(engine, threads)
     reg, trajs = decide(lambda i, d: simulate(params, gains if i is None else gains[i],
-                                              engine=engine, duration=d, model=model),
+                                              engine=engine, duration=d, model=model, **spread),
                         duration, cap=cap * duration)
     labels = reg.label.reshape(k.shape)
     return (labels, trajs) if runs else labels
 
 
 def compare_rollouts(params: Params, stiffness, damping, *, engine: str = "mujoco",
-                     samples: int = 3000, model=None) -> dict:
+                     samples: int = 3000, model=None, threads: int = 1) -> dict:
     """The rollouts' regimes at each (k, c) of a linear coupled loop against the root test,
     and where they part, why (:mod:`hapticsim.analysis.device_check`: for the shipped slider only
     nearness to the boundary can; for a device ``model`` its motors' saturation and its
@@ -321,7 +332,7 @@ def compare_rollouts(params: Params, stiffness, damping, *, engine: str = "mujoc
     k, c = np.broadcast_arrays(np.asarray(stiffness, float), np.asarray(damping, float))
     p = params.linear_part()
     labels, trajs = rollout_regimes(p, k, c, engine=engine, samples=samples, model=model,
-                                    runs=True)
+                                    runs=True, threads=threads)
     rho = spectral_radius(p, k, c).ravel()
     device = None
     if model is not None and engine == "mujoco":
@@ -367,7 +378,7 @@ class FrictionBoundary:
 
 def settling_boundary(params: Params, damping, k_high: float, *, engine: str = "mujoco",
                       samples: int = 3000, rtol: float = 0.02, scan: int = 12,
-                      linear_max: float = float("nan")) -> FrictionBoundary:
+                      linear_max: float = float("nan"), threads: int = 1) -> FrictionBoundary:
     """For each damping of ``damping``, the largest stiffness up to ``k_high`` whose rollout
     comes to rest (``settles`` or ``steady-error``; :func:`top_of_feasible` with the rollout's
     regime as the test, to ``rtol``)."""
@@ -377,7 +388,8 @@ def settling_boundary(params: Params, damping, k_high: float, *, engine: str = "
     def settles(k, cc):
         k, cc = np.broadcast_arrays(k, cc)
         count[0] += k.size
-        return np.isin(rollout_regimes(params, k, cc, engine=engine, samples=samples), STABLE)
+        return np.isin(rollout_regimes(params, k, cc, engine=engine, samples=samples,
+                                       threads=threads), STABLE)
 
     k = top_of_feasible(settles, c, k_high * 1e-3, k_high, rtol=rtol, scan=scan)
     ok = np.isfinite(k)
@@ -424,7 +436,7 @@ class StabilityMap:
 def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
                 field_points: int = 120, empirical_points: int = 9, engine: str = "mujoco",
                 samples: int = 3000, log: bool = False, include=(),
-                friction_points: int = 10, model=None) -> StabilityMap:
+                friction_points: int = 10, model=None, threads: int = 1) -> StabilityMap:
     """Trace every boundary, and shade and probe the first parameter set.
 
     The box defaults to 1.3 times the largest stable stiffness and the widest stable damping
@@ -438,7 +450,9 @@ def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
     the stable region from rollouts (``friction``).
 
     ``model``: a device MJCF whose rollouts the empirical grid is (the parameter sets are then
-    its linearisation, :func:`hapticsim.plants.device.linearised`).
+    its linearisation, :func:`hapticsim.plants.device.linearised`). ``threads``: the threads
+    MuJoCo's rollouts of the grid are spread over (the map is the same for any count: each run
+    is its own rollout).
     """
     boundaries = [trace_boundary(p) for p in params_list]
     on_rollouts = params_list[0].rollouts_decide
@@ -465,11 +479,12 @@ def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
         ec = np.linspace(c_top / empirical_points, c_top, empirical_points)
         EK, EC = np.meshgrid(ek, ec)
         if on_rollouts:
-            labels = rollout_regimes(params_list[0], EK, EC, engine=engine, samples=samples)
+            labels = rollout_regimes(params_list[0], EK, EC, engine=engine, samples=samples,
+                                     threads=threads)
             empirical = (EK, EC, labels)
         else:
             agreement = compare_rollouts(params_list[0], EK, EC, engine=engine,
-                                         samples=samples, model=model)
+                                         samples=samples, model=model, threads=threads)
             labels = np.array([r["regime"] for r in agreement["points"]],
                               dtype=object).reshape(EK.shape)
             empirical = (EK, EC, labels)
@@ -478,6 +493,6 @@ def compute_map(params_list: list, *, stiffness_range=None, damping_range=None,
         fc = np.linspace(c_top / friction_points, c_top, friction_points)
         fb = settling_boundary(params_list[0], fc, span * first.max_stable_stiffness,
                                engine=engine, samples=samples,
-                               linear_max=first.max_stable_stiffness)
+                               linear_max=first.max_stable_stiffness, threads=threads)
     return StabilityMap(boundaries, tuple(stiffness_range), tuple(damping_range), field,
                         empirical, agreement, fb, labels)

@@ -167,6 +167,16 @@ def scenario_words(args, loop: Params, *, varied: str = "", why: str | None = No
             + (f"; {varied}" if varied else ""))
 
 
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity where the system has one)."""
+    import os
+
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:              # no affinity on this platform
+        return max(1, os.cpu_count() or 1)
+
+
 def mujoco_cost_words(args, params: Params, *, horizon: float | None = None) -> str:
     """A note on MuJoCo's cost with an amplifier lag or a flexible transmission ("" otherwise):
     its RK4 step must be short against the fastest mode for the run to stay within 1e-6 of the

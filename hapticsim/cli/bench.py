@@ -17,7 +17,11 @@
 - Coulomb friction: MuJoCo with its stick-slip events located on the MuJoCo side (the default),
   MuJoCo's own friction constraint (10 RK4 steps per period, the constraint stage on) and the
   exact event-driven engine, each against the frictionless MuJoCo run of the same population,
-  with each MuJoCo form's largest ITAE difference from the exact engine beside it.
+  with each MuJoCo form's largest ITAE difference from the exact engine beside it;
+- device effects: a small `map` (3 x 3 MuJoCo grid of 300 samples, its rollouts spread over the
+  cores as the command does), one MuJoCo population of `tune` (20 candidates, 0.3 s) and one
+  `sweep` cell (m-PSO on the exact engine) of a device with a flexible transmission and of one
+  with a 500 Hz amplifier, each against the same on the rigid device, timed in turn.
 
 Prints a table and writes bench.json and bench.png into --out.
 """
@@ -217,6 +221,44 @@ def friction_costs(rounds):
             "friction_constraint_itae_error": error(runs[2])}
 
 
+#: The devices of the effects rows: the issue's light device, rigid, with its motor side on a
+#: 2e4 N/m transmission (resonance 3086 rad/s), and with a 500 Hz amplifier (3142 rad/s).
+EFFECTS_RIGID = {"mass": 0.007, "device_damping": 0.011, "delay": 0.0, "uncertainty": 0.0}
+EFFECTS = {"flexible": {"motor_mass": 0.003, "motor_damping": 0.011,
+                        "transmission_stiffness": 2e4, "transmission_damping": 0.2},
+           "amplifier": {"amplifier_bandwidth": 500.0}}
+
+
+def effects_costs(rounds):
+    """Seconds of a small map, a tune population and a sweep cell on the rigid device and with
+    each device effect, timed in turn; each effect's median ratio to the rigid device."""
+    from hapticsim import Params
+    from hapticsim.analysis.stability_map import compute_map
+    from hapticsim.tuning.objective import Objective
+    from hapticsim.tuning.sweep import sweep_cell
+
+    rigid = Params(**EFFECTS_RIGID)
+    devices = {"rigid": rigid, **{n: rigid.with_(**e) for n, e in EFFECTS.items()}}
+    threads = _cli.usable_cores()
+    jobs = {}
+    for name, p in devices.items():
+        gains = population(20, p)
+        obj = Objective(p, engine="mujoco", duration=0.3)
+        jobs[name] = {
+            "map": lambda p=p: compute_map([p], field_points=40, empirical_points=3,
+                                           samples=300, threads=threads),
+            "tune": lambda obj=obj, gains=gains: obj(gains),
+            "sweep": lambda p=p: sweep_cell(p, population=10, iterations=3)}
+    out = {"effects_threads": threads}
+    for cmd in ("map", "tune", "sweep"):
+        times = dict(zip(devices, interleaved([jobs[n][cmd] for n in devices], rounds)))
+        for name, t in times.items():
+            out[f"effects_{cmd}_{name}_s"] = float(t.min())
+        for name in EFFECTS:
+            out[f"effects_ratio_{cmd}_{name}"] = float(np.median(times[name] / times["rigid"]))
+    return out
+
+
 def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
     out = Path(args.out)
@@ -264,6 +306,7 @@ def run(args) -> int:
     g_disc, m_disc, gm_disc = global_vs_mpso("discrete", rounds)
     g_mj, m_mj, gm_mj = global_vs_mpso("mujoco", 1 if quick else 3)
     fr = friction_costs(rounds)
+    eff = effects_costs(1 if quick else 3)
 
     growth = []
     for label, value, pp, g, dur in (
@@ -313,6 +356,7 @@ def run(args) -> int:
         "global_s_mujoco": g_mj, "mpso_s_mujoco": m_mj, "global_vs_mpso_mujoco": gm_mj,
         "growth": growth,
         **fr,
+        **eff,
     }
     res["machine"]["mujoco"] = mujoco.__version__
 
@@ -366,6 +410,13 @@ def run(args) -> int:
         ("exact friction engine (events)", f"{fr['friction_exact_s'] * 1e3:.0f} ms",
          f"{fr['friction_exact_ratio']:.2f} x the frictionless MuJoCo run"),
     ]
+    for cmd, what in (("map", "map, 3 x 3 x 300 samples"),
+                      ("tune", "tune population, 20 x 0.3 s"), ("sweep", "sweep cell")):
+        rows.append((f"{what}, rigid", f"{eff[f'effects_{cmd}_rigid_s']:.2f} s",
+                     "1 (baseline)"))
+        for name in EFFECTS:
+            rows.append((f"  {name}", f"{eff[f'effects_{cmd}_{name}_s']:.2f} s",
+                         f"{eff[f'effects_ratio_{cmd}_{name}']:.2f} x the rigid device"))
     for name, value, ratio in rows:
         print(f"{name:<34}{value:>18}   {ratio}")
     print("ratios are medians over rounds of side-by-side measurements")

@@ -62,6 +62,9 @@ def add_arguments(p):
                    help="samples per empirical rollout (%(default)s)")
     p.add_argument("--engine", choices=("mujoco", "discrete"), default="mujoco",
                    help="engine of the rollouts (%(default)s; discrete is the exact reference)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="threads MuJoCo's rollouts of the grid are spread over; the map is the "
+                        "same for any N (default: every core this process may use)")
     p.add_argument("--friction-points", type=int, default=10, metavar="N",
                    help="with --coulomb: dampings at which the largest stiffness at rest is "
                         "searched by rollouts (%(default)s)")
@@ -137,6 +140,9 @@ def run(args) -> int:
     if args.empirical < 0 or args.samples < 100 or args.friction_points < 0:
         raise ParameterError("--empirical and --friction-points must be >= 0 and --samples "
                              ">= 100")
+    workers = _cli.usable_cores() if args.workers is None else args.workers
+    if workers < 1:
+        raise ParameterError(f"--workers must be >= 1, got {workers}")
     paths = output_paths(args, FILES)
     outputs = {f.flag[2:]: paths[f.name] for f in FILES if f.name in paths}
     print(_cli.scenario_words(args, params_list[0], varied="; ".join(
@@ -151,7 +157,7 @@ def run(args) -> int:
                        damping_range=args.damping_range, empirical_points=args.empirical,
                        samples=args.samples, log=args.log,
                        include=[(k, c) for _, k, c in points], engine=args.engine,
-                       friction_points=args.friction_points, model=model)
+                       friction_points=args.friction_points, model=model, threads=workers)
     first_params = params_list[0]
     if first_params.rollouts_decide:
 
@@ -225,7 +231,7 @@ def run(args) -> int:
 
         regimes = rollout_regimes(first_params, [k for _, k, _ in points],
                                   [c for _, _, c in points], engine=args.engine,
-                                  samples=args.samples)
+                                  samples=args.samples, threads=workers)
     for i, (label, k, c) in enumerate(points):
         row = stability(first.params, stiffness=k, damping=c).row()
         word = (f"{'stable' if row['exact_stable'] else 'UNSTABLE'} "

@@ -72,9 +72,10 @@ MAX_FORCE_BOUND = 1e9
 #: The agreement with the exact ZOH solution the RK4 step is sized for with a device effect
 #: (:func:`rk4_substeps`): relative to a run's scale, over its whole horizon.
 RK4_TOLERANCE = 1e-6
-#: The margin of :func:`rk4_substeps` over its error estimate (the worst run measured reaches
-#: 1.6 times it).
-RK4_SAFETY = 4.0
+#: The margin of :func:`rk4_substeps` over its error estimate: the worst run measured (one that
+#: leaves the bounds near the end of its horizon, its growing mode the transmission's
+#: resonance) reaches 3.2 times the estimate, so it stays within 0.4 of the tolerance.
+RK4_SAFETY = 8.0
 #: RK4 steps per sample period with MuJoCo's friction constraint (``friction="constraint"``: the
 #: error of a stick or slip instant is below one step).
 FRICTION_SUBSTEPS = 10
@@ -405,9 +406,9 @@ def rk4_substeps(rate: float, period: float, horizon: float, *,
     mode's phase (an oscillation's) or decay rate is off by (|lambda| h)^4 / 120 of it, and the
     closed loop carries that error for the whole run, so over t it grows to about
     (|lambda| h)^4 |lambda| t / 120 of the run's scale. The step is the longest that keeps this
-    estimate within ``tolerance`` / :data:`RK4_SAFETY`; the worst run measured (a pair just past
-    the boundary whose growing mode is the transmission's resonance, docs/measurements.md)
-    reaches 1.6 times the estimate.
+    estimate within ``tolerance`` / :data:`RK4_SAFETY`; the worst run measured (a pair past the
+    boundary whose growing mode is the transmission's resonance, docs/measurements.md) reaches
+    3.2 times the estimate.
 
     Parameters
     ----------
