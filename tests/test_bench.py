@@ -40,6 +40,8 @@ def test_every_figure_is_finite_and_positive(bench):
     doc, _, _ = bench
     numbers = _numbers(doc)
     assert {"raw_mj_step_us", "tune_ratio", "peak_memory_mb", *ERRORS} <= set(numbers)
+    assert {f"effects_ratio_{cmd}_{effect}" for cmd in ("map", "tune", "sweep")
+            for effect in ("flexible", "amplifier")} <= set(numbers)
     bad = {k: v for k, v in numbers.items()
            if not (math.isfinite(v) and (v >= 0 if k in ERRORS else v > 0))}
     assert bad == {}
@@ -74,6 +76,13 @@ def test_derived_figures_follow_from_the_written_timings(bench):
     assert doc["mujoco_speedup_2workers_best"] == pytest.approx(
         doc["mujoco_population_us_per_sample_1worker"]
         / doc["mujoco_population_us_per_sample_2workers"], rel=1e-9)
+    # --quick times each device effect once beside the rigid device: the ratio is the two
+    # times written (the map's rollouts on every core this process may use).
+    assert doc["effects_threads"] == len(os.sched_getaffinity(0))
+    for cmd in ("map", "tune", "sweep"):
+        for effect in ("flexible", "amplifier"):
+            assert doc[f"effects_ratio_{cmd}_{effect}"] == pytest.approx(
+                doc[f"effects_{cmd}_{effect}_s"] / doc[f"effects_{cmd}_rigid_s"], rel=1e-12)
 
 
 @pytest.mark.slow
@@ -121,6 +130,9 @@ def test_what_it_prints_is_what_it_writes(bench):
         f"{d['friction_mujoco_ratio']:.1f} x the frictionless run; ITAE within "
         f"{d['friction_mujoco_itae_error']:.1e} of exact",
         f"{d['friction_exact_ratio']:.2f} x the frictionless MuJoCo run",
+        *[f"{d[f'effects_{cmd}_{effect}_s']:.2f} s   "
+          f"{d[f'effects_ratio_{cmd}_{effect}']:.2f} x the rigid device"
+          for cmd in ("map", "tune", "sweep") for effect in ("flexible", "amplifier")],
         "cost growth (1 worker):  " + ", ".join(
             f"{g['vary']}={g['value']:g}: {g['ratio_to_raw']:.2f}x" for g in d["growth"]),
         f"wrote {folder.name}/bench.json and bench.png",

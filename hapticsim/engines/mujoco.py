@@ -83,6 +83,10 @@ FRICTION_SUBSTEPS = 10
 #: steps each is rolled out in pieces of whole periods (each piece starts from the full-physics
 #: state the last one ended in, so the pieces continue it exactly).
 ROLLOUT_BYTES = 1 << 26
+#: Fewest MuJoCo steps (runs x steps) in one rollout call worth spreading over threads: below it
+#: the threads' hand-off costs more than they save (a rigid slider's call is a step per run), so
+#: the call runs on the calling thread. The numbers are the same either way.
+THREADED_STEPS = 2000
 _SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
@@ -149,10 +153,22 @@ class _Rollouts:
         self._state = np.tile(state, (batch_size, 1))
         self._threads = int(threads)
         self._data = _scratch(model, self._threads)
-        self._runner = rollout.Rollout(nthread=self._threads if self._threads > 1 else 0)
+        self._runner = rollout.Rollout(nthread=0)
+        self._spread = None             # the threaded runner, made on the first large call
 
     def close(self) -> None:
         self._runner.close()
+        if self._spread is not None:
+            self._spread.close()
+
+    def _runner_for(self, steps: int) -> tuple:
+        """(runner, its MjData) of a call of ``steps`` MuJoCo steps in all: on the threads when
+        it is large, else on the calling thread."""
+        if self._threads == 1 or steps < THREADED_STEPS:
+            return self._runner, self._data[:1]
+        if self._spread is None:
+            self._spread = rollout.Rollout(nthread=self._threads)
+        return self._spread, self._data
 
     def _sample(self) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -185,10 +201,10 @@ class _Rollouts:
             n = part.shape[1]
             states = np.empty((rows.size, n, size))
             # skip_checks: the shapes are built right here, and the checks cost ~10 %.
-            self._runner.rollout([self.model] * rows.size, self._data, start,
-                                 np.ascontiguousarray(part), nstep=n, skip_checks=True,
-                                 state=states,
-                                 sensordata=np.empty((rows.size, n, self.model.nsensordata)))
+            runner, data = self._runner_for(rows.size * n)
+            runner.rollout([self.model] * rows.size, data, start, np.ascontiguousarray(part),
+                           nstep=n, skip_checks=True, state=states,
+                           sensordata=np.empty((rows.size, n, self.model.nsensordata)))
             ends.append(states[:, sub - 1::sub])
             start = np.ascontiguousarray(states[:, -1])
         ends = ends[0] if len(ends) == 1 else np.concatenate(ends, axis=1)

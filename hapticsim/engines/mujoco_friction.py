@@ -110,9 +110,11 @@ class EventFrictionPlant:
         for mod, t in zip(models, (duration / sub).tolist()):
             mod.opt.timestep = t
         states = np.empty((rows.size, sub, base._state.shape[1]))
-        base._runner.rollout(models, base._data, base._state[rows], ctrl,
-                             control_spec=_CONTROL, nstep=sub, skip_checks=True, state=states,
-                             sensordata=np.empty((rows.size, sub, self.model.nsensordata)))
+        runner, data = base._runner_for(rows.size * sub)
+        runner.rollout(
+            models, data, base._state[rows], ctrl, control_spec=_CONTROL, nstep=sub,
+            skip_checks=True, state=states,
+            sensordata=np.empty((rows.size, sub, self.model.nsensordata)))
         base._state[rows] = states[:, -1]
 
     def _period(self, applied, coupling, drive: float, active) -> None:
