@@ -18,7 +18,7 @@
   MuJoCo's own friction constraint (10 RK4 steps per period, the constraint stage on) and the
   exact event-driven engine, each against the frictionless MuJoCo run of the same population,
   with each MuJoCo form's largest ITAE difference from the exact engine beside it;
-- device effects: a small `map` (3 x 3 MuJoCo grid of 300 samples, its rollouts spread over the
+- device effects: a small `map` (2 x 2 MuJoCo grid of 200 samples, its rollouts spread over the
   cores as the command does), one MuJoCo population of `tune` (20 candidates, 0.3 s) and one
   `sweep` cell (m-PSO on the exact engine) of a device with a flexible transmission and of one
   with a 500 Hz amplifier, each against the same on the rigid device, timed in turn.
@@ -245,13 +245,20 @@ def effects_costs(rounds):
         gains = population(20, p)
         obj = Objective(p, engine="mujoco", duration=0.3)
         jobs[name] = {
-            "map": lambda p=p: compute_map([p], field_points=40, empirical_points=3,
-                                           samples=300, threads=threads),
+            "map": lambda p=p: compute_map([p], field_points=40, empirical_points=2,
+                                           samples=200, threads=threads),
             "tune": lambda obj=obj, gains=gains: obj(gains),
             "sweep": lambda p=p: sweep_cell(p, population=10, iterations=3)}
     out = {"effects_threads": threads}
     for cmd in ("map", "tune", "sweep"):
-        times = dict(zip(devices, interleaved([jobs[n][cmd] for n in devices], rounds)))
+        # No warm-up round: each call takes seconds, and the first compiles its own model.
+        times = {n: [] for n in devices}
+        for _ in range(rounds):
+            for name in devices:
+                t0 = time.perf_counter()
+                jobs[name][cmd]()
+                times[name].append(time.perf_counter() - t0)
+        times = {n: np.array(t) for n, t in times.items()}
         for name, t in times.items():
             out[f"effects_{cmd}_{name}_s"] = float(t.min())
         for name in EFFECTS:
@@ -410,7 +417,7 @@ def run(args) -> int:
         ("exact friction engine (events)", f"{fr['friction_exact_s'] * 1e3:.0f} ms",
          f"{fr['friction_exact_ratio']:.2f} x the frictionless MuJoCo run"),
     ]
-    for cmd, what in (("map", "map, 3 x 3 x 300 samples"),
+    for cmd, what in (("map", "map, 2 x 2 x 200 samples"),
                       ("tune", "tune population, 20 x 0.3 s"), ("sweep", "sweep cell")):
         rows.append((f"{what}, rigid", f"{eff[f'effects_{cmd}_rigid_s']:.2f} s",
                      "1 (baseline)"))
