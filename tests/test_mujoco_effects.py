@@ -256,7 +256,10 @@ def test_the_stiffest_transmission_is_the_binding_case():
 
 
 @pytest.mark.parametrize("threads", [2, 3])
-def test_rollout_threads_give_the_same_runs(threads):
+@pytest.mark.parametrize("smallest", [1, mj_engine.THREADED_STEPS])
+def test_rollout_threads_give_the_same_runs(threads, smallest, monkeypatch):
+    # Every call spread over the threads (smallest 1), or only the large ones.
+    monkeypatch.setattr(mj_engine, "THREADED_STEPS", smallest)
     p = case("both", "first-order", 0.01)
     gains = [(5.0, 0.1), (300.0, 0.0), (50.0, 0.5)]
     one = simulate(p, gains, engine="mujoco", duration=0.05)

@@ -145,10 +145,15 @@ def test_map_json_is_the_whole_loops_boundary(run_cli, tmp_path, flags, kw):
     assert abs(m["max_stable_stiffness"] - rigid) > 0.01 * rigid
 
 
-@pytest.mark.parametrize("flags", [[], ["--amplifier-bandwidth", "150"]], ids=["rigid", "amplifier"])
-def test_map_is_the_same_for_any_number_of_workers(run_cli, tmp_path, flags):
+@pytest.mark.parametrize("flags", [[], ["--amplifier-bandwidth", "150"]],
+                         ids=["rigid", "amplifier"])
+def test_map_is_the_same_for_any_number_of_workers(run_cli, tmp_path, monkeypatch, flags):
     # The grid's rollouts spread over threads: every run is its own rollout, so the map (every
-    # regime and every rollout's figures in map.json) is bit-identical.
+    # regime and every rollout's figures in map.json) is bit-identical. Every rollout call is
+    # spread here, however small.
+    from hapticsim.engines import mujoco as mj_engine
+
+    monkeypatch.setattr(mj_engine, "THREADED_STEPS", 1)
     docs = []
     for n in ("1", "3"):
         rc, out, err = run_cli("map.py", "--delay", "0.002", "--uncertainty", "0", "--empirical",

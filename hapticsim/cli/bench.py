@@ -19,7 +19,7 @@
   exact event-driven engine, each against the frictionless MuJoCo run of the same population,
   with each MuJoCo form's largest ITAE difference from the exact engine beside it;
 - device effects: a small `map` (2 x 2 MuJoCo grid of 200 samples, its rollouts spread over the
-  cores as the command does), one MuJoCo population of `tune` (20 candidates, 0.3 s) and one
+  cores as the command does), one MuJoCo population of `tune` (10 candidates, 0.3 s) and one
   `sweep` cell (m-PSO on the exact engine) of a device with a flexible transmission and of one
   with a 500 Hz amplifier, each against the same on the rigid device, timed in turn.
 
@@ -242,7 +242,7 @@ def effects_costs(rounds):
     threads = _cli.usable_cores()
     jobs = {}
     for name, p in devices.items():
-        gains = population(20, p)
+        gains = population(10, p)
         obj = Objective(p, engine="mujoco", duration=0.3)
         jobs[name] = {
             "map": lambda p=p: compute_map([p], field_points=40, empirical_points=2,
@@ -418,7 +418,7 @@ def run(args) -> int:
          f"{fr['friction_exact_ratio']:.2f} x the frictionless MuJoCo run"),
     ]
     for cmd, what in (("map", "map, 2 x 2 x 200 samples"),
-                      ("tune", "tune population, 20 x 0.3 s"), ("sweep", "sweep cell")):
+                      ("tune", "tune population, 10 x 0.3 s"), ("sweep", "sweep cell")):
         rows.append((f"{what}, rigid", f"{eff[f'effects_{cmd}_rigid_s']:.2f} s",
                      "1 (baseline)"))
         for name in EFFECTS:
