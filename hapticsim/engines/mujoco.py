@@ -29,7 +29,7 @@ transmission's resonance sqrt(k_t (1/m_m + 1/m)) on the two-body scenario
 the run stays within 1e-6 of the exact ZOH solution over its whole horizon: RK4's error on the
 fastest mode, (|lambda| h)^4 / 120 of its rate per step, accumulates over the run
 (:func:`rk4_substeps`, the one function that sizes it), so a longer run takes a shorter step (a
-transmission at 3086 rad/s: 231 steps per 1 ms period over 0.3 s, 410 over 3 s). The loop
+transmission at 3086 rad/s: 274 steps per 1 ms period over 0.3 s, 487 over 3 s). The loop
 reads the motor side (the encoder's coordinate) while the trajectory's ``x`` is the handle
 (:class:`FlexiblePlant`).
 
