@@ -183,35 +183,49 @@ def scenario_words(args, loop: Params, *, varied: str = "", why: str | None = No
         + (f"; {varied}" if varied else ""))
 
 
-def mujoco_cost_words(args, params: Params) -> str:
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity where the system has one)."""
+    import os
+
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:              # no affinity on this platform
+        return max(1, os.cpu_count() or 1)
+
+
+def mujoco_cost_words(args, params: Params, *, horizon: float | None = None) -> str:
     """A note on MuJoCo's cost with an amplifier lag or a flexible transmission ("" otherwise):
-    its RK4 step must be short against the fastest mode (docs/measurements.md), so each
-    rollout takes many steps per period, while the exact engine's cost does not change."""
+    its RK4 step must be short against the fastest mode for the run to stay within 1e-6 of the
+    exact solution over its horizon (``horizon`` s, default ``args.duration``;
+    docs/measurements.md), so each rollout takes many steps per period, while the exact engine's
+    cost does not change."""
     if getattr(args, "engine", None) != "mujoco" or not (params.has_amplifier
                                                          or params.has_transmission):
         return ""
     from hapticsim.engines.mujoco import default_substeps
 
-    n = default_substeps(params)
+    horizon = float(args.duration if horizon is None else horizon)
+    n = default_substeps(params, horizon=horizon)
     what = " and ".join(w for w, on in (("an amplifier lag", params.has_amplifier),
                                          ("a flexible transmission", params.has_transmission))
                         if on)
     return _table.wrapped(
-        f"note: with {what} MuJoCo takes {n} RK4 steps per period (the slider alone 1), each "
-        f"rollout about {n} x as long; the exact engine (--engine discrete), which MuJoCo is "
-        "checked against, keeps its cost")
+        f"note: with {what} MuJoCo takes {n} RK4 steps per period over a {horizon:g} s "
+        f"rollout (the slider alone 1), each rollout about {n} x as long; the exact engine "
+        "(--engine discrete), which MuJoCo is checked against, keeps its cost")
 
 
-def check_mujoco_steps(params: Params, *, runs: int = 1) -> None:
+def check_mujoco_steps(params: Params, *, horizon: float, runs: int = 1) -> None:
     """Refuse, before anything is printed, an amplifier or a transmission whose MuJoCo RK4
     steps per period would not fit in memory (:func:`hapticsim.engines.mujoco.check_substeps`,
-    which the engine applies again where it allocates), naming the flag."""
+    which the engine applies again where it allocates) for runs of ``horizon`` s, naming
+    the flag."""
     if not (params.has_amplifier or params.has_transmission):
         return
     from hapticsim.engines.mujoco import check_substeps, default_substeps
 
     try:
-        check_substeps(params, default_substeps(params), runs)
+        check_substeps(params, default_substeps(params, horizon=horizon), runs)
     except ParameterError as exc:
         raise ParameterError(flag_words(str(exc), (
             ("amplifier_bandwidth ", "--amplifier-bandwidth "),

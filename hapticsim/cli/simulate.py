@@ -151,7 +151,7 @@ def run(args) -> int:
         params = _cli.params_from_args(args)
     engines = list(dict.fromkeys(args.engine or ["mujoco"]))
     if "mujoco" in engines:
-        _cli.check_mujoco_steps(params)
+        _cli.check_mujoco_steps(params, horizon=args.duration)
     paths = output_paths(args, FILES)
     outputs = {key: paths[f.name] for key, f in zip(("csv", "json", "plot", "bode"), FILES)
                if f.name in paths}
