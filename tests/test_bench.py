@@ -11,6 +11,9 @@ import platform
 import mujoco
 import pytest
 
+#: The benchmark measures the machine: the slow tier runs it alone (-m serial, one process).
+pytestmark = pytest.mark.serial
+
 #: Figures that are a difference from an exact reference, hence may be 0.
 ERRORS = ("friction_mujoco_itae_error", "friction_constraint_itae_error")
 
@@ -137,6 +140,7 @@ def test_what_it_prints_is_what_it_writes(bench):
             f"{g['vary']}={g['value']:g}: {g['ratio_to_raw']:.2f}x" for g in d["growth"]),
         f"wrote {folder.name}/bench.json and bench.png",
     ]
-    missing = [line for line in lines if line not in out]
+    flat = " ".join(out.split())          # a statement may wrap at 100 columns
+    missing = [line for line in lines if " ".join(line.split()) not in flat]
     assert missing == [], out
     assert (folder / "bench.png").read_bytes()[:4] == b"\x89PNG"

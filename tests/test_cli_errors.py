@@ -177,6 +177,7 @@ def test_ctrl_c_while_a_script_starts_is_one_line_and_exit_130(tmp_path, after):
 
 
 @pytest.mark.slow
+@pytest.mark.serial
 def test_ctrl_c_to_the_whole_command_with_local_workers_is_one_line(tmp_path):
     # A terminal sends SIGINT to every process of the command, the pool's workers too.
     proc = subprocess.Popen([*COMMAND, *TUNE, "--workers", "2", "--out", "w"], cwd=tmp_path,

@@ -51,7 +51,7 @@ def test_built_wheel_carries_and_finds_the_model(tmp_path):
                     str(target), str(wheel)], check=True, capture_output=True)
     code = ("import hapticsim, hapticsim.plants.mjcf as m, hapticsim.tuning as t; "
             "print(hapticsim.__file__); print(m.model_path()); print(t.__file__); "
-            "print(m.load_model(hapticsim.Params()).body('handle').mass[0])")
+            "print(m.load_model(hapticsim.Params.case(2)).body('handle').mass[0])")
     env = {**os.environ, "PYTHONPATH": str(target)}
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
                          text=True, env=env, cwd=tmp_path).stdout.split()

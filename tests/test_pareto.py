@@ -37,7 +37,7 @@ def test_front_is_stable_non_dominated_and_unbeaten(params, robust):
     from dataclasses import replace
 
     from hapticsim.tuning.stiffest import stiffest_wall
-    top = stiffest_wall(replace(o, metric="stiffness"), box)
+    top = stiffest_wall(replace(o, metric="stiffness", gain_margin=o.margin), box)
     assert k[-1] == pytest.approx(top.x[0], rel=1e-9)
     # Brute-force epsilon constraint: no grid pair at least as stiff as a front point does
     # better than it (by more than the global search's 0.2 % tolerance).

@@ -35,7 +35,8 @@ def test_script_rows(run_cli, tmp_path):
     rc, out, err = run_cli("sweep.py", *common, "--csv", "a.csv", "--png", "a.png",
                            "--zwidth-png", "z.png")
     assert rc == 0, err
-    assert "stiffest wall stable for every Delta in [-1, 1], N/m" in out
+    assert ("stiffest wall stable for every Delta in [-1, 1] (the boundary, never a wall to "
+            "render), N/m") in " ".join(out.split())
     assert (tmp_path / "z.png").read_bytes()[:4] == b"\x89PNG"
     rows = _rows(tmp_path / "a.csv")
     assert list(rows[0]) == list(COLUMNS) and len(rows) == 2

@@ -221,7 +221,8 @@ save = checkpoint.save
 
 def save_then_die(folder, *, settings, state):
     save(folder, settings=settings, state=state)
-    if state["optimizer"] is not None and state["optimizer"].nit == int(sys.argv[1]):
+    # An iterating method's state (the global search checkpoints a record of its batches).
+    if getattr(state["optimizer"], "nit", None) == int(sys.argv[1]):
         os._exit(137)
 
 
@@ -310,6 +311,7 @@ def test_foreign_checkpoint_is_a_one_line_error(run_cli, tmp_path, content):
 
 
 @pytest.mark.slow
+@pytest.mark.serial
 def test_dask_local_cluster_tuning(run_cli, tmp_path):
     """A real Dask LocalCluster evaluates a small tuning, with the serial run's result."""
     args = ["--engine", "discrete", "--method", "mpso", "--population", "8", "--iterations", "3",
@@ -376,7 +378,8 @@ def test_tuning_with_tdpa_and_a_ripple_bound_is_decided_on_rollouts(run_cli, tmp
     rows = {m["method"]: m for m in doc["methods"]}
     assert {"global", "ga", "mpso", "stiffest"} <= set(rows)
     assert rows["global"]["certificate"]["certified"] is False     # a lattice on rollouts
-    assert " ripple " in out and "ripple <= 1 N" in out
+    flat = " ".join(out.split())                 # statements wrap at 100 columns
+    assert " ripple " in flat and "ripple <= 1 N" in flat
     rec, st = doc["recommended"], rows["stiffest"]
     assert rec["ripple"] <= 1.0 and rec["feasible"] and st["ripple"] <= 1.0
     # both hold the bound on the exact reference engine too

@@ -18,7 +18,7 @@ import numpy as np
 
 from hapticsim.cli import _common as _cli
 from hapticsim.cli._outputs import OutputFile, add_output_args, output_paths
-from hapticsim.cli._table import header, say
+from hapticsim.cli._table import header, say, wrapped
 from hapticsim.loop.params import ParameterError
 from hapticsim.output.report import ReportFiles
 from hapticsim.tuning.objective import DEFAULT_GAIN_MARGIN
@@ -163,17 +163,18 @@ def zwidth_table(rows, passive: bool) -> str:
     table, N/m, and the recommended wall (that with the gain margin)."""
     out = []
     g = rows[0].get("gain_margin") if rows else None
-    keys = [("robust_max_stiffness", "stable for every Delta in [-1, 1]")]
+    keys = [("robust_max_stiffness", "stiffest wall stable for every Delta in [-1, 1] (the "
+                                     "boundary, never a wall to render)")]
     if g is not None:
         keys.append(("recommended_stiffness",
-                     f"stable for every Delta with gain margin {g:g}, recommended"))
+                     f"recommended wall: stable for every Delta with a gain margin of {g:g}"))
     if passive:
-        keys.append(("passive_max_stiffness", "stable and passive for every Delta in [-1, 1]"))
+        keys.append(("passive_max_stiffness",
+                     "stiffest wall stable and passive for every Delta in [-1, 1]"))
     for key, what in keys:
         for hw, at in _hardware_words(rows).items():
             periods, delays, k = _zwidth_grid(rows, key, hw)
-            out.append(f"stiffest wall {what}, N/m{', ' + at if at else ''} (rows T, columns "
-                       "td):")
+            out.append(wrapped(f"{what}, N/m{', ' + at if at else ''} (rows T, columns td):"))
             out += header([("T", "ms", 8)] + [(f"td = {d * 1e3:g} ms", "", 13)
                                                for d in delays])
             for i, T in enumerate(periods):
