@@ -8,8 +8,8 @@ from hapticsim import Params
 from hapticsim.plants.mjcf import ModelIndex, load_model, model_path
 
 # MJCF elements that have no name attribute in the schema, or are settings rather than things.
-UNNAMED = {"mujoco", "compiler", "option", "flag", "visual", "quality", "global", "headlight", "asset",
-           "worldbody", "actuator", "sensor", "inertial", "custom"}
+UNNAMED = {"mujoco", "compiler", "option", "flag", "visual", "quality", "global", "headlight",
+           "asset", "worldbody", "actuator", "sensor", "inertial", "custom"}
 
 
 @pytest.mark.parametrize("delta", [-1.0, -0.3, 0.0, 0.5, 1.0])

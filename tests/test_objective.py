@@ -88,7 +88,8 @@ def test_responses_are_the_rollouts_metrics_by_name_through_workers():
     np.testing.assert_array_equal(r.unsettled, 0.0)  # the root test decides, not the regime
 
 
-@pytest.mark.parametrize("kw, word", [({"metric": "mse"}, "objective"), ({"robust": "max"}, "robust"),
+@pytest.mark.parametrize("kw, word", [({"metric": "mse"}, "objective"),
+                                      ({"robust": "max"}, "robust"),
                                       ({"robust": "worst", "deltas": (2.0,)}, "Delta")])
 def test_bad_options(kw, word):
     with pytest.raises(ParameterError, match=word):

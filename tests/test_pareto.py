@@ -58,7 +58,7 @@ def test_pareto_files(run_cli, tmp_path):
     assert rc == 0
     lines = (tmp_path / "o" / "pareto.csv").read_text().splitlines()
     assert lines[0] == "stiffness,damping,itae,spectral_radius,passive,floor"
-    rows = [list(map(float, l.split(",")[:4])) for l in lines[1:]]
+    rows = [list(map(float, line.split(",")[:4])) for line in lines[1:]]
     assert len(rows) >= 3 and all(r[3] < 1 for r in rows)
     assert (tmp_path / "o" / "pareto.png").read_bytes()[:4] == b"\x89PNG"
     assert "Pareto front" in out

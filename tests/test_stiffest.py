@@ -52,9 +52,9 @@ def test_agrees_with_the_stability_map(name):
 
 @pytest.mark.parametrize("name, extra", [
     ("td1", "margin"),
-    *(pytest.param(n, e, marks=pytest.mark.slow) for n, e in [("td1", "passive"),
-        ("td1", "robust"), ("case2", "margin"), ("case2", "robust"), ("case2", "passive"), ("heavy", "robust"), ("heavy", "margin"),
-        ("heavy", "passive")]),
+    *(pytest.param(n, e, marks=pytest.mark.slow) for n, e in [
+        ("td1", "passive"), ("td1", "robust"), ("case2", "margin"), ("case2", "robust"),
+        ("case2", "passive"), ("heavy", "robust"), ("heavy", "margin"), ("heavy", "passive")]),
 ])
 def test_against_brute_force(name, extra):
     p = SCENARIOS[name]

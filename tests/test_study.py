@@ -17,7 +17,8 @@ def robust_study():
 
 def test_global_row_first_and_every_row_has_a_gap(robust_study):
     rows = robust_study.rows
-    assert [r.method for r in rows] == ["global", "mpso", "stiffest", "paper-zn", "paper-ga", "paper-mpso"]
+    assert [r.method for r in rows] == ["global", "mpso", "stiffest", "paper-zn", "paper-ga",
+                                        "paper-mpso"]
     ref = robust_study.reference
     assert ref is rows[0] and ref.gap == 0.0
     for r in rows:

@@ -292,7 +292,10 @@ def run(args) -> int:
         an = analytic_boundaries(first.params, c_line)
         if not passivity_applies(first.params):
             del an["passive"]             # its test is of another loop: not drawn, not listed
-        label = (lambda p: f"td = {p.delay * 1e3:g} ms, Delta = {p.uncertainty:g}")
+
+        def label(p):
+            return f"td = {p.delay * 1e3:g} ms, Delta = {p.uncertainty:g}"
+
         files[outputs["png"]] = plot_stability_map(
             [(label(b.params), b.damping, b.stiffness) for b in smap.boundaries],
             field=smap.field, analytic={n: (c_line, an[n]) for n in an},

@@ -15,11 +15,11 @@ from hapticsim.loop.params import PASSIVITY_CONTROLS
 from hapticsim.output.io import json_ready, json_text
 from hapticsim.output.report import ReportFiles
 
-#: The outcome runs' horizon, s (hapticsim.reports.passivity.DURATION, without importing mujoco).
-DURATION = 3.0
-
 from hapticsim.cli import _common as _cli
 from hapticsim.cli._table import wrapped
+
+#: The outcome runs' horizon, s (hapticsim.reports.passivity.DURATION, without importing mujoco).
+DURATION = 3.0
 
 
 def add_arguments(p):

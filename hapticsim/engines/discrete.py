@@ -54,8 +54,8 @@ def _block_coefficients(params: Params, n: int) -> np.ndarray:
     for i in range(n + 1):
         cols = [i, n + 1 + i]
         c[:2, cols] = powers[i].T
-        for l in range(i):
-            c[2 + l, cols] = powers[i - 1 - l] @ bd
+        for j in range(i):
+            c[2 + j, cols] = powers[i - 1 - j] @ bd
     return c
 
 
