@@ -20,6 +20,36 @@ ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = ROOT / "scripts"
 
 
+def _named(config) -> list[str]:
+    """The node ids the command line names (``tests/test_x.py::test_y[...]``), relative to the
+    root directory as pytest's own node ids are."""
+    named = []
+    for arg in config.args:
+        path, sep, rest = str(arg).partition("::")
+        if sep:
+            rel = os.path.relpath(os.path.abspath(path), config.rootpath)
+            named.append(Path(rel).as_posix() + "::" + rest)
+    return named
+
+
+def pytest_collection_modifyitems(config, items):
+    """The fast tier by default: the slow tests are left out unless ``-m`` chooses the tests or
+    the command line names a slow test by its node id (then that one runs)."""
+    if config.getoption("markexpr"):
+        return
+    named = _named(config)
+
+    def asked(item) -> bool:
+        return any(item.nodeid == n or item.nodeid.startswith((n + "[", n + "::"))
+                   for n in named)
+
+    slow = [i for i in items if i.get_closest_marker("slow") and not asked(i)]
+    if slow:
+        config.hook.pytest_deselected(items=slow)
+        left = set(slow)
+        items[:] = [i for i in items if i not in left]
+
+
 def statement(out: str) -> str:
     """The first statement a command prints: its first line and the continuation lines
     (indented by four) that wrap it at 100 columns, joined."""

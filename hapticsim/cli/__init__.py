@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import signal
 import sys
 
 from hapticsim import __version__
@@ -67,16 +68,23 @@ def build_parser():
     return parser
 
 
-def interruptible(start):
+def interruptible(start, *, program: bool = False):
     """``start()``, which imports and runs a command, with Ctrl-C while the libraries load (NumPy,
     SciPy, MuJoCo take seconds) as one line on stderr and exit 130, as during the run
     (:func:`hapticsim.cli._common.guarded`).
 
     The command modules are imported here, inside the guard, and not at the top of the entry
-    point: an import that Ctrl-C stops would otherwise end in a traceback.
+    point: an import that Ctrl-C stops would otherwise end in a traceback. With ``program`` (the
+    process runs this command and ends with it) a Ctrl-C after the command has returned is
+    ignored, so that the interpreter's shutdown is not interrupted.
     """
     try:
-        return start()
+        status = start()
+        if program:
+            # The work is done and written: a Ctrl-C from here on, while the interpreter shuts
+            # down, would only end it in a traceback.
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        return status
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr, flush=True)
         # Ended here, not by returning: an import that Ctrl-C stopped inside the interpreter's
@@ -112,7 +120,7 @@ def main(argv=None) -> int:
         args = build_parser().parse_args(argv)
         return guarded(args._run, args)
 
-    return interruptible(start)
+    return interruptible(start, program=argv is None)
 
 
 def run_script(module_name: str, *, prog: str, argv=None) -> int:
@@ -123,4 +131,4 @@ def run_script(module_name: str, *, prog: str, argv=None) -> int:
 
         return standalone(module_name, prog=prog)(argv)
 
-    return interruptible(start)
+    return interruptible(start, program=argv is None)
