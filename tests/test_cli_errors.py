@@ -124,7 +124,29 @@ def test_ctrl_c_while_starting_is_one_line_and_exit_130(tmp_path, command, after
     _, err = proc.communicate(timeout=120)
     if proc.returncode == 0:                  # finished before the signal (a fast machine)
         return
-    assert proc.returncode == 130 and _one_line(err).startswith("interrupted")
+    assert proc.returncode == 130 and _one_line(err).startswith("interrupted"), err
+
+
+def test_ctrl_c_that_python_wraps_while_a_class_is_made_is_still_an_interrupt(tmp_path):
+    # Ctrl-C while a module defines a class whose attribute binds itself (__set_name__, as
+    # matplotlib's Axes do on import) reaches the guard as a RuntimeError caused by the
+    # KeyboardInterrupt: it is the interrupt all the same, one line and 130.
+    code = ("from hapticsim.cli import interruptible\n"
+            "class Binds:\n"
+            "    def __set_name__(self, owner, name):\n"
+            "        raise KeyboardInterrupt\n"
+            "def start():\n"
+            "    class Axes:\n"
+            "        label = Binds()\n"
+            "interruptible(start)\n")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 130 and _one_line(proc.stderr) == "interrupted", proc.stderr
+    # Any other error goes on as it is.
+    other = code.replace("raise KeyboardInterrupt", "raise ValueError('no')")
+    proc = subprocess.run([sys.executable, "-c", other], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 1 and "ValueError: no" in proc.stderr
 
 
 def test_a_closed_pipe_ends_quietly_with_exit_141(tmp_path):

@@ -85,7 +85,11 @@ def interruptible(start, *, program: bool = False):
             # down, would only end it in a traceback.
             signal.signal(signal.SIGINT, signal.SIG_IGN)
         return status
-    except KeyboardInterrupt:
+    except BrokenPipeError:          # --help into a closed pipe
+        return quiet_stdout()
+    except (KeyboardInterrupt, Exception) as exc:
+        if not _interrupted(exc):
+            raise
         print("interrupted", file=sys.stderr, flush=True)
         # Ended here, not by returning: an import that Ctrl-C stopped inside the interpreter's
         # own code runner leaves it set to end the process by SIGINT at exit (status -2, not
@@ -95,8 +99,19 @@ def interruptible(start, *, program: bool = False):
         except OSError:
             pass
         os._exit(EXIT_INTERRUPTED)
-    except BrokenPipeError:          # --help into a closed pipe
-        return quiet_stdout()
+
+
+def _interrupted(exc: BaseException) -> bool:
+    """Whether ``exc`` is Ctrl-C's KeyboardInterrupt or was raised by it: Python wraps an
+    exception raised while a class body binds its attributes (``__set_name__``, as while
+    matplotlib loads) in a RuntimeError, the interrupt kept as its cause."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
 
 
 def quiet_stdout() -> int:
