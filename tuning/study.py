@@ -276,7 +276,7 @@ class Study:
             score = (f"{o.metric.upper()} {r.objective:.6g} against {none:.6g} with no wall"
                      f"{useless}")
         cons = (f"; meets {o.constraints.describe()}" if o.constraints.active else "")
-        agreed = f"; {_confirmed_words(r)}" if r.check is not None and r.check.engines else ""
+        agreed = f"; {_confirmed_words(r)}" if r.check is not None and r.check.long else ""
         edge = self.boundary()
         ratio = edge["gain_margin"]
         edge_words = (f"; the boundary (the Z-width's edge, never a wall to render) at c = "
