@@ -123,7 +123,10 @@ def test_transmission_oscillates_at_its_resonance():
     # spring as s = x_h - x_m = (F_h / m_h) / w^2 (1 - cos w t), w = sqrt(k_t (1/m_m + 1/m_h)).
     p = Params(delay=0.0, uncertainty=0.0, device_damping=0.0, motor_mass=0.004,
                motor_damping=0.0, transmission_stiffness=500.0, transmission_damping=0.0)
-    traj = simulate(p, Gains(0.0, 0.0), engine="mujoco", duration=0.3)
+    # The stretch is 4e-4 of the run's scale (the free motion), which the engine sizes each
+    # run's steps against; held here to 1e-6 of the stretch itself, at the fixed rule's steps.
+    traj = simulate(p, Gains(0.0, 0.0), engine="mujoco", duration=0.3,
+                    options={"substeps": mj_engine.default_substeps(p, horizon=0.3)})
     s = traj.x[0] - traj.motor_position[0]
     w = np.sqrt(p.transmission_stiffness * (1 / p.motor_mass + 1 / p.plant_mass))
     ref = p.force / p.plant_mass / w ** 2 * (1 - np.cos(w * traj.t))

@@ -195,24 +195,27 @@ def usable_cores() -> int:
 
 def mujoco_cost_words(args, params: Params, *, horizon: float | None = None) -> str:
     """A note on MuJoCo's cost with an amplifier lag or a flexible transmission ("" otherwise):
-    its RK4 step must be short against the fastest mode for the run to stay within 1e-6 of the
-    exact solution over its horizon (``horizon`` s, default ``args.duration``;
-    docs/measurements.md), so each rollout takes many steps per period, while the exact engine's
-    cost does not change."""
+    its RK4 step must be short against the fastest mode for a run to stay within 1e-6 of the
+    exact solution over its horizon (``horizon`` s, default ``args.duration``), so each run takes
+    the steps per period its own predicted error asks for (docs/measurements.md), while the exact
+    engine's cost does not change."""
     if getattr(args, "engine", None) != "mujoco" or not (params.has_amplifier
                                                          or params.has_transmission):
         return ""
-    from hapticsim.engines.mujoco import default_substeps
+    from hapticsim.engines.mujoco import CEILING, default_substeps
+    from hapticsim.engines.rk4_steps import fewest_substeps
 
     horizon = float(args.duration if horizon is None else horizon)
-    n = default_substeps(params, horizon=horizon)
+    most = CEILING * default_substeps(params, horizon=horizon)
+    fewest = fewest_substeps(params)
     what = " and ".join(w for w, on in (("an amplifier lag", params.has_amplifier),
                                          ("a flexible transmission", params.has_transmission))
                         if on)
     return _table.wrapped(
-        f"note: with {what} MuJoCo takes {n} RK4 steps per period over a {horizon:g} s "
-        f"rollout (the slider alone 1), each rollout about {n} x as long; the exact engine "
-        "(--engine discrete), which MuJoCo is checked against, keeps its cost")
+        f"note: with {what} each MuJoCo run takes the RK4 steps per period that keep it within "
+        f"1e-6 of the exact solution over {horizon:g} s, predicted before it runs ({fewest} to "
+        f"{most}; the slider alone takes 1), and costs as many times the slider's; the exact "
+        "engine (--engine discrete), which MuJoCo is checked against, keeps its cost")
 
 
 def check_mujoco_steps(params: Params, *, horizon: float, runs: int = 1) -> None:

@@ -34,7 +34,7 @@ from hapticsim.engines.sampled import finish, run_sampled
 from hapticsim.loop.coupling import as_gain_arrays, linear_law
 from hapticsim.loop.params import ParameterError, Params
 from hapticsim.loop.trajectory import Bounds, Trajectory, sample_count
-from hapticsim.plants.linear import device_plant, zoh_plant
+from hapticsim.plants.linear import DeviceModel, device_plant, zoh_plant
 
 __all__ = ["DiscretePlant", "DeviceStatePlant", "simulate"]
 
@@ -123,7 +123,9 @@ class DiscretePlant:
 
 class DeviceStatePlant:
     """B copies of a device with an amplifier lag or a flexible transmission, advanced a period
-    at a time by its exact ZOH discretisation (:func:`hapticsim.plants.linear.device_plant`).
+    at a time by its exact ZOH discretisation (:func:`hapticsim.plants.linear.device_plant`), or
+    by another per-period map of the same device (``model``: MuJoCo's RK4 map,
+    :func:`hapticsim.engines.rk4_steps.rk4_device`).
 
     The loop sees the sensed (motor-side) position and velocity; :meth:`outputs` gives the
     handle's positions, the trajectory's ``x``, and the motor's. Every product is over fixed
@@ -132,8 +134,8 @@ class DeviceStatePlant:
 
     stop_diverged = False
 
-    def __init__(self, params: Params, batch_size: int):
-        self._p = p = device_plant(params)
+    def __init__(self, params: Params, batch_size: int, *, model: DeviceModel | None = None):
+        self._p = p = device_plant(params) if model is None else model
         self._adt = np.ascontiguousarray(p.ad.T)
         self._s = np.zeros((batch_size, p.size))
         x0 = float(params.initial_position)
@@ -156,11 +158,15 @@ class DeviceStatePlant:
             xp[r + 1], v[r] = s[:, p.sensed], s[:, p.sensed_velocity]
             self._handle.append(s[:, p.handle].copy())
             self._motor.append(xp[r + 1].copy())
-            s = (_product_by_rows(s, self._adt) + forces[r][:, None] * p.bd_force
-                 + drive[r] * p.bd_drive)
+            s = self._step(s, forces[r], drive[r])
         self._s = s
         self._previous = xp[-1].copy()
         return xp, v
+
+    def _step(self, s: np.ndarray, force: np.ndarray, drive: float) -> np.ndarray:
+        """The states (B, n) one period on under the held forces (B,) and the drive."""
+        p = self._p
+        return _product_by_rows(s, self._adt) + force[:, None] * p.bd_force + drive * p.bd_drive
 
     def outputs(self, n: int) -> dict:
         """``x`` (the handle's positions) and ``motor_position`` at the first ``n`` samples,

@@ -25,11 +25,13 @@ With an amplifier lag or a flexible transmission (docs/loop.md, "Device effects"
 faster modes: the amplifier's activation (the actuator ``coupling``'s first-order ``filter``
 dynamics, part of MuJoCo's state and so of the full-physics states the rollouts carry) and the
 transmission's resonance sqrt(k_t (1/m_m + 1/m)) on the two-body scenario
-(``models/haptic_slider_flexible.xml``). The engine then takes enough RK4 steps per period that
-the run stays within 1e-6 of the exact ZOH solution over its whole horizon: RK4's error on the
-fastest mode, (|lambda| h)^4 / 120 of its rate per step, accumulates over the run
-(:func:`rk4_substeps`, the one function that sizes it), so a longer run takes a shorter step (a
-transmission at 3086 rad/s: 274 steps per 1 ms period over 0.3 s, 487 over 3 s). The loop
+(``models/haptic_slider_flexible.xml``). Each run then takes the fewest RK4 steps per period
+that keep it within 1e-6 of the exact ZOH solution over its horizon, found before MuJoCo runs:
+on the linear device MuJoCo's RK4 is a fixed per-period map, so the exact engine's loop on that
+map predicts MuJoCo's run to round-off (:mod:`hapticsim.engines.rk4_steps`). A stable run far from
+the boundary needs a few tens of steps, one whose growing or slowly decaying mode is the resonance
+hundreds (RK4's phase error on it lasts the run); runs of one step count share a compiled model
+(``_Groups``). The loop
 reads the motor side (the encoder's coordinate) while the trajectory's ``x`` is the handle
 (:class:`FlexiblePlant`).
 
@@ -52,12 +54,12 @@ from mujoco import rollout
 
 from hapticsim.engines.model_cache import PerThread
 from hapticsim.engines.mujoco_friction import EventFrictionPlant, stretch_substeps
+from hapticsim.engines.rk4_steps import RK4_TOLERANCE, fastest_rate, run_substeps
 from hapticsim.engines.sampled import MAX_BLOCK, run_sampled
 from hapticsim.loop.coupling import as_gain_arrays
 from hapticsim.loop.params import ParameterError, Params
 from hapticsim.loop.trajectory import Bounds, Trajectory
 from hapticsim.plants import mujoco_warnings
-from hapticsim.plants.linear import continuous_device
 from hapticsim.plants.mjcf import FRICTION_FORMS, ModelIndex, load_model
 
 __all__ = ["MujocoPlant", "FlexiblePlant", "simulate", "cached_model", "default_substeps",
@@ -69,13 +71,14 @@ mujoco_warnings.route()
 #: MuJoCo resets any state whose entries pass 1e10 (mjMAXVAL); divergence must be caught first.
 MAX_POSITION_BOUND = 1e5
 MAX_FORCE_BOUND = 1e9
-#: The agreement with the exact ZOH solution the RK4 step is sized for with a device effect
-#: (:func:`rk4_substeps`): relative to a run's scale, over its whole horizon.
-RK4_TOLERANCE = 1e-6
 #: The margin of :func:`rk4_substeps` over its error estimate: the worst run measured (one that
 #: leaves the bounds near the end of its horizon, its growing mode the transmission's
 #: resonance) reaches 3.2 times the estimate, so it stays within 0.4 of the tolerance.
 RK4_SAFETY = 8.0
+#: The most RK4 steps per period a run with a device effect takes, as a multiple of
+#: :func:`rk4_substeps`'s count (the steps each run takes are its own,
+#: :func:`hapticsim.engines.rk4_steps.run_substeps`; the worst run measured needs 1.1 x it).
+CEILING = 2
 #: RK4 steps per sample period with MuJoCo's friction constraint (``friction="constraint"``: the
 #: error of a stick or slip instant is below one step).
 FRICTION_SUBSTEPS = 10
@@ -92,8 +95,13 @@ _SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 @functools.lru_cache(maxsize=32)
 def cached_model(params: Params, substeps: int = 1, friction: str = "events") -> mujoco.MjModel:
-    """The compiled model of ``params``, built once per process (a worker reuses it)."""
-    return load_model(params, substeps=substeps, friction=friction)
+    """The compiled model of ``params``, built once per process (a worker reuses it).
+
+    Its sensors are off: the engine reads the full-physics states, and MuJoCo's RK4 would
+    otherwise evaluate them at every stage (about a quarter of a step's cost)."""
+    model = load_model(params, substeps=substeps, friction=friction)
+    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_SENSOR
+    return model
 
 
 def _full_state(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
@@ -442,14 +450,6 @@ def rk4_substeps(rate: float, period: float, horizon: float, *,
     return max(1, int(np.ceil(period * rate / step - 1e-9)))
 
 
-def fastest_rate(params: Params) -> float:
-    """|lambda| of the device's fastest continuous mode, 1/s (the amplifier's rate 2 pi f_a,
-    the transmission's resonance sqrt(k_t (1/m_m + 1/m)), the handle's b / m): the largest
-    eigenvalue modulus of :func:`hapticsim.plants.linear.continuous_device`'s A."""
-    a, _, _ = continuous_device(params)
-    return float(np.max(np.abs(np.linalg.eigvals(a))))
-
-
 def check_substeps(params: Params, substeps: int, runs: int) -> None:
     """Refuse RK4 steps per period whose control block (a block of periods at ``substeps``
     steps each, for ``runs`` runs) would not fit in :data:`hapticsim.engines.MEMORY_LIMIT`,
@@ -495,6 +495,72 @@ def default_substeps(params: Params, friction: str = "events", *, horizon: float
     return stretch_substeps(params)
 
 
+class _Groups:
+    """One batch whose runs take different RK4 step counts: a plant per count over its own runs
+    (each compiled at its own timestep), seen by the loop as one plant over the whole batch.
+
+    With ``threads`` > 1 the parts' rollouts of a block run side by side on that many threads
+    (each part's own on one; MuJoCo releases the GIL), the costliest first."""
+
+    stop_diverged = True
+
+    def __init__(self, parts: list, batch_size: int, *, threads: int = 1):
+        self._parts = parts                         # (runs, plant) per step count
+        self._b = batch_size
+        self._pool = None
+        if threads > 1:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._pool = ThreadPoolExecutor(threads, thread_name_prefix="hapticsim-groups")
+        first = parts[0][1]
+        if hasattr(first, "handle_rows"):           # a flexible transmission: the handle too
+            self.handle_rows = self._handle_rows
+            self.outputs = self._outputs
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+        for _, plant in self._parts:
+            plant.close()
+
+    def _gather(self, pieces, shape_of) -> list:
+        """Arrays over the whole batch from each part's ``pieces`` (tuples of arrays whose
+        last axis is that part's runs)."""
+        out = None
+        for (rows, _), got in zip(self._parts, pieces):
+            if out is None:
+                out = [np.empty(shape_of(a)) for a in got]
+            for whole, a in zip(out, got):
+                whole[..., rows] = a
+        return out
+
+    def state(self):
+        return tuple(self._gather([p.state() for _, p in self._parts],
+                                  lambda a: a.shape[:-1] + (self._b,)))
+
+    def advance(self, forces: np.ndarray, drive: np.ndarray, active: np.ndarray):
+        if self._pool is None:
+            got = [p.advance(forces[:, rows], drive, active[rows]) for rows, p in self._parts]
+        else:
+            jobs = [self._pool.submit(p.advance, forces[:, rows], drive, active[rows])
+                    for rows, p in self._parts]
+            got = [job.result() for job in jobs]
+        return tuple(self._gather(got, lambda a: a.shape[:-1] + (self._b,)))
+
+    def _handle_rows(self, k: int, m: int) -> np.ndarray:
+        return self._gather([(p.handle_rows(k, m),) for _, p in self._parts],
+                            lambda a: a.shape[:-1] + (self._b,))[0]
+
+    def _outputs(self, n: int) -> dict:
+        got = [p.outputs(n) for _, p in self._parts]
+        names = list(got[0])
+        out = {name: np.empty((self._b, n)) for name in names}
+        for (rows, _), part in zip(self._parts, got):
+            for name in names:
+                out[name][rows] = part[name]
+        return out
+
+
 def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bounds,
              substeps: int | None = None, threads: int = 1, progress=None,
              device=None, friction: str = "events") -> Trajectory:
@@ -538,10 +604,28 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
     else:
         sub = (default_substeps(params, friction, horizon=duration) if substeps is None
                else substeps)
-        check_substeps(params, sub, batch)
         kind = FlexiblePlant if params.has_transmission else MujocoPlant
-        plant = kind(params, batch, substeps=sub, threads=threads,
-                     model=cached_model(params, sub, friction))
+        if (substeps is None and not params.has_friction
+                and (params.has_amplifier or params.has_transmission)):
+            # Each run at the steps its own predicted gap asks for (rk4_steps), at most
+            # CEILING x the rule's count.
+            k, c = as_gain_arrays(stiffness, damping)
+            steps = np.maximum(run_substeps(params, k, c, duration=duration, bounds=bounds,
+                                            ceiling=CEILING * sub), stretch_substeps(params))
+        else:
+            steps = np.full(batch, sub)
+        counts = np.unique(steps)
+        # Several counts: the parts side by side on the threads, the costliest submitted first.
+        counts = counts[np.argsort([-n * np.sum(steps == n) for n in counts], kind="stable")]
+        inner = threads if counts.size == 1 else 1
+        parts = []
+        for n in counts:
+            rows = np.flatnonzero(steps == n)
+            check_substeps(params, int(n), rows.size)
+            parts.append((rows, kind(params, rows.size, substeps=int(n), threads=inner,
+                                     model=cached_model(params, int(n), friction))))
+        plant = (parts[0][1] if len(parts) == 1
+                 else _Groups(parts, batch, threads=min(threads, len(parts))))
     try:
         return run_sampled("mujoco", params, stiffness, damping, plant, duration=duration,
                            bounds=bounds, progress=progress,

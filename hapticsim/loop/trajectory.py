@@ -177,17 +177,19 @@ class Trajectory:
 
     def run(self, i: int) -> "Trajectory":
         """Run ``i`` alone, as a trajectory of batch size 1."""
-        sl = slice(i, i + 1)
+        return self.take(slice(i, i + 1))
+
+    def take(self, rows) -> "Trajectory":
+        """The runs ``rows`` (an index array or a slice) as a trajectory of their own."""
+        def pick(a):
+            return None if a is None else a[rows]
         return Trajectory(
-            engine=self.engine, params=self.params, stiffness=self.stiffness[sl],
-            damping=self.damping[sl], t=self.t, x=self.x[sl], v=self.v[sl],
-            command=self.command[sl], force=self.force[sl], error=self.error[sl],
-            held=self.held, horizon=self.horizon, diverged_index=self.diverged_index[sl],
-            qpos=None if self.qpos is None else self.qpos[sl],
-            energy=None if self.energy is None else self.energy[sl],
-            pc_damping=None if self.pc_damping is None else self.pc_damping[sl],
-            motor_load=None if self.motor_load is None else self.motor_load[sl],
-            motor_position=None if self.motor_position is None else self.motor_position[sl],
+            engine=self.engine, params=self.params, stiffness=self.stiffness[rows],
+            damping=self.damping[rows], t=self.t, x=self.x[rows], v=self.v[rows],
+            command=self.command[rows], force=self.force[rows], error=self.error[rows],
+            held=self.held, horizon=self.horizon, diverged_index=self.diverged_index[rows],
+            qpos=pick(self.qpos), energy=pick(self.energy), pc_damping=pick(self.pc_damping),
+            motor_load=pick(self.motor_load), motor_position=pick(self.motor_position),
         )
 
     def at_samples(self) -> "Trajectory":
