@@ -127,32 +127,30 @@ def test_bad_gain_arrays(k, c):
         Coupling(Params.case(2), k, c, samples=1)
 
 
-@pytest.mark.parametrize("delay, calls_expected", [(0.01, 5), (0.0, 50), (0.003, 17)])
-def test_engines_share_the_coupling(monkeypatch, delay, calls_expected):
-    """Both sampled engines' block loops pass every sample through Coupling.observe_rows, the
-    law: one law, no copy (in blocks of d samples, or one at a time without delay). The discrete
-    engine's closed-loop method uses the same law's coefficients (test_discrete.py) and does not
-    call it."""
+@pytest.mark.parametrize("delay", [0.01, 0.0, 0.003])
+def test_engines_share_the_coupling(delay):
+    """Both sampled engines close the loop through the one law, Coupling: with the law's
+    nonlinear parts (a force limit, a one-sided wall) they agree to the MuJoCo
+    engine's round-off, and without them both agree with the discrete engine's closed-loop
+    recurrence, which reads the law's coefficients instead."""
     from hapticsim import simulate
     from hapticsim.engines import discrete
     from hapticsim.loop.trajectory import Bounds
 
-    seen = []
-    original = Coupling.observe_rows
+    def runs(p):
+        return (simulate(p, [(3000.0, 0.5)], engine="mujoco", duration=0.05),
+                discrete.simulate(p, [3000.0], [0.5], duration=0.05,
+                                  bounds=Bounds.for_params(p), closed_loop=False))
 
-    def spy(self, positions, velocities=None):
-        seen.append(np.shape(positions)[0] - 1)
-        return original(self, positions, velocities)
-
-    monkeypatch.setattr(Coupling, "observe_rows", spy)
-    p = Params(delay=delay, uncertainty=1.0)
-    runs = {"mujoco": lambda: simulate(p, [(10.0, 0.5)], engine="mujoco", duration=0.05),
-            "discrete": lambda: discrete.simulate(p, [10.0], [0.5], duration=0.05,
-                                                  bounds=Bounds.for_params(p), closed_loop=False)}
-    for run in runs.values():
-        seen.clear()
-        run()
-        assert sum(seen) == 50 and len(seen) == calls_expected
-    seen.clear()
-    simulate(p, [(10.0, 0.5)], engine="discrete", duration=0.05)
-    assert seen == []
+    nonlinear = Params(delay=delay, uncertainty=1.0, force_limit=4.0, wall="one-sided")
+    linear = Params(delay=delay, uncertainty=1.0)
+    mj, block = runs(nonlinear)
+    assert np.ptp(mj.x) > 0 and np.max(np.abs(mj.force)) == pytest.approx(4.0)
+    # The MuJoCo engine's round-off: about 1e-10 of a run's scale (docs/measurements.md).
+    np.testing.assert_allclose(mj.x, block.x, rtol=0, atol=1e-9 * np.max(np.abs(block.x)))
+    np.testing.assert_allclose(mj.force, block.force, rtol=0,
+                               atol=1e-8 * np.max(np.abs(block.force)))
+    exact = discrete.simulate(linear, [3000.0], [0.5], duration=0.05,
+                              bounds=Bounds.for_params(linear), closed_loop=True)
+    for tr in runs(linear):
+        np.testing.assert_allclose(tr.x, exact.x, rtol=0, atol=1e-9 * np.max(np.abs(exact.x)))

@@ -63,7 +63,7 @@ def test_clumped_labels_do_not_overlap(drawn):
 
 def test_labels_without_a_leader_line_clump_when_forced_beside():
     # The check above can fail: the same clump labelled beside each marker overlaps.
-    fig, ax = plotting.plt.subplots(figsize=(8, 6))
+    fig, ax = plotting.subplots(figsize=(8, 6))
     ax.set_xlim(0, 6000)
     ax.set_ylim(0, 46)
     texts = [ax.annotate(lbl, (k, c), xytext=(5, 4), textcoords="offset points", fontsize=8)
@@ -72,7 +72,6 @@ def test_labels_without_a_leader_line_clump_when_forced_beside():
     r = fig.canvas.get_renderer()
     assert any(a.get_window_extent(r).overlaps(b.get_window_extent(r))
                for a, b in itertools.combinations(texts, 2))
-    plotting.plt.close(fig)
 
 
 def test_passivity_curve_lies_inside_the_axes_and_is_labelled(drawn):

@@ -85,9 +85,63 @@ def test_root_packages_are_the_installed_ones():
 def test_the_facade_shadows_no_module():
     # ``hapticsim.stability`` is the function; the module it comes from keeps its own name, so
     # importing that module does not rebind the function, nor the function the module.
+    # ``m`` is the module (a function's __name__ has no dots), the facade's function is the
+    # module's own, and the module's function is the same object.
     assert _printed("import hapticsim, hapticsim.analysis.stability as m; "
-                    "print(callable(hapticsim.stability), m.stable is not None, "
-                    "hapticsim.stability is m.stability)") == ["True", "True", "True"]
+                    "print(callable(hapticsim.stability), m.__name__, "
+                    "hapticsim.stability.__module__, hapticsim.stability is m.stability)"
+                    ) == ["True", "hapticsim.analysis.stability", "hapticsim.analysis.stability",
+                          "True"]
     public = set(__import__("hapticsim").__all__)
     submodules = {p.stem for p in (ROOT / "hapticsim").iterdir()}
     assert public.isdisjoint(submodules)
+
+
+_SIDE_EFFECTS = """
+import importlib, json, os, sys
+import matplotlib
+backend = dict.__getitem__(matplotlib.rcParams, "backend")   # unresolved until chosen
+environ = dict(os.environ)
+for name in json.loads(sys.argv[1]):
+    importlib.import_module(name)
+import mujoco
+print(json.dumps({
+    "backend chosen": dict.__getitem__(matplotlib.rcParams, "backend") is not backend,
+    "environ changed": sorted(k for k in {*environ, *os.environ}
+                              if environ.get(k) != os.environ.get(k)),
+    "mujoco warning hook": mujoco.get_mju_user_warning() is not None,
+}))
+"""
+
+
+def _side_effects(code: str, names: list[str]) -> dict:
+    """What :data:`_SIDE_EFFECTS` (or ``code``) reports in a fresh interpreter whose environment
+    chooses no matplotlib backend and no OpenGL backend, after importing ``names``."""
+    import json
+    import os
+
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("MPLBACKEND", "MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    proc = subprocess.run([sys.executable, "-c", code, json.dumps(names)], cwd=ROOT, env=env,
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout)
+
+
+def test_importing_every_module_sets_no_global_state():
+    # Importing the package and every module leaves matplotlib's backend, os.environ and
+    # MuJoCo's warning hook as they were (pyplot may load, as python-control imports it: it
+    # chooses its backend only when it draws).
+    names = ["hapticsim"] + [m for _, m in _sources() if not m.endswith("__main__")]
+    assert _side_effects(_SIDE_EFFECTS, names) == {
+        "backend chosen": False, "environ changed": [],
+        "mujoco warning hook": False}
+
+
+def test_the_side_effect_check_sees_a_chosen_backend_and_a_hook():
+    # The check above can fail: a backend chosen, a hook set and a variable set are seen.
+    code = _SIDE_EFFECTS.replace(
+        "import mujoco\n", "import mujoco\nmatplotlib.use('Agg')\n"
+        "mujoco.set_mju_user_warning(print)\nos.environ['MUJOCO_GL'] = 'egl'\n", 1)
+    assert _side_effects(code, []) == {"backend chosen": True, "environ changed": ["MUJOCO_GL"],
+                                       "mujoco warning hook": True}

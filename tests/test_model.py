@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from hapticsim import Params
+from hapticsim.plants import mjcf as hm
 from hapticsim.plants.mjcf import ModelIndex, load_model, model_path
 
 # MJCF elements that have no name attribute in the schema, or are settings rather than things.
@@ -76,3 +77,39 @@ def test_mujoco_warnings_are_python_warnings_not_a_log_file(tmp_path):
                          cwd=tmp_path, check=True).stdout
     assert "MuJoCo: Nan, Inf or huge value in QPOS" in out
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+#: Changes of Params that the compiled model does not hold (the engine applies them)...
+_ENGINE_ONLY = [{"force": 2.0}, {"delay": 0.0}, {"initial_position": 0.001},
+                {"velocity": "true"}, {"quantization": 1e-6}, {"force_limit": 3.0},
+                {"wall": "one-sided"}, {"force_profile": "ramp", "ramp_time": 0.02},
+                {"psi": 0.3}, {"passivity_control": "tdpa"},
+                {"velocity_filter": "first-order", "velocity_cutoff": 50.0},
+                {"coulomb": 0.2}]
+#: ... and changes it does hold.
+_MODEL = [{"mass": 0.02}, {"device_damping": 0.03}, {"uncertainty": 1.0}, {"hand_mass": 0.01},
+          {"hand_damping": 0.01}, {"hand_stiffness": 10.0}, {"period": 0.0005},
+          {"wall_position": 0.001}, {"amplifier_bandwidth": 100.0},
+          {"motor_mass": 0.005, "transmission_stiffness": 1e4}]
+
+
+@pytest.mark.parametrize("change, same", [(c, True) for c in _ENGINE_ONLY]
+                         + [(c, False) for c in _MODEL], ids=lambda v: str(v))
+def test_parameter_sets_share_a_compiled_model_when_their_mjcf_is_the_same(change, same):
+    # The reference: the MJCF that the parameters write (MjSpec.to_xml) is the same or not.
+    from hapticsim.engines.mujoco import cached_model
+
+    a, b = Params(), Params(**change)
+    assert (hm.load_spec(a).to_xml() == hm.load_spec(b).to_xml()) is same
+    assert (cached_model(a) is cached_model(b)) is same
+
+
+@pytest.mark.parametrize("friction, same", [("events", True), ("constraint", False)])
+def test_the_friction_force_is_in_the_model_under_mujocos_constraint_only(friction, same):
+    from hapticsim.engines.mujoco import cached_model
+
+    a, b = Params(coulomb=0.2), Params(coulomb=0.3)
+    xml = [hm.load_spec(p, substeps=10, friction=friction).to_xml() for p in (a, b)]
+    assert (xml[0] == xml[1]) is same
+    assert (cached_model(a, 10, friction) is cached_model(b, 10, friction)) is same
+    assert cached_model(a, 10, friction) is not cached_model(a, 1, friction)

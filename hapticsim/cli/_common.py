@@ -10,6 +10,7 @@ runs as ``hapticsim <command>`` or as its own program (``scripts/*.py``, :func:`
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import sys
 from pathlib import Path
@@ -45,24 +46,54 @@ OWN_DEVICE_RULE = ("a device of your own (--mass, --device-damping or --model gi
                    "simulated as given, Delta = 0, unless --uncertainty or --case is given")
 
 
+@functools.lru_cache(maxsize=None)
+def _recording(action_class: type) -> type:
+    """``action_class`` that also records its destination in the parser it acts for: argparse
+    calls an action for every flag given on the command line, and for no other."""
+
+    class Recording(action_class):
+        def __call__(self, parser, namespace, values, option_string=None):
+            parser.given_dests.add(self.dest)
+            super().__call__(parser, namespace, values, option_string)
+
+    Recording.__name__ = Recording.__qualname__ = f"Recording{action_class.__name__}"
+    return Recording
+
+
+def _recorded(action: argparse.Action) -> argparse.Action:
+    # add_argument returns the action it made; its class becomes the recording subclass, so
+    # that every action argparse resolves (a name such as "store_true", or a class) records.
+    action.__class__ = _recording(type(action))
+    return action
+
+
 class Parser(argparse.ArgumentParser):
     """argparse with a one-line error (no usage dump) and exit code 2, and the destinations of
     the flags given on the command line recorded in the namespace (:func:`given`)."""
 
+    given_dests: set
+
     def error(self, message):  # noqa: D401 - argparse API
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
+    def add_argument(self, *args, **kwargs):  # noqa: D401 - argparse API
+        return _recorded(super().add_argument(*args, **kwargs))
+
+    def add_argument_group(self, *args, **kwargs):  # noqa: D401 - argparse API
+        group = super().add_argument_group(*args, **kwargs)
+        add = group.add_argument
+        group.add_argument = lambda *a, **k: _recorded(add(*a, **k))
+        return group
+
+    def add_subparsers(self, **kwargs):  # noqa: D401 - argparse API
+        return _recorded(super().add_subparsers(**kwargs))
+
     def parse_known_args(self, args=None, namespace=None):  # noqa: D401 - argparse API
-        self._given = set()
+        self.given_dests = set()
         namespace, rest = super().parse_known_args(args, namespace)
         # A subcommand's parser stores its own set first; the namespace is copied up to ours.
-        namespace._given = frozenset(getattr(namespace, "_given", frozenset()) | self._given)
+        namespace._given = frozenset(getattr(namespace, "_given", frozenset()) | self.given_dests)
         return namespace, rest
-
-    def _get_values(self, action, arg_strings):
-        # argparse converts the strings of every flag given, and only those, here.
-        self._given.add(action.dest)
-        return super()._get_values(action, arg_strings)
 
 
 def given(args) -> frozenset:

@@ -368,9 +368,9 @@ def run(args) -> int:
     }
     res["machine"]["mujoco"] = mujoco.__version__
 
-    from hapticsim.output.plotting import figure_png, plt
+    from hapticsim.output.plotting import figure_png, subplots
 
-    fig, axes = plt.subplots(1, 3, figsize=(10, 3.2))
+    fig, axes = subplots(1, 3, figsize=(10, 3.2))
     for ax, vary, unit in zip(axes, ("population", "horizon_s", "delay_s"),
                               ("candidates", "horizon (s)", "delay (s)")):
         rows = [g for g in growth if g["vary"] == vary]

@@ -63,9 +63,9 @@ def add_arguments(p):
 
 
 def _plot(result, title: str) -> bytes:
-    from hapticsim.output.plotting import figure_png, plt
+    from hapticsim.output.plotting import figure_png, subplots
 
-    fig, (top, low) = plt.subplots(2, 1, figsize=(7, 6), sharex=True,
+    fig, (top, low) = subplots(2, 1, figsize=(7, 6), sharex=True,
                                    gridspec_kw={"height_ratios": (2, 1)})
     t_ms = result.t * 1e3
     top.plot(t_ms, result.measured * 1e3, lw=1.0, label="logged x")

@@ -119,11 +119,11 @@ def _plot(rows, fixed: str = "") -> bytes:
     for the two styles and the colours below the axes."""
     from matplotlib.lines import Line2D
 
-    from hapticsim.output.plotting import figure_png, plt
+    from hapticsim.output.plotting import figure_png, subplots
 
     words = _hardware_words(rows)
     groups = sorted({(r["period"], r["uncertainty"], _hardware(r)) for r in rows})
-    fig, ax = plt.subplots(figsize=(7, 4.5 + 0.18 * len(groups)))
+    fig, ax = subplots(figsize=(7, 4.5 + 0.18 * len(groups)))
     handles = [Line2D([], [], color="0.3", marker="o", label="exact (root test)"),
                Line2D([], [], color="0.3", ls="--", label="eq. (5) at the same c")]
     for i, (T, dl, hw) in enumerate(groups):

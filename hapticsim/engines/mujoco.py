@@ -56,15 +56,12 @@ from hapticsim.engines.sampled import MAX_BLOCK, run_sampled
 from hapticsim.loop.coupling import as_gain_arrays
 from hapticsim.loop.params import ParameterError, Params
 from hapticsim.loop.trajectory import Bounds, Trajectory
-from hapticsim.plants import mujoco_warnings
 from hapticsim.plants.linear import continuous_device
-from hapticsim.plants.mjcf import FRICTION_FORMS, ModelIndex, load_model
+from hapticsim.plants.mjcf import FRICTION_FORMS, ModelIndex, load_model, model_key
 
 __all__ = ["MujocoPlant", "FlexiblePlant", "simulate", "cached_model", "default_substeps",
            "device_substeps", "rk4_substeps", "fastest_rate", "FRICTION_SUBSTEPS",
            "RK4_TOLERANCE", "RK4_SAFETY"]
-
-mujoco_warnings.route()
 
 #: MuJoCo resets any state whose entries pass 1e10 (mjMAXVAL); divergence must be caught first.
 MAX_POSITION_BOUND = 1e5
@@ -90,10 +87,32 @@ THREADED_STEPS = 2000
 _SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
+class _Keyed:
+    """``params`` hashed and compared by :func:`~hapticsim.plants.mjcf.model_key` alone."""
+
+    __slots__ = ("params", "key")
+
+    def __init__(self, params: Params, key: tuple):
+        self.params, self.key = params, key
+
+    def __hash__(self) -> int:
+        return hash(self.key)
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, _Keyed) and self.key == other.key
+
+
 @functools.lru_cache(maxsize=32)
+def _compiled(keyed: _Keyed, substeps: int, friction: str) -> mujoco.MjModel:
+    return load_model(keyed.params, substeps=substeps, friction=friction)
+
+
 def cached_model(params: Params, substeps: int = 1, friction: str = "events") -> mujoco.MjModel:
-    """The compiled model of ``params``, built once per process (a worker reuses it)."""
-    return load_model(params, substeps=substeps, friction=friction)
+    """The compiled model of ``params``, built once per process for each
+    :func:`~hapticsim.plants.mjcf.model_key` (a worker reuses it; parameter sets that differ
+    only in what the model does not hold, such as the user's force, share it)."""
+    key = model_key(params, substeps=substeps, friction=friction)
+    return _compiled(_Keyed(params, key), substeps, friction)
 
 
 def _full_state(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:

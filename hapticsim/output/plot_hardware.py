@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hapticsim.output.plotting import figure_png, plt
+from hapticsim.output.plotting import figure_png, subplots
 
 __all__ = ["plot_cutoff_study", "plot_zwidth_hardware"]
 
@@ -26,7 +26,7 @@ def plot_cutoff_study(curves: list, *, rigid: float, title: str = "") -> bytes:
         The rigid, unfiltered, unquantised loop's Z-width (root test), N/m: a line.
     """
     qs = sorted({c["quantization"] for c in curves})
-    fig, axes = plt.subplots(1, len(qs), figsize=(5.2 * len(qs), 4.4), sharey=True,
+    fig, axes = subplots(1, len(qs), figsize=(5.2 * len(qs), 4.4), sharey=True,
                              squeeze=False)
     for ax, q in zip(axes[0], qs):
         plain = None
@@ -71,7 +71,7 @@ def plot_zwidth_hardware(zwidth: dict, *, title: str = "") -> bytes:
         {"cutoff": [...], "stiffness": [...]}}, ``amplifier`` {"bandwidth", "stiffness"},
         ``transmission`` {"stiffness_t", "stiffness", "rigid_with_motor", "nyquist_k_t"}.
     """
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.4))
+    fig, axes = subplots(1, 3, figsize=(15, 4.4))
     rigid = zwidth["rigid"]
     ax = axes[0]
     for name, cv in zwidth["cutoff"].items():

@@ -5,28 +5,34 @@ from __future__ import annotations
 import io
 import textwrap
 
-import matplotlib
+import matplotlib.colors
+import matplotlib.text
+import matplotlib.ticker
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.transforms import Bbox
 
-matplotlib.use("Agg")  # files only: no display is needed or used
-import matplotlib.pyplot as plt  # noqa: E402
-import matplotlib.colors  # noqa: E402
-import matplotlib.text  # noqa: E402
-import matplotlib.ticker  # noqa: E402
-from matplotlib.transforms import Bbox  # noqa: E402
-
-from hapticsim.loop.trajectory import Trajectory  # noqa: E402
+from hapticsim.loop.trajectory import Trajectory
 
 __all__ = ["plot_responses", "plot_convergence", "plot_bars", "plot_stability_map", "figure_png",
-           "plot_pareto", "plot_zwidth", "plot_impedance", "spread_labels"]
+           "plot_pareto", "plot_zwidth", "plot_impedance", "spread_labels", "subplots"]
+
+
+def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kwargs):
+    """A figure and its axes, as ``matplotlib.pyplot.subplots`` makes them, drawn by the Agg
+    canvas: files only, no display, and no pyplot, whose global backend the importing program
+    keeps (``kwargs`` go to :meth:`matplotlib.figure.Figure.subplots`)."""
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(nrows, ncols, **kwargs)
 
 
 def figure_png(fig, *, dpi: int = 110) -> bytes:
-    """A matplotlib figure as PNG bytes (the figure is closed)."""
+    """A matplotlib figure as PNG bytes."""
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
-    plt.close(fig)
     return buf.getvalue()
 
 
@@ -63,7 +69,7 @@ def plot_responses(runs: dict[str, Trajectory], *, title: str = "",
         The legend's text for a run (its gains, what its engine's curve shows); the label
         where absent.
     """
-    fig, axes = plt.subplots(3, 1, figsize=(7, 8.5), sharex=True)
+    fig, axes = subplots(3, 1, figsize=(7, 8.5), sharex=True)
     legend = legend or {}
     n_marks = 12
     drawn = []
@@ -126,7 +132,7 @@ def plot_convergence(histories: dict[str, list[dict]], *, ylabel: str = "best ob
     marker, one with none (a rule) is left out, and one with no positive value to place on the
     log axis is named in the title.
     """
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = subplots(figsize=(7, 4))
     left_out = []
     for label, hist in histories.items():
         pts = [(h["nfev"], h["best"]) for h in hist
@@ -159,7 +165,7 @@ def plot_bars(labels: list[str], settling: list, overshoot: list, *, horizon: fl
     smallest positive one; a zero overshoot is then a hatched stub at the floor, and every bar
     carries its value.
     """
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.8))
+    fig, (a1, a2) = subplots(1, 2, figsize=(9, 3.8))
     ts = [horizon if s is None else s for s in settling]
     bars = a1.bar(labels, ts, color="tab:blue")
     for bar, s in zip(bars, settling):
@@ -232,7 +238,7 @@ def plot_stability_map(boundaries: list, *, field=None, analytic=None, empirical
     nonlinear : str
         What makes the loop nonlinear, for that curve's label.
     """
-    fig, ax = plt.subplots(figsize=(8, 7))
+    fig, ax = subplots(figsize=(8, 7))
     if field is not None:
         k, c, rho = field
         lo = min(0.99, float(np.nanmin(rho)))
@@ -431,7 +437,7 @@ def plot_landscape(stiffness, damping, values, *, points=None, line=None,
     line : (label, ratio), optional
         A line k = ratio c (for example the pole-cancelling corner frequency b_D / m_D).
     """
-    fig, ax = plt.subplots(figsize=(8, 5.5))
+    fig, ax = subplots(figsize=(8, 5.5))
     finite = np.isfinite(values)
     rel = np.where(finite, values / np.min(values[finite]), np.nan)
     mesh = ax.pcolormesh(stiffness, damping, np.log10(rel), shading="auto", cmap="magma_r",
@@ -467,7 +473,7 @@ def plot_pareto(front, *, marks: dict | None = None, title: str = "") -> bytes:
         ``{label: (k, metric, stable)}``: pairs to show beside the front (an unstable one is
         drawn hollow, its label saying so).
     """
-    fig, ax = plt.subplots(figsize=(7, 4.6))
+    fig, ax = subplots(figsize=(7, 4.6))
     ax.plot(front.stiffness, front.metric, "o-", color="C0", label="Pareto front (exactly stable)")
     pas = np.asarray(front.passive, dtype=bool)
     if pas.any():
@@ -498,7 +504,7 @@ def plot_zwidth(periods, delays, stiffness: dict, *, title: str = "") -> bytes:
     stiffness : dict
         ``{label: array (len(periods), len(delays))}`` of N/m (NaN: none).
     """
-    fig, ax = plt.subplots(figsize=(7, 4.6))
+    fig, ax = subplots(figsize=(7, 4.6))
     styles = ["-", "--", ":", "-."]
     for j, (label, k) in enumerate(stiffness.items()):
         k = np.asarray(k, dtype=float)
@@ -525,7 +531,7 @@ def plot_beta_sigma(points, *, title: str = "") -> bytes:
         Each drawn at (beta, sigma) with its regime's marker.
     """
     delays = sorted({p.delay for p in points})
-    fig, axes = plt.subplots(1, len(delays), figsize=(5.2 * len(delays), 4.6), squeeze=False)
+    fig, axes = subplots(1, len(delays), figsize=(5.2 * len(delays), 4.6), squeeze=False)
     for ax, td in zip(axes[0], delays):
         sel = [p for p in points if p.delay == td]
         beta = np.array([p.beta for p in sel])
@@ -572,7 +578,7 @@ def plot_zwidth_friction(curves, *, title: str = "") -> bytes:
     curves : list of (label, damping, stiffness)
         The first is drawn as the linear reference, the others with markers.
     """
-    fig, ax = plt.subplots(figsize=(7, 5))
+    fig, ax = subplots(figsize=(7, 5))
     for i, (label, cc, kk) in enumerate(curves):
         if i == 0:
             ax.plot(kk, cc, color="k", lw=2.0, label=label)
@@ -591,7 +597,7 @@ def plot_workspace(labels, max_stiffness, tuned_stiffness, effective_mass, *, ro
                    title: str = "") -> bytes:
     """PNG bytes of a workspace study: per point the largest stable stiffness and the tuned
     stiffness (N/m, a linear axis from 0), and the effective mass along the normal (g)."""
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
+    fig, (a1, a2) = subplots(1, 2, figsize=(10, 3.8))
     x = np.arange(len(labels))
     a1.bar(x - 0.2, max_stiffness, 0.4, label="largest stable k (linearised)")
     a1.bar(x + 0.2, tuned_stiffness, 0.4, label="ITAE-optimal k")
@@ -619,7 +625,7 @@ def plot_energy(runs: dict, *, control: str, title: str = "") -> bytes:
     """PNG bytes of the passivity controller's signals per engine: the energy at the port (TDPA,
     local damping) or the reservoir (EBA), J, and its correction (the damper, N s/m, the force
     taken back, or the force added, N), against time."""
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    fig, (a1, a2) = subplots(2, 1, figsize=(8, 5), sharex=True)
     for name, tr in runs.items():
         a1.plot(tr.t, tr.energy[0], label=name)
         a2.plot(tr.t, tr.pc_damping[0], label=name)
@@ -661,7 +667,7 @@ def plot_impedance(imp, *, title: str = "") -> bytes:
     ----------
     imp : hapticsim.analysis.impedance.Impedance
     """
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 7), sharex=True)
+    fig, (a1, a2) = subplots(2, 1, figsize=(7, 7), sharex=True)
     f = imp.frequency
     a1.loglog(f, imp.magnitude, color="C0", lw=1.8, label="rendered: sampled, delayed, held")
     a1.loglog(f, np.abs(imp.ideal), "--", color="0.2", lw=1.2, label="ideal k + c jw")

@@ -40,8 +40,6 @@ import numpy as np
 from hapticsim.loop.params import ParameterError, Params
 from hapticsim.plants import mujoco_warnings
 
-mujoco_warnings.route()
-
 __all__ = ["Device", "load_device", "effective_dynamics", "linearised", "describe_device",
            "at_contact",
            "END_EFFECTOR", "HAND", "CONTACT_KEY"]
@@ -197,6 +195,7 @@ def _check_loop_options(params: Params, path) -> None:
 
 @functools.lru_cache(maxsize=16)
 def _load(path: str, params: Params, substeps: int) -> Device:
+    mujoco_warnings.route()
     p = Path(path)
     if not p.is_file():
         raise ParameterError(f"device model {path}: no such file")

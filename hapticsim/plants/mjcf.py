@@ -17,10 +17,8 @@ import numpy as np
 from hapticsim.loop.params import ParameterError, Params
 from hapticsim.plants import mujoco_warnings
 
-mujoco_warnings.route()
-
 __all__ = ["SLIDER", "FLEXIBLE", "scenario", "model_path", "load_spec", "load_model",
-           "ModelIndex", "amplifier_time_constant",
+           "ModelIndex", "amplifier_time_constant", "model_key",
            "FRICTION_DAMPING_STEPS", "FRICTION_SOLIMP", "NOSLIP_ITERATIONS", "FRICTION_FORMS"]
 
 #: The 1-DOF slider against a wall.
@@ -103,6 +101,7 @@ def load_spec(params: Params, *, name: str | None = None, substeps: int = 1,
     if friction not in FRICTION_FORMS:
         raise ParameterError(f"friction must be one of {', '.join(FRICTION_FORMS)}; "
                              f"got {friction!r}")
+    mujoco_warnings.route()
     name = scenario(params) if name is None else name
     flexible = name == FLEXIBLE
     if flexible != params.has_transmission:
@@ -150,6 +149,20 @@ def load_spec(params: Params, *, name: str | None = None, substeps: int = 1,
     spec.option.timestep = params.period / substeps
     spec.body(_WALL).pos = [params.wall_position, 0.0, 0.0]
     return spec
+
+
+def model_key(params: Params, *, substeps: int = 1, friction: str = "events") -> tuple:
+    """What :func:`load_spec` writes into the scenario of ``params`` (the scenario, the masses,
+    dampings and springs, the amplifier's time constant, f_c under MuJoCo's friction
+    constraint, the timestep and the wall), with ``substeps`` and ``friction``: two parameter
+    sets with one key compile to the same model (the user's force, the delay and the wall law
+    are the engine's, not the model's)."""
+    constraint = params.has_friction and friction == "constraint"
+    return (scenario(params), params.plant_mass, params.plant_damping, params.hand_stiffness,
+            params.motor_mass, params.motor_damping, params.transmission_stiffness,
+            params.transmission_damping, amplifier_time_constant(params),
+            params.coulomb if constraint else 0.0, params.period, params.wall_position,
+            substeps, friction)
 
 
 def load_model(params: Params, *, name: str | None = None, substeps: int = 1,

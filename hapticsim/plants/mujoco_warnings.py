@@ -1,9 +1,11 @@
 """MuJoCo's warnings as Python warnings, instead of lines in a ``MUJOCO_LOG.TXT`` that MuJoCo
 would otherwise write into the user's working folder.
 
-:func:`route` installs the handler once; :mod:`hapticsim.plants.mjcf` and the MuJoCo engine call it
-on import, so every MuJoCo call the project makes reports through :class:`MujocoWarning` (shown on
-stderr by Python's default filters, or turned into errors with ``-W error::...``).
+:func:`route` installs the handler once, when the project first builds a MuJoCo model (the model
+loaders, :func:`hapticsim.plants.mjcf.load_spec` and :func:`hapticsim.plants.device.load_device`,
+call it; importing a module installs nothing), so every MuJoCo call the project makes on its
+models reports through :class:`MujocoWarning` (shown on stderr by Python's default filters, or
+turned into errors with ``-W error::...``).
 """
 
 from __future__ import annotations

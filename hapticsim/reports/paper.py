@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import datetime as _dt
 
-import mujoco
 import numpy as np
 
 import hapticsim
@@ -297,6 +296,8 @@ def reproduce(*, engine: str = "mujoco", seed: int = 0, population: int = TABLE4
                                                if k != "points"})}
         if case == "case2":
             case2_map = smap
+    import mujoco   # here, for its version: importing this module loads no MuJoCo
+
     data = {
         "generated": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
         "versions": {"hapticsim": hapticsim.__version__, "mujoco": mujoco.__version__},
