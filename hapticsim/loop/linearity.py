@@ -28,10 +28,9 @@ describe it exactly. Where it is not, two cases differ:
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
-if TYPE_CHECKING:
-    from hapticsim.loop.params import Params
+from hapticsim.loop.errors import ParameterError
 
 __all__ = ["Nonlinearity", "ELEMENTS", "nonlinearities", "linear_part"]
 
@@ -59,9 +58,10 @@ class Nonlinearity(NamedTuple):
     decides: bool
 
 
-def nonlinearities(params: Params) -> tuple[Nonlinearity, ...]:
-    """The nonlinear elements present in ``params``'s loop, in the order of :data:`ELEMENTS`
-    (empty for a linear loop)."""
+def nonlinearities(params) -> tuple[Nonlinearity, ...]:
+    """The nonlinear elements present in ``params``'s loop (a
+    :class:`~hapticsim.loop.params.Params`), in the order of :data:`ELEMENTS` (empty for a
+    linear loop)."""
     present = []
     if params.coulomb > 0.0:
         present.append(Nonlinearity("Coulomb friction", f"Coulomb friction f_c = "
@@ -83,23 +83,26 @@ def nonlinearities(params: Params) -> tuple[Nonlinearity, ...]:
     return tuple(present)
 
 
-def linear_part(params: Params, *, keep: tuple[str, ...] = ()) -> Params:
+def linear_part(params, *, keep: tuple[str, ...] = ()):
     """``params`` with every nonlinear element removed but those named in ``keep``: the loop
     the root test describes.
 
     Parameters
     ----------
-    params : Params
+    params : hapticsim.loop.params.Params
+        The loop (this module reads its fields, and :mod:`~hapticsim.loop.params` imports it).
     keep : tuple of str
         Elements of :data:`ELEMENTS` to leave in place.
+
+    Returns
+    -------
+    hapticsim.loop.params.Params
 
     Raises
     ------
     ParameterError
         If ``keep`` names something that is not one of :data:`ELEMENTS`.
     """
-    from hapticsim.loop.params import ParameterError  # params imports this module
-
     unknown = [k for k in keep if k not in ELEMENTS]
     if unknown:
         raise ParameterError(f"keep must name elements of {', '.join(ELEMENTS)}; "

@@ -14,6 +14,7 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from hapticsim.loop import linearity
+from hapticsim.loop.errors import ParameterError
 from hapticsim.loop.options import concerns, declared, option
 
 __all__ = ["ParameterError", "Params", "Gains", "PAPER_CASES", "VELOCITY_ESTIMATES", "WALL_MODES",
@@ -56,10 +57,6 @@ PAPER_CASES = {1: {"delay": 0.0, "uncertainty": 0.0}, 2: {"delay": 0.01, "uncert
 # A delay is a whole number of periods when td / T is within this of an integer; the slack only
 # absorbs binary round-off (0.01 / 0.001 = 10.000000000000002), never a real fraction of a period.
 _WHOLE_PERIODS_RTOL = 1e-9
-
-
-class ParameterError(ValueError):
-    """A parameter breaks the rule its message states (the message names both)."""
 
 
 def shown(value) -> str:
