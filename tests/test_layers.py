@@ -145,3 +145,14 @@ def test_the_side_effect_check_sees_a_chosen_backend_and_a_hook():
         "mujoco.set_mju_user_warning(print)\nos.environ['MUJOCO_GL'] = 'egl'\n", 1)
     assert _side_effects(code, []) == {"backend chosen": True, "environ changed": ["MUJOCO_GL"],
                                        "mujoco warning hook": True}
+
+
+@pytest.mark.parametrize("folder", sorted(set(LAYERS) - {"hapticsim", "models"}))
+def test_each_package_docstring_names_its_modules(folder):
+    base = ROOT / ("tuning" if folder == "tuning" else f"hapticsim/{folder}")
+    doc = ast.get_docstring(ast.parse((base / "__init__.py").read_text()))
+    # A module by its name; a subcommand's module by the command it is.
+    unnamed = [p.stem for p in sorted(base.glob("*.py"))
+               if p.stem != "__init__" and f"hapticsim.{folder}.{p.stem}`" not in doc
+               and not (folder == "cli" and f"``hapticsim {p.stem}" in doc)]
+    assert unnamed == []

@@ -14,6 +14,10 @@ The one call most users need is :func:`tune`; the layers under it:
   :mod:`~hapticsim.tuning.bounds`, :mod:`~hapticsim.tuning.objective`: genes, the stable set as a
   constraint, the search boxes, the batch objective; :mod:`~hapticsim.tuning.evaluators`: serial,
   processes, Dask;
+- :mod:`~hapticsim.tuning.constraints`: constraints on any tuning beyond its objective;
+  :mod:`~hapticsim.tuning.confirm`: every answer a rollout gives, confirmed on the exact engine
+  and over a long horizon; :mod:`~hapticsim.tuning.pareto`: the stiffness-metric Pareto front;
+  :mod:`~hapticsim.tuning.checkpoint`: checkpoints of a run (JSON and ``.npz``);
 - :mod:`~hapticsim.tuning.study`, :mod:`~hapticsim.tuning.sweep`: what the command line runs
   (the reports of :mod:`hapticsim.reports` and the studies of :mod:`hapticsim.studies` run
   above this layer).

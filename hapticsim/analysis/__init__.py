@@ -6,8 +6,11 @@
   diverges, undecided), confirmed over a long horizon;
 - :mod:`~hapticsim.analysis.stability`: the root test and conditions (5)-(6);
 - :mod:`~hapticsim.analysis.passivity`: Colgate's passivity condition;
+- :mod:`~hapticsim.analysis.impedance`: the rendered impedance, the law as the handle feels it;
 - :mod:`~hapticsim.analysis.stability_map`: the stable (k, c) plane, traced by roots or
   rollouts;
 - :mod:`~hapticsim.analysis.crosscheck`: the exact discrete model beside a rollout;
-- :mod:`~hapticsim.analysis.device_check`: what a multi-DOF device's verdict rests on.
+- :mod:`~hapticsim.analysis.device_check`: what a multi-DOF device's verdict rests on;
+- :mod:`~hapticsim.analysis.identify`: a device's mass, damping and Coulomb friction identified
+  from a logged force and position.
 """

@@ -15,6 +15,11 @@
   amplifier bandwidth, transmission stiffness).
 
 ``hapticsim <command> --help`` describes each; the programs in ``scripts/`` run the same code.
+Each subcommand is the module of its name; the modules they share:
+:mod:`~hapticsim.cli._common` (scenario and gain flags, one-line errors),
+:mod:`~hapticsim.cli._options` (flags built from a record's declared fields),
+:mod:`~hapticsim.cli._outputs` (the output convention) and :mod:`~hapticsim.cli._table` (the
+layout of what the commands print).
 """
 
 from __future__ import annotations

@@ -3,6 +3,14 @@
 - ``mujoco``: the MJCF slider integrated by MuJoCo, the coupling closed at every sample;
 - ``discrete``: the exact zero-order-hold discretisation of the same loop;
 - ``tf``: the paper's continuous transfer-function model with a rational delay approximation.
+
+The modules: :mod:`~hapticsim.engines.mujoco` (the MuJoCo engine) with
+:mod:`~hapticsim.engines.mujoco_friction` (its Coulomb friction, event by event) and
+:mod:`~hapticsim.engines.model_cache` (its per-thread working objects);
+:mod:`~hapticsim.engines.discrete` (the exact engine) with :mod:`~hapticsim.engines.friction`
+(the exact reference with Coulomb friction); :mod:`~hapticsim.engines.sampled` (the sampled-data
+loop the MuJoCo and exact engines share); :mod:`~hapticsim.engines.tf` (the transfer-function
+model).
 """
 
 from __future__ import annotations

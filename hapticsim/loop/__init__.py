@@ -1,11 +1,14 @@
 """The loop: the scenario and the records every layer above reads.
 
-- :mod:`~hapticsim.loop.params`: the device, loop, input, hand and friction parameters, the
-  gains (``Params``, ``Gains``, ``ParameterError``) and whether the loop is linear;
+- :mod:`~hapticsim.loop.params`: the device, loop, input, hand and friction parameters and the
+  gains (``Params``, ``Gains``);
+- :mod:`~hapticsim.loop.errors`: ``ParameterError``, the error of a value that breaks its rule;
+- :mod:`~hapticsim.loop.linearity`: whether the loop is linear, and its linear part;
 - :mod:`~hapticsim.loop.options`: a record's fields declared once (concern, unit, help, flag,
   choices), from which the command line builds its flags;
 - :mod:`~hapticsim.loop.paper`: the paper's tables and presets;
 - :mod:`~hapticsim.loop.coupling`: the sampled, delayed, held spring-damper law (eq. (2));
+- :mod:`~hapticsim.loop.filters`: the velocity filters and the local-damping low-pass;
 - :mod:`~hapticsim.loop.passivity_control`: the passivity controllers on the coupling force;
 - :mod:`~hapticsim.loop.trajectory`: the simulated runs (``Trajectory``);
 - :mod:`~hapticsim.loop.extras`: the optional packages and the message when one is missing.

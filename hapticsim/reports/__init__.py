@@ -1,6 +1,8 @@
-"""The reports: the paper reproduction, friction and passivity-control reports.
+"""The reports: the paper reproduction, friction, passivity-control and hardware reports.
 
 - :mod:`~hapticsim.reports.paper`: the paper's tables and figures reproduced;
 - :mod:`~hapticsim.reports.friction`: the friction report;
-- :mod:`~hapticsim.reports.passivity`: the passivity-control report.
+- :mod:`~hapticsim.reports.passivity`: the passivity-control report;
+- :mod:`~hapticsim.reports.hardware`: the device-effects report (what the sensor, filter,
+  amplifier and transmission cost).
 """
