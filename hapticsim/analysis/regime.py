@@ -1,45 +1,12 @@
 """What a run does in the end, decided from the rollout, or said to be undecided.
 
-The root test answers this for the linear loop. Coulomb friction, quantisation, saturation, the
-one-sided wall and passivity control make the loop nonlinear, and then only a rollout can say:
-friction can stop a linearly unstable wall (the device sticks), quantisation can keep a linearly
-stable one buzzing, and friction with quantisation or delay gives the stick-slip limit cycles of
-Diolaiti et al. (docs/loop.md, "Regimes"). :func:`classify` reads two things off a run:
-
-- the **confirmation window**, the last quarter of the horizon
-  (:data:`hapticsim.analysis.metrics.CONFIRM`): the force error e = F_h - F_f there, against
-  the settling band of 2 % of |F_h|, and the held force's peak to peak (its ripple);
-- the **trend** of the motion over the last half. An oscillation that shows at least
-  :data:`CYCLES` periods there (the period read from the crossings of the last half's
-  mid-line) is cut into m >= 3 windows of whole periods, and its amplitude in each is the RMS
-  of x about the window's mean times sqrt 2 (sampling does not bias it as it biases sampled
-  peaks); the trend is r_m / r_1 - 1, and the envelope (half the peak to peak per window) is
-  read beside it for an irregular buzz. A slower motion is cut into windows of an eighth to a
-  quarter of the horizon with A_i = (max x - min x) / 2, and the trend is A_m / A_1 - 1.
-
-The regimes, in the order they are tested:
-
-- ``diverges``: the run left the divergence bounds (its time is kept), or its oscillation grows
-  steadily and fast (its amplitude never falls from one window to the next and at least
-  doubles over the last half, :data:`DIVERGE`); a slower growth can level off into a limit
-  cycle or stop by sticking, and is ``undecided``;
-- ``settles``: |e| within the band over the whole confirmation window, the force's ripple there
-  within the band too, and no growth: what the settling time t_s confirms;
-- ``steady-error``: at rest over the whole confirmation window (x moves by at most ``rest``
-  times the run's largest |x - x_0|; e.g. a device stuck by friction), with e outside the band
-  at the end: the wall holds the device with a steady force error, reported in N. A run still
-  converging outside the band is undecided: where it comes to rest, and with what error, the
-  horizon does not show;
-- ``limit-cycle``: an orbit whose amplitude is steady over at least :data:`CYCLES` periods:
-  every window's RMS amplitude, or every window's envelope, within ``tolerance`` of the last's,
-  with no steady trend beyond half of it;
-  reported with its amplitude (half the peak-to-peak of the last window, m) and frequency (Hz);
-- ``undecided``: anything else: still converging outside the band, an oscillation whose amplitude
-  wanders, or one too slow for the horizon to show several periods. A longer horizon decides it
-  (:func:`decide` extends the rollout up to a stated cap).
-
-``diverges``, ``settles``, ``steady-error`` and ``limit-cycle`` are verdicts; ``undecided`` is the
-honest answer of a horizon too short for one.
+The root test answers this for the linear loop; with Coulomb friction, quantisation,
+saturation, the one-sided wall or passivity control only a rollout can say. :func:`classify`
+reads the force error and ripple over the confirmation window (the last quarter of the horizon,
+:data:`hapticsim.analysis.metrics.CONFIRM`) and the trend of the motion over the last half, and
+names one of ``diverges``, ``settles``, ``steady-error``, ``limit-cycle`` (verdicts) or
+``undecided`` (the honest answer of a horizon too short for one; :func:`decide` extends the
+rollout up to a stated cap). docs/loop.md, "Regimes", gives the windows and each regime's rule.
 """
 
 from __future__ import annotations

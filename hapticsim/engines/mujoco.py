@@ -1,45 +1,14 @@
 """The MuJoCo engine: full rollouts of the MJCF slider, the coupling closed at every sample.
 
-The handle's mass is m_D and its joint damping b_D (:mod:`hapticsim.plants.mjcf`), so MuJoCo
-integrates eq. (1) itself; the engine only writes the actuators: ``hand`` carries the user's force
-and ``coupling`` the held force F_f. Because F_f over [t_k, t_{k+1}) is u_{k-d}, the forces of the
-next d periods are known in advance: each block of d periods is one ``mujoco.rollout`` call for the
-whole batch (the GIL released, on ``threads`` threads), after which the controller callback
-(:meth:`hapticsim.loop.coupling.Coupling.observe_rows`) reads the sampled positions and velocities,
-by joint name, from the returned states and computes the next d commands. Without delay a block is
-one period.
-
-Integrator choice (docs/measurements.md gives the measurements): within one period the force is
-constant and the plant's only time constant is m_D / b_D (0.45 s for Table 1), so RK4 at timestep T
-gives the exact ZOH solution to round-off (relative error ~1e-11 against
-:mod:`hapticsim.engines.discrete`).
-MuJoCo's first-order integrators (Euler, implicitfast) are cheaper per step (about a third) but
-their position error is O(h): 2e-5 at 1000 substeps per period. One RK4 step per sample is the
-cheapest setting that meets 1e-6.
-
-Where the period is long against the device's time constant (T b_D / m_D above
-:data:`hapticsim.engines.mujoco_friction.RK4_STEP`) the engine takes several RK4 steps per period,
-so that each is still exact to round-off (:func:`default_substeps`).
-
-With an amplifier lag or a flexible transmission (docs/loop.md, "Device effects") the model has
-faster modes: the amplifier's activation (the actuator ``coupling``'s first-order ``filter``
-dynamics, part of MuJoCo's state and so of the full-physics states the rollouts carry) and the
-transmission's resonance sqrt(k_t (1/m_m + 1/m)) on the two-body scenario
-(``models/haptic_slider_flexible.xml``). The engine then takes enough RK4 steps per period that
-the run stays within 1e-6 of the exact ZOH solution over its whole horizon: RK4's error on the
-fastest mode, (|lambda| h)^4 / 120 of its rate per step, accumulates over the run
-(:func:`rk4_substeps`, the one function that sizes it), so a longer run takes a shorter step (a
-transmission at 3086 rad/s: 274 steps per 1 ms period over 0.3 s, 487 over 3 s). The loop
-reads the motor side (the encoder's coordinate) while the trajectory's ``x`` is the handle
-(:class:`FlexiblePlant`).
-
-With Coulomb friction (``params.coulomb > 0``) the engine locates the stick and slip events itself
-and MuJoCo integrates the smooth stretches between them (:mod:`hapticsim.engines.mujoco_friction`):
-the loop then agrees with the exact reference of :mod:`hapticsim.engines.friction` to round-off.
-``friction="constraint"`` runs MuJoCo's own dry friction instead (the joint's ``frictionloss``,
-:mod:`hapticsim.plants.mjcf`), where a stick or a slip can begin only at a MuJoCo step, with
-:data:`FRICTION_SUBSTEPS` RK4 steps per period; it is kept to measure against (``hapticsim bench``
-gives its error and cost).
+MuJoCo integrates eq. (1) on the compiled model (:mod:`hapticsim.plants.mjcf`); the engine
+writes the actuators ``hand`` (the user's force) and ``coupling`` (the held force F_f). Since
+F_f over [t_k, t_{k+1}) is u_{k-d}, each block of d periods is one ``mujoco.rollout`` call for
+the whole batch, after which the law (:meth:`hapticsim.loop.coupling.Coupling.observe_rows`)
+computes the next d commands. RK4 steps sized to stay within 1e-6 of the exact ZOH solution
+(:func:`rk4_substeps`), a flexible transmission and an amplifier lag, and Coulomb friction
+(events by :mod:`hapticsim.engines.mujoco_friction`, or MuJoCo's constraint) are described in
+docs/loop.md ("The loop", "Device effects", "Coulomb friction"); docs/measurements.md gives the
+measurements.
 """
 
 from __future__ import annotations

@@ -1,48 +1,11 @@
 """The paper's continuous transfer-function model (Figure 3, section 2), with the device effects.
 
-The loop is closed in continuous time: the plant P(s) = 1 / (m_D s + b_D) of eq. (1) with the
-uncertainty of eq. (4) maps the force error to velocity, the interface controller C(s) = c + k/s
-(eq. 2, with docs/loop.md's reading of K and B) maps velocity to the coupling force, and the delay
-e^{-tau s} is replaced by a rational approximation H(s) = Hn(s) / Hd(s):
-
-- ``taylor``: the paper's first-order Taylor expansion, H = 1 - tau s;
-- ``lag``: the same expansion taken in the denominator, H = 1 / (1 + tau s);
-- ``pade``: a Pade approximation of chosen order (``control.pade``);
-- ``none``: H = 1.
-
-tau is td, plus T/2 when ``zoh_delay`` is set (the zero-order hold's average delay). With
-D(s) = s (m_D s + b_D) Hd + (c s + k) Hn the closed-loop responses to the step F_h are
-
-    x = F_h Hd / D,   v = F_h s Hd / D,   u = F_h (c s + k) Hd / D,
-    e = F_h s (m_D s + b_D) Hd / D,
-
-(each read as the response to a unit step) and F_f = F_h - e. They are computed with
-``scipy.signal.lsim`` on a grid of T / oversample, which is exact for a constant input.
-
-Every device effect and the local-damping controller enter as their continuous transfer
-functions (docs/loop.md, "Device effects" and "Passivity control"), y being the sensed position
-(the motor side's with a transmission, else x):
-
-- velocity filter F_v(s) on the damper's velocity only: ``first-order`` 1 / (1 + s / w_c),
-  ``butterworth2`` the analog Butterworth prototype w_c^2 / (s^2 + sqrt(2) w_c s + w_c^2)
-  (``scipy.signal.butter(2, w_c, analog=True)``), w_c = 2 pi f_v; u = k y + c F_v(s) s y;
-- ``local-damping``: F_f = LP(s) H(s) u + c_L F_v(s) s y, LP = 1 / (1 + s / (2 pi f_cut));
-- the amplifier: the force on the device is F = F_f / (1 + tau_a s), tau_a = 1 / (2 pi f_a);
-- a flexible transmission: the motor side m_m x_m'' + b_m x_m' = -F + Z_t (x - x_m) and the
-  handle m_D x'' + b_D x' = F_h - Z_t (x - x_m), Z_t = b_t s + k_t.
-
-Writing the law as F_f = (G_n / G_d) y and the amplifier as 1 / A_d, the device as
-Delta(s) y = P_yh F_h - P_yF F (rigid: Delta = s (m_D s + b_D), P = 1; transmission:
-Delta = M_m M_h + Z_t (M_m + M_h), P_yh = Z_t, P_yF = M_h + Z_t with M_m = s (m_m s + b_m) and
-M_h = s (m_D s + b_D)), the characteristic polynomial is D = Delta A_d G_d + P_yF G_n and
-
-    y = F_h P_yh A_d G_d / D,   F_f = F_h P_yh A_d G_n / D,
-    x = F_h ((M_m + Z_t) A_d G_d + G_n) / D   (the handle, with a transmission).
-
-``v`` is the velocity the law's damper sees, F_v(s) s y (the true velocity without a filter,
-the sampled engines' estimate's counterpart), ``u`` the undelayed command k y + c F_v(s) s y,
-``e`` = F_h - F_f with F_f the force before the amplifier (as the sampled engines record it).
-Without any effect these are the formulas above, to the bit.
+The loop is closed in continuous time (the plant of eq. (1) with eq. (4)'s uncertainty, the
+controller c + k/s of eq. (2), the delay replaced by a rational approximation: ``taylor``,
+``lag``, ``pade`` or ``none``), and its step responses are computed with ``scipy.signal.lsim``
+on a grid of T / oversample, exact for a constant input. Each device effect and the
+local-damping controller enter as their continuous transfer functions. docs/loop.md, "The
+transfer-function model", gives the approximations and the closed-loop formulas.
 """
 
 from __future__ import annotations

@@ -158,9 +158,10 @@ class Params:
         the device side of the delay and a low-pass filter on the delayed wall force (all in
         :mod:`hapticsim.loop.passivity_control`). The rollouts' regime is then the verdict.
     local_damping : float or None
-        ``local-damping`` only: the device-side damper c_L, N s/m, >= 0; None for m_D / T (the
-        plant's mass over the period: half the 2 m_D / T past which a damper on the
-        backward-difference velocity destabilises the sampled loop on its own).
+        ``local-damping`` only: the device-side damper c_L, N s/m, >= 0; None for the plant's
+        mass over the period, (m_D + hand_mass) / T (m_D / T without a hand): half the 2 m_D / T
+        past which a damper on the backward-difference velocity destabilises the sampled loop
+        on its own.
     force_cutoff : float or None
         ``local-damping`` only: cut-off f_L of the first-order low-pass on the delayed wall force,
         Hz, in (0, 1 / (2 T)); None for FORCE_CUTOFF (30 Hz).
@@ -400,9 +401,10 @@ class Params:
 
     @property
     def general_loop(self) -> bool:
-        """True when the loop needs the general linear model (a velocity filter, an amplifier,
-        a transmission or the local-damping controller) rather than the rigid loop's closed
-        forms (:mod:`hapticsim.plants.closed_loop`)."""
+        """True when the loop has a device effect (:attr:`hardware`: a velocity filter, the
+        adaptive window, an amplifier lag or a transmission) or the local-damping controller:
+        its linear model is then the general one of :mod:`hapticsim.plants.closed_loop`, not
+        the rigid loop's closed forms (:mod:`hapticsim.analysis.stability`)."""
         return bool(self.hardware) or self.passivity_control == "local-damping"
 
     @property
@@ -427,7 +429,8 @@ class Params:
 
     @property
     def local_damper(self) -> float:
-        """The ``local-damping`` controller's damper c_L, N s/m (``local_damping`` or m_D / T)."""
+        """The ``local-damping`` controller's damper c_L, N s/m: ``local_damping``, or the
+        plant's mass over the period, (m_D + hand_mass) / T."""
         return (self.plant_mass / self.period if self.local_damping is None
                 else self.local_damping)
 
