@@ -18,9 +18,9 @@ The package is built in layers, each a folder that imports only those before it:
 :mod:`hapticsim.tuning`, :mod:`hapticsim.studies`, :mod:`hapticsim.reports` and
 :mod:`hapticsim.cli`. This module is the facade over the first four.
 
-Importing the package does not import ``mujoco`` (only the mujoco engine, the model loader and
-the renderer do), so that :func:`hapticsim.output.render.select_gl_backend` can choose MuJoCo's
-OpenGL backend first: MuJoCo fixes it at import.
+Importing the package, or any of its modules, sets no global state: no matplotlib backend, no
+environment variable, no MuJoCo warning hook (the model loaders set it when they first build a
+model, and the renderer chooses its OpenGL backend when it starts, docs/layout.md).
 """
 
 import importlib

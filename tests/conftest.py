@@ -1,3 +1,4 @@
+import functools
 import os
 import sys
 from pathlib import Path
@@ -5,16 +6,25 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-# MuJoCo fixes its OpenGL backend at import: choose a headless one (EGL, else OSMesa) before any
-# test module imports mujoco. Without one, the rendering tests say why and skip.
-from hapticsim.output.render import GLUnavailable, select_gl_backend
-
-try:
-    GL_BACKEND = select_gl_backend()
-except GLUnavailable as exc:
-    GL_BACKEND = None
-    GL_PROBLEM = str(exc)
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+@functools.lru_cache(maxsize=None)
+def gl_backend() -> str | None:
+    """The headless OpenGL backend (EGL, else OSMesa) this process renders with, or None where
+    none works: probed on the first call, so that only a run with a rendering test pays for it."""
+    from hapticsim.output.render import GLUnavailable, select_gl_backend
+
+    try:
+        return select_gl_backend()
+    except GLUnavailable:
+        return None
+
+
+def needs_gl() -> None:
+    """Skip the calling test where no headless OpenGL backend renders."""
+    if gl_backend() is None:
+        pytest.skip("no headless OpenGL backend here")
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = ROOT / "scripts"

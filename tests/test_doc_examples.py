@@ -234,10 +234,9 @@ def _run(ex: Example, cwd: Path, *, cache: bool = True) -> str:
 
 def _check(ex: Example, tmp_path: Path) -> None:
     if ex.gl:
-        from conftest import GL_BACKEND
+        from conftest import needs_gl
 
-        if GL_BACKEND is None:
-            pytest.skip("no headless OpenGL backend here")
+        needs_gl()
     chain = []
     need = ex
     while need.needs:

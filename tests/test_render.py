@@ -7,9 +7,12 @@ import sys
 import imageio.v3 as iio
 import numpy as np
 import pytest
-from conftest import GL_BACKEND, SCRIPTS
+from conftest import SCRIPTS, needs_gl
 
-pytestmark = pytest.mark.skipif(GL_BACKEND is None, reason="no headless OpenGL backend here")
+
+@pytest.fixture(autouse=True)
+def _gl():
+    needs_gl()
 
 
 def handle_centroid(frame):
@@ -355,3 +358,38 @@ def test_a_transmission_video_needs_the_motor_positions():
     bare = dataclasses.replace(panel, trajectory=dataclasses.replace(traj, motor_position=None))
     with pytest.raises(ParameterError, match="motor_position"):
         render_panels([bare], fps=1, slowmo=1, size=(96, 64))
+
+
+_AFTER_IMPORT = """
+import os, sys
+import mujoco, numpy as np
+from hapticsim import Params
+from hapticsim.output import render
+from hapticsim.plants.mjcf import load_model
+m = load_model(Params()); d = mujoco.MjData(m); d.qpos[0] = 0.003; mujoco.mj_forward(m, d)
+before = os.environ.get("MUJOCO_GL")
+own = render._renderer(m, 96, 64); own.update_scene(d, "side"); frame = own.render(); own.close()
+ref = None
+if sys.argv[1] == "compare":
+    r = mujoco.Renderer(m, 64, 96); r.update_scene(d, camera="side"); ref = r.render(); r.close()
+print(before, os.environ["MUJOCO_GL"], frame.shape, ref is None or np.array_equal(frame, ref))
+"""
+
+
+def test_the_backend_is_chosen_when_rendering_starts_after_mujoco_is_imported():
+    # mujoco imported with no MUJOCO_GL (its own default context), then a frame: the renderer
+    # chooses a headless backend itself, and sets MUJOCO_GL only then.
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    out = subprocess.run([sys.executable, "-c", _AFTER_IMPORT, "alone"], env=env,
+                         capture_output=True, text=True, check=True).stdout.split()
+    assert out[0] == "None" and out[1] in ("egl", "osmesa") and out[-1] == "True"
+
+
+def test_frames_are_mujocos_own_renderers():
+    # The reference: mujoco.Renderer, in a process whose MUJOCO_GL names the same backend.
+    from conftest import gl_backend
+
+    env = {**os.environ, "MUJOCO_GL": gl_backend(), "PYOPENGL_PLATFORM": gl_backend()}
+    out = subprocess.run([sys.executable, "-c", _AFTER_IMPORT, "compare"], env=env,
+                         capture_output=True, text=True, check=True).stdout.split()
+    assert out[-1] == "True"

@@ -203,10 +203,9 @@ def test_simulate_takes_the_recommended_row_by_default(tuned, run_cli, tmp_path)
 
 
 def test_video_of_the_results_shows_their_verdicts(tuned, run_cli, tmp_path):
-    from conftest import GL_BACKEND
+    from conftest import needs_gl
 
-    if GL_BACKEND is None:
-        pytest.skip("no headless OpenGL backend")
+    needs_gl()
     path, doc = tuned
     rc, out, err = run_cli("video", "--results", path, "--duration", "0.02", "--fps", "10",
                            "--slowmo", "10", "--size", "96x64", "--video", "v.gif")

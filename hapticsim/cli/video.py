@@ -134,7 +134,7 @@ def run(args) -> int:
 
     from hapticsim.output.render import select_gl_backend
 
-    backend = select_gl_backend()  # before anything imports mujoco
+    backend = select_gl_backend()  # first: no backend is said before anything is simulated
     params, model = _cli.model_params(args, params)   # (loading a device imports mujoco)
     say(_cli.scenario_words(args, params, why=None if scenario is None
                             else _cli.scenario_why(args.results)))

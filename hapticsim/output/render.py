@@ -1,11 +1,12 @@
 """Off-screen rendering of the slider and wall-contact videos, headless by default.
 
-MuJoCo fixes its OpenGL backend when ``mujoco`` is first imported, from ``MUJOCO_GL``. So
-:func:`select_gl_backend` runs before that import (this module imports ``mujoco`` only inside
-functions): unless the user set ``MUJOCO_GL``, it tries EGL, then OSMesa, each in a short
+The OpenGL backend is chosen when rendering starts (:func:`select_gl_backend`, once per
+process): unless the user set ``MUJOCO_GL``, it tries EGL, then OSMesa, each in a short
 subprocess that makes a tiny off-screen render, and sets ``MUJOCO_GL`` and ``PYOPENGL_PLATFORM``
-to the first that works. No window is ever opened. When neither works it raises
-:class:`GLUnavailable`, saying what to install.
+to the first that works (for the processes this one starts). The frames are drawn in a GL
+context of that backend's own class (``mujoco.egl``, ``mujoco.osmesa``), so the choice holds
+whether or not ``mujoco`` was imported before it. No window is ever opened. When no backend
+works it raises :class:`GLUnavailable`, saying what to install.
 
 Each panel is filmed by the MJCF's named camera, moved and zoomed (:func:`contact_framing`) so
 that the frame holds the end effector's path over the run and the wall surface with a margin:
@@ -75,18 +76,16 @@ def select_gl_backend(candidates=None) -> str:
     ----------
     candidates : sequence of str, optional
         Backends to try in order (default :data:`BACKENDS`, or the comma-separated
-        ``HAPTICSIM_GL_CANDIDATES``). Ignored when ``MUJOCO_GL`` is already set.
+        ``HAPTICSIM_GL_CANDIDATES``). Ignored when ``MUJOCO_GL`` is already set (by the user,
+        or by an earlier call).
 
     Raises
     ------
     GLUnavailable
-        If no candidate renders, or ``mujoco`` was imported before a backend was chosen.
+        If no candidate renders.
     """
     if os.environ.get("MUJOCO_GL"):
         return os.environ["MUJOCO_GL"]
-    if "mujoco" in sys.modules:
-        raise GLUnavailable("mujoco was imported before an OpenGL backend was chosen; set "
-                            "MUJOCO_GL=egl (or osmesa) in the environment")
     if candidates is None:
         env = os.environ.get("HAPTICSIM_GL_CANDIDATES")
         candidates = tuple(env.split(",")) if env else BACKENDS
@@ -300,14 +299,73 @@ def contact_framing(panels: list[Panel], *, size: tuple[int, int] = (320, 240),
                     margin=margin, min_width=min_width)
 
 
-def _renderer(model, width: int, height: int):
-    import mujoco
+def _context_class(backend: str):
+    """The GL context class of ``backend``, as MuJoCo maps ``MUJOCO_GL`` to one (imported here:
+    PyOpenGL reads its platform when first imported, which ``select_gl_backend`` has set)."""
+    name = backend.lower().strip()
+    if name == "egl":
+        from mujoco.egl import GLContext
+    elif name == "osmesa":
+        from mujoco.osmesa import GLContext
+    else:
+        from mujoco.glfw import GLContext
+    return GLContext
 
+
+class _Offscreen:
+    """An off-screen renderer of ``model`` in a GL context of the class given: what
+    ``mujoco.Renderer`` draws (its default scene options, a fixed camera, RGB read back and
+    flipped), with the context's class chosen at rendering rather than when ``mujoco`` is
+    imported."""
+
+    def __init__(self, model, width: int, height: int, context_class):
+        import mujoco
+
+        if width > model.vis.global_.offwidth or height > model.vis.global_.offheight:
+            raise ValueError(f"{width}x{height} exceeds the model's off-screen framebuffer "
+                             f"{model.vis.global_.offwidth}x{model.vis.global_.offheight}")
+        self._model, self._shape = model, (height, width, 3)
+        self._rect = mujoco.MjrRect(0, 0, width, height)
+        self.scene = mujoco.MjvScene(model=model, maxgeom=10000)
+        self._option = mujoco.MjvOption()
+        self._gl = context_class(width, height)
+        self._gl.make_current()
+        self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150.value)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._context)
+
+    def update_scene(self, data, camera: str) -> None:
+        import mujoco
+
+        cam = mujoco.MjvCamera()
+        cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        cam.fixedcamid = self._model.camera(camera).id
+        mujoco.mjv_updateScene(self._model, data, self._option, None, cam,
+                               mujoco.mjtCatBit.mjCAT_ALL.value, self.scene)
+
+    def render(self) -> np.ndarray:
+        import mujoco
+
+        self._gl.make_current()
+        mujoco.mjr_render(self._rect, self.scene, self._context)
+        out = np.empty(self._shape, dtype=np.uint8)
+        mujoco.mjr_readPixels(out, None, self._rect, self._context)
+        return np.ascontiguousarray(out[::-1])          # OpenGL's rows run bottom to top
+
+    def close(self) -> None:
+        if self._context is not None:
+            self._gl.make_current()
+            self._context.free()
+            self._gl.free()
+            self._context = None
+
+
+def _renderer(model, width: int, height: int) -> _Offscreen:
+    backend = select_gl_backend()
     try:
-        return mujoco.Renderer(model, height, width)
+        return _Offscreen(model, width, height, _context_class(backend))
     except Exception as exc:  # noqa: BLE001 - any GL failure means the same to the user
-        raise GLUnavailable(f"cannot render with MUJOCO_GL={os.environ.get('MUJOCO_GL')!r}: "
-                            f"{exc}; {INSTALL_HINT}") from None
+        raise GLUnavailable(f"cannot render with MUJOCO_GL={backend!r}: {exc}; "
+                            f"{INSTALL_HINT}") from None
 
 
 def _scale_bar(draw, w: int, h: int, framing: Framing) -> None:
