@@ -1,47 +1,12 @@
 """Passivity of the sampled, delayed virtual wall: the Colgate-Schenkel test, evaluated exactly.
 
-Colgate and Schenkel ("Passivity of a class of sampled-data systems: application to haptic
-interfaces", J. Robotic Systems 14(1), 1997) show that a device of physical damping b, coupled
-through a zero-order hold of period T to a discrete virtual environment H(z) acting on the
-sampled position, is passive if and only if
-
-    b > (T / 2) max over 0 <= w <= pi/T of  Re{(1 - e^{-jwT}) H(e^{jwT})} / (1 - cos wT).
-
-Here the wall is the loop's coupling with the delay of d = td / T samples (docs/loop.md),
-H(z) = z^{-d} (k + c (1 - z^{-1}) / T). With theta = wT, 1 - e^{-j theta} =
-2 j sin(theta/2) e^{-j theta/2} and 1 - cos theta = 2 sin^2(theta/2), the quotient is
-
-    f(theta) = k D_d(theta) - (2 c / T) cos((d + 1) theta),
-    D_d(theta) = sin((d + 1/2) theta) / sin(theta / 2) = 1 + 2 sum_{n=1..d} cos(n theta),
-
-a trigonometric polynomial of degree d + 1 (D_d is the Dirichlet kernel, D_d(0) = 2d + 1). The
-device damping the wall needs is b_req = (T/2) max f: with d = 0, f = k - (2c/T) cos theta and
-b_req = kT/2 + |c|, the form usually quoted. The maximum is found exactly: f on a grid of
-:data:`POINTS_PER_DEGREE` points per unit of degree (so each lobe of f holds many points), then a
-golden-section search inside the brackets of the best few grid maxima, to round-off.
-
-f is linear in (k, c), so b_req is convex in k at fixed c and b_req(0, c) = |c|: the passive
-stiffnesses at fixed c form an interval [0, k_p(c)), empty once |c| >= b; k_p is found by
-bisection (:func:`passive_stiffness_limit`).
-
-The test is for a coupling on the sampled position (the backward-difference velocity); with the
-ideal measured velocity (``velocity="true"``) the wall is not an operator on the samples, and
-:func:`required_damping` is NaN (not applicable), so :func:`passive` is False.
-
-Any linear sampled law on the sampled position has such an H(z), and the test is the same
-(:func:`law_response`): with a velocity filter F(z) on the backward difference,
-H = z^-d (k + c V), V = F(z) (1 - z^-1) / T; with the ``local-damping`` controller, whose low-pass
-L(z) = (1 - a) / (1 - a z^-1) acts on the delayed command and whose damper c_L on the estimate,
-H = L z^-d (k + c V) + c_L V. f is then k A(theta) + c B(theta) + C(theta), evaluated from the
-complex formula on a grid of :data:`GENERAL_POINTS` points and refined the same way. A damper on
-the backward difference needs b > c_L by itself (its part of f peaks at theta = pi, 2 c_L / T), so
-local damping with its default c_L = m_D / T is not passive on a light device: its walls are
-stable, not passive. The test is of a rigid device driven by the held force: with an amplifier lag
-or a flexible transmission between the hold and the handle it does not apply (NaN, not passive).
-
-Passivity asks nothing of the mass, so for the uncertain device (b_D = b (1 + Omega Delta)) the
-wall is passive for every Delta in [-1, 1] when it is for the smallest damping,
-b (1 - Omega) (:func:`worst_case_damping`).
+A device of damping b behind a zero-order hold of period T, coupled to a discrete wall H(z) on
+the sampled position, is passive if and only if b exceeds (T/2) times the maximum over the band
+of a quotient f(theta) (Colgate and Schenkel, J. Robotic Systems 14(1), 1997). For this loop's
+wall f is a trigonometric polynomial whose maximum is found to round-off (a grid, then
+golden-section searches); any linear law on the sampled position (a velocity filter, local
+damping) has such an H(z). docs/loop.md, "Stability" (Passivity), gives H, f, the searches and
+where the test does not apply.
 """
 
 from __future__ import annotations
