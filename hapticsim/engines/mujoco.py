@@ -1,47 +1,15 @@
 """The MuJoCo engine: full rollouts of the MJCF slider, the coupling closed at every sample.
 
-The handle's mass is m_D and its joint damping b_D (:mod:`hapticsim.plants.mjcf`), so MuJoCo
-integrates eq. (1) itself; the engine only writes the actuators: ``hand`` carries the user's force
-and ``coupling`` the held force F_f. Because F_f over [t_k, t_{k+1}) is u_{k-d}, the forces of the
-next d periods are known in advance: each block of d periods is one ``mujoco.rollout`` call for the
-whole batch (the GIL released, on ``threads`` threads), after which the controller callback
-(:meth:`hapticsim.loop.coupling.Coupling.observe_rows`) reads the sampled positions and velocities,
-by joint name, from the returned states and computes the next d commands. Without delay a block is
-one period.
-
-Integrator choice (docs/measurements.md gives the measurements): within one period the force is
-constant and the plant's only time constant is m_D / b_D (0.45 s for Table 1), so RK4 at timestep T
-gives the exact ZOH solution to round-off (relative error ~1e-11 against
-:mod:`hapticsim.engines.discrete`).
-MuJoCo's first-order integrators (Euler, implicitfast) are cheaper per step (about a third) but
-their position error is O(h): 2e-5 at 1000 substeps per period. One RK4 step per sample is the
-cheapest setting that meets 1e-6.
-
-Where the period is long against the device's time constant (T b_D / m_D above
-:data:`hapticsim.engines.mujoco_friction.RK4_STEP`) the engine takes several RK4 steps per period,
-so that each is still exact to round-off (:func:`default_substeps`).
-
-With an amplifier lag or a flexible transmission (docs/loop.md, "Device effects") the model has
-faster modes: the amplifier's activation (the actuator ``coupling``'s first-order ``filter``
-dynamics, part of MuJoCo's state and so of the full-physics states the rollouts carry) and the
-transmission's resonance sqrt(k_t (1/m_m + 1/m)) on the two-body scenario
-(``models/haptic_slider_flexible.xml``). Each run then takes the fewest RK4 steps per period
-that keep it within 1e-6 of the exact ZOH solution over its horizon, found before MuJoCo runs:
-on the linear device MuJoCo's RK4 is a fixed per-period map, so the exact engine's loop on that
-map predicts MuJoCo's run to round-off (:mod:`hapticsim.engines.rk4_steps`). A stable run far from
-the boundary needs a few tens of steps, one whose growing or slowly decaying mode is the resonance
-hundreds (RK4's phase error on it lasts the run); runs of one step count share a compiled model
-(``_Groups``). The loop
-reads the motor side (the encoder's coordinate) while the trajectory's ``x`` is the handle
-(:class:`FlexiblePlant`).
-
-With Coulomb friction (``params.coulomb > 0``) the engine locates the stick and slip events itself
-and MuJoCo integrates the smooth stretches between them (:mod:`hapticsim.engines.mujoco_friction`):
-the loop then agrees with the exact reference of :mod:`hapticsim.engines.friction` to round-off.
-``friction="constraint"`` runs MuJoCo's own dry friction instead (the joint's ``frictionloss``,
-:mod:`hapticsim.plants.mjcf`), where a stick or a slip can begin only at a MuJoCo step, with
-:data:`FRICTION_SUBSTEPS` RK4 steps per period; it is kept to measure against (``hapticsim bench``
-gives its error and cost).
+MuJoCo integrates eq. (1) on the compiled model (:mod:`hapticsim.plants.mjcf`); the engine
+writes the actuators ``hand`` (the user's force) and ``coupling`` (the held force F_f). Since
+F_f over [t_k, t_{k+1}) is u_{k-d}, each block of d periods is one ``mujoco.rollout`` call for
+the whole batch, after which the law (:meth:`hapticsim.loop.coupling.Coupling.observe_rows`)
+computes the next d commands. With an amplifier lag or a flexible transmission each run takes
+the RK4 steps that keep it within 1e-6 of the exact ZOH solution, predicted exactly before it
+runs (:mod:`hapticsim.engines.rk4_steps`). The loop, the device effects and Coulomb friction
+(events by :mod:`hapticsim.engines.mujoco_friction`, or MuJoCo's constraint) are described in
+docs/loop.md ("The loop", "Device effects", "Coulomb friction"); docs/measurements.md gives the
+measurements.
 """
 
 from __future__ import annotations
@@ -59,14 +27,11 @@ from hapticsim.engines.sampled import MAX_BLOCK, run_sampled
 from hapticsim.loop.coupling import as_gain_arrays
 from hapticsim.loop.params import ParameterError, Params
 from hapticsim.loop.trajectory import Bounds, Trajectory
-from hapticsim.plants import mujoco_warnings
-from hapticsim.plants.mjcf import FRICTION_FORMS, ModelIndex, load_model
+from hapticsim.plants.mjcf import FRICTION_FORMS, ModelIndex, load_model, model_key
 
 __all__ = ["MujocoPlant", "FlexiblePlant", "simulate", "cached_model", "default_substeps",
            "device_substeps", "rk4_substeps", "fastest_rate", "FRICTION_SUBSTEPS",
            "RK4_TOLERANCE", "RK4_SAFETY"]
-
-mujoco_warnings.route()
 
 #: MuJoCo resets any state whose entries pass 1e10 (mjMAXVAL); divergence must be caught first.
 MAX_POSITION_BOUND = 1e5
@@ -93,15 +58,38 @@ THREADED_STEPS = 2000
 _SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
-@functools.lru_cache(maxsize=32)
+class _Keyed:
+    """``params`` hashed and compared by :func:`~hapticsim.plants.mjcf.model_key` alone."""
+
+    __slots__ = ("params", "key")
+
+    def __init__(self, params: Params, key: tuple):
+        self.params, self.key = params, key
+
+    def __hash__(self) -> int:
+        return hash(self.key)
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, _Keyed) and self.key == other.key
+
+
+@functools.lru_cache(maxsize=128)
+def _compiled(keyed: _Keyed, substeps: int, friction: str) -> mujoco.MjModel:
+    # Each run of a device effect may take its own step count: room for a batch's counts.
+    model = load_model(keyed.params, substeps=substeps, friction=friction)
+    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_SENSOR
+    return model
+
+
 def cached_model(params: Params, substeps: int = 1, friction: str = "events") -> mujoco.MjModel:
-    """The compiled model of ``params``, built once per process (a worker reuses it).
+    """The compiled model of ``params``, built once per process for each
+    :func:`~hapticsim.plants.mjcf.model_key` (a worker reuses it; parameter sets that differ
+    only in what the model does not hold, such as the user's force, share it).
 
     Its sensors are off: the engine reads the full-physics states, and MuJoCo's RK4 would
     otherwise evaluate them at every stage (about a quarter of a step's cost)."""
-    model = load_model(params, substeps=substeps, friction=friction)
-    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_SENSOR
-    return model
+    key = model_key(params, substeps=substeps, friction=friction)
+    return _compiled(_Keyed(params, key), substeps, friction)
 
 
 def _full_state(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
