@@ -5,8 +5,10 @@
 - ``tf``: the paper's continuous transfer-function model with a rational delay approximation.
 
 The modules: :mod:`~hapticsim.engines.mujoco` (the MuJoCo engine) with
-:mod:`~hapticsim.engines.mujoco_friction` (its Coulomb friction, event by event) and
-:mod:`~hapticsim.engines.model_cache` (its per-thread working objects);
+:mod:`~hapticsim.engines.mujoco_friction` (its Coulomb friction, event by event),
+:mod:`~hapticsim.engines.rk4_steps` (each run's RK4 steps with a device effect, from MuJoCo's
+error predicted exactly) and :mod:`~hapticsim.engines.model_cache` (its per-thread working
+objects);
 :mod:`~hapticsim.engines.discrete` (the exact engine) with :mod:`~hapticsim.engines.friction`
 (the exact reference with Coulomb friction); :mod:`~hapticsim.engines.sampled` (the sampled-data
 loop the MuJoCo and exact engines share); :mod:`~hapticsim.engines.tf` (the transfer-function
