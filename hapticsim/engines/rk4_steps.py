@@ -35,9 +35,10 @@ RK4_TOLERANCE = 1e-6
 #: The fraction of the tolerance a run's predicted gap may reach: the prediction is MuJoCo's own
 #: run to about 1e-14 of its scale, so the margin covers round-off only.
 RK4_MARGIN = 0.8
-#: The ratio between rungs of the step ladder: runs share a compiled model per rung, and a run
-#: takes at most this factor more steps than it needs.
-LADDER = 2.0 ** 0.25
+#: The ratio between rungs of the step ladder: a run takes at most this factor more steps than it
+#: needs, and the runs of one rung share a compiled model and a rollout call per block (a finer
+#: ladder saves steps and spends calls).
+LADDER = 2.0 ** 0.5
 #: |lambda| h of the first rung (the device's fastest mode over one step): RK4's error is its
 #: leading (|lambda| h)^4 term from there on, which the first estimate scales by.
 FIRST_RUNG = 0.5
@@ -91,11 +92,14 @@ def predicted(params: Params, stiffness: np.ndarray, damping: np.ndarray, *, dur
 
 
 class _PerRun(DeviceStatePlant):
-    """The device-state plant with each run's own per-period map (its RK4 step count)."""
+    """The device-state plant with each run's own per-period map (its RK4 step count, or 0 for
+    the exact one)."""
 
     def __init__(self, params: Params, batch_size: int, substeps: np.ndarray):
         super().__init__(params, batch_size)
-        maps = {int(n): rk4_device(params, int(n)) for n in np.unique(substeps)}
+        # 0 steps stands for the exact ZOH map.
+        maps = {int(n): rk4_device(params, int(n)) if n else device_plant(params)
+                for n in np.unique(substeps)}
         pick = [maps[int(n)] for n in substeps]
         self._ads = np.stack([m.ad for m in pick])
         self._bf = np.stack([m.bd_force for m in pick])
@@ -177,7 +181,6 @@ def run_substeps(params: Params, stiffness: np.ndarray, damping: np.ndarray, *, 
     target = RK4_MARGIN * tolerance
     first = fewest_substeps(params)
     ceiling = max(int(ceiling), first)
-    exact = predicted(params, stiffness, damping, duration=duration, bounds=bounds)
 
     top = int(np.ceil(np.log(ceiling / first) / np.log(LADDER) - 1e-9))  # the ceiling's rung
     jump = int(round(np.log(JUMP) / np.log(LADDER)))
@@ -185,14 +188,16 @@ def run_substeps(params: Params, stiffness: np.ndarray, damping: np.ndarray, *, 
     # none yet), and the rung to predict next.
     low = np.full(stiffness.size, -1)
     high = np.full(stiffness.size, top + 1)
-    probe = np.zeros(stiffness.size, dtype=np.int64)
+    b = stiffness.size
+    probe = np.zeros(b, dtype=np.int64)
+    # The exact runs and the first rung's in one batch.
+    both = predicted(params, np.concatenate([stiffness, stiffness]),
+                     np.concatenate([damping, damping]), duration=duration, bounds=bounds,
+                     substeps=np.concatenate([np.zeros(b, dtype=np.int64), np.full(b, first)]))
+    exact = both.take(slice(0, b))
+    run, rows = both.take(slice(b, 2 * b)), np.arange(b)
     while True:
-        rows = np.flatnonzero(high - low > 1)
-        if not rows.size:
-            break
-        steps = np.minimum(_rungs(probe[rows], first), ceiling)
-        g = _gaps(predicted(params, stiffness[rows], damping[rows], duration=duration,
-                            bounds=bounds, substeps=steps), exact.take(rows))
+        g = _gaps(run, exact.take(rows))
         held = g <= target
         high[rows[held]] = probe[rows[held]]
         low[rows[~held]] = probe[rows[~held]]
@@ -204,6 +209,11 @@ def run_substeps(params: Params, stiffness: np.ndarray, damping: np.ndarray, *, 
         ahead = probe[rows] + np.clip(ahead, 1, jump).astype(np.int64)
         open_ = high[rows] > top
         probe[rows] = np.where(open_, np.minimum(ahead, top), (low[rows] + high[rows]) // 2)
+        rows = np.flatnonzero(high - low > 1)
+        if not rows.size:
+            break
+        run = predicted(params, stiffness[rows], damping[rows], duration=duration,
+                        bounds=bounds, substeps=np.minimum(_rungs(probe[rows], first), ceiling))
     return np.minimum(_rungs(high, first), ceiling)        # missing at the top: the ceiling
 
 
