@@ -41,6 +41,18 @@ __all__ = ["Constraints", "NONE", "ripple"]
 _NEVER = 1e6
 
 
+def _excess(values, limit, *, scale=None, never=None) -> np.ndarray:
+    """max(0, (value - limit) / scale) per value (scale: the limit unless given), zero without a
+    limit; a value that is not finite counts as ``never`` where that is given."""
+    v = np.asarray(values, dtype=float)
+    if limit is None:
+        return np.zeros(v.shape)
+    over = (v - limit) / (limit if scale is None else scale)
+    if never is not None:
+        over = np.where(np.isfinite(v), over, never)
+    return np.maximum(0.0, over)
+
+
 def _check(name, value, rule, ok):
     if value is None:
         return
@@ -127,34 +139,21 @@ class Constraints:
 
     def overshoot_violation(self, overshoot) -> np.ndarray:
         """Violation of the overshoot limit (percent) by each run."""
-        ov = np.asarray(overshoot, dtype=float)
-        if self.max_overshoot is None:
-            return np.zeros(ov.shape)
-        return np.maximum(0.0, (ov - self.max_overshoot) / max(self.max_overshoot, 1e-9))
+        limit = self.max_overshoot
+        return _excess(overshoot, limit, scale=None if limit is None else max(limit, 1e-9))
 
     def settling_violation(self, settling) -> np.ndarray:
         """Violation of the settling limit (s) by each run (a run that never settles: 1e6)."""
-        ts = np.asarray(settling, dtype=float)
-        if self.max_settling is None:
-            return np.zeros(ts.shape)
-        late = np.where(np.isfinite(ts), (ts - self.max_settling) / self.max_settling, _NEVER)
-        return np.maximum(0.0, late)
+        return _excess(settling, self.max_settling, never=_NEVER)
 
     def ripple_violation(self, ripple) -> np.ndarray:
         """Violation of the ripple limit (N) by each run (a run that diverged: 1e6)."""
-        rp = np.asarray(ripple, dtype=float)
-        if self.max_ripple is None:
-            return np.zeros(rp.shape)
-        over = np.where(np.isfinite(rp), (rp - self.max_ripple) / self.max_ripple, _NEVER)
-        return np.maximum(0.0, over)
+        return _excess(ripple, self.max_ripple, never=_NEVER)
 
     def peak_penetration_violation(self, peak) -> np.ndarray:
         """Violation of the peak penetration limit (m) by each run (a diverged run's peak is
         finite, held at the position bound, so its violation is large and finite)."""
-        pk = np.asarray(peak, dtype=float)
-        if self.max_peak_penetration is None:
-            return np.zeros(pk.shape)
-        return np.maximum(0.0, (pk - self.max_peak_penetration) / self.max_peak_penetration)
+        return _excess(peak, self.max_peak_penetration)
 
     def response_violation(self, overshoot, settling, ripple=None,
                            peak_penetration=None) -> np.ndarray:
