@@ -11,7 +11,7 @@ from hapticsim import Params, simulate
 from hapticsim.analysis.stability import (characteristic_polynomial, closed_loop_matrix,
                                           spectral_radius, stable, stable_over_uncertainty)
 from hapticsim.analysis.stability_map import boundary_stiffness, trace_boundary
-from hapticsim.plants.closed_loop import characteristic, loop_matrix
+from hapticsim.plants.loop_model import loop_model
 
 CASES = {
     "first-order": dict(velocity_filter="first-order", velocity_cutoff=60.0),
@@ -166,16 +166,45 @@ def test_the_closed_loop_has_the_eigenvalues_of_the_independent_loop(name, k, c)
     assert bool(stable(p, k, c)) == (rho < 1 - 1e-9)
 
 
+def _rigid_closed_forms(p, k, c):
+    """The rigid loop's A_cl and det(z I - A_cl) written from (Ad, Bd) and eq. (2): state
+    (x_k, v_k, x_{k-1}, u_{k-1} .. u_{k-d}), u_k = (k + c/T) x_k - (c/T) x_{k-1}."""
+    ad, bd = signal.cont2discrete((np.array([[0.0, 1.0], [0.0, -p.plant_damping / p.plant_mass]]),
+                                   np.array([[0.0], [1.0 / p.plant_mass]]), np.eye(2),
+                                   np.zeros((2, 1))), p.period, method="zoh")[:2]
+    bd = bd[:, 0]
+    d, T = p.delay_samples, p.period
+    n = 3 + d
+    gain = np.array([k + c / T, 0.0, -c / T] + [0.0] * d)
+    force = gain if d == 0 else np.eye(n)[n - 1]
+    a = np.zeros((n, n))
+    a[:2, :2] = ad
+    a[:2] -= bd[:, None] * force[None, :]
+    a[2, 0] = 1.0
+    if d:
+        a[3] = gain
+        for j in range(4, n):
+            a[j, j - 1] = 1.0
+    # z^(d+1) det(zI - Ad) + (P z + Q) N_x(z), N_x = adj(zI - Ad)[0] Bd
+    nx = np.array([bd[0], ad[0, 1] * bd[1] - ad[1, 1] * bd[0]])
+    poly = np.polymul(np.r_[1.0, np.zeros(d + 1)], np.poly(ad))
+    poly = np.polyadd(poly, np.polymul([k + c / T, -c / T], nx))
+    return a, poly
+
+
 @pytest.mark.parametrize("delay", [0.0, 0.004, 0.01])
-def test_the_general_loop_on_the_plain_law_is_the_closed_form(delay):
-    # the rigid loop's own closed forms and the general construction agree on the plain law
+def test_the_rigid_loop_is_the_models_smallest_instance(delay):
+    # the model on the plain law is the rigid loop's closed forms, written here
     p = Params(delay=delay, uncertainty=1.0)
-    k, c = np.array([30.0, 700.0]), np.array([0.8, 4.0])
-    general = np.stack([loop_matrix(p, ki, ci) for ki, ci in zip(k, c)])
-    np.testing.assert_array_equal(general, closed_loop_matrix(p, k, c))
-    base = characteristic(p)
-    np.testing.assert_allclose(base[0] + k[:, None] * base[1] + c[:, None] * base[2],
-                               characteristic_polynomial(p, k, c), rtol=0, atol=1e-12)
+    model = loop_model(p)
+    assert model.size == 3 + p.delay_samples and not model.general
+    for k, c in ((30.0, 0.8), (700.0, 4.0)):
+        a, poly = _rigid_closed_forms(p, k, c)
+        np.testing.assert_allclose(model.matrix(k, c), a, rtol=0, atol=1e-12 * np.abs(a).max())
+        np.testing.assert_allclose(closed_loop_matrix(p, k, c), a, rtol=0,
+                                   atol=1e-12 * np.abs(a).max())
+        np.testing.assert_allclose(characteristic_polynomial(p, k, c), poly, rtol=0,
+                                   atol=1e-12 * np.abs(poly).max())
 
 
 @pytest.mark.parametrize("name, damping", [("first-order", 0.3), ("amplifier", 2.0),

@@ -21,8 +21,8 @@ With a velocity filter, local damping or an amplifier lag the law is still linea
 hold times its H(e^{jwT}) (and the amplifier's 1 / (1 + jw tau), which acts on the held force
 itself); with a flexible transmission the handle's motion is not what the wall samples, and Z is
 not defined here. Only the linear part of the law is described: a one-sided wall, saturation,
-quantisation, friction, TDPA and energy bounding are left out (the law's coefficients are
-:func:`hapticsim.loop.coupling.law_coefficients`).
+quantisation, friction, TDPA and energy bounding are left out (the law is that of the loop's
+linear model, :meth:`hapticsim.plants.loop_model.LoopModel.force_response`).
 """
 
 from __future__ import annotations
@@ -31,9 +31,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hapticsim.analysis.passivity import law_response
-from hapticsim.loop.coupling import as_gain_arrays, law_coefficients
+from hapticsim.loop.coupling import as_gain_arrays
 from hapticsim.loop.params import ParameterError, Params
+from hapticsim.plants.loop_model import loop_model
 
 __all__ = ["Impedance", "rendered_impedance", "impedance_at"]
 
@@ -149,24 +149,7 @@ def impedance_at(params: Params, stiffness: float, damping: float, omega) -> np.
                              "--transmission-stiffness out of --bode")
     zinv = np.exp(-1j * w * T)
     hold = (1.0 - zinv) / (1j * w * T)
-    if params.general_loop:
-        return hold * _general_law(params, float(k[0]), float(c[0]), w)
-    law = law_coefficients(params, k[0], c[0])
-    # D(e^{jwT}): the command's response to x_k, x_{k-1} and (ideal velocity) v_k = jw x_k.
-    d_law = float(law.position) + float(law.previous) * zinv + 1j * w * float(law.velocity)
-    return hold * d_law * zinv ** params.delay_samples
-
-
-def _general_law(params: Params, k: float, c: float, w: np.ndarray) -> np.ndarray:
-    """The held force's response to the position read, F / X before the hold, with a velocity
-    filter, local damping and an amplifier lag (docs/loop.md, "Device effects"): the law's
-    H(e^{jwT}) (:func:`hapticsim.analysis.passivity.law_response`) times 1 / (1 + jw tau) for
-    the amplifier."""
-    hk, hc, h0 = law_response(params, w * params.period)
-    h = k * hk + c * hc + h0
-    if params.has_amplifier:
-        h = h / (1.0 + 1j * w / (2.0 * np.pi * params.amplifier_bandwidth))
-    return h
+    return hold * loop_model(params).force_response(float(k[0]), float(c[0]), w)
 
 
 def rendered_impedance(params: Params, stiffness: float, damping: float, *,

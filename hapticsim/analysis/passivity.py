@@ -29,7 +29,8 @@ ideal measured velocity (``velocity="true"``) the wall is not an operator on the
 :func:`required_damping` is NaN (not applicable), so :func:`passive` is False.
 
 Any linear sampled law on the sampled position has such an H(z), and the test is the same
-(:func:`law_response`): with a velocity filter F(z) on the backward difference,
+(:meth:`hapticsim.plants.loop_model.LoopModel.law_response`): with a velocity filter F(z) on the
+backward difference,
 H = z^-d (k + c V), V = F(z) (1 - z^-1) / T; with the ``local-damping`` controller, whose low-pass
 L(z) = (1 - a) / (1 - a z^-1) acts on the delayed command and whose damper c_L on the estimate,
 H = L z^-d (k + c V) + c_L V. f is then k A(theta) + c B(theta) + C(theta), evaluated from the
@@ -48,11 +49,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from hapticsim.loop.filters import low_pass_keep, velocity_filter
-from hapticsim.loop.params import ParameterError, Params
+from hapticsim.loop.coupling import gain_grids
+from hapticsim.loop.params import Params
+from hapticsim.plants.loop_model import as_model
 
 __all__ = ["colgate_quotient", "required_damping", "passive", "passive_stiffness_limit",
-           "worst_case_damping", "law_response", "applies", "POINTS_PER_DEGREE",
+           "worst_case_damping", "applies", "POINTS_PER_DEGREE",
            "GENERAL_POINTS"]
 
 #: Grid points per unit of f's degree over [0, pi] before the golden-section refinement.
@@ -63,13 +65,6 @@ GENERAL_POINTS = 64
 #: Grid maxima refined (the global maximum is among them).
 _REFINED = 3
 _GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
-
-
-def _gains(stiffness, damping):
-    k, c = np.broadcast_arrays(np.asarray(stiffness, float), np.asarray(damping, float))
-    if not (np.all(np.isfinite(k)) and np.all(np.isfinite(c))):
-        raise ParameterError("stiffness and damping must be finite")
-    return k, c
 
 
 def _kernel(theta: np.ndarray, d: int) -> np.ndarray:
@@ -93,12 +88,12 @@ def colgate_quotient(params: Params, stiffness, damping, theta) -> np.ndarray:
     against the gains. 1 - e^{-j theta} is formed as -expm1(-j theta) and 1 - cos theta as
     2 sin^2(theta / 2), which keep their digits near theta = 0.
     """
-    k, c = _gains(stiffness, damping)
+    k, c = gain_grids(stiffness, damping)
     theta = np.asarray(theta, dtype=float)
     T, d = params.period, params.delay_samples
     back = -np.expm1(-1j * theta)                           # 1 - z^-1 on the unit circle
     if params.general_loop:
-        hk, hc, h0 = law_response(params, theta)
+        hk, hc, h0 = as_model(params).law_response(theta)
         h = k * hk + c * hc + h0
     else:
         h = np.exp(-1j * d * theta) * (k + c * back / T)
@@ -117,65 +112,49 @@ def applies(params: Params) -> bool:
             and not params.has_transmission)
 
 
-def law_response(params: Params, theta) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(H_k, H_c, H_0) at z = e^{j theta}: the law's H(z) = k H_k + c H_c + H_0 from the sampled
-    position to the held force (the module docstring). With the ideal measured velocity the
-    estimate is j w = j theta / T itself (the rendered impedance's law; not a sampled-position
-    operator, so not the passivity test's)."""
-    theta = np.asarray(theta, dtype=float)
-    T, d = params.period, params.delay_samples
-    zinv = np.exp(-1j * theta)
-    if params.velocity == "true":
-        est = 1j * theta / T
-    else:
-        est = -np.expm1(-1j * theta) / T                    # (1 - z^-1) / T
-    filt = velocity_filter(params)
-    if filt is not None:
-        b, a = filt
-        est = est * np.polyval(b[::-1], zinv) / np.polyval(a[::-1], zinv)
-    delay = zinv ** d
-    if params.passivity_control != "local-damping":
-        return delay, delay * est, np.zeros_like(est)
-    keep = low_pass_keep(params.local_cutoff, T)
-    low = (1.0 - keep) / (1.0 - keep * zinv)
-    return low * delay, low * delay * est, params.local_damper * est
-
-
-def _general_parts(params: Params, theta) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _general_parts(model, theta) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(A, B, C)(theta) with f = k A + c B + C for the general law."""
     back = -np.expm1(-1j * np.asarray(theta, dtype=float))
     den = 2.0 * np.sin(np.asarray(theta, dtype=float) / 2.0) ** 2
-    return tuple(np.real(back * h) / den for h in law_response(params, theta))
+    return tuple(np.real(back * h) / den for h in model.law_response(theta))
 
 
 def required_damping(params: Params, stiffness, damping) -> np.ndarray:
     """The device damping the wall needs to be passive, (T/2) max f, N s/m (gains' shape).
 
-    NaN with the ideal measured velocity (the test does not apply).
+    NaN with the ideal measured velocity (the test does not apply). ``params`` may be the
+    loop's :class:`~hapticsim.plants.loop_model.LoopModel` itself.
     """
-    k, c = _gains(stiffness, damping)
+    k, c = gain_grids(stiffness, damping)
+    model = as_model(params)
+    params = model.params
     if not applies(params):
         return np.full(k.shape, np.nan)
-    if params.general_loop:
-        return _required_general(params, k, c)
+    if model.general:
+        return _required_general(model, k, c)
     d, T = params.delay_samples, params.period
     n = POINTS_PER_DEGREE * (d + 1) + 1
     theta = np.linspace(0.0, np.pi, n)
     kk, cc = k[..., None], c[..., None]
     # f = k A(theta) + c B(theta): the grid is an outer product.
     f = kk * _kernel(theta, d) + cc * (-(2.0 / T) * np.cos((d + 1) * theta))   # (..., n)
-    # The best few local maxima of the grid (the ends count), each refined in its bracket.
+    h = theta[1] - theta[0]
+    return 0.5 * T * _maximum(theta, f, lambda x: _quotient(x, kk, cc, d, T), h, 0.0)
+
+
+def _maximum(theta: np.ndarray, f: np.ndarray, value, step: float, floor: float) -> np.ndarray:
+    """max over [floor, pi] of a smooth function whose values ``f`` (..., n) on the grid
+    ``theta`` are given: the best few local maxima of the grid (the ends count), each refined
+    by golden section on ``value(x)`` inside the bracket of ``step`` either side."""
     pad = np.concatenate([f[..., :1] - 1.0, f, f[..., -1:] - 1.0], axis=-1)
     peak = (pad[..., 1:-1] >= pad[..., :-2]) & (pad[..., 1:-1] >= pad[..., 2:])
     ranked = np.argpartition(np.where(peak, -f, np.inf), _REFINED - 1,
                              axis=-1)[..., :_REFINED]
-    h = theta[1] - theta[0]
-    lo = np.clip(theta[ranked] - h, 0.0, np.pi)
-    hi = np.clip(theta[ranked] + h, 0.0, np.pi)
+    a = np.clip(theta[ranked] - step, floor, np.pi)
+    b = np.clip(theta[ranked] + step, floor, np.pi)
     best = np.take_along_axis(f, ranked, axis=-1)
-    a, b = lo, hi
     x1, x2 = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
-    f1, f2 = _quotient(x1, kk, cc, d, T), _quotient(x2, kk, cc, d, T)
+    f1, f2 = value(x1), value(x2)
     # f is even about 0 and pi and smooth, so at a maximum, ends included, its value errs by
     # the square of the distance: 30 steps (a bracket of 5e-7 grid steps) leave ~1e-13.
     for _ in range(30):
@@ -183,46 +162,28 @@ def required_damping(params: Params, stiffness, damping) -> np.ndarray:
         a, b = np.where(left, a, x1), np.where(left, x2, b)
         x1n, x2n = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
         # One new point per step: the survivor is reused.
-        new = _quotient(np.where(left, x1n, x2n), kk, cc, d, T)
-        f1, f2 = np.where(left, new, f2), np.where(left, f1, new)
-        x1, x2 = np.where(left, x1n, x2), np.where(left, x1, x2n)
-    top = np.maximum(best, np.maximum(f1, f2)).max(axis=-1)
-    return 0.5 * T * top
-
-
-def _required_general(params: Params, k: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """:func:`required_damping` of the general law: f = k A + c B + C on a grid, the best few
-    grid maxima refined by golden section on the complex formula."""
-    T = params.period
-    n = GENERAL_POINTS * (params.delay_samples + 1) + 1
-    theta = np.linspace(0.0, np.pi, n)
-    theta[0] = 1e-6 * np.pi / n                  # the quotient's limit at 0, kept finite
-    pa, pb, pc = _general_parts(params, theta)
-    kk, cc = k[..., None], c[..., None]
-    f = kk * pa + cc * pb + pc
-    pad = np.concatenate([f[..., :1] - 1.0, f, f[..., -1:] - 1.0], axis=-1)
-    peak = (pad[..., 1:-1] >= pad[..., :-2]) & (pad[..., 1:-1] >= pad[..., 2:])
-    ranked = np.argpartition(np.where(peak, -f, np.inf), _REFINED - 1,
-                             axis=-1)[..., :_REFINED]
-    h = theta[2] - theta[1]
-    a = np.clip(theta[ranked] - h, theta[0], np.pi)
-    b = np.clip(theta[ranked] + h, theta[0], np.pi)
-    best = np.take_along_axis(f, ranked, axis=-1)
-
-    def value(x):
-        qa, qb, qc = _general_parts(params, x)
-        return kk * qa + cc * qb + qc
-
-    x1, x2 = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
-    f1, f2 = value(x1), value(x2)
-    for _ in range(30):
-        left = f1 > f2
-        a, b = np.where(left, a, x1), np.where(left, x2, b)
-        x1n, x2n = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
         new = value(np.where(left, x1n, x2n))
         f1, f2 = np.where(left, new, f2), np.where(left, f1, new)
         x1, x2 = np.where(left, x1n, x2), np.where(left, x1, x2n)
-    return 0.5 * T * np.maximum(best, np.maximum(f1, f2)).max(axis=-1)
+    return np.maximum(best, np.maximum(f1, f2)).max(axis=-1)
+
+
+def _required_general(model, k: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """:func:`required_damping` of the general law: f = k A + c B + C on a grid, the best few
+    grid maxima refined by golden section on the complex formula."""
+    T = model.params.period
+    n = GENERAL_POINTS * (model.params.delay_samples + 1) + 1
+    theta = np.linspace(0.0, np.pi, n)
+    theta[0] = 1e-6 * np.pi / n                  # the quotient's limit at 0, kept finite
+    pa, pb, pc = _general_parts(model, theta)
+    kk, cc = k[..., None], c[..., None]
+    f = kk * pa + cc * pb + pc
+
+    def value(x):
+        qa, qb, qc = _general_parts(model, x)
+        return kk * qa + cc * qb + qc
+
+    return 0.5 * T * _maximum(theta, f, value, theta[2] - theta[1], theta[0])
 
 
 def _passive_limit_general(params: Params, c: np.ndarray, b: float, rtol: float) -> np.ndarray:

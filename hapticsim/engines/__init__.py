@@ -7,19 +7,20 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 
 import numpy as np
 
 from hapticsim.engines import discrete, tf
-from hapticsim.loop.params import Gains, ParameterError, Params
+from hapticsim.loop.coupling import split_gains
+from hapticsim.loop.params import ParameterError, Params
 from hapticsim.loop.trajectory import Bounds, Trajectory, sample_count
 
 # The mujoco engine module is imported on first use: importing mujoco fixes its OpenGL backend,
 # which hapticsim.output.render must be able to choose first.
 
 __all__ = ["ENGINES", "ENGINE_OPTIONS", "simulate", "engine_options", "split_gains",
-           "MEMORY_LIMIT", "check_memory"]
+           "MEMORY_LIMIT", "check_memory", "check_bytes"]
 
 ENGINES = ("mujoco", "discrete", "tf")
 #: The options each engine takes in :func:`simulate`'s ``options``, with their defaults.
@@ -35,6 +36,21 @@ MEMORY_LIMIT = 4 * 1024 ** 3
 _ARRAYS_PER_POINT = 8
 
 
+def check_bytes(need: float, what: str) -> None:
+    """Refuse work that would take ``need`` bytes, more than :data:`MEMORY_LIMIT`.
+
+    Raises
+    ------
+    ParameterError
+        "``what`` would take <size> more than the limit".
+    """
+    if need > MEMORY_LIMIT:
+        size = f"{need / 2 ** 30:.3g} GiB, " if np.isfinite(need) else ""
+        raise ParameterError(
+            f"{what} would take {size}more than the {MEMORY_LIMIT / 2 ** 30:g} GiB limit "
+            "(hapticsim.engines.MEMORY_LIMIT)")
+
+
 def check_memory(points: int, runs: int, *, what: str) -> None:
     """Refuse work of ``runs`` runs of ``points`` grid points each that would not fit in
     :data:`MEMORY_LIMIT`.
@@ -44,11 +60,8 @@ def check_memory(points: int, runs: int, *, what: str) -> None:
     ParameterError
         Naming ``what`` asked for it, the size, and the limit.
     """
-    need = float(points) * float(runs) * 8.0 * _ARRAYS_PER_POINT
-    if need > MEMORY_LIMIT:
-        raise ParameterError(
-            f"{what}: {points:.4g} points x {runs} runs would take {need / 2 ** 30:.3g} GiB, "
-            f"more than the {MEMORY_LIMIT / 2 ** 30:g} GiB limit (hapticsim.engines.MEMORY_LIMIT)")
+    check_bytes(float(points) * float(runs) * 8.0 * _ARRAYS_PER_POINT,
+                f"{what}: {points:.4g} points x {runs} runs")
 
 
 def engine_options(engine: str, options: Mapping | None) -> dict:
@@ -69,29 +82,6 @@ def engine_options(engine: str, options: Mapping | None) -> dict:
         takes = (f"takes only {', '.join(allowed)}" if allowed else "takes no options")
         raise ParameterError(f"the {engine} engine {takes}; got {', '.join(map(str, unknown))}")
     return {**allowed, **options}
-
-
-def split_gains(gains) -> tuple[np.ndarray, np.ndarray]:
-    """(stiffness, damping) arrays from a Gains, a sequence of Gains, or a (B, 2) array of (k, c).
-
-    Raises
-    ------
-    ParameterError
-        If the gains have another shape (validity of the values is checked by the engines).
-    """
-    if isinstance(gains, Gains):
-        return np.array([gains.stiffness]), np.array([gains.damping])
-    if isinstance(gains, Sequence) and gains and all(isinstance(g, Gains) for g in gains):
-        return (np.array([g.stiffness for g in gains]), np.array([g.damping for g in gains]))
-    arr = np.asarray(gains, dtype=float)
-    if arr.ndim == 1 and arr.size == 2:
-        arr = arr[None, :]
-    if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
-        raise ParameterError(
-            f"gains must be a Gains, a sequence of Gains or a (B, 2) array of (k, c); "
-            f"got shape {arr.shape}"
-        )
-    return arr[:, 0].copy(), arr[:, 1].copy()
 
 
 def simulate(params: Params, gains, *, duration: float = 0.2, engine: str = "mujoco",

@@ -24,6 +24,7 @@ observed first.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -31,10 +32,48 @@ import numpy as np
 from scipy import signal
 
 from hapticsim.loop.filters import MAX_WINDOW, adaptive_window, velocity_filter
-from hapticsim.loop.params import ParameterError, Params, shown
+from hapticsim.loop.params import Gains, ParameterError, Params, shown
 
-__all__ = ["Coupling", "LinearLaw", "as_gain_arrays", "linear_law", "law_coefficients",
-           "velocity_estimates", "quantised"]
+__all__ = ["Coupling", "LinearLaw", "split_gains", "as_gain_arrays", "gain_grids", "linear_law",
+           "law_coefficients", "velocity_estimates", "quantised"]
+
+
+def split_gains(gains) -> tuple[np.ndarray, np.ndarray]:
+    """(stiffness, damping) arrays from a Gains, a sequence of Gains, or a (B, 2) array of (k, c).
+
+    Raises
+    ------
+    ParameterError
+        If the gains have another shape (validity of the values is checked by the engines).
+    """
+    if isinstance(gains, Gains):
+        return np.array([gains.stiffness]), np.array([gains.damping])
+    if isinstance(gains, Sequence) and gains and all(isinstance(g, Gains) for g in gains):
+        return (np.array([g.stiffness for g in gains]), np.array([g.damping for g in gains]))
+    arr = np.asarray(gains, dtype=float)
+    if arr.ndim == 1 and arr.size == 2:
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
+        raise ParameterError(
+            f"gains must be a Gains, a sequence of Gains or a (B, 2) array of (k, c); "
+            f"got shape {arr.shape}"
+        )
+    return arr[:, 0].copy(), arr[:, 1].copy()
+
+
+def gain_grids(stiffness, damping) -> tuple[np.ndarray, np.ndarray]:
+    """Gains of any broadcastable shapes as two float arrays of their broadcast shape (a grid
+    for the analyses; the engines' batches are :func:`as_gain_arrays`).
+
+    Raises
+    ------
+    ParameterError
+        If a gain is not finite.
+    """
+    k, c = np.broadcast_arrays(np.asarray(stiffness, float), np.asarray(damping, float))
+    if not (np.all(np.isfinite(k)) and np.all(np.isfinite(c))):
+        raise ParameterError("stiffness and damping must be finite")
+    return k, c
 
 
 def as_gain_arrays(stiffness, damping) -> tuple[np.ndarray, np.ndarray]:

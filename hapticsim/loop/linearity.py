@@ -6,7 +6,7 @@ energy bounding), the adaptive-window velocity estimate, position quantisation, 
 one-sided wall. The device effects (a velocity filter, an amplifier lag, a flexible
 transmission) and the ``local-damping`` controller (a low-pass on the delayed command plus an
 undelayed damper) are linear: they change the loop's matrices, not its linearity
-(:mod:`hapticsim.plants.closed_loop`).
+(:mod:`hapticsim.plants.loop_model`).
 
 Where it is linear the root test (eqs. (5)-(6) and the spectral radius of
 :mod:`hapticsim.analysis.stability`), the exact discrete model and the transfer-function model

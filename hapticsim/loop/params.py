@@ -403,9 +403,10 @@ class Params:
 
     @property
     def general_loop(self) -> bool:
-        """True when the loop needs the general linear model (a velocity filter, an amplifier,
-        a transmission or the local-damping controller) rather than the rigid loop's closed
-        forms (:mod:`hapticsim.plants.closed_loop`)."""
+        """True when the loop has more than the rigid loop's states (a velocity filter, an
+        amplifier, a transmission or the local-damping controller): the passivity test and the
+        discrete engine then leave their rigid-loop closed forms for the general forms of
+        :mod:`hapticsim.plants.loop_model`."""
         return bool(self.hardware) or self.passivity_control == "local-damping"
 
     @property

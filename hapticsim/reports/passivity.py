@@ -17,12 +17,12 @@ import numpy as np
 
 from hapticsim.analysis.crosscheck import EXACT, compare, has_exact_reference, sensitivity
 from hapticsim.analysis.metrics import compute_metrics, ripple
-from hapticsim.analysis.passivity import law_response
 from hapticsim.analysis.regime import STABLE, classify
 from hapticsim.analysis.stability_map import settling_boundary, trace_boundary
 from hapticsim.engines import simulate
 from hapticsim.loop.paper import TABLE5
 from hapticsim.loop.params import PASSIVITY_CONTROLS, Params
+from hapticsim.plants.loop_model import loop_model
 from hapticsim.tuning.constraints import Constraints
 from hapticsim.tuning.objective import Objective
 from hapticsim.tuning.study import run_study
@@ -143,7 +143,7 @@ def law_impedance(params: Params, stiffness: float, damping: float, frequency) -
     if not params.general_loop:
         z = np.exp(1j * theta)
         return (stiffness + damping * (1.0 - 1.0 / z) / params.period) * z ** -params.delay_samples
-    hk, hc, h0 = law_response(params, theta)
+    hk, hc, h0 = loop_model(params).law_response(theta)
     return stiffness * hk + damping * hc + h0
 
 

@@ -1,0 +1,362 @@
+"""The linear loop as one model: the device, the sampled law, the hold and the delay.
+
+Where the loop is linear (:mod:`hapticsim.loop.linearity`) it is, at the sample instants, a
+linear time-invariant system: the device's exact ZOH discretisation
+(:func:`hapticsim.plants.linear.device_plant`: a rigid handle, or a motor side and a handle
+joined by a spring and damper, with or without an amplifier lag) closed by the wall law, itself a
+small discrete system from the sensed position y_k (and, with ``velocity="true"``, the sensed
+velocity) to the force held over [t_k, t_{k+1}) (docs/loop.md, "The loop" and "Device effects"):
+
+- the velocity estimate v_k = (y_k - y_{k-1}) / T (state y_{k-1}), filtered by the velocity
+  filter (:mod:`hapticsim.loop.filters`, transposed direct form: r states);
+- the command u_k = k (y_k - x_w) + c v_f[k];
+- the delay line u_{k-1} .. u_{k-d} (d states): the held force is u_{k-d};
+- any further stages on the delayed command (:class:`Stage`, none in a :class:`Params` loop:
+  the place where a new linear element of the law is written once);
+- with ``local-damping``, the low-pass of the delayed command l_k = a l_{k-1} + (1 - a) u_{k-d}
+  (one state) plus the undelayed damper: F_k = l_k + c_L v_f[k].
+
+:class:`LoopModel` holds the device and the law of one :class:`~hapticsim.loop.params.Params`
+and gives every form the analyses read: the law's state-space form (:meth:`LoopModel.law`), the
+closed-loop matrix A_0 + k A_k + c A_c (:meth:`LoopModel.matrix`, the root test's eigenvalues),
+its characteristic polynomial p_0 + k p_k + c p_c (:meth:`LoopModel.polynomial`, formed from the
+device's and the law's transfer functions, not from eigenvalues, for the Schur-Cohn test of
+:mod:`hapticsim.analysis.stability`), the law's frequency response
+(:meth:`LoopModel.law_response`, the passivity test and the rendered impedance) and the sampled
+step response (:meth:`LoopModel.response`, the exact engine's linear recurrence). Everything is
+affine in the gains (k, c), because they enter through the one command u_k. The rigid loop is the
+smallest instance: a two-state device and the states y_{k-1}, u_{k-1} .. u_{k-d}. Tested against
+each other, against the engines and against a brute-force closed loop written in the tests.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from typing import NamedTuple
+
+import numpy as np
+from numpy.polynomial import polynomial as P
+
+from hapticsim.loop.filters import low_pass_keep, velocity_filter
+from hapticsim.loop.params import Params
+from hapticsim.plants.linear import DeviceModel, device_plant
+
+__all__ = ["Stage", "LawSystem", "LoopModel", "loop_model", "as_model"]
+
+
+class Stage(NamedTuple):
+    """A linear element on the delayed command: y = (b / a)(z^-1) u, the coefficients in powers
+    of z^-1 of equal length r + 1 with a[0] = 1 (:mod:`hapticsim.loop.filters`' convention)."""
+
+    b: np.ndarray
+    a: np.ndarray
+
+
+class LawSystem(NamedTuple):
+    """The wall law as w_{k+1} = A w_k + B (y_k, v_k), F_k = C w_k + D (y_k, v_k), at one gain
+    pair (about the wall: its offset -k x_w is a constant input, which no stability test sees)."""
+
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+
+
+def _direct_form(nxt: np.ndarray, eye: np.ndarray, first: int, b, a, inp: np.ndarray
+                 ) -> np.ndarray:
+    """The output row of the filter (b, a) on the input row ``inp`` in transposed direct form II,
+    its r states at rows ``first`` .. ``first + r - 1`` of ``nxt`` (rows over the law's
+    variables)."""
+    r = len(b) - 1
+    out = b[0] * inp + (eye[first] if r else 0.0)
+    for i in range(1, r + 1):
+        nxt[first + i - 1] = (b[i] * inp - a[i] * out
+                              + (eye[first + i] if i < r else 0.0))
+    return out
+
+
+def _ratio(b, a, zinv: np.ndarray) -> np.ndarray:
+    """(b / a)(z^-1) at the points ``zinv``."""
+    return np.polyval(np.asarray(b)[::-1], zinv) / np.polyval(np.asarray(a)[::-1], zinv)
+
+
+def _adjugate(ad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """det(z I - A) (highest power first, (..., n + 1)) and the matrices M_j with
+    adj(z I - A) = sum_j M_j z^(n-1-j) ((..., n, n, n)), by the Faddeev-LeVerrier recursion."""
+    n = ad.shape[-1]
+    eye = np.broadcast_to(np.eye(n), ad.shape)
+    coef = [np.ones(ad.shape[:-2])]
+    mats = [eye.copy()]
+    for j in range(1, n + 1):
+        am = ad @ mats[-1]
+        cj = -np.trace(am, axis1=-2, axis2=-1) / j
+        coef.append(cj)
+        if j < n:
+            mats.append(am + cj[..., None, None] * eye)
+    return np.stack(coef, axis=-1), np.stack(mats, axis=-3)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class LoopModel:
+    """The linear loop of one parameter set: its device and its law (the module docstring).
+
+    Built by :func:`loop_model` (cached per :class:`~hapticsim.loop.params.Params`); read it,
+    never write its arrays.
+
+    Attributes
+    ----------
+    params : Params
+        The loop: period, delay, velocity estimate and filter, local damping.
+    device : DeviceModel
+        The device's continuous model and its exact ZOH discretisation.
+    stages : tuple of Stage
+        Linear elements on the delayed command beyond those of ``params`` (none by default).
+    """
+
+    params: Params
+    device: DeviceModel
+    stages: tuple = ()
+
+    @property
+    def general(self) -> bool:
+        """True unless this is the rigid loop of the plain law (the closed forms' loop)."""
+        return self.params.general_loop or bool(self.stages)
+
+    def with_stage(self, stage: Stage) -> LoopModel:
+        """This loop with one more :class:`Stage` on the delayed command."""
+        b, a = (np.asarray(x, dtype=float) for x in stage)
+        return dataclasses.replace(self, stages=self.stages + (Stage(b, a),))
+
+    @functools.cached_property
+    def law_size(self) -> int:
+        """Number of the law's states: y_{k-1}, the filter's, the delay line, the stages', the
+        low-pass."""
+        filt = velocity_filter(self.params)
+        r = 0 if filt is None else filt[1].size - 1
+        extra = sum(s.b.size - 1 for s in self.stages)
+        return (1 + r + self.params.delay_samples + extra
+                + (self.params.passivity_control == "local-damping"))
+
+    @property
+    def size(self) -> int:
+        """Number of the closed loop's states: the device's, then the law's."""
+        return self.device.size + self.law_size
+
+    def law(self, stiffness: float, damping: float) -> LawSystem:
+        """The law at one gain pair (k N/m, c N s/m) as a :class:`LawSystem`.
+
+        Every quantity is a row over the variables (w, y_k, v_k); the state order is y_{k-1}, the
+        filter's states, u_{k-1} .. u_{k-d}, the stages' states, the low-pass l_{k-1}.
+        """
+        params = self.params
+        nc = self.law_size
+        eye = np.eye(nc + 2)
+        y, v = eye[nc], eye[nc + 1]
+        T, d = params.period, params.delay_samples
+        filt = velocity_filter(params)
+        r = 0 if filt is None else filt[1].size - 1
+        nxt = np.zeros((nc, nc + 2))
+        nxt[0] = y                                             # y_{k-1} <- y_k
+        if params.velocity == "true":
+            est = v
+        else:
+            raw = (y - eye[0]) / T
+            est = raw if filt is None else _direct_form(nxt, eye, 1, *filt, raw)
+        command = stiffness * y + damping * est
+        line = 1 + r
+        if d:
+            nxt[line] = command
+            for j in range(1, d):
+                nxt[line + j] = eye[line + j - 1]
+            delayed = eye[line + d - 1]
+        else:
+            delayed = command
+        at = line + d
+        for stage in self.stages:
+            delayed = _direct_form(nxt, eye, at, stage.b, stage.a, delayed)
+            at += stage.b.size - 1
+        force = delayed
+        if params.passivity_control == "local-damping":
+            keep = low_pass_keep(params.local_cutoff, T)
+            low = keep * eye[at] + (1.0 - keep) * delayed
+            nxt[at] = low
+            force = low + params.local_damper * est
+        return LawSystem(a=nxt[:, :nc], b=nxt[:, nc:], c=force[:nc], d=force[nc:])
+
+    def _closed(self, stiffness: float, damping: float) -> tuple[np.ndarray, np.ndarray]:
+        """The closed-loop matrix at one gain pair and the held force as a row over z."""
+        pl = self.device
+        law = self.law(stiffness, damping)
+        n, nc = pl.size, law.a.shape[0]
+        # The law's inputs as rows over z: y and v read the device state.
+        inputs = np.zeros((2, n + nc))
+        inputs[0, pl.sensed] = 1.0
+        inputs[1, pl.sensed_velocity] = 1.0
+
+        def over_z(row):                                   # a row over (w, y, v) -> over z
+            out = row[nc:] @ inputs
+            out[n:] += row[:nc]
+            return out
+
+        force = over_z(np.concatenate([law.c, law.d]))
+        a = np.zeros((n + nc, n + nc))
+        a[:n, :n] = pl.ad
+        a[:n] += pl.bd_force[:, None] * force[None, :]
+        a[n:] = np.stack([over_z(np.concatenate([law.a[i], law.b[i]])) for i in range(nc)])
+        return a, force
+
+    @functools.cached_property
+    def parts(self) -> np.ndarray:
+        """(A_0, A_k, A_c): the closed-loop matrix is A_0 + k A_k + c A_c (read-only)."""
+        a0 = self._closed(0.0, 0.0)[0]
+        out = np.stack([a0, self._closed(1.0, 0.0)[0] - a0, self._closed(0.0, 1.0)[0] - a0])
+        out.flags.writeable = False
+        return out
+
+    def matrix(self, stiffness, damping) -> np.ndarray:
+        """The closed-loop matrix A of z_{k+1} = A z_k (+ the inputs), z = (the device's state,
+        the law's), for every gain pair: shape (..., n, n) over the broadcast gains (the law
+        must be linear there: the caller checks :attr:`hapticsim.loop.params.Params.linear`)."""
+        k, c = np.asarray(stiffness, float), np.asarray(damping, float)
+        parts = self.parts
+        return parts[0] + k[..., None, None] * parts[1] + c[..., None, None] * parts[2]
+
+    def _law_polynomials(self, stiffness: float, damping: float):
+        """(D_h, N_y, N_v), lowest power first: the law's force F = (N_y y + N_v v) / D_h."""
+        params = self.params
+        T, d = params.period, params.delay_samples
+        filt = velocity_filter(params)
+        if params.velocity == "true":
+            den_e = np.array([0.0, T])                         # T z
+            e_y, e_v = np.zeros(1), np.array([0.0, T])         # the estimate is v itself
+            af = np.ones(1)
+        else:
+            bf, af = ((np.ones(1), np.ones(1)) if filt is None
+                      else (filt[0][::-1], filt[1][::-1]))
+            den_e = P.polymul([0.0, T], af)                    # T z A_f(z)
+            e_y, e_v = P.polymul(bf, [-1.0, 1.0]), np.zeros(1)  # B_f(z) (z - 1)
+        u_y = P.polyadd(stiffness * P.polymul([0.0, T], af), damping * e_y)
+        u_v = damping * e_v
+        zd = np.zeros(d + 1)
+        zd[d] = 1.0                                            # z^d
+        for stage in self.stages:                              # (b / a)(z^-1) = b~(z) / a~(z)
+            zd = P.polymul(zd, stage.a[::-1])
+            u_y, u_v = P.polymul(stage.b[::-1], u_y), P.polymul(stage.b[::-1], u_v)
+        if params.passivity_control != "local-damping":
+            return P.polymul(zd, den_e), u_y, u_v
+        keep = low_pass_keep(params.local_cutoff, T)
+        lpd, lpn = np.array([-keep, 1.0]), np.array([0.0, 1.0 - keep])
+        cl = params.local_damper
+        tail = P.polymul(zd, lpd)
+        return (P.polymul(P.polymul(zd, den_e), lpd),
+                P.polyadd(P.polymul(lpn, u_y), cl * P.polymul(e_y, tail)),
+                P.polyadd(P.polymul(lpn, u_v), cl * P.polymul(e_v, tail)))
+
+    @functools.cached_property
+    def characteristic(self) -> np.ndarray:
+        """(p_0, p_k, p_c), shape (3, n + 1), highest power first: det(z I - A_cl) / T =
+        p_0 + k p_k + c p_c (read-only).
+
+        With the device's transfer functions from the held force to the sensed position and
+        velocity, N_y / D_g and N_v / D_g (D_g = det(z I - A_d), N = row adj(z I - A_d) b_force),
+        and the law's F = (N_hy y + N_hv v) / D_h, the loop's characteristic polynomial is
+        D_g D_h - N_y N_hy - N_v N_hv.
+        """
+        pl = self.device
+        dg, mats = _adjugate(pl.ad)
+        ny = np.einsum("jk,k->j", mats[:, pl.sensed, :], pl.bd_force)[::-1]      # lowest first
+        nv = np.einsum("jk,k->j", mats[:, pl.sensed_velocity, :], pl.bd_force)[::-1]
+        dg = dg[::-1]
+
+        def poly(k, c):
+            dh, hy, hv = self._law_polynomials(k, c)
+            return P.polysub(P.polymul(dg, dh),
+                             P.polyadd(P.polymul(ny, hy), P.polymul(nv, hv)))
+
+        size = self.size + 1
+        out = np.zeros((3, size))
+        for i, (k, c) in enumerate(((0.0, 0.0), (1.0, 0.0), (0.0, 1.0))):
+            p = poly(k, c)
+            out[i, :p.size] = p[:size]
+        out[1:] -= out[0]
+        out = out[:, ::-1] / self.params.period                 # highest first, leading 1
+        out.flags.writeable = False
+        return out
+
+    def polynomial(self, stiffness, damping) -> np.ndarray:
+        """Coefficients (highest power first) of det(z I - A_cl) for every gain pair: shape
+        (..., n + 1) over the broadcast gains."""
+        k, c = np.asarray(stiffness, float), np.asarray(damping, float)
+        base = self.characteristic
+        return base[0] + k[..., None] * base[1] + c[..., None] * base[2]
+
+    def law_response(self, theta) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(H_k, H_c, H_0) at z = e^{j theta}: the law's H(z) = k H_k + c H_c + H_0 from the
+        sampled position to the held force. With the ideal measured velocity the estimate is
+        j w = j theta / T itself (the rendered impedance's law; not a sampled-position operator,
+        so not the passivity test's)."""
+        params = self.params
+        theta = np.asarray(theta, dtype=float)
+        T, d = params.period, params.delay_samples
+        zinv = np.exp(-1j * theta)
+        if params.velocity == "true":
+            est = 1j * theta / T
+        else:
+            est = -np.expm1(-1j * theta) / T                    # (1 - z^-1) / T
+        filt = velocity_filter(params)
+        if filt is not None:
+            est = est * _ratio(*filt, zinv)
+        delay = zinv ** d
+        for stage in self.stages:
+            delay = delay * _ratio(stage.b, stage.a, zinv)
+        if params.passivity_control != "local-damping":
+            return delay, delay * est, np.zeros_like(est)
+        keep = low_pass_keep(params.local_cutoff, T)
+        low = (1.0 - keep) / (1.0 - keep * zinv)
+        return low * delay, low * delay * est, params.local_damper * est
+
+    def force_response(self, stiffness: float, damping: float, omega) -> np.ndarray:
+        """The force on the device per sampled position at the angular frequencies ``omega``
+        (rad/s), before the hold: the law's H(e^{jwT}) times the amplifier's 1 / (1 + jw tau)
+        (the rendered impedance, :mod:`hapticsim.analysis.impedance`)."""
+        params = self.params
+        w = np.asarray(omega, dtype=float)
+        hk, hc, h0 = self.law_response(w * params.period)
+        h = stiffness * hk + damping * hc + h0
+        if params.has_amplifier:
+            h = h / (1.0 + 1j * w / (2.0 * np.pi * params.amplifier_bandwidth))
+        return h
+
+    def response(self, stiffness: float, damping: float, samples: int
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """The handle's positions x_k and the held forces F_k at the first ``samples`` samples of
+        the loop under ``params``' step force, from rest at its initial position: the closed
+        loop's linear recurrence (the law must be linear, the force a step).
+
+        Positions are taken about the wall, where the law has no offset (the hand's spring, at
+        rest at the wall, then has none either), and the user's force drives the device.
+        """
+        params, pl = self.params, self.device
+        a, force = self._closed(float(stiffness), float(damping))
+        z = np.zeros(self.size)
+        start = params.initial_position - params.wall_position
+        z[[pl.sensed, pl.handle, pl.size]] = start             # at rest; y_{-1} = y_0
+        drive = np.zeros(self.size)
+        drive[:pl.size] = pl.bd_drive * params.force
+        xs, fs = np.empty(samples), np.empty(samples)
+        for i in range(samples):
+            xs[i], fs[i] = z[pl.handle], force @ z
+            z = a @ z + drive
+        return xs + params.wall_position, fs
+
+
+@functools.lru_cache(maxsize=256)
+def loop_model(params: Params) -> LoopModel:
+    """The :class:`LoopModel` of ``params``, cached and shared (read it, never write it)."""
+    return LoopModel(params=params, device=device_plant(params))
+
+
+def as_model(loop) -> LoopModel:
+    """``loop`` itself when it is a :class:`LoopModel`, else the model of the Params ``loop``."""
+    return loop if isinstance(loop, LoopModel) else loop_model(loop)
