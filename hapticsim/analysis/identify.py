@@ -7,9 +7,8 @@ device of eq. (1) with the friction of docs/friction.md,
     m x'' + b x' + f_c sgn(x') = F,   sticking (x' = 0) while |F| <= f_c at rest,
 
 f_c = 0 unless asked for. Between samples F is constant, so the model's samples are exact: the
-zero-order-hold discretisation without friction (in the closed form of
-:func:`hapticsim.engines.friction.held_segment`: the matrices ``scipy.signal.cont2discrete``
-gives), the event-driven integrator :class:`hapticsim.engines.friction.FrictionPlant` with it. The
+zero-order-hold discretisation without friction (:func:`hapticsim.plants.linear.held_step`), the
+event-driven integrator :class:`hapticsim.engines.friction.FrictionPlant` with it. The
 fit is output error: the model is simulated under the logged forces from a fitted initial state
 (x_0, v_0), and (m, b[, f_c], x_0, v_0) minimise the sum of (x_k - x_model,k)^2
 (``scipy.optimize.least_squares``), started from a linear least-squares (ARX) fit of the sampled
@@ -30,9 +29,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize, signal
 
-from hapticsim.engines.friction import FrictionPlant, held_segment
+from hapticsim.engines.friction import FrictionPlant
 from hapticsim.loop.params import ParameterError, Params
-from hapticsim.plants.linear import device_plant
+from hapticsim.plants.linear import device_plant, held_step
 
 __all__ = ["DeviceLog", "Identification", "read_log", "check_log", "identify", "simulate_model",
            "LOG_COLUMNS", "SIMULATE_COLUMNS", "MIN_SAMPLES", "SAMPLING_TOLERANCE",
@@ -214,13 +213,8 @@ def check_log(t, x, force, *, source: str = "log", name: str = "log") -> DeviceL
 def _rigid(mass: float, damping: float, x0: float, v0: float, force: np.ndarray,
            period: float) -> np.ndarray:
     """Samples x_0..x_{N-1} of m x'' + b x' = F under the held ``force`` (N,), exact ZOH."""
-    # The ZOH matrices in closed form (held_segment): the ones scipy.signal.cont2discrete gives
-    # (tests/test_identify.py checks it) without a matrix exponential per evaluation. One
-    # period from v = 1 gives the column (ad01, ad11), from F = 1 the input (bd0, bd1).
-    (ad01, ad11), (bd0, bd1) = (np.concatenate(held_segment(mass, damping, 0.0, 1.0, 0.0,
-                                                            period)),
-                                np.concatenate(held_segment(mass, damping, 0.0, 0.0, 1.0,
-                                                            period)))
+    ad, bd = held_step(mass, damping, period)
+    (ad01, ad11), (bd0, bd1) = ad[:, 1], bd
     # No spring: the velocity's recursion v_{k+1} = ad11 v_k + bd1 F_k does not involve x, and
     # x_{k+1} = x_k + ad01 v_k + bd0 F_k is a running sum; both in C (lfilter, cumsum).
     u = force[:-1]

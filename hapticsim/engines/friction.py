@@ -29,42 +29,12 @@ from __future__ import annotations
 import numpy as np
 
 from hapticsim.loop.params import Params
+from hapticsim.plants.linear import held_segment, held_step, phi
 
 __all__ = ["FrictionPlant", "held_segment", "phi", "time_to_rest", "period_plan"]
 
-#: Below this u = t/tau, phi(u) = u - 1 + e^{-u} is summed from its series (the closed form
-#: loses digits to cancellation there).
-_SERIES_BELOW = 1e-2
-
-
-def phi(u) -> np.ndarray:
-    """phi(u) = u - 1 + e^{-u} for u >= 0, accurate to round-off also for small u."""
-    u = np.atleast_1d(np.asarray(u, dtype=float))
-    out = u + np.expm1(-u)
-    small = u < _SERIES_BELOW
-    if small.any():
-        s = u[small]
-        out[small] = s * s * (0.5 - s * (1 / 6 - s * (1 / 24 - s * (1 / 120 - s / 720))))
-    return out
-
-
-def held_segment(mass: float, damping: float, x0, v0, net, t):
-    """Position and velocity after time ``t`` under the constant force ``net`` (N), friction
-    included in it: m x'' + b x' = net, from (x0, v0). Arrays broadcast (to at least 1-D);
-    ``t`` >= 0, s."""
-    x0, v0, net, t = np.broadcast_arrays(*(np.atleast_1d(np.asarray(a, dtype=float))
-                                           for a in (x0, v0, net, t)))
-    if damping > 0.0:
-        tau = mass / damping
-        u = t / tau
-        decay = -np.expm1(-u)                         # 1 - e^{-u}
-        v_inf = net / damping
-        x = x0 + v_inf * tau * phi(u) + v0 * tau * decay
-        v = v_inf + (v0 - v_inf) * (1.0 - decay)
-        return x, v
-    a = net / mass
-    return x0 + v0 * t + 0.5 * a * t * t, v0 + a * t
-
+# held_segment and phi, the device's closed form between samples, live in
+# hapticsim.plants.linear; they are named here too, beside the events that use them.
 
 def time_to_rest(mass: float, damping: float, v0, net) -> np.ndarray:
     """When the velocity of m x'' + b x' = net, starting at v0 != 0, reaches zero (s); inf if
@@ -118,10 +88,9 @@ class FrictionPlant:
         self._previous = self._x.copy()
         self._v = np.zeros(batch_size)
         # A whole period of one stretch, the common case, is x_1 = x_0 + cx v_0 + cf net and
-        # v_1 = cv v_0 + cg net with the coefficients of held_segment at t = T.
-        (cx, cv), (cf, cg) = (held_segment(self._m, self._b, 0.0, 1.0, 0.0, self._h),
-                              held_segment(self._m, self._b, 0.0, 0.0, 1.0, self._h))
-        self._whole = (float(cx[0]), float(cf[0]), float(cv[0]), float(cg[0]))
+        # v_1 = cv v_0 + cg net: the device's ZOH step.
+        ad, bd = held_step(self._m, self._b, self._h)
+        self._whole = (float(ad[0, 1]), float(bd[0]), float(ad[1, 1]), float(bd[1]))
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         return np.stack([self._previous, self._x]), self._v[None].copy()

@@ -21,7 +21,58 @@ from scipy import signal
 
 from hapticsim.loop.params import Params
 
-__all__ = ["plant_matrices", "zoh_plant", "DeviceModel", "continuous_device", "device_plant"]
+__all__ = ["phi", "held_segment", "held_step", "plant_matrices", "zoh_plant", "DeviceModel",
+           "continuous_device", "device_plant"]
+
+#: Below this u = t/tau, phi(u) = u - 1 + e^{-u} is summed from its series (the closed form
+#: loses digits to cancellation there).
+_SERIES_BELOW = 1e-2
+
+
+def phi(u) -> np.ndarray:
+    """phi(u) = u - 1 + e^{-u} for u >= 0, accurate to round-off also for small u."""
+    u = np.atleast_1d(np.asarray(u, dtype=float))
+    out = u + np.expm1(-u)
+    small = u < _SERIES_BELOW
+    if small.any():
+        s = u[small]
+        out[small] = s * s * (0.5 - s * (1 / 6 - s * (1 / 24 - s * (1 / 120 - s / 720))))
+    return out
+
+
+def held_segment(mass: float, damping: float, x0, v0, net, t):
+    """Position and velocity after time ``t`` under the constant force ``net`` (N): the rigid
+    device without a spring in closed form, m x'' + b x' = net, from (x0, v0). Arrays broadcast
+    (to at least 1-D); ``t`` >= 0, s.
+
+    With tau = m / b, u = t / tau and v_inf = net / b:
+    v(t) = v_inf + (v_0 - v_inf) e^{-u}, x(t) = x_0 + v_inf tau phi(u) + v_0 tau (1 - e^{-u});
+    with b = 0 the constant acceleration net / m.
+    """
+    x0, v0, net, t = np.broadcast_arrays(*(np.atleast_1d(np.asarray(a, dtype=float))
+                                           for a in (x0, v0, net, t)))
+    if damping > 0.0:
+        tau = mass / damping
+        u = t / tau
+        decay = -np.expm1(-u)                         # 1 - e^{-u}
+        v_inf = net / damping
+        x = x0 + v_inf * tau * phi(u) + v0 * tau * decay
+        v = v_inf + (v0 - v_inf) * (1.0 - decay)
+        return x, v
+    a = net / mass
+    return x0 + v0 * t + 0.5 * a * t * t, v0 + a * t
+
+
+def held_step(mass: float, damping: float, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Ad, Bd) of m x'' + b x' = F over one period from :func:`held_segment` (no spring: the
+    first column of Ad is (1, 0)), without a matrix exponential: for the fits and the event
+    integrator, which need it for many (m, b) or once per run; :func:`zoh_plant` is the same
+    step by ``scipy.signal.cont2discrete``, with the hand's spring."""
+    (ad01, ad11), (bd0, bd1) = (np.concatenate(held_segment(mass, damping, 0.0, 1.0, 0.0,
+                                                            period)),
+                                np.concatenate(held_segment(mass, damping, 0.0, 0.0, 1.0,
+                                                            period)))
+    return np.array([[1.0, ad01], [0.0, ad11]]), np.array([bd0, bd1])
 
 
 @functools.lru_cache(maxsize=64)
@@ -130,14 +181,21 @@ def device_plant(params: Params) -> DeviceModel:
     """The :class:`DeviceModel` of ``params``, cached and shared (read it, never write it).
 
     The ZOH discretisation is ``scipy.signal.cont2discrete`` of (A, [b_force, b_drive]): exact
-    for inputs held over each period.
+    for inputs held over each period; on the rigid device without an amplifier it is
+    :func:`zoh_plant` (the force and the drive enter as one net force).
     """
     a, force, drive = continuous_device(params)
-    ad, bd, *_ = signal.cont2discrete((a, np.stack([force, drive], axis=1), np.eye(a.shape[0]),
-                                       np.zeros((a.shape[0], 2))), params.period, method="zoh")
-    for arr in (a, force, drive, ad, bd):
-        arr.flags.writeable = False
     flex = params.has_transmission
-    return DeviceModel(a=a, b_force=force, b_drive=drive, ad=ad, bd_force=bd[:, 0],
-                       bd_drive=bd[:, 1], sensed=0, sensed_velocity=1,
+    if flex or params.has_amplifier:
+        ad, bd, *_ = signal.cont2discrete((a, np.stack([force, drive], axis=1),
+                                           np.eye(a.shape[0]), np.zeros((a.shape[0], 2))),
+                                          params.period, method="zoh")
+        bd_force, bd_drive = bd[:, 0], bd[:, 1]
+    else:
+        ad, bd_drive = zoh_plant(params)
+        bd_force = -bd_drive
+    for arr in (a, force, drive, ad, bd_force, bd_drive):
+        arr.flags.writeable = False
+    return DeviceModel(a=a, b_force=force, b_drive=drive, ad=ad, bd_force=bd_force,
+                       bd_drive=bd_drive, sensed=0, sensed_velocity=1,
                        handle=2 if flex else 0, handle_velocity=3 if flex else 1)
