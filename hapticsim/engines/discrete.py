@@ -1,9 +1,10 @@
 """The exact discrete-time engine: the plant's zero-order-hold discretisation, batched.
 
 Between samples the force is constant, so the plant m x'' + b x' = F of eq. (1) (with the
-uncertainty of eq. 4, and a hand's mass, damping and spring when one is modelled) advances exactly
-by its ZOH discretisation (Ad, Bd) of :mod:`hapticsim.plants.linear`, the same plant the root test
-uses.
+uncertainty of eq. 4, and a hand's mass, damping and spring when one is modelled; with an
+amplifier lag or a flexible transmission, their states too) advances exactly by its ZOH
+discretisation (Ad, Bd): the device of the loop's linear model
+(:class:`hapticsim.plants.loop_model.LoopModel`), the same plant the root test reads.
 
 Two methods, which agree to round-off (tested):
 
@@ -30,32 +31,41 @@ from typing import NamedTuple
 import numpy as np
 
 from hapticsim.engines.friction import FrictionPlant
-from hapticsim.engines.sampled import finish, run_sampled
+from hapticsim.engines.sampled import SampledPlant, SampleHistory, finish, run_sampled
 from hapticsim.loop.coupling import as_gain_arrays, linear_law
 from hapticsim.loop.params import ParameterError, Params
 from hapticsim.loop.trajectory import Bounds, Trajectory, sample_count
-from hapticsim.plants.linear import device_plant, zoh_plant
+from hapticsim.plants.loop_model import LoopModel, loop_model
 
-__all__ = ["DiscretePlant", "DeviceStatePlant", "simulate"]
+__all__ = ["LinearPlant", "simulate"]
 
 
 @functools.lru_cache(maxsize=64)
-def _block_coefficients(params: Params, n: int) -> np.ndarray:
-    """coef[k] (shape (n + 2, 2 (n + 1))): how s_0 .. s_n depend on the k-th input of a block.
+def _block_coefficients(model: LoopModel, n: int, net: bool) -> np.ndarray:
+    """coef[r] (shape (s + q n, s (n + 1))): how the states of the ``model``'s device over a
+    block of n periods depend on the r-th input of the block.
 
-    Inputs are (x_0, v_0, w_0 .. w_{n-1}); s_i = Ad^i s_0 + sum_{l<i} Ad^(i-1-l) Bd w_l.
-    Columns 0 .. n are x_0 .. x_n and columns n + 1 .. 2 n + 1 are v_0 .. v_n.
+    Inputs are the s states at the block's start, then each period's q inputs: the net held
+    force w_l = drive - F_f with ``net`` (the rigid device, whose force and drive enter alike),
+    else F_f and the drive. s_i = Ad^i s_0 + sum_{l<i} Ad^(i-1-l) B u_l for i = 0 .. n; column
+    p (n + 1) + i is state p at i (on the rigid device x_0 .. x_n, then v_0 .. v_n).
     """
-    ad, bd = zoh_plant(params)
-    powers = [np.eye(2)]
+    device = model.device
+    ad = device.ad
+    ns = ad.shape[0]
+    inputs = [device.bd_drive] if net else [device.bd_force, device.bd_drive]
+    q = len(inputs)
+    powers = [np.eye(ns)]
     for _ in range(n):
         powers.append(ad @ powers[-1])
-    c = np.zeros((n + 2, 2 * (n + 1)))
+    c = np.zeros((ns + q * n, ns * (n + 1)))
     for i in range(n + 1):
-        cols = [i, n + 1 + i]
-        c[:2, cols] = powers[i].T
+        cols = [p * (n + 1) + i for p in range(ns)]
+        c[:ns, cols] = powers[i].T
         for j in range(i):
-            c[2 + j, cols] = powers[i - 1 - j] @ bd
+            for r, b in enumerate(inputs):
+                c[ns + q * j + r, cols] = powers[i - 1 - j] @ b
+    c.flags.writeable = False
     return c
 
 
@@ -76,102 +86,76 @@ def _product_by_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.concatenate(chunks)[:rows]
 
 
-class DiscretePlant:
-    """B copies of the device, advanced a block of periods at a time by (Ad, Bd)."""
+class LinearPlant(SampledPlant):
+    """B copies of the loop model's device (:attr:`hapticsim.plants.loop_model.LoopModel.device`:
+    rigid, or with an amplifier lag or a flexible transmission), advanced a block of periods at
+    a time by its exact ZOH discretisation.
+
+    The loop sees the sensed (motor-side) position and velocity; with a transmission
+    :meth:`outputs` gives the handle's positions, the trajectory's ``x``, and the motor's.
+    """
 
     #: Runs past the divergence bounds are harmless here (held afterwards anyway), so the loop
     #: never asks this plant to freeze a run: ``advance`` integrates every run.
     stop_diverged = False
 
-    def __init__(self, params: Params, batch_size: int):
-        self._params = params
-        self._coef = {}
+    def __init__(self, params: Params, batch_size: int, *, model: LoopModel | None = None):
+        self._model = loop_model(params) if model is None else model
+        self._device = p = self._model.device
+        # The rigid device's force and drive enter through one input vector: one net force.
+        self._net = bool(np.array_equal(p.bd_force, -p.bd_drive))
         self._b = batch_size
         self._cols = -(-batch_size // CHUNK) * CHUNK
-        self._y = {}                       # padded inputs per block length, time-major
-        self._xp = np.full((2, batch_size), float(params.initial_position))  # x_{k-1}, x_k
-        self._v = np.zeros(batch_size)
+        self._coef, self._y = {}, {}       # per block length; inputs time-major, padded
+        self._s = np.zeros((p.size, batch_size))
+        x0 = float(params.initial_position)
+        self._s[p.sensed] = self._s[p.handle] = x0             # at rest, the spring relaxed
+        super().__init__(self._s[p.sensed])
+        self._history = None
+        if p.handle != p.sensed:
+            # The loop reads the handle's positions from these (sampled.run_sampled).
+            self._history = SampleHistory(self._s[p.handle], self._s[p.sensed])
+            self.handle_rows = self._history.handle_rows
+            self.outputs = self._history.outputs
 
-    def state(self) -> tuple[np.ndarray, np.ndarray]:
-        return self._xp.copy(), self._v[None].copy()
+    def sample(self) -> tuple[np.ndarray, np.ndarray]:
+        p = self._device
+        return self._s[p.sensed], self._s[p.sensed_velocity]
 
     def advance(self, forces: np.ndarray, drive: np.ndarray, active: np.ndarray):
-        # Time-major: the block's inputs are the rows of y (x_{-1}, x_0, v_0, w_0 .. w_{n-1}),
-        # one column per run, and one product gives the rows of s: x_{-1} (passed through for
-        # the backward difference), x_0 .. x_n, v_0 .. v_n.
+        # Time-major: the block's inputs are the rows of y (x_{-1}, the state, each period's
+        # inputs), one column per run, and one product gives the rows of out: x_{-1} (passed
+        # through for the backward difference), then every state at samples 0 .. n.
         n, b = forces.shape
+        p, ns = self._device, self._device.size
         if n not in self._coef:
-            c = _block_coefficients(self._params, n).T
-            coef = np.zeros((2 * n + 3, n + 3))
+            c = _block_coefficients(self._model, n, self._net).T
+            coef = np.zeros((1 + c.shape[0], 1 + c.shape[1]))
             coef[0, 0] = 1.0
             coef[1:, 1:] = c
             self._coef[n] = coef
-            self._y[n] = np.zeros((n + 3, self._cols))
+            self._y[n] = np.zeros((coef.shape[1], self._cols))
         coef, y = self._coef[n], self._y[n]
-        y[0:2, :b] = self._xp
-        y[2, :b] = self._v
-        np.subtract(drive[:, None], forces, out=y[3:, :b])     # net held force of each period
-        if self._cols == CHUNK:
-            s = coef @ y
+        y[0, :b] = self.previous
+        y[1:1 + ns, :b] = self._s
+        if self._net:
+            np.subtract(drive[:, None], forces, out=y[1 + ns:, :b])   # net held force
         else:
-            s = np.concatenate([coef @ y[:, i:i + CHUNK] for i in range(0, self._cols, CHUNK)],
-                               axis=1)
-        s = s[:, :b]
-        self._xp, self._v = s[n:n + 2], s[2 * n + 2]
-        return s[:n + 1], s[n + 2:2 * n + 2]
-
-
-class DeviceStatePlant:
-    """B copies of a device with an amplifier lag or a flexible transmission, advanced a period
-    at a time by its exact ZOH discretisation (:func:`hapticsim.plants.linear.device_plant`).
-
-    The loop sees the sensed (motor-side) position and velocity; :meth:`outputs` gives the
-    handle's positions, the trajectory's ``x``, and the motor's. Every product is over fixed
-    :data:`CHUNK`-row blocks, so each run's numbers do not depend on the batch around it.
-    """
-
-    stop_diverged = False
-
-    def __init__(self, params: Params, batch_size: int):
-        self._p = p = device_plant(params)
-        self._adt = np.ascontiguousarray(p.ad.T)
-        self._s = np.zeros((batch_size, p.size))
-        x0 = float(params.initial_position)
-        self._s[:, p.sensed] = self._s[:, p.handle] = x0         # at rest, the spring relaxed
-        self._previous = self._s[:, p.sensed].copy()
-        self._handle, self._motor = [], []
-
-    def state(self) -> tuple[np.ndarray, np.ndarray]:
-        p = self._p
-        return (np.stack([self._previous, self._s[:, p.sensed]]),
-                self._s[:, p.sensed_velocity][None].copy())
-
-    def advance(self, forces: np.ndarray, drive: np.ndarray, active: np.ndarray):
-        p, m = self._p, forces.shape[0]
-        xp = np.empty((m + 1, forces.shape[1]))
-        v = np.empty((m, forces.shape[1]))
-        xp[0] = self._previous
-        s = self._s
-        for r in range(m):
-            xp[r + 1], v[r] = s[:, p.sensed], s[:, p.sensed_velocity]
-            self._handle.append(s[:, p.handle].copy())
-            self._motor.append(xp[r + 1].copy())
-            s = (_product_by_rows(s, self._adt) + forces[r][:, None] * p.bd_force
-                 + drive[r] * p.bd_drive)
-        self._s = s
-        self._previous = xp[-1].copy()
-        return xp, v
-
-    def outputs(self, n: int) -> dict:
-        """``x`` (the handle's positions) and ``motor_position`` at the first ``n`` samples,
-        (B, n) each."""
-        p = self._p
-        h = self._handle + [self._s[:, p.handle]]
-        mo = self._motor + [self._s[:, p.sensed]]
-        out = {"x": np.stack(h[:n], axis=1)}
-        if p.handle != p.sensed:
-            out["motor_position"] = np.stack(mo[:n], axis=1)
-        return out
+            y[1 + ns::2, :b] = forces
+            y[2 + ns::2, :b] = drive[:, None]
+        if self._cols == CHUNK:
+            out = coef @ y
+        else:
+            out = np.concatenate([coef @ y[:, i:i + CHUNK] for i in range(0, self._cols, CHUNK)],
+                                 axis=1)
+        out = out[:, :b]
+        rows = 1 + np.arange(ns)[:, None] * (n + 1) + np.arange(n + 1)[None, :]   # (ns, n + 1)
+        xp = out[np.r_[0, rows[p.sensed, :n]]]
+        v = out[rows[p.sensed_velocity, :n]]
+        self._s = out[rows[:, n]]
+        if self._history is not None:
+            self._history.extend(out[rows[p.handle, 1:]], out[rows[p.sensed, 1:]])
+        return self.end_block(xp, v)
 
 
 #: Largest delay (samples) that the closed-loop path takes. Its state has d + 4 entries while the
@@ -205,8 +189,10 @@ def _unit(params: Params, law) -> _Unit:
     drive = params.force + params.hand_stiffness * params.wall_position
     a, p, q, e = (np.asarray(f, dtype=float) for f in law)
     b = a.shape[0]
+    model = loop_model(params)
+    device = model.device
     if d == 0:
-        ad, bd = zoh_plant(params)
+        ad, bd = device.ad, device.bd_drive
         cmd = np.stack([p, a, q, e], axis=1)                     # U_0 over (x_{-1}, x_0, v_0, 1)
         held = -cmd
         held[:, 3] += drive                                      # D - U_0, the period's force
@@ -220,7 +206,7 @@ def _unit(params: Params, law) -> _Unit:
         return _Unit(step, eye[:, 1:2], eye[:, 2:3], cmd[:, :, None])
     # Positions x_0 .. x_d and velocities v_0 .. v_d as rows over z: the ZOH block of the plant
     # under the net forces D - W_l, the same for every run.
-    c = _block_coefficients(params, d)                           # rows x_0, v_0, w_0 .. w_{d-1}
+    c = _block_coefficients(model, d, True)                      # rows x_0, v_0, w_0 .. w_{d-1}
     n = d + 4
     g = np.zeros((n, 2 * (d + 1)))
     g[1:3] = c[:2]
@@ -315,11 +301,7 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
             return _simulate_linear(params, k, c, duration=duration, bounds=bounds,
                                     progress=progress)
         # Coulomb friction: the event-driven integrator, exact at every stick and slip.
-        if params.has_friction:
-            plant = FrictionPlant(params, k.size)
-        elif params.has_amplifier or params.has_transmission:
-            plant = DeviceStatePlant(params, k.size)
-        else:
-            plant = DiscretePlant(params, k.size)
+        plant = (FrictionPlant(params, k.size) if params.has_friction
+                 else LinearPlant(params, k.size))
         return run_sampled("discrete", params, k, c, plant, duration=duration,
                            bounds=bounds, progress=progress)

@@ -264,7 +264,7 @@ class FlexiblePlant(MujocoPlant):
     is the handle's face.
 
     The handle's position at every sample is kept (:meth:`handle_rows`, :meth:`outputs`), as
-    :class:`hapticsim.engines.discrete.DeviceStatePlant` keeps it, so that the loop checks its
+    :class:`hapticsim.engines.discrete.LinearPlant` keeps it, so that the loop checks its
     divergence bounds on the handle (the trajectory's ``x``) and the two engines flag a run at
     the same sample.
     """

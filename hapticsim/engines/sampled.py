@@ -34,7 +34,7 @@ from hapticsim.loop.params import Params
 from hapticsim.loop.passivity_control import controller
 from hapticsim.loop.trajectory import Bounds, Trajectory, sample_count
 
-__all__ = ["Plant", "run_sampled", "finish", "MAX_BLOCK"]
+__all__ = ["Plant", "SampledPlant", "SampleHistory", "run_sampled", "finish", "MAX_BLOCK"]
 
 #: Longest block integrated in one call (bounds the work arrays for long delays).
 MAX_BLOCK = 64
@@ -45,6 +45,74 @@ class Plant(Protocol):
 
     def advance(self, forces: np.ndarray, drive: np.ndarray,
                 active: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+class SampledPlant:
+    """The engines' plants' common part: the sample before the next block.
+
+    The backward difference needs the position one sample before each block (x_{-1} = x_0 at
+    the start, docs/loop.md): :attr:`previous`. A subclass gives the current sample
+    (:meth:`sample`) and, in its ``advance``, starts a block with :meth:`begin_block` and ends it
+    with :meth:`end_block`, which keeps the block's last position for the next one.
+    """
+
+    #: Whether the loop stops integrating a run that left the divergence bounds (MuJoCo resets
+    #: a state past 1e10); the exact plants integrate every run and are checked at the end.
+    stop_diverged = True
+
+    def __init__(self, position: np.ndarray):
+        #: The position at the sample before the next block, (B,).
+        self.previous = np.array(position, dtype=float)
+
+    def sample(self) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - abstract
+        """The sensed position and velocity of the current sample, (B,) each."""
+        raise NotImplementedError
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        x, v = self.sample()
+        return np.stack([self.previous, x]), v[None].copy()
+
+    def begin_block(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """The positions (m + 1, B) and velocities (m, B) of a block of m periods before it is
+        integrated: row 0 of the positions the sample before it, every other row the current
+        sample (runs not integrated stay put)."""
+        x, v = self.sample()
+        xp = np.empty((m + 1, x.size))
+        vs = np.empty((m, x.size))
+        xp[0], xp[1:], vs[:] = self.previous, x, v
+        return xp, vs
+
+    def end_block(self, xp: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The block's samples, its last position kept for the next block's difference."""
+        self.previous = xp[-1].copy()
+        return xp, v
+
+
+class SampleHistory:
+    """The handle's and the motor side's positions at every sample, for a plant whose sensed
+    coordinate is the motor side (a flexible transmission): the loop checks its divergence
+    bounds on the handle (:meth:`handle_rows`), the trajectory's ``x``, and reports both
+    (:meth:`outputs`)."""
+
+    def __init__(self, handle: np.ndarray, motor: np.ndarray):
+        self.handle, self.motor = [handle.copy()], [motor.copy()]          # sample 0
+
+    def extend(self, handle: np.ndarray, motor: np.ndarray) -> None:
+        """Append the samples ``handle`` and ``motor``, (m, B) each."""
+        self.handle.extend(np.array(handle, dtype=float))
+        self.motor.extend(np.array(motor, dtype=float))
+
+    def handle_rows(self, k: int, m: int) -> np.ndarray:
+        """The handle's positions at samples k .. k + m - 1, (m, B)."""
+        return np.stack(self.handle[k:k + m])
+
+    def outputs(self, n: int) -> dict:
+        """``x`` (the handle's positions) and ``motor_position`` at the first ``n`` samples,
+        (B, n) each (held at the last sample when every run stopped early)."""
+        def rows(kept):
+            kept = kept[:n]
+            return np.stack(kept + [kept[-1]] * (n - len(kept)), axis=1)
+        return {"x": rows(self.handle), "motor_position": rows(self.motor)}
 
 
 def run_sampled(engine: str, params: Params, stiffness, damping, plant: Plant, *,
