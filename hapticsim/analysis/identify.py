@@ -223,21 +223,12 @@ def _rigid(mass: float, damping: float, x0: float, v0: float, force: np.ndarray,
     return x0 + np.concatenate([[0.0], np.cumsum(ad01 * v + bd0 * u)])
 
 
-class _StartedFrictionPlant(FrictionPlant):
-    """:class:`FrictionPlant` started at the velocity ``v0`` (the loop's plant starts at rest;
-    a log may begin in motion)."""
-
-    def __init__(self, params: Params, v0: float):
-        super().__init__(params, 1)
-        self._v[:] = v0
-
-
 def _friction(mass: float, damping: float, coulomb: float, x0: float, v0: float,
               force: np.ndarray, period: float) -> np.ndarray:
     """Samples x_0..x_{N-1} of m x'' + b x' + f_c sgn(x') = F with stick-slip, exact."""
     params = Params(mass=mass, device_damping=damping, coulomb=coulomb, period=period,
                     uncertainty=0.0, initial_position=x0)
-    plant = _StartedFrictionPlant(params, v0)
+    plant = FrictionPlant(params, 1, velocity=v0)        # a log may begin in motion
     xp, _ = plant.advance(np.zeros((force.size, 1)), force, np.ones(1, dtype=bool))
     return xp[1:, 0]
 

@@ -28,10 +28,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from hapticsim.engines.sampled import SampledPlant
 from hapticsim.loop.params import Params
 from hapticsim.plants.linear import held_segment, held_step, phi
 
-__all__ = ["FrictionPlant", "held_segment", "phi", "time_to_rest", "period_plan"]
+__all__ = ["FrictionPlant", "friction_period", "held_segment", "phi", "time_to_rest",
+           "period_plan"]
 
 # held_segment and phi, the device's closed form between samples, live in
 # hapticsim.plants.linear; they are named here too, beside the events that use them.
@@ -73,62 +75,95 @@ def period_plan(mass: float, damping: float, coulomb: float, v: np.ndarray,
     return moving, s, net, t_stop
 
 
-class FrictionPlant:
+def friction_period(mass: float, damping: float, coulomb: float, period: float, v: np.ndarray,
+                    applied: np.ndarray, active: np.ndarray | None, *, slide, rest) -> None:
+    """One period of the stick-slip law for every run, under the held force ``applied`` (B,),
+    from the velocities ``v`` (the module docstring): the one place a plant decides between
+    sticking and sliding.
+
+    The plant moves its runs through two hand-offs: ``slide(rows, duration, s)`` advances the
+    runs ``rows`` by ``duration`` (s, per run) sliding in the direction ``s`` (per run, +-1), the
+    friction force -s f_c; ``rest(rows)`` sets them at rest at the velocity zero each reached
+    (after its first stretch). A run that stops slides on the other way for the rest of the
+    period when |applied| > f_c, and sticks otherwise.
+    """
+    plan = period_plan(mass, damping, coulomb, v, applied, active)
+    if plan is None:                       # every run stuck: nothing moves this period
+        return
+    moving, s, _, t_stop = plan
+    stops = t_stop < period
+    first = np.where(stops, t_stop, period)
+    rows = np.flatnonzero(moving & (first > 0.0))
+    if rows.size:
+        slide(rows, first[rows], s[rows])
+    if stops.any():
+        at = np.flatnonzero(stops)
+        rest(at)
+        again = at[np.abs(applied[at]) > coulomb]          # else it sticks for the rest
+        if again.size:
+            slide(again, period - t_stop[again], np.sign(applied[again]))
+
+
+class FrictionPlant(SampledPlant):
     """B copies of the device with Coulomb friction, advanced period by period by
-    :func:`held_segment` with the velocity zeros located exactly (see the module docstring)."""
+    :func:`held_segment` with the velocity zeros located exactly (see the module docstring).
+
+    Parameters
+    ----------
+    params : Params
+    batch_size : int
+    velocity : float
+        The velocity at the start, m/s (the loop starts at rest; a log may begin in motion).
+    """
 
     stop_diverged = False
 
-    def __init__(self, params: Params, batch_size: int):
+    def __init__(self, params: Params, batch_size: int, *, velocity: float = 0.0):
         self._m = params.plant_mass
         self._b = params.plant_damping
         self._fc = params.coulomb
         self._h = params.period
         self._x = np.full(batch_size, float(params.initial_position))
-        self._previous = self._x.copy()
-        self._v = np.zeros(batch_size)
+        super().__init__(self._x)
+        self._v = np.full(batch_size, float(velocity))
         # A whole period of one stretch, the common case, is x_1 = x_0 + cx v_0 + cf net and
         # v_1 = cv v_0 + cg net: the device's ZOH step.
         ad, bd = held_step(self._m, self._b, self._h)
         self._whole = (float(ad[0, 1]), float(bd[0]), float(ad[1, 1]), float(bd[1]))
 
-    def state(self) -> tuple[np.ndarray, np.ndarray]:
-        return np.stack([self._previous, self._x]), self._v[None].copy()
+    def sample(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._x, self._v
 
     def _period(self, applied: np.ndarray) -> None:
         """Advance every run by one period under the held force ``applied`` (B,)."""
         m, b, fc, h = self._m, self._b, self._fc, self._h
         x, v = self._x, self._v
-        plan = period_plan(m, b, fc, v, applied)
-        if plan is None:                       # every run stuck: nothing moves this period
-            return
-        moving, s, net, t_stop = plan
-        stops = t_stop < h
-        # Runs that do not reach zero velocity in this period: one stretch of T.
-        go = moving & ~stops
-        if go.any():
-            cx, cf, cv, cg = self._whole
-            v0, f = v[go], net[go]
-            x[go] += cx * v0 + cf * f
-            v[go] = cv * v0 + cg * f
-        if stops.any():
-            t1 = t_stop[stops]
-            x1, _ = held_segment(m, b, x[stops], v[stops], net[stops], t1)
-            a = applied[stops]
-            s2 = np.where(np.abs(a) > fc, np.sign(a), 0.0)   # stick, or slide the other way
-            x2, v2 = held_segment(m, b, x1, 0.0, a - s2 * fc, h - t1)
-            x[stops] = np.where(s2 != 0.0, x2, x1)
-            v[stops] = np.where(s2 != 0.0, v2, 0.0)
+
+        def slide(rows, duration, s):
+            net = applied[rows] - s * fc
+            whole = duration == h          # a stretch of the whole period: the ZOH step
+            if whole.any():
+                cx, cf, cv, cg = self._whole
+                go, f = rows[whole], net[whole]
+                v0 = v[go]
+                x[go] += cx * v0 + cf * f
+                v[go] = cv * v0 + cg * f
+            if not whole.all():
+                part = rows[~whole]
+                x[part], v[part] = held_segment(m, b, x[part], v[part], net[~whole],
+                                                duration[~whole])
+
+        def rest(rows):
+            v[rows] = 0.0
+
+        friction_period(m, b, fc, h, v, applied, None, slide=slide, rest=rest)
 
     def advance(self, forces: np.ndarray, drive: np.ndarray, active: np.ndarray):
-        n, batch = forces.shape
-        xp = np.empty((n + 1, batch))
-        vs = np.empty((n, batch))
-        xp[0] = self._previous
+        n = forces.shape[0]
+        xp, vs = self.begin_block(n)
         with np.errstate(over="ignore", invalid="ignore"):
             for j in range(n):
                 xp[j + 1] = self._x
                 vs[j] = self._v
                 self._period(drive[j] - forces[j])
-        self._previous = xp[n].copy()
-        return xp, vs
+        return self.end_block(xp, vs)
