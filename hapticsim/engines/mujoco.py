@@ -52,7 +52,7 @@ from mujoco import rollout
 
 from hapticsim.engines.model_cache import PerThread
 from hapticsim.engines.mujoco_friction import EventFrictionPlant, stretch_substeps
-from hapticsim.engines.sampled import MAX_BLOCK, run_sampled
+from hapticsim.engines.sampled import MAX_BLOCK, SampledPlant, SampleHistory, run_sampled
 from hapticsim.loop.coupling import as_gain_arrays
 from hapticsim.loop.params import ParameterError, Params
 from hapticsim.loop.trajectory import Bounds, Trajectory
@@ -137,13 +137,14 @@ def _scratch(model: mujoco.MjModel, threads: int) -> list:
     return _SCRATCH.get(model, threads, lambda: [mujoco.MjData(model) for _ in range(threads)])
 
 
-class _Rollouts:
+class _Rollouts(SampledPlant):
     """B MuJoCo instances of one compiled model, rolled out together block by block.
 
     Holds what the slider and a device share: the full-physics states, the runner and its
-    MjData, and the sample before the next block (x_{-1} = x_0 at the start, docs/loop.md). A
-    subclass reads its coordinate from the states (``_sample``: x and v of the current sample,
-    (B,) each) and builds each block's controls.
+    MjData, and (:class:`~hapticsim.engines.sampled.SampledPlant`) the sample before the next
+    block (x_{-1} = x_0 at the start, docs/loop.md). A subclass reads its coordinate from the
+    states (``sample``: x and v of the current sample, (B,) each) and builds each block's
+    controls.
     """
 
     def __init__(self, model: mujoco.MjModel, state: np.ndarray, batch_size: int, *,
@@ -170,22 +171,10 @@ class _Rollouts:
             self._spread = rollout.Rollout(nthread=self._threads)
         return self._spread, self._data
 
-    def _sample(self) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - abstract
-        raise NotImplementedError
-
-    def state(self) -> tuple[np.ndarray, np.ndarray]:
-        x, v = self._sample()
-        return np.stack([self._previous, x]), v[None].copy()
-
-    def _block(self, m: int) -> tuple[np.ndarray, np.ndarray]:
-        """The positions (m + 1, B) and velocities (m, B) of a block of m periods before it is
-        integrated: row 0 of the positions the sample before it, every other row the current
-        sample (runs not integrated stay put)."""
-        x, v = self._sample()
-        xp = np.empty((m + 1, x.size))
-        vs = np.empty((m, x.size))
-        xp[0], xp[1:], vs[:] = self._previous, x, v
-        return xp, vs
+    @property
+    def batch_size(self) -> int:
+        """B, the runs rolled out together."""
+        return self._state.shape[0]
 
     def _roll(self, rows: np.ndarray, ctrl: np.ndarray) -> np.ndarray:
         """Roll out the runs ``rows`` under ``ctrl`` (rows, m substeps, nu) and keep their last
@@ -211,10 +200,18 @@ class _Rollouts:
         self._state[rows] = ends[:, -1]
         return ends
 
-    def _done(self, xp: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The block's samples, its last position kept for the next block's difference."""
-        self._previous = xp[-1].copy()
-        return xp, v
+    def roll_each(self, rows: np.ndarray, models: list, ctrl: np.ndarray, *,
+                  control_spec: int) -> None:
+        """Roll out the runs ``rows``, each on its own copy of the model (``models``, e.g. with
+        its own timestep), under ``ctrl`` (rows, steps, size of ``control_spec``) and keep their
+        last states."""
+        steps = ctrl.shape[1]
+        states = np.empty((rows.size, steps, self._state.shape[1]))
+        runner, data = self._runner_for(rows.size * steps)
+        runner.rollout(models, data, self._state[rows], ctrl, control_spec=control_spec,
+                       nstep=steps, skip_checks=True, state=states,
+                       sensordata=np.empty((rows.size, steps, self.model.nsensordata)))
+        self._state[rows] = states[:, -1]
 
 
 class MujocoPlant(_Rollouts):
@@ -233,15 +230,19 @@ class MujocoPlant(_Rollouts):
         iq, iv = _state_offsets(model)
         self._ix, self._iv = iq + self.index.sensed_qpos, iv + self.index.sensed_qvel
         self._ih = iq + self.index.qpos                    # the handle's position
-        self._previous = self._state[:, self._ix].copy()   # x_{-1} = x_0 (docs/loop.md)
+        self.previous = self._state[:, self._ix].copy()    # x_{-1} = x_0 (docs/loop.md)
 
-    def _sample(self) -> tuple[np.ndarray, np.ndarray]:
+    def sample(self) -> tuple[np.ndarray, np.ndarray]:
         return self._state[:, self._ix], self._state[:, self._iv]
+
+    def stop(self, rows: np.ndarray) -> None:
+        """Set the runs ``rows`` exactly at rest (a located velocity zero)."""
+        self._state[rows, self._iv] = 0.0
 
     def advance(self, forces: np.ndarray, drive: np.ndarray, active: np.ndarray):
         m = forces.shape[0]                                     # time-major, see run_sampled
         sub = self._substeps
-        xp, v = self._block(m)
+        xp, v = self.begin_block(m)
         rows = np.flatnonzero(active)
         ends = None
         if rows.size:
@@ -252,7 +253,7 @@ class MujocoPlant(_Rollouts):
             xp[2:, rows] = ends[:, :-1, self._ix].T
             v[1:, rows] = ends[:, :-1, self._iv].T
         self._ended(m, rows, ends)
-        return self._done(xp, v)
+        return self.end_block(xp, v)
 
     def _ended(self, m: int, rows: np.ndarray, ends: np.ndarray | None) -> None:
         """Hook: a block of ``m`` periods integrated the runs ``rows``; ``ends`` their states
@@ -263,8 +264,9 @@ class FlexiblePlant(MujocoPlant):
     """The flexible-transmission scenario: the loop reads the motor side, the trajectory's ``x``
     is the handle's face.
 
-    The handle's position at every sample is kept (:meth:`handle_rows`, :meth:`outputs`), as
-    :class:`hapticsim.engines.discrete.LinearPlant` keeps it, so that the loop checks its
+    The handle's position at every sample is kept (:meth:`handle_rows`, :meth:`outputs`; a
+    :class:`~hapticsim.engines.sampled.SampleHistory`, as
+    :class:`hapticsim.engines.discrete.LinearPlant` keeps it), so that the loop checks its
     divergence bounds on the handle (the trajectory's ``x``) and the two engines flag a run at
     the same sample.
     """
@@ -274,29 +276,24 @@ class FlexiblePlant(MujocoPlant):
         super().__init__(params, batch_size, substeps=substeps, threads=threads, model=model)
         if not self.index.flexible:
             raise ParameterError("FlexiblePlant needs the flexible-transmission scenario")
-        self._handle = [self._state[:, self._ih].copy()]          # sample 0
-        self._motor = [self._state[:, self._ix].copy()]
+        self._history = SampleHistory(self._state[:, self._ih], self._state[:, self._ix])
 
     def _ended(self, m: int, rows: np.ndarray, ends: np.ndarray | None) -> None:
         # Runs not integrated (they left the bounds) hold their last positions.
-        for r in range(m):
-            h, mo = self._handle[-1].copy(), self._motor[-1].copy()
-            if ends is not None:
-                h[rows], mo[rows] = ends[:, r, self._ih], ends[:, r, self._ix]
-            self._handle.append(h)
-            self._motor.append(mo)
+        h = np.repeat(self._history.handle[-1][None], m, axis=0)
+        mo = np.repeat(self._history.motor[-1][None], m, axis=0)
+        if ends is not None:
+            h[:, rows], mo[:, rows] = ends[:, :, self._ih].T, ends[:, :, self._ix].T
+        self._history.extend(h, mo)
 
     def handle_rows(self, k: int, m: int) -> np.ndarray:
         """The handle's positions at samples k .. k + m - 1, (m, B)."""
-        return np.stack(self._handle[k:k + m])
+        return self._history.handle_rows(k, m)
 
     def outputs(self, n: int) -> dict:
         """``x`` (the handle's positions) and ``motor_position`` at the first ``n`` samples,
         (B, n) each (held at the last sample when every run stopped early)."""
-        def rows(kept):
-            kept = kept[:n]
-            return np.stack(kept + [kept[-1]] * (n - len(kept)), axis=1)
-        return {"x": rows(self._handle), "motor_position": rows(self._motor)}
+        return self._history.outputs(n)
 
 
 class DevicePlant(_Rollouts):
@@ -331,7 +328,7 @@ class DevicePlant(_Rollouts):
         self._q = [np.tile(device.q0, (batch_size, 1))]      # qpos at each sample seen
         x = np.full(batch_size, self._x0)
         self._x, self._v = x, np.zeros(batch_size)
-        self._previous = x.copy()
+        self.previous = x.copy()
         # The motors' limits in ctrl units (ctrlrange, or forcerange / gear), inf where none.
         limit = np.full(device.motors.size, np.inf)
         for i, a in enumerate(device.motors):
@@ -372,14 +369,14 @@ class DevicePlant(_Rollouts):
                 x[idx] = dev.penetration(kin.site_xpos[dev.site])
         return x, np.einsum("...i,...i->...", j, qd), j
 
-    def _sample(self) -> tuple[np.ndarray, np.ndarray]:
+    def sample(self) -> tuple[np.ndarray, np.ndarray]:
         return self._x, self._v
 
     def advance(self, forces: np.ndarray, drive: np.ndarray, active: np.ndarray):
         m, b = forces.shape
         sub, dev = self._substeps, self.device
         k = len(self._jac) - 1                     # the sample at the start of this block
-        xp, v = self._block(m)
+        xp, v = self.begin_block(m)
         rows = np.flatnonzero(active)
         jac_rows = []
         if rows.size:
@@ -409,7 +406,7 @@ class DevicePlant(_Rollouts):
                 q[rows] = ends[r][:, self._iq:self._iq + self._nq]
             self._jac.append(j)
             self._q.append(q)
-        return self._done(xp, v)
+        return self.end_block(xp, v)
 
 
 def rk4_substeps(rate: float, period: float, horizon: float, *,

@@ -32,7 +32,7 @@ import copy
 import mujoco
 import numpy as np
 
-from hapticsim.engines.friction import period_plan
+from hapticsim.engines.friction import friction_period
 from hapticsim.engines.model_cache import PerThread
 from hapticsim.loop.params import Params
 
@@ -69,7 +69,9 @@ class EventFrictionPlant:
     """The MuJoCo slider with Coulomb friction, advanced between its stick and slip events.
 
     Built on a :class:`hapticsim.engines.mujoco.MujocoPlant` (``base``), whose compiled model,
-    full-physics states and rollout runner it shares; see the module docstring.
+    full-physics states and rollout runner it drives through the base's public hand-offs
+    (``sample``, ``roll_each``, ``stop``, ``begin_block``, ``end_block``); the stick-or-slide
+    decision is :func:`hapticsim.engines.friction.friction_period`'s. See the module docstring.
     """
 
     def __init__(self, params: Params, base, *, substeps: int | None = None):
@@ -82,7 +84,7 @@ class EventFrictionPlant:
         self._m = base.index.mass(base.model)
         self._b = base.index.damping(base.model)
         self._sub = stretch_substeps(params) if substeps is None else int(substeps)
-        self._models = _model_copies(base.model, base._state.shape[0])
+        self._models = _model_copies(base.model, base.batch_size)
         self._nu, self._nv = base.model.nu, base.model.nv
         self._dof = base.index.qvel
         #: Largest |v| MuJoCo reached at a located velocity zero, relative to the stretch's
@@ -101,7 +103,7 @@ class EventFrictionPlant:
         """Roll out the runs ``rows`` by their own ``duration`` (s) under constant actuator
         inputs (the user's ``drive``, N, and the held ``coupling`` forces) and the friction
         force ``friction`` (N, on the joint)."""
-        base, sub = self._base, self._sub
+        sub = self._sub
         ctrl = np.zeros((rows.size, sub, self._nu + self._nv))
         ctrl[:, :, self.index.hand] = drive
         ctrl[:, :, self.index.coupling] = coupling[:, None]           # gear -1
@@ -109,54 +111,34 @@ class EventFrictionPlant:
         models = [self._models[i] for i in rows]
         for mod, t in zip(models, (duration / sub).tolist()):
             mod.opt.timestep = t
-        states = np.empty((rows.size, sub, base._state.shape[1]))
-        runner, data = base._runner_for(rows.size * sub)
-        runner.rollout(
-            models, data, base._state[rows], ctrl, control_spec=_CONTROL, nstep=sub,
-            skip_checks=True, state=states,
-            sensordata=np.empty((rows.size, sub, self.model.nsensordata)))
-        base._state[rows] = states[:, -1]
+        self._base.roll_each(rows, models, ctrl, control_spec=_CONTROL)
 
     def _period(self, applied, coupling, drive: float, active) -> None:
         """Advance the active runs by one period under the held force ``applied`` = drive -
         coupling (B,)."""
         base, fc, h = self._base, self._fc, self._h
-        iv = base._iv
-        v = base._state[:, iv].copy()
-        plan = period_plan(self._m, self._b, fc, v, applied, active)
-        if plan is None:                       # every run stuck: nothing moves this period
-            return
-        moving, s, _, t_stop = plan
-        stops = t_stop < h
-        first = np.where(stops, t_stop, h)
-        rows = np.flatnonzero(moving & (first > 0.0))
-        if rows.size:
-            self._stretch(rows, first[rows], drive, coupling[rows], -s[rows] * fc)
-        if stops.any():
-            at = np.flatnonzero(stops)
+        v = base.sample()[1].copy()
+
+        def slide(rows, duration, s):
+            self._stretch(rows, duration, drive, coupling[rows], -s * fc)
+
+        def rest(at):
             # Relative to the stretch's starting speed, or to what friction changes the speed
             # by in a period where that is larger (a stretch that starts at round-off speed).
             scale = np.maximum(np.abs(v[at]), fc * h / self._m)
-            resid = np.abs(base._state[at, iv]) / scale
+            resid = np.abs(base.sample()[1][at]) / scale
             self.event_residual = max(self.event_residual, float(np.nanmax(resid)))
             self.events += at.size
-            base._state[at, iv] = 0.0                    # the event: the device is at rest
-            slide = np.abs(applied[at]) > fc             # else it sticks for the rest
-            again = at[slide & (t_stop[at] < h)]
-            if again.size:
-                self._stretch(again, h - t_stop[again], drive, coupling[again],
-                              -np.sign(applied[again]) * fc)
+            base.stop(at)                                # the event: the device is at rest
+
+        friction_period(self._m, self._b, fc, h, v, applied, active, slide=slide, rest=rest)
 
     def advance(self, forces: np.ndarray, drive: np.ndarray, active: np.ndarray):
         base = self._base
-        m, b = forces.shape
-        xp = np.empty((m + 1, b))
-        vs = np.empty((m, b))
-        xp[0] = base._previous
+        m = forces.shape[0]
+        xp, vs = base.begin_block(m)
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             for j in range(m):
-                xp[j + 1] = base._state[:, base._ix]
-                vs[j] = base._state[:, base._iv]
+                xp[j + 1], vs[j] = base.sample()
                 self._period(drive[j] - forces[j], forces[j], float(drive[j]), active)
-        base._previous = xp[m].copy()
-        return xp, vs
+        return base.end_block(xp, vs)
