@@ -148,7 +148,7 @@ def test_engines_share_the_coupling(monkeypatch, delay, calls_expected):
     p = Params(delay=delay, uncertainty=1.0)
     runs = {"mujoco": lambda: simulate(p, [(10.0, 0.5)], engine="mujoco", duration=0.05),
             "discrete": lambda: discrete.simulate(p, [10.0], [0.5], duration=0.05,
-                                                  bounds=Bounds.for_params(p), closed_loop=False)}
+                                                  bounds=Bounds.for_params(p), recurrence=False)}
     for run in runs.values():
         seen.clear()
         run()

@@ -44,7 +44,7 @@ def gains_for(params, n=16, seed=0):
 def both(params, g, duration=0.3):
     b = Bounds.for_params(params)
     return [discrete.simulate(params, g[:, 0], g[:, 1], duration=duration, bounds=b,
-                              closed_loop=method) for method in (True, False)]
+                              recurrence=method) for method in (True, False)]
 
 
 @pytest.mark.parametrize("kw", CASES)
@@ -85,7 +85,7 @@ def test_closed_loop_refuses_what_is_not_linear(kw):
     params = Params(**kw)
     with pytest.raises(ParameterError, match="closed-loop"):
         discrete.simulate(params, [10.0], [0.5], duration=0.05,
-                          bounds=Bounds.for_params(params), closed_loop=True)
+                          bounds=Bounds.for_params(params), recurrence=True)
     # ... and the default takes the block loop there instead.
     traj = discrete.simulate(params, [10.0], [0.5], duration=0.05,
                              bounds=Bounds.for_params(params))

@@ -215,10 +215,10 @@ def test_tf_delay_models_approach_the_exact_delay(model, order):
 
 def test_tf_taylor_characteristic_polynomial():
     # 1 - td s: D(s) = (m - c td) s^2 + (b + c - k td) s + k, by hand.
-    from hapticsim.engines.tf import closed_loop
+    from hapticsim.engines.tf import transfer_functions
 
     p = Params.case(2)
-    _, den = closed_loop(p, 1000.0, 12.0, delay_model="taylor")
+    _, den = transfer_functions(p, 1000.0, 12.0, delay_model="taylor")
     m, b, td = p.effective_mass, p.effective_damping, p.delay
     np.testing.assert_allclose(den, [m - 12 * td, b + 12 - 1000 * td, 1000.0])
 

@@ -18,7 +18,7 @@ noise (encoder quantisation, sensor noise), not for a model that is wrong.
 
 With a flexible transmission (``transmission=True``) the force acts on the motor side and x is
 the motor-side encoder; the fit is of (m_m, b_m, k_t, b_t, m, b) on the exact 4-state ZOH model
-of :func:`hapticsim.plants.linear.device_plant`.
+of :func:`hapticsim.plants.linear.linear_device`.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from scipy import optimize, signal
 
 from hapticsim.engines.friction import FrictionPlant
 from hapticsim.loop.params import ParameterError, Params
-from hapticsim.plants.linear import device_plant, held_step
+from hapticsim.plants.linear import linear_device, held_step
 
 __all__ = ["DeviceLog", "Identification", "read_log", "check_log", "identify", "simulate_model",
            "LOG_COLUMNS", "SIMULATE_COLUMNS", "MIN_SAMPLES", "SAMPLING_TOLERANCE",
@@ -236,11 +236,11 @@ def _friction(mass: float, damping: float, coulomb: float, x0: float, v0: float,
 def _transmission(motor_mass, motor_damping, stiffness, tdamping, mass, damping, x0, v0,
                   force, period) -> np.ndarray:
     """Motor-side samples of the flexible device under the held motor force, exact ZOH
-    (:func:`hapticsim.plants.linear.device_plant`), from rest deflection-free at (x0, v0)."""
+    (:func:`hapticsim.plants.linear.linear_device`), from rest deflection-free at (x0, v0)."""
     params = Params(mass=mass, device_damping=damping, motor_mass=motor_mass,
                     motor_damping=motor_damping, transmission_stiffness=stiffness,
                     transmission_damping=tdamping, period=period, uncertainty=0.0)
-    plant = device_plant(params)
+    plant = linear_device(params)
     # b_force is for F_f, which pushes out of the wall: the motor feels -F_f, so the logged
     # force into the wall enters with the opposite sign.
     sys = (plant.ad, -plant.bd_force[:, None], np.eye(4)[:1], np.zeros((1, 1)), period)

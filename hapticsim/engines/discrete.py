@@ -278,13 +278,13 @@ def _simulate_linear(params: Params, stiffness: np.ndarray, damping: np.ndarray,
 
 
 def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bounds,
-             progress=None, closed_loop: bool | None = None) -> Trajectory:
+             progress=None, recurrence: bool | None = None) -> Trajectory:
     """Simulate B gain pairs on the exact discrete model; see :func:`hapticsim.simulate`.
 
     With Coulomb friction (``params.coulomb > 0``) the plant is the event-driven integrator of
     :mod:`hapticsim.engines.friction` in the block loop.
 
-    ``closed_loop`` picks the method: True the linear recurrence of :func:`_simulate_linear`
+    ``recurrence`` picks the method: True the linear recurrence of :func:`_simulate_linear`
     (the law linear, a step force, d <= :data:`LINEAR_MAX_DELAY`), False the block loop with
     :class:`hapticsim.loop.coupling.Coupling`; None (default) the first where it applies. The two
     agree to round-off (tested).
@@ -292,12 +292,12 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
     k, c = as_gain_arrays(stiffness, damping)
     applies = (params.linear and not params.general_loop and params.force_profile == "step"
                and params.delay_samples <= LINEAR_MAX_DELAY)
-    if closed_loop and not applies:
+    if recurrence and not applies:
         raise ParameterError("the closed-loop method needs the rigid loop's linear law (no "
                              "Coulomb friction, passivity control or device effects), a step "
                              f"force and a delay of at most {LINEAR_MAX_DELAY} samples")
     with np.errstate(over="ignore", invalid="ignore"):  # a diverging run may overflow: held
-        if applies and closed_loop is not False:
+        if applies and recurrence is not False:
             return _simulate_linear(params, k, c, duration=duration, bounds=bounds,
                                     progress=progress)
         # Coulomb friction: the event-driven integrator, exact at every stick and slip.

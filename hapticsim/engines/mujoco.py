@@ -296,7 +296,7 @@ class FlexiblePlant(MujocoPlant):
         return self._history.outputs(n)
 
 
-class DevicePlant(_Rollouts):
+class MjcfDevicePlant(_Rollouts):
     """B MuJoCo instances of a user's device (:mod:`hapticsim.plants.device`) against a Cartesian
     wall.
 
@@ -499,7 +499,7 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
 
     ``substeps`` None takes :func:`default_substeps`. ``device`` (a
     :class:`hapticsim.plants.device.Device`) runs the user's device against its Cartesian wall
-    (:class:`DevicePlant`) in place of the shipped slider. ``friction`` (with Coulomb friction
+    (:class:`MjcfDevicePlant`) in place of the shipped slider. ``friction`` (with Coulomb friction
     on the slider): ``events``, the engine's stick-slip events with MuJoCo integrating between
     them (:mod:`hapticsim.engines.mujoco_friction`), or ``constraint``, MuJoCo's own dry
     friction.
@@ -527,7 +527,7 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
                              "slider's only: unset them to run a device model")
     if device is not None:
         sub = default_substeps(params, horizon=duration) if substeps is None else substeps
-        plant = DevicePlant(params, batch, device, substeps=sub, threads=threads)
+        plant = MjcfDevicePlant(params, batch, device, substeps=sub, threads=threads)
     elif params.has_friction and friction == "events":
         base = MujocoPlant(params, batch, threads=threads,
                            model=cached_model(params, 1, "events"))

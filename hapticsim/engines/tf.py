@@ -56,7 +56,7 @@ from hapticsim.loop.coupling import as_gain_arrays
 from hapticsim.loop.params import ParameterError, Params
 from hapticsim.loop.trajectory import Bounds, Trajectory, sample_count
 
-__all__ = ["DELAY_MODELS", "delay_polynomials", "closed_loop", "simulate"]
+__all__ = ["DELAY_MODELS", "delay_polynomials", "transfer_functions", "simulate"]
 
 DELAY_MODELS = ("taylor", "lag", "pade", "none")
 
@@ -105,8 +105,9 @@ def _padded(*polys: np.ndarray) -> list[np.ndarray]:
     return [np.pad(p, (0, size - p.size)) for p in polys]
 
 
-def closed_loop(params: Params, stiffness: float, damping: float, *, delay_model: str = "taylor",
-                pade_order: int = 3, zoh_delay: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def transfer_functions(params: Params, stiffness: float, damping: float, *,
+                       delay_model: str = "taylor", pade_order: int = 3, zoh_delay: bool = False
+                       ) -> tuple[np.ndarray, np.ndarray]:
     """The closed loop as (numerators, denominator), highest power first.
 
     Returns
@@ -217,8 +218,8 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
     sig = np.zeros((rows, bsz, t.size))
     diverged = np.full(bsz, -1, dtype=np.int64)
     for i, (k, c) in enumerate(zip(k_all, c_all)):
-        num, den = closed_loop(params, k, c, delay_model=delay_model, pade_order=pade_order,
-                               zoh_delay=zoh_delay)
+        num, den = transfer_functions(params, k, c, delay_model=delay_model,
+                                      pade_order=pade_order, zoh_delay=zoh_delay)
         y = _response(num, den, t, params.force)
         if y is None:
             diverged[i] = 0

@@ -1,7 +1,9 @@
 """The plants: what the coupling force acts on.
 
-- :mod:`~hapticsim.plants.linear`: the rigid handle's state-space model and its exact ZOH
-  discretisation;
+- :mod:`~hapticsim.plants.linear`: the device's state-space model (rigid, with an amplifier lag
+  or a flexible transmission) and its exact ZOH discretisation;
+- :mod:`~hapticsim.plants.loop_model`: the linear loop as one model, the device closed by the
+  sampled law, which the root test, passivity, the impedance and the exact engine read;
 - :mod:`~hapticsim.plants.mjcf`: the 1-DOF slider's MJCF model (``models/``), loaded with the
   scenario's mass, damping and friction, its state read by name;
 - :mod:`~hapticsim.plants.device`: multi-DOF device models against a Cartesian wall, and their

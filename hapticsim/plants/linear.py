@@ -7,7 +7,7 @@ discrete engine integrates with it and the root test of :mod:`hapticsim.analysis
 its characteristic polynomial and closed-loop matrix from it, so both work on one plant.
 
 With an amplifier lag or a flexible transmission (docs/loop.md, "Device effects") the device has
-more states: :func:`device_plant` gives its continuous model and the same exact ZOH
+more states: :func:`linear_device` gives its continuous model and the same exact ZOH
 discretisation, with the coupling force and the user's drive as separate inputs.
 """
 
@@ -21,8 +21,8 @@ from scipy import signal
 
 from hapticsim.loop.params import Params
 
-__all__ = ["phi", "held_segment", "held_step", "plant_matrices", "zoh_plant", "DeviceModel",
-           "continuous_device", "device_plant"]
+__all__ = ["phi", "held_segment", "held_step", "plant_matrices", "zoh_plant", "LinearDevice",
+           "continuous_device", "linear_device"]
 
 #: Below this u = t/tau, phi(u) = u - 1 + e^{-u} is summed from its series (the closed form
 #: loses digits to cancellation there).
@@ -98,7 +98,7 @@ def plant_matrices(params: Params) -> tuple[np.ndarray, np.ndarray]:
     return ad.copy(), bd.copy()
 
 
-class DeviceModel(NamedTuple):
+class LinearDevice(NamedTuple):
     """The device with its amplifier and transmission as a continuous linear system, and its
     exact ZOH discretisation (docs/loop.md, "Device effects").
 
@@ -140,7 +140,7 @@ class DeviceModel(NamedTuple):
 
 
 def continuous_device(params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(A, b_force, b_drive) of the device in continuous time (see :class:`DeviceModel`).
+    """(A, b_force, b_drive) of the device in continuous time (see :class:`LinearDevice`).
 
     Rigid: m x'' + b x' + k_h x = drive - F. With a transmission the motor side (m_m, b_m)
     carries the force and the handle (m = m_D + hand, b = b_D + hand, spring k_h) the drive:
@@ -177,8 +177,8 @@ def continuous_device(params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarra
 
 
 @functools.lru_cache(maxsize=64)
-def device_plant(params: Params) -> DeviceModel:
-    """The :class:`DeviceModel` of ``params``, cached and shared (read it, never write it).
+def linear_device(params: Params) -> LinearDevice:
+    """The :class:`LinearDevice` of ``params``, cached and shared (read it, never write it).
 
     The ZOH discretisation is ``scipy.signal.cont2discrete`` of (A, [b_force, b_drive]): exact
     for inputs held over each period; on the rigid device without an amplifier it is
@@ -196,6 +196,6 @@ def device_plant(params: Params) -> DeviceModel:
         bd_force = -bd_drive
     for arr in (a, force, drive, ad, bd_force, bd_drive):
         arr.flags.writeable = False
-    return DeviceModel(a=a, b_force=force, b_drive=drive, ad=ad, bd_force=bd_force,
+    return LinearDevice(a=a, b_force=force, b_drive=drive, ad=ad, bd_force=bd_force,
                        bd_drive=bd_drive, sensed=0, sensed_velocity=1,
                        handle=2 if flex else 0, handle_velocity=3 if flex else 1)

@@ -2,7 +2,7 @@
 
 Where the loop is linear (:mod:`hapticsim.loop.linearity`) it is, at the sample instants, a
 linear time-invariant system: the device's exact ZOH discretisation
-(:func:`hapticsim.plants.linear.device_plant`: a rigid handle, or a motor side and a handle
+(:func:`hapticsim.plants.linear.linear_device`: a rigid handle, or a motor side and a handle
 joined by a spring and damper, with or without an amplifier lag) closed by the wall law, itself a
 small discrete system from the sensed position y_k (and, with ``velocity="true"``, the sensed
 velocity) to the force held over [t_k, t_{k+1}) (docs/loop.md, "The loop" and "Device effects"):
@@ -40,7 +40,7 @@ from numpy.polynomial import polynomial as P
 
 from hapticsim.loop.filters import low_pass_keep, velocity_filter
 from hapticsim.loop.params import Params
-from hapticsim.plants.linear import DeviceModel, device_plant
+from hapticsim.plants.linear import LinearDevice, linear_device
 
 __all__ = ["Stage", "LawSystem", "LoopModel", "loop_model", "as_model"]
 
@@ -108,14 +108,14 @@ class LoopModel:
     ----------
     params : Params
         The loop: period, delay, velocity estimate and filter, local damping.
-    device : DeviceModel
+    device : LinearDevice
         The device's continuous model and its exact ZOH discretisation.
     stages : tuple of Stage
         Linear elements on the delayed command beyond those of ``params`` (none by default).
     """
 
     params: Params
-    device: DeviceModel
+    device: LinearDevice
     stages: tuple = ()
 
     @property
@@ -354,7 +354,7 @@ class LoopModel:
 @functools.lru_cache(maxsize=256)
 def loop_model(params: Params) -> LoopModel:
     """The :class:`LoopModel` of ``params``, cached and shared (read it, never write it)."""
-    return LoopModel(params=params, device=device_plant(params))
+    return LoopModel(params=params, device=linear_device(params))
 
 
 def as_model(loop) -> LoopModel:
