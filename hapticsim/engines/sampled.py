@@ -16,7 +16,9 @@ F_f and ``drive`` (m,) the user's force (plus k_h x_w with a hand spring) of the
 ``active`` (the others stay where they are). Both return the positions P, (m + 1, B), whose row 0
 is the sample before them (the initial position before the first; the backward difference needs
 it) and rows 1 .. m the states at the start of each period, and the velocities V, (m, B);
-``state`` returns the current sample (m = 1) without moving.
+``state`` returns the current sample (m = 1) without moving. :class:`SampledPlant` is the plants'
+common base (the sample before each block, ``state``), :class:`SampleHistory` the handle's and the
+motor's positions a flexible plant keeps.
 
 With a flexible transmission the positions a plant returns are the sensed ones (the motor side's,
 which the encoder reads), and its ``outputs(N)`` gives the handle's positions (the trajectory's
