@@ -3,8 +3,10 @@
 This is the only implementation of the coupling law: the sampled engines' block loops (MuJoCo
 and the exact discrete model) call :meth:`Coupling.observe_rows`, so they differ only in how they
 integrate the plant between samples, and where the law is linear its coefficients
-(:func:`linear_law`, tested against ``observe_rows``) give the closed-loop matrices of the root
-test and of the discrete engine's closed-loop method. The law follows docs/loop.md ("The loop"):
+(:func:`linear_law`, tested against ``observe_rows``) give the discrete engine's closed-loop
+method; the root test reads the same law's state-space form
+(:class:`hapticsim.plants.loop_model.LoopModel`, tested against the engines). The law follows
+docs/loop.md ("The loop"):
 
 - at t_k = k T read x_k, quantised to the resolution q when q > 0;
 - velocity estimate v_k = (x_k - x_{k-1}) / T with x_{-1} = x_0 (or the ideal measured velocity),
@@ -144,8 +146,8 @@ def linear_law(params: Params, stiffness, damping) -> LinearLaw:
 
 
 def law_coefficients(params: Params, stiffness, damping) -> LinearLaw:
-    """:func:`linear_law` without the linearity check: the law's linear part (what the root
-    test of :mod:`hapticsim.analysis.stability` linearises about)."""
+    """:func:`linear_law` without the linearity check: the law's linear part (what a linearised
+    analysis of the loop keeps)."""
     k = np.asarray(stiffness, dtype=float)
     c = np.asarray(damping, dtype=float)
     zero = np.zeros(np.broadcast_shapes(k.shape, c.shape))
