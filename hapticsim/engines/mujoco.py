@@ -1,45 +1,15 @@
 """The MuJoCo engine: full rollouts of the MJCF slider, the coupling closed at every sample.
 
-The handle's mass is m_D and its joint damping b_D (:mod:`hapticsim.plants.mjcf`), so MuJoCo
-integrates eq. (1) itself; the engine only writes the actuators: ``hand`` carries the user's force
-and ``coupling`` the held force F_f. Because F_f over [t_k, t_{k+1}) is u_{k-d}, the forces of the
-next d periods are known in advance: each block of d periods is one ``mujoco.rollout`` call for the
-whole batch (the GIL released, on ``threads`` threads), after which the controller callback
-(:meth:`hapticsim.loop.coupling.Coupling.observe_rows`) reads the sampled positions and velocities,
-by joint name, from the returned states and computes the next d commands. Without delay a block is
-one period.
-
-Integrator choice (docs/measurements.md gives the measurements): within one period the force is
-constant and the plant's only time constant is m_D / b_D (0.45 s for Table 1), so RK4 at timestep T
-gives the exact ZOH solution to round-off (relative error ~1e-11 against
-:mod:`hapticsim.engines.discrete`).
-MuJoCo's first-order integrators (Euler, implicitfast) are cheaper per step (about a third) but
-their position error is O(h): 2e-5 at 1000 substeps per period. One RK4 step per sample is the
-cheapest setting that meets 1e-6.
-
-Where the period is long against the device's time constant (T b_D / m_D above
-:data:`hapticsim.engines.mujoco_friction.RK4_STEP`) the engine takes several RK4 steps per period,
-so that each is still exact to round-off (:func:`default_substeps`).
-
-With an amplifier lag or a flexible transmission (docs/loop.md, "Device effects") the model has
-faster modes: the amplifier's activation (the actuator ``coupling``'s first-order ``filter``
-dynamics, part of MuJoCo's state and so of the full-physics states the rollouts carry) and the
-transmission's resonance sqrt(k_t (1/m_m + 1/m)) on the two-body scenario
-(``models/haptic_slider_flexible.xml``). The engine then takes enough RK4 steps per period that
-the run stays within 1e-6 of the exact ZOH solution over its whole horizon: RK4's error on the
-fastest mode, (|lambda| h)^4 / 120 of its rate per step, accumulates over the run
-(:func:`rk4_substeps`, the one function that sizes it), so a longer run takes a shorter step (a
-transmission at 3086 rad/s: 274 steps per 1 ms period over 0.3 s, 487 over 3 s). The loop
-reads the motor side (the encoder's coordinate) while the trajectory's ``x`` is the handle
-(:class:`FlexiblePlant`).
-
-With Coulomb friction (``params.coulomb > 0``) the engine locates the stick and slip events itself
-and MuJoCo integrates the smooth stretches between them (:mod:`hapticsim.engines.mujoco_friction`):
-the loop then agrees with the exact reference of :mod:`hapticsim.engines.friction` to round-off.
-``friction="constraint"`` runs MuJoCo's own dry friction instead (the joint's ``frictionloss``,
-:mod:`hapticsim.plants.mjcf`), where a stick or a slip can begin only at a MuJoCo step, with
-:data:`FRICTION_SUBSTEPS` RK4 steps per period; it is kept to measure against (``hapticsim bench``
-gives its error and cost).
+MuJoCo integrates eq. (1) on the compiled model (:mod:`hapticsim.plants.mjcf`); the engine
+writes the actuators ``hand`` (the user's force) and ``coupling`` (the held force F_f). Since
+F_f over [t_k, t_{k+1}) is u_{k-d}, each block of d periods is one ``mujoco.rollout`` call for
+the whole batch, after which the law (:meth:`hapticsim.loop.coupling.Coupling.observe_rows`)
+computes the next d commands. With an amplifier lag or a flexible transmission each run takes
+the RK4 steps that keep it within 1e-6 of the exact ZOH solution, predicted exactly before it
+runs (:mod:`hapticsim.engines.rk4_steps`). The loop, the device effects and Coulomb friction
+(events by :mod:`hapticsim.engines.mujoco_friction`, or MuJoCo's constraint) are described in
+docs/loop.md ("The loop", "Device effects", "Coulomb friction"); docs/measurements.md gives the
+measurements.
 """
 
 from __future__ import annotations
@@ -52,30 +22,28 @@ from mujoco import rollout
 
 from hapticsim.engines.model_cache import PerThread
 from hapticsim.engines.mujoco_friction import EventFrictionPlant, stretch_substeps
+from hapticsim.engines.rk4_steps import RK4_TOLERANCE, fastest_rate, run_substeps
 from hapticsim.engines.sampled import MAX_BLOCK, SampledPlant, SampleHistory, run_sampled
 from hapticsim.loop.coupling import as_gain_arrays
 from hapticsim.loop.params import ParameterError, Params
 from hapticsim.loop.trajectory import Bounds, Trajectory
-from hapticsim.plants import mujoco_warnings
-from hapticsim.plants.linear import continuous_device
-from hapticsim.plants.mjcf import FRICTION_FORMS, ModelIndex, load_model
+from hapticsim.plants.mjcf import FRICTION_FORMS, ModelIndex, load_model, model_key
 
 __all__ = ["MujocoPlant", "FlexiblePlant", "simulate", "cached_model", "default_substeps",
            "device_substeps", "rk4_substeps", "fastest_rate", "FRICTION_SUBSTEPS",
            "RK4_TOLERANCE", "RK4_SAFETY"]
 
-mujoco_warnings.route()
-
 #: MuJoCo resets any state whose entries pass 1e10 (mjMAXVAL); divergence must be caught first.
 MAX_POSITION_BOUND = 1e5
 MAX_FORCE_BOUND = 1e9
-#: The agreement with the exact ZOH solution the RK4 step is sized for with a device effect
-#: (:func:`rk4_substeps`): relative to a run's scale, over its whole horizon.
-RK4_TOLERANCE = 1e-6
 #: The margin of :func:`rk4_substeps` over its error estimate: the worst run measured (one that
 #: leaves the bounds near the end of its horizon, its growing mode the transmission's
 #: resonance) reaches 3.2 times the estimate, so it stays within 0.4 of the tolerance.
 RK4_SAFETY = 8.0
+#: The most RK4 steps per period a run with a device effect takes, as a multiple of
+#: :func:`rk4_substeps`'s count (the steps each run takes are its own,
+#: :func:`hapticsim.engines.rk4_steps.run_substeps`; the worst run measured needs 1.1 x it).
+CEILING = 2
 #: RK4 steps per sample period with MuJoCo's friction constraint (``friction="constraint"``: the
 #: error of a stick or slip instant is below one step).
 FRICTION_SUBSTEPS = 10
@@ -90,10 +58,38 @@ THREADED_STEPS = 2000
 _SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
-@functools.lru_cache(maxsize=32)
+class _Keyed:
+    """``params`` hashed and compared by :func:`~hapticsim.plants.mjcf.model_key` alone."""
+
+    __slots__ = ("params", "key")
+
+    def __init__(self, params: Params, key: tuple):
+        self.params, self.key = params, key
+
+    def __hash__(self) -> int:
+        return hash(self.key)
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, _Keyed) and self.key == other.key
+
+
+@functools.lru_cache(maxsize=128)
+def _compiled(keyed: _Keyed, substeps: int, friction: str) -> mujoco.MjModel:
+    # Each run of a device effect may take its own step count: room for a batch's counts.
+    model = load_model(keyed.params, substeps=substeps, friction=friction)
+    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_SENSOR
+    return model
+
+
 def cached_model(params: Params, substeps: int = 1, friction: str = "events") -> mujoco.MjModel:
-    """The compiled model of ``params``, built once per process (a worker reuses it)."""
-    return load_model(params, substeps=substeps, friction=friction)
+    """The compiled model of ``params``, built once per process for each
+    :func:`~hapticsim.plants.mjcf.model_key` (a worker reuses it; parameter sets that differ
+    only in what the model does not hold, such as the user's force, share it).
+
+    Its sensors are off: the engine reads the full-physics states, and MuJoCo's RK4 would
+    otherwise evaluate them at every stage (about a quarter of a step's cost)."""
+    key = model_key(params, substeps=substeps, friction=friction)
+    return _compiled(_Keyed(params, key), substeps, friction)
 
 
 def _full_state(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
@@ -439,14 +435,6 @@ def rk4_substeps(rate: float, period: float, horizon: float, *,
     return max(1, int(np.ceil(period * rate / step - 1e-9)))
 
 
-def fastest_rate(params: Params) -> float:
-    """|lambda| of the device's fastest continuous mode, 1/s (the amplifier's rate 2 pi f_a,
-    the transmission's resonance sqrt(k_t (1/m_m + 1/m)), the handle's b / m): the largest
-    eigenvalue modulus of :func:`hapticsim.plants.linear.continuous_device`'s A."""
-    a, _, _ = continuous_device(params)
-    return float(np.max(np.abs(np.linalg.eigvals(a))))
-
-
 def check_substeps(params: Params, substeps: int, runs: int) -> None:
     """Refuse RK4 steps per period whose control block (a block of periods at ``substeps``
     steps each, for ``runs`` runs) would not fit in :data:`hapticsim.engines.MEMORY_LIMIT`,
@@ -492,6 +480,72 @@ def default_substeps(params: Params, friction: str = "events", *, horizon: float
     return stretch_substeps(params)
 
 
+class _Groups:
+    """One batch whose runs take different RK4 step counts: a plant per count over its own runs
+    (each compiled at its own timestep), seen by the loop as one plant over the whole batch.
+
+    With ``threads`` > 1 the parts' rollouts of a block run side by side on that many threads
+    (each part's own on one; MuJoCo releases the GIL), the costliest first."""
+
+    stop_diverged = True
+
+    def __init__(self, parts: list, batch_size: int, *, threads: int = 1):
+        self._parts = parts                         # (runs, plant) per step count
+        self._b = batch_size
+        self._pool = None
+        if threads > 1:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._pool = ThreadPoolExecutor(threads, thread_name_prefix="hapticsim-groups")
+        first = parts[0][1]
+        if hasattr(first, "handle_rows"):           # a flexible transmission: the handle too
+            self.handle_rows = self._handle_rows
+            self.outputs = self._outputs
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+        for _, plant in self._parts:
+            plant.close()
+
+    def _gather(self, pieces, shape_of) -> list:
+        """Arrays over the whole batch from each part's ``pieces`` (tuples of arrays whose
+        last axis is that part's runs)."""
+        out = None
+        for (rows, _), got in zip(self._parts, pieces):
+            if out is None:
+                out = [np.empty(shape_of(a)) for a in got]
+            for whole, a in zip(out, got):
+                whole[..., rows] = a
+        return out
+
+    def state(self):
+        return tuple(self._gather([p.state() for _, p in self._parts],
+                                  lambda a: a.shape[:-1] + (self._b,)))
+
+    def advance(self, forces: np.ndarray, drive: np.ndarray, active: np.ndarray):
+        if self._pool is None:
+            got = [p.advance(forces[:, rows], drive, active[rows]) for rows, p in self._parts]
+        else:
+            jobs = [self._pool.submit(p.advance, forces[:, rows], drive, active[rows])
+                    for rows, p in self._parts]
+            got = [job.result() for job in jobs]
+        return tuple(self._gather(got, lambda a: a.shape[:-1] + (self._b,)))
+
+    def _handle_rows(self, k: int, m: int) -> np.ndarray:
+        return self._gather([(p.handle_rows(k, m),) for _, p in self._parts],
+                            lambda a: a.shape[:-1] + (self._b,))[0]
+
+    def _outputs(self, n: int) -> dict:
+        got = [p.outputs(n) for _, p in self._parts]
+        names = list(got[0])
+        out = {name: np.empty((self._b, n)) for name in names}
+        for (rows, _), part in zip(self._parts, got):
+            for name in names:
+                out[name][rows] = part[name]
+        return out
+
+
 def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bounds,
              substeps: int | None = None, threads: int = 1, progress=None,
              device=None, friction: str = "events") -> Trajectory:
@@ -535,10 +589,28 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
     else:
         sub = (default_substeps(params, friction, horizon=duration) if substeps is None
                else substeps)
-        check_substeps(params, sub, batch)
         kind = FlexiblePlant if params.has_transmission else MujocoPlant
-        plant = kind(params, batch, substeps=sub, threads=threads,
-                     model=cached_model(params, sub, friction))
+        if (substeps is None and not params.has_friction
+                and (params.has_amplifier or params.has_transmission)):
+            # Each run at the steps its own predicted gap asks for (rk4_steps), at most
+            # CEILING x the rule's count.
+            k, c = as_gain_arrays(stiffness, damping)
+            steps = np.maximum(run_substeps(params, k, c, duration=duration, bounds=bounds,
+                                            ceiling=CEILING * sub), stretch_substeps(params))
+        else:
+            steps = np.full(batch, sub)
+        counts = np.unique(steps)
+        # Several counts: the parts side by side on the threads, the costliest submitted first.
+        counts = counts[np.argsort([-n * np.sum(steps == n) for n in counts], kind="stable")]
+        inner = threads if counts.size == 1 else 1
+        parts = []
+        for n in counts:
+            rows = np.flatnonzero(steps == n)
+            check_substeps(params, int(n), rows.size)
+            parts.append((rows, kind(params, rows.size, substeps=int(n), threads=inner,
+                                     model=cached_model(params, int(n), friction))))
+        plant = (parts[0][1] if len(parts) == 1
+                 else _Groups(parts, batch, threads=min(threads, len(parts))))
     try:
         return run_sampled("mujoco", params, stiffness, damping, plant, duration=duration,
                            bounds=bounds, progress=progress,
