@@ -18,7 +18,7 @@ Those are boundaries; the wall the cell recommends (``recommended_stiffness``,
 stays stable while its k grows by G, so it is 1/G of the robust Z-width at its damping.
 
 The device effects (docs/loop.md, "Device effects") enter the boundary and the stiffest walls
-through the root test of the whole linear loop (:mod:`hapticsim.plants.closed_loop`); eq. (5) is
+through the root test of the whole linear loop (:mod:`hapticsim.plants.loop_model`); eq. (5) is
 the rigid, ideal device's condition and does not see them.
 
 With Coulomb friction the boundary, eq. (5) and the stiffest walls are of the linear part (the
