@@ -140,7 +140,7 @@ def test_engines_share_the_coupling(delay):
     def runs(p):
         return (simulate(p, [(3000.0, 0.5)], engine="mujoco", duration=0.05),
                 discrete.simulate(p, [3000.0], [0.5], duration=0.05,
-                                  bounds=Bounds.for_params(p), closed_loop=False))
+                                  bounds=Bounds.for_params(p), recurrence=False))
 
     nonlinear = Params(delay=delay, uncertainty=1.0, force_limit=4.0, wall="one-sided")
     linear = Params(delay=delay, uncertainty=1.0)
@@ -151,6 +151,6 @@ def test_engines_share_the_coupling(delay):
     np.testing.assert_allclose(mj.force, block.force, rtol=0,
                                atol=1e-8 * np.max(np.abs(block.force)))
     exact = discrete.simulate(linear, [3000.0], [0.5], duration=0.05,
-                              bounds=Bounds.for_params(linear), closed_loop=True)
+                              bounds=Bounds.for_params(linear), recurrence=True)
     for tr in runs(linear):
         np.testing.assert_allclose(tr.x, exact.x, rtol=0, atol=1e-9 * np.max(np.abs(exact.x)))

@@ -12,7 +12,7 @@ from scipy.linalg import expm
 from hapticsim import ParameterError, Params, simulate
 from hapticsim.engines import rk4_steps
 from hapticsim.loop.trajectory import Bounds
-from hapticsim.plants.linear import device_plant
+from hapticsim.plants.linear import linear_device
 
 STIFF = Params(mass=0.007, device_damping=0.011, motor_mass=0.003, motor_damping=0.011,
                transmission_stiffness=20000.0, transmission_damping=0.2, delay=0.0,
@@ -58,7 +58,7 @@ def test_the_prediction_is_mujoco_to_round_off(name, substeps):
 @pytest.mark.parametrize("name", ["amplifier-td10ms", "stiffest"])
 def test_the_rk4_map_approaches_the_exact_one_as_n_to_the_minus_4(name):
     p = CASES[name]
-    exact = device_plant(p)
+    exact = linear_device(p)
     ad = expm(exact.a * p.period)
     err = [np.max(np.abs(rk4_steps.rk4_device(p, n).ad - ad)) for n in (40, 80)]
     assert err[0] / err[1] == pytest.approx(16.0, rel=0.1)

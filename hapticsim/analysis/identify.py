@@ -7,9 +7,8 @@ device of eq. (1) with the friction of docs/friction.md,
     m x'' + b x' + f_c sgn(x') = F,   sticking (x' = 0) while |F| <= f_c at rest,
 
 f_c = 0 unless asked for. Between samples F is constant, so the model's samples are exact: the
-zero-order-hold discretisation without friction (in the closed form of
-:func:`hapticsim.engines.friction.held_segment`: the matrices ``scipy.signal.cont2discrete``
-gives), the event-driven integrator :class:`hapticsim.engines.friction.FrictionPlant` with it. The
+zero-order-hold discretisation without friction (:func:`hapticsim.plants.linear.held_step`), the
+event-driven integrator :class:`hapticsim.engines.friction.FrictionPlant` with it. The
 fit is output error: the model is simulated under the logged forces from a fitted initial state
 (x_0, v_0), and (m, b[, f_c], x_0, v_0) minimise the sum of (x_k - x_model,k)^2
 (``scipy.optimize.least_squares``), started from a linear least-squares (ARX) fit of the sampled
@@ -19,7 +18,7 @@ noise (encoder quantisation, sensor noise), not for a model that is wrong.
 
 With a flexible transmission (``transmission=True``) the force acts on the motor side and x is
 the motor-side encoder; the fit is of (m_m, b_m, k_t, b_t, m, b) on the exact 4-state ZOH model
-of :func:`hapticsim.plants.linear.device_plant`.
+of :func:`hapticsim.plants.linear.linear_device`.
 """
 
 from __future__ import annotations
@@ -30,9 +29,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize, signal
 
-from hapticsim.engines.friction import FrictionPlant, held_segment
+from hapticsim.engines.friction import FrictionPlant
 from hapticsim.loop.params import ParameterError, Params
-from hapticsim.plants.linear import device_plant
+from hapticsim.plants.linear import linear_device, held_step
 
 __all__ = ["DeviceLog", "Identification", "read_log", "check_log", "identify", "simulate_model",
            "LOG_COLUMNS", "SIMULATE_COLUMNS", "MIN_SAMPLES", "SAMPLING_TOLERANCE",
@@ -214,13 +213,8 @@ def check_log(t, x, force, *, source: str = "log", name: str = "log") -> DeviceL
 def _rigid(mass: float, damping: float, x0: float, v0: float, force: np.ndarray,
            period: float) -> np.ndarray:
     """Samples x_0..x_{N-1} of m x'' + b x' = F under the held ``force`` (N,), exact ZOH."""
-    # The ZOH matrices in closed form (held_segment): the ones scipy.signal.cont2discrete gives
-    # (tests/test_identify.py checks it) without a matrix exponential per evaluation. One
-    # period from v = 1 gives the column (ad01, ad11), from F = 1 the input (bd0, bd1).
-    (ad01, ad11), (bd0, bd1) = (np.concatenate(held_segment(mass, damping, 0.0, 1.0, 0.0,
-                                                            period)),
-                                np.concatenate(held_segment(mass, damping, 0.0, 0.0, 1.0,
-                                                            period)))
+    ad, bd = held_step(mass, damping, period)
+    (ad01, ad11), (bd0, bd1) = ad[:, 1], bd
     # No spring: the velocity's recursion v_{k+1} = ad11 v_k + bd1 F_k does not involve x, and
     # x_{k+1} = x_k + ad01 v_k + bd0 F_k is a running sum; both in C (lfilter, cumsum).
     u = force[:-1]
@@ -229,21 +223,12 @@ def _rigid(mass: float, damping: float, x0: float, v0: float, force: np.ndarray,
     return x0 + np.concatenate([[0.0], np.cumsum(ad01 * v + bd0 * u)])
 
 
-class _StartedFrictionPlant(FrictionPlant):
-    """:class:`FrictionPlant` started at the velocity ``v0`` (the loop's plant starts at rest;
-    a log may begin in motion)."""
-
-    def __init__(self, params: Params, v0: float):
-        super().__init__(params, 1)
-        self._v[:] = v0
-
-
 def _friction(mass: float, damping: float, coulomb: float, x0: float, v0: float,
               force: np.ndarray, period: float) -> np.ndarray:
     """Samples x_0..x_{N-1} of m x'' + b x' + f_c sgn(x') = F with stick-slip, exact."""
     params = Params(mass=mass, device_damping=damping, coulomb=coulomb, period=period,
                     uncertainty=0.0, initial_position=x0)
-    plant = _StartedFrictionPlant(params, v0)
+    plant = FrictionPlant(params, 1, velocity=v0)        # a log may begin in motion
     xp, _ = plant.advance(np.zeros((force.size, 1)), force, np.ones(1, dtype=bool))
     return xp[1:, 0]
 
@@ -251,11 +236,11 @@ def _friction(mass: float, damping: float, coulomb: float, x0: float, v0: float,
 def _transmission(motor_mass, motor_damping, stiffness, tdamping, mass, damping, x0, v0,
                   force, period) -> np.ndarray:
     """Motor-side samples of the flexible device under the held motor force, exact ZOH
-    (:func:`hapticsim.plants.linear.device_plant`), from rest deflection-free at (x0, v0)."""
+    (:func:`hapticsim.plants.linear.linear_device`), from rest deflection-free at (x0, v0)."""
     params = Params(mass=mass, device_damping=damping, motor_mass=motor_mass,
                     motor_damping=motor_damping, transmission_stiffness=stiffness,
                     transmission_damping=tdamping, period=period, uncertainty=0.0)
-    plant = device_plant(params)
+    plant = linear_device(params)
     # b_force is for F_f, which pushes out of the wall: the motor feels -F_f, so the logged
     # force into the wall enters with the opposite sign.
     sys = (plant.ad, -plant.bd_force[:, None], np.eye(4)[:1], np.zeros((1, 1)), period)

@@ -4,7 +4,7 @@ transmission takes, from MuJoCo's own error predicted exactly.
 The device is linear and the force is held over each period, so MuJoCo's RK4 at n steps per
 period advances it by a fixed per-period map, the RK4 polynomial of the device's continuous
 model (:func:`rk4_device`), in place of the exact ZOH map of :func:`hapticsim.plants.linear.
-device_plant`. The exact engine's loop run with that map reproduces MuJoCo's run to round-off
+linear_device`. The exact engine's loop run with that map reproduces MuJoCo's run to round-off
 (about 1e-14 of its scale, tested), so a run's gap from the exact solution at n steps is known
 before MuJoCo takes one (:func:`predicted_gap`). :func:`run_substeps` gives each run the fewest
 steps, on a ladder of :data:`LADDER` per rung, whose predicted gap over the run's own horizon
@@ -19,11 +19,11 @@ import functools
 
 import numpy as np
 
-from hapticsim.engines.discrete import DeviceStatePlant
-from hapticsim.engines.sampled import run_sampled
+from hapticsim.engines.discrete import LinearPlant
+from hapticsim.engines.sampled import SampledPlant, SampleHistory, run_sampled
 from hapticsim.loop.params import ParameterError, Params
 from hapticsim.loop.trajectory import Bounds, Trajectory
-from hapticsim.plants.linear import DeviceModel, continuous_device, device_plant
+from hapticsim.plants.linear import LinearDevice, continuous_device, linear_device
 
 __all__ = ["rk4_device", "fastest_rate", "predicted", "predicted_gap", "run_substeps",
            "fewest_substeps", "RK4_TOLERANCE", "RK4_MARGIN", "LADDER", "FIRST_RUNG", "JUMP"]
@@ -47,8 +47,8 @@ JUMP = 8.0
 
 
 @functools.lru_cache(maxsize=64)
-def rk4_device(params: Params, substeps: int) -> DeviceModel:
-    """The :class:`~hapticsim.plants.linear.DeviceModel` of ``params`` with the per-period map
+def rk4_device(params: Params, substeps: int) -> LinearDevice:
+    """The :class:`~hapticsim.plants.linear.LinearDevice` of ``params`` with the per-period map
     of ``substeps`` classical RK4 steps in place of the exact ZOH one (cached: read it, never
     write it).
 
@@ -58,7 +58,7 @@ def rk4_device(params: Params, substeps: int) -> DeviceModel:
     """
     if int(substeps) != substeps or substeps < 1:
         raise ParameterError(f"substeps must be a whole number >= 1, got {substeps!r}")
-    exact = device_plant(params)
+    exact = linear_device(params)
     n = int(substeps)
     z = exact.a * (params.period / n)
     eye = np.eye(exact.size)
@@ -83,7 +83,7 @@ def predicted(params: Params, stiffness: np.ndarray, damping: np.ndarray, *, dur
     None."""
     b = np.size(stiffness)
     if substeps is None:
-        plant = DeviceStatePlant(params, b)
+        plant = LinearPlant(params, b)
     else:
         plant = _PerRun(params, b, np.broadcast_to(np.asarray(substeps), (b,)))
     with np.errstate(over="ignore", invalid="ignore"):
@@ -91,24 +91,42 @@ def predicted(params: Params, stiffness: np.ndarray, damping: np.ndarray, *, dur
                            damping, plant, duration=duration, bounds=bounds)
 
 
-class _PerRun(DeviceStatePlant):
-    """The device-state plant with each run's own per-period map (its RK4 step count, or 0 for
-    the exact one)."""
+class _PerRun(SampledPlant):
+    """The device's loop with each run's own per-period map (its RK4 step count, or 0 for the
+    exact one), advanced a period at a time."""
+
+    stop_diverged = False
 
     def __init__(self, params: Params, batch_size: int, substeps: np.ndarray):
-        super().__init__(params, batch_size)
+        self._p = p = linear_device(params)
         # 0 steps stands for the exact ZOH map.
-        maps = {int(n): rk4_device(params, int(n)) if n else device_plant(params)
+        maps = {int(n): rk4_device(params, int(n)) if n else linear_device(params)
                 for n in np.unique(substeps)}
         pick = [maps[int(n)] for n in substeps]
         self._ads = np.stack([m.ad for m in pick])
         self._bf = np.stack([m.bd_force for m in pick])
         self._bdrive = np.stack([m.bd_drive for m in pick])
+        self._s = np.zeros((batch_size, p.size))
+        self._s[:, p.sensed] = self._s[:, p.handle] = float(params.initial_position)
+        super().__init__(self._s[:, p.sensed])
+        self._history = SampleHistory(self._s[:, p.handle], self._s[:, p.sensed])
+        self.outputs = self._history.outputs
 
-    def _step(self, s, force, drive):
-        # Row by row (einsum's own loop), so that a run's numbers do not depend on the batch.
-        return (np.einsum("bij,bj->bi", self._ads, s) + force[:, None] * self._bf
-                + drive * self._bdrive)
+    def sample(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._s[:, self._p.sensed], self._s[:, self._p.sensed_velocity]
+
+    def advance(self, forces: np.ndarray, drive: np.ndarray, active: np.ndarray):
+        p, m = self._p, forces.shape[0]
+        xp, v = self.begin_block(m)
+        s = self._s
+        for r in range(m):
+            xp[r + 1], v[r] = s[:, p.sensed], s[:, p.sensed_velocity]
+            # Row by row (einsum's own loop), so that a run's numbers do not depend on the batch.
+            s = (np.einsum("bij,bj->bi", self._ads, s) + forces[r][:, None] * self._bf
+                 + drive[r] * self._bdrive)
+            self._history.extend(s[None, :, p.handle], s[None, :, p.sensed])
+        self._s = s
+        return self.end_block(xp, v)
 
 
 def _gaps(run: Trajectory, exact: Trajectory) -> np.ndarray:

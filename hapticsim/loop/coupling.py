@@ -3,8 +3,10 @@
 This is the only implementation of the coupling law: the sampled engines' block loops (MuJoCo
 and the exact discrete model) call :meth:`Coupling.observe_rows`, so they differ only in how they
 integrate the plant between samples, and where the law is linear its coefficients
-(:func:`linear_law`, tested against ``observe_rows``) give the closed-loop matrices of the root
-test and of the discrete engine's closed-loop method. The law follows docs/loop.md ("The loop"):
+(:func:`linear_law`, tested against ``observe_rows``) give the discrete engine's closed-loop
+method; the root test reads the same law's state-space form
+(:class:`hapticsim.plants.loop_model.LoopModel`, tested against the engines). The law follows
+docs/loop.md ("The loop"):
 
 - at t_k = k T read x_k, quantised to the resolution q when q > 0;
 - velocity estimate v_k = (x_k - x_{k-1}) / T with x_{-1} = x_0 (or the ideal measured velocity),
@@ -24,6 +26,7 @@ observed first.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -31,10 +34,48 @@ import numpy as np
 from scipy import signal
 
 from hapticsim.loop.filters import MAX_WINDOW, adaptive_window, velocity_filter
-from hapticsim.loop.params import ParameterError, Params, shown
+from hapticsim.loop.params import Gains, ParameterError, Params, shown
 
-__all__ = ["Coupling", "LinearLaw", "as_gain_arrays", "linear_law", "law_coefficients",
-           "velocity_estimates", "quantised"]
+__all__ = ["Coupling", "LinearLaw", "split_gains", "as_gain_arrays", "gain_grids", "linear_law",
+           "law_coefficients", "velocity_estimates", "quantised"]
+
+
+def split_gains(gains) -> tuple[np.ndarray, np.ndarray]:
+    """(stiffness, damping) arrays from a Gains, a sequence of Gains, or a (B, 2) array of (k, c).
+
+    Raises
+    ------
+    ParameterError
+        If the gains have another shape (validity of the values is checked by the engines).
+    """
+    if isinstance(gains, Gains):
+        return np.array([gains.stiffness]), np.array([gains.damping])
+    if isinstance(gains, Sequence) and gains and all(isinstance(g, Gains) for g in gains):
+        return (np.array([g.stiffness for g in gains]), np.array([g.damping for g in gains]))
+    arr = np.asarray(gains, dtype=float)
+    if arr.ndim == 1 and arr.size == 2:
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
+        raise ParameterError(
+            f"gains must be a Gains, a sequence of Gains or a (B, 2) array of (k, c); "
+            f"got shape {arr.shape}"
+        )
+    return arr[:, 0].copy(), arr[:, 1].copy()
+
+
+def gain_grids(stiffness, damping) -> tuple[np.ndarray, np.ndarray]:
+    """Gains of any broadcastable shapes as two float arrays of their broadcast shape (a grid
+    for the analyses; the engines' batches are :func:`as_gain_arrays`).
+
+    Raises
+    ------
+    ParameterError
+        If a gain is not finite.
+    """
+    k, c = np.broadcast_arrays(np.asarray(stiffness, float), np.asarray(damping, float))
+    if not (np.all(np.isfinite(k)) and np.all(np.isfinite(c))):
+        raise ParameterError("stiffness and damping must be finite")
+    return k, c
 
 
 def as_gain_arrays(stiffness, damping) -> tuple[np.ndarray, np.ndarray]:
@@ -105,8 +146,8 @@ def linear_law(params: Params, stiffness, damping) -> LinearLaw:
 
 
 def law_coefficients(params: Params, stiffness, damping) -> LinearLaw:
-    """:func:`linear_law` without the linearity check: the law's linear part (what the root
-    test of :mod:`hapticsim.analysis.stability` linearises about)."""
+    """:func:`linear_law` without the linearity check: the law's linear part (what a linearised
+    analysis of the loop keeps)."""
     k = np.asarray(stiffness, dtype=float)
     c = np.asarray(damping, dtype=float)
     zero = np.zeros(np.broadcast_shapes(k.shape, c.shape))

@@ -403,8 +403,8 @@ class Params:
     def general_loop(self) -> bool:
         """True when the loop has a device effect (:attr:`hardware`: a velocity filter, the
         adaptive window, an amplifier lag or a transmission) or the local-damping controller:
-        its linear model is then the general one of :mod:`hapticsim.plants.closed_loop`, not
-        the rigid loop's closed forms (:mod:`hapticsim.analysis.stability`)."""
+        the passivity test and the discrete engine then leave their rigid-loop closed forms for
+        the general forms of :mod:`hapticsim.plants.loop_model`."""
         return bool(self.hardware) or self.passivity_control == "local-damping"
 
     @property
