@@ -109,13 +109,13 @@ def _columns(header: list[str], name: str) -> tuple[str, dict]:
                 f"{name}: a hapticsim simulate CSV of a device with a flexible transmission "
                 "(its motor_position column): the user's force acts on the handle and the "
                 "coupling force on the motor, and the fit takes one force on one body; log the "
-                "motor's force and position (t,x,force) and use --transmission")
+                "motor's force and position (t,x,force) and fit with transmission=True")
         return "simulate", {"t": 0, "x": 1, "force": 4}
     missing = [c for c in LOG_COLUMNS if c not in cols]
     if missing:
         raise ParameterError(
             f"{name}: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)} (a log "
-            f"has the header t,x,force, or is a hapticsim simulate --csv file); got "
+            f"has the header t,x,force, or is a hapticsim simulate CSV file); got "
             f"{','.join(cols) or 'an empty header'}")
     return "log", {c: cols.index(c) for c in LOG_COLUMNS}
 
@@ -455,7 +455,7 @@ class Identification:
             return (f"WARNING: the model does not fit the log: the residual's RMS is "
                     f"{self.residual_rms / np.ptp(self.measured):.0%} of the range of x (above "
                     f"{MISFIT:.0%}); the estimates mean nothing (is the force the net force "
-                    "on the handle, into the wall? friction without --coulomb?)")
+                    "on the handle, into the wall? friction without coulomb=True?)")
         bad = self.poorly_determined
         if not bad:
             return (f"determined: every standard error within {POORLY_DETERMINED:.0%} of its "
@@ -531,8 +531,8 @@ def identify(log: DeviceLog, *, coulomb: bool = False,
         friction with a transmission).
     """
     if coulomb and transmission:
-        raise ParameterError("--coulomb and --transmission: Coulomb friction with a flexible "
-                             "transmission is not modelled; fit one or the other")
+        raise ParameterError("coulomb=True and transmission=True: Coulomb friction with a "
+                             "flexible transmission is not modelled; fit one or the other")
     model = _FLEXIBLE if transmission else _COULOMB if coulomb else _RIGID
     m0, b0 = _tau_guess(log, _arx_guess(log))
     rigid0 = _fit(_RIGID, log, [m0, b0])

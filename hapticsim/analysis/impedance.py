@@ -145,8 +145,8 @@ def impedance_at(params: Params, stiffness: float, damping: float, omega) -> np.
     if params.has_transmission:
         raise ParameterError("the rendered impedance is of a handle whose motion the wall "
                              "samples; with a flexible transmission the motor side between "
-                             "them is in the loop: leave --motor-mass and "
-                             "--transmission-stiffness out of --bode")
+                             "them is in the loop: leave motor_mass and "
+                             "transmission_stiffness out")
     zinv = np.exp(-1j * w * T)
     hold = (1.0 - zinv) / (1j * w * T)
     if params.general_loop:

@@ -21,9 +21,14 @@ def flag(name: str, opt: Option) -> str:
     return opt.flag or "--" + name.replace("_", "-")
 
 
-def help_text(opt: Option, default, *, repeatable: bool = False) -> str:
-    """The flag's help: what it is, its unit, its note, and its default (or what None means)."""
-    words = opt.help + (f", {opt.unit}" if opt.unit else "") + (f"; {opt.note}" if opt.note else "")
+def help_text(opt: Option, default, *, repeatable: bool = False,
+              flags: dict | None = None) -> str:
+    """The flag's help: what it is, its unit, its note (the fields it names as their flags:
+    ``flags``, field -> flag, else ``--`` and the name), and its default (or what None means)."""
+    note = opt.note
+    for name in opt.names:
+        note = note.replace(name, (flags or {}).get(name) or "--" + name.replace("_", "-"))
+    words = opt.help + (f", {opt.unit}" if opt.unit else "") + (f"; {note}" if note else "")
     if default is None:
         shown = f"default: {opt.none or 'none'}"
     else:
@@ -67,6 +72,7 @@ def add_fields(parser: argparse.ArgumentParser, cls, *, groups: dict, intro: str
     if unknown:
         raise ValueError(f"repeatable names no flag of {cls.__name__}: {', '.join(unknown)}")
     base = cls(**(defaults or {}))
+    flags = {n: flag(n, o) for n, o in options.items()}
     first = True
     for concern, names in concerns(cls).items():
         offered = [n for n in names if options[n].cli]
@@ -85,7 +91,8 @@ def add_fields(parser: argparse.ArgumentParser, cls, *, groups: dict, intro: str
             else:
                 kw["default"] = getattr(base, name)
             group.add_argument(flag(name, opt), dest=name, metavar=opt.metavar,
-                               help=help_text(opt, getattr(base, name), repeatable=many), **kw)
+                               help=help_text(opt, getattr(base, name), repeatable=many,
+                                              flags=flags), **kw)
 
 
 def from_args(args: argparse.Namespace, cls, **changes):

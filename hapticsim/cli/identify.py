@@ -17,7 +17,7 @@ from hapticsim.cli import _options, _table
 from hapticsim.cli._outputs import OutputFile, add_output_args, output_paths
 from hapticsim.cli._table import say
 from hapticsim.loop.options import declared
-from hapticsim.loop.params import Params
+from hapticsim.loop.params import ParameterError, Params
 from hapticsim.output.io import json_ready, json_text
 from hapticsim.output.report import ReportFiles
 
@@ -110,8 +110,21 @@ def delay_words(result) -> str:
                                                  f"{period * 1e3:.6g} ms") + ")")
 
 
+#: The library's words for what the flags set (its keywords), and each one's flag.
+FLAG_WORDS = (("coulomb=True and transmission=True", "--coulomb and --transmission"),
+              ("transmission=True", "--transmission"), ("coulomb=True", "--coulomb"),
+              ("hapticsim simulate CSV file", "hapticsim simulate --csv file"))
+
+
 def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
+    try:
+        return _run(args)
+    except ParameterError as exc:
+        raise ParameterError(_cli.flag_words(str(exc), FLAG_WORDS)) from None
+
+
+def _run(args) -> int:
     from hapticsim.analysis.identify import identify, read_log
 
     log = read_log(args.log)                 # every rule of the log before any file is touched
@@ -120,6 +133,7 @@ def run(args) -> int:
         identify(log, coulomb=True, transmission=True)
     paths = output_paths(args, FILES)
     result = identify(log, coulomb=args.coulomb, transmission=args.transmission)
+    verdict = _cli.flag_words(result.verdict, FLAG_WORDS)
     model = {"rigid": "m x'' + b x' = force",
              "coulomb": "m x'' + b x' + f_c sgn(x') = force, stick-slip",
              "transmission": "motor m_m, b_m joined to the handle m, b by k_t, b_t"}[result.model]
@@ -136,7 +150,7 @@ def run(args) -> int:
     say(f"residual x - model: RMS {result.residual_rms:.3g} m (white position noise of that "
         "size gives the standard errors above; an encoder of resolution q alone gives "
         "q/sqrt(12))")
-    say(f"verdict: {result.verdict}")
+    say(f"verdict: {verdict}")
     flags = tune_flags(result)
     if flags is not None:
         print(_table.command(["hapticsim", "tune", *flags]))
@@ -150,7 +164,7 @@ def run(args) -> int:
     files = {}
     if "identify.json" in paths:
         files[paths["identify.json"]] = json_text(json_ready(
-            {**result.to_dict(), "tune_flags": flags, "log": str(args.log),
+            {**result.to_dict(), "verdict": verdict, "tune_flags": flags, "log": str(args.log),
              "cost_evaluations": result.cost_evaluations}))
     if "identify.png" in paths:
         files[paths["identify.png"]] = _plot(result, title)

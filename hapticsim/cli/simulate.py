@@ -270,7 +270,12 @@ def run(args) -> int:
     if "bode" in outputs:
         from hapticsim.analysis.impedance import rendered_impedance
 
-        impedance = rendered_impedance(params, gains.stiffness, gains.damping)
+        try:
+            impedance = rendered_impedance(params, gains.stiffness, gains.damping)
+        except ParameterError as exc:
+            raise ParameterError(_cli.flag_words(str(exc), [(
+                "leave motor_mass and transmission_stiffness out",
+                "leave --motor-mass and --transmission-stiffness out of --bode")])) from None
         close, active = impedance.ideal_up_to(0.1), impedance.active_from
         print(_table.wrapped(
             f"rendered impedance (linear law through sampling, hold and delay): within 10 % "

@@ -33,7 +33,8 @@ class Option:
     unit : str
         SI unit of the value ("" for a pure number or a choice).
     note : str
-        A remark shown after the unit (a rule the value follows, what 0 means).
+        A remark shown after the unit (a rule the value follows, what 0 means); it names other
+        fields by their field names, listed in ``names``.
     none : str
         For a field whose default is None: what None stands for.
     choices : tuple of str or None
@@ -44,6 +45,9 @@ class Option:
         The placeholder of the value in usage lines.
     cli : bool
         False for a field that is not offered on the command line.
+    names : tuple of str
+        The fields ``note`` names (a front end may put its own name for each: the command
+        line, the flag).
     """
 
     concern: str
@@ -55,6 +59,7 @@ class Option:
     flag: str | None = None
     metavar: str | None = None
     cli: bool = True
+    names: tuple = ()
 
 
 def option(default, *, concern: str, help: str, **described):

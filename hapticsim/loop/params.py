@@ -238,8 +238,9 @@ class Params:
         help="local-damping: cut-off f_L of the low-pass on the delayed force")
     velocity_filter: str = option("none", concern="hardware", choices=VELOCITY_FILTERS,
                                   help="filter on the backward-difference velocity",
-                                  note="first-order and butterworth2 need --velocity-cutoff; "
-                                       "adaptive-window needs --quantization")
+                                  note="first-order and butterworth2 need velocity_cutoff; "
+                                       "adaptive-window needs quantization",
+                                  names=("velocity_cutoff", "quantization"))
     velocity_cutoff: float | None = option(None, concern="hardware", unit="Hz", metavar="HZ",
                                            none="no filter",
                                            help="cut-off f_v of the velocity filter",
@@ -250,12 +251,14 @@ class Params:
     motor_mass: float | None = option(None, concern="hardware", unit="kg", metavar="M_M",
                                       none="a rigid device",
                                       help="motor-side mass m_m of a flexible transmission",
-                                      note="needs --transmission-stiffness")
+                                      note="needs transmission_stiffness",
+                                      names=("transmission_stiffness",))
     motor_damping: float = option(0.0, concern="hardware", unit="N s/m", metavar="B_M",
                                   help="motor-side damping b_m")
     transmission_stiffness: float | None = option(
         None, concern="hardware", unit="N/m", metavar="K_T", none="a rigid device",
-        help="spring k_t from the motor side to the handle", note="needs --motor-mass")
+        help="spring k_t from the motor side to the handle", note="needs motor_mass",
+        names=("motor_mass",))
     transmission_damping: float = option(0.0, concern="hardware", unit="N s/m", metavar="B_T",
                                          help="damper b_t from the motor side to the handle")
 
