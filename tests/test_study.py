@@ -120,11 +120,11 @@ def test_a_pair_the_long_horizon_refutes_is_not_recommended():
     # ripple, undecided), but it diverges at 1.533 s: the 3 s confirmation refutes it on both
     # engines, the row says so, and the study recommends nothing rather than that.
     from hapticsim.tuning.constraints import Constraints
-    from hapticsim.tuning.study import Study, describe
+    from hapticsim.tuning.study import Study, assess_pair
 
     p = Params(mass=0.05, device_damping=0.05, delay=0.002, uncertainty=0.0, coulomb=0.2)
     obj = Objective(p, engine="mujoco", duration=0.3, constraints=Constraints(max_ripple=20.0))
-    row = describe(obj, "by-hand", [3363.4, 14.7])
+    row = assess_pair(obj, "by-hand", [3363.4, 14.7])
     assert row.feasible and not row.confirmed
     assert "over 3 s: mujoco diverges at 1.533 s, discrete diverges at 1.533 s" in row.verdict
     study = Study(objective=obj, seed=0, bounds=((0, 4000), (0, 20)), rows=[row])
@@ -148,11 +148,11 @@ def test_a_continued_reference_search_leaves_one_global_row():
     # An infeasible global row (here an unstable pair) beside a feasible rival: the reference
     # search goes on from the rival and its row replaces the first, never stands beside it.
     from hapticsim.tuning.result import as_bounds
-    from hapticsim.tuning.study import _reference_holds, describe
+    from hapticsim.tuning.study import _reference_holds, assess_pair
 
     obj = Objective(Params(delay=0.01, uncertainty=1.0), engine="discrete", duration=0.3)
     box = as_bounds([(0.0, 3000.0), (0.0, 20.0)])
-    rows = [describe(obj, "global", [2900.0, 0.1]), describe(obj, "mpso", [1.6, 0.7])]
+    rows = [assess_pair(obj, "global", [2900.0, 0.1]), assess_pair(obj, "mpso", [1.6, 0.7])]
     assert not rows[0].feasible and rows[1].feasible
     out = _reference_holds(obj, box, rows, None)
     assert [r.method for r in out].count("global") == 1
@@ -280,11 +280,11 @@ def test_the_stiffest_wall_with_its_margin_settles_on_mujoco():
     # the confirmation horizon, the engines agree, and the force ripple is under 2 % of F_h.
     from hapticsim.tuning.bounds import wide_bounds
     from hapticsim.tuning.stiffest import stiffest_wall
-    from hapticsim.tuning.study import describe
+    from hapticsim.tuning.study import assess_pair
 
     obj = Objective(ISSUE_DEVICE, engine="mujoco", metric="stiffness")
     res = stiffest_wall(obj, wide_bounds(obj))
-    row = describe(obj, "global", res.x)
+    row = assess_pair(obj, "global", res.x)
     assert row.confirmed and row.check.agree
     fh = abs(ISSUE_DEVICE.force)
     for engine in ("mujoco", "discrete"):

@@ -12,6 +12,7 @@ line that says why.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 from pathlib import Path
@@ -159,7 +160,9 @@ def save(folder, *, settings: dict, state: dict) -> None:
     from hapticsim.tuning.study import Row
 
     w = _Writer()
-    rows = [{f: w.value(getattr(r, f)) for f in Row.__dataclass_fields__} for r in state["rows"]]
+    # A row's rollouts are left out (a resumed run simulates a row again where it needs them).
+    kept = [f.name for f in dataclasses.fields(Row) if f.metadata.get("checkpoint", True)]
+    rows = [{f: w.value(getattr(r, f)) for f in kept} for r in state["rows"]]
     doc = {"format": FORMAT, "version": VERSION, "settings": w.value(settings),
            "next": int(state["next"]), "rows": rows, "optimizer": w.optimizer(state["optimizer"])}
     doc["arrays"] = sorted(w.arrays)

@@ -164,17 +164,18 @@ def _long_rows(objective, engine: str, gains, horizon: float) -> list:
     return out
 
 
-def _objective_value(objective, engine: str, gains, trajectory) -> float:
+def _objective_value(objective, engine: str, gains, trajectory, runs=None) -> float:
     """The objective of ``gains`` on ``engine``: read off ``trajectory`` (its rollout at the
-    tuning horizon) where one scenario is scored by a metric, else from the objective."""
+    tuning horizon) where one scenario is scored by a metric, else from the objective (``runs``:
+    its rollouts on ``engine`` per scenario, where already simulated)."""
     if objective.robust == "none" and objective.metric in METRIC_NAMES:
         return float(getattr(compute_metrics(trajectory), objective.metric)[0])
     o = replace(objective, engine=engine, engine_options={}, stability_penalty=False)
-    return float(o.responses(gains).score[0])
+    return float(o.responses(gains, runs=runs).score[0])
 
 
 def check(objective, x, *, trajectory=None, exact_trajectory=None,
-          exact_stable: bool | None = None) -> Check:
+          exact_stable: bool | None = None, runs=None) -> Check:
     """Check the pair ``x = (k, c)`` of ``objective`` on the exact engine and over the long
     horizon (module docstring).
 
@@ -190,6 +191,9 @@ def check(objective, x, *, trajectory=None, exact_trajectory=None,
         The root test's verdict where it decides (the linear loop): the long runs then only
         need not contradict it (a stable pair that diverges, an unstable one that comes to
         rest, which would be an engine's error).
+    runs : sequence of Trajectory, optional
+        The pair's rollouts on the tuning engine at the tuning horizon, one per scenario of
+        ``objective.scenarios()``, if already simulated.
     """
     gains = np.asarray(x, dtype=float)[None, :]
     exact = exact_engine(objective)
@@ -203,7 +207,9 @@ def check(objective, x, *, trajectory=None, exact_trajectory=None,
             p, gains, duration=objective.duration, engine=exact)
         metric = objective.metric if objective.metric != "stiffness" else "itae"
         engines = compare(objective.engine,
-                          _objective_value(objective, objective.engine, gains, tr),
+                          # (the runs are of engine_options, which this value leaves out)
+                          _objective_value(objective, objective.engine, gains, tr,
+                                           None if objective.engine_options else runs),
                           str(classify(tr).label[0]),
                           _objective_value(objective, exact, gains, other),
                           str(classify(other).label[0]), metric=objective.metric,

@@ -263,14 +263,16 @@ class Objective:
         return (self.metric != "stiffness" or self.constraints.needs_response
                 or self.params.rollouts_decide)
 
-    def _score_one(self, params: Params, gains: np.ndarray) -> Responses:
-        """The :class:`Responses` of each pair in one scenario."""
+    def _score_one(self, params: Params, gains: np.ndarray, traj=None) -> Responses:
+        """The :class:`Responses` of each pair in one scenario (``traj``: their rollout on this
+        objective's engine and horizon there, when already simulated)."""
         n = gains.shape[0]
         overshoot = settling = rip = peak = np.full(n, np.nan)
         unsettled = np.zeros(n)
         if self.needs_rollouts:
-            traj = simulate(params, gains, duration=self.duration, engine=self.engine,
-                            **self.engine_options)
+            if traj is None:
+                traj = simulate(params, gains, duration=self.duration, engine=self.engine,
+                                **self.engine_options)
             m = compute_metrics(traj)
             overshoot, settling, rip = m.overshoot, m.settling_time, ripple(traj)
             peak = m.peak_penetration
@@ -297,11 +299,18 @@ class Objective:
         return Responses(score=score, overshoot=overshoot, settling=settling,
                          unsettled=unsettled, ripple=rip, peak_penetration=peak)
 
-    def responses(self, gains) -> Responses:
+    def responses(self, gains, *, runs=None) -> Responses:
         """The :class:`Responses` of the gain pairs ``gains`` (shape (n, 2)), in this process:
-        the score over the scenarios as ``robust`` says, the others the largest over them."""
+        the score over the scenarios as ``robust`` says, the others the largest over them.
+        ``runs``: their rollouts on this objective's engine and horizon, one per scenario of
+        :meth:`scenarios`, when already simulated (read, not simulated again)."""
         gains = np.atleast_2d(np.asarray(gains, dtype=float))
-        per = [self._score_one(p, gains) for p in self.scenarios()]
+        scenarios = self.scenarios()
+        runs = [None] * len(scenarios) if runs is None else list(runs)
+        if len(runs) != len(scenarios):
+            raise ParameterError(f"runs must hold one rollout per scenario ({len(scenarios)}), "
+                                 f"got {len(runs)}")
+        per = [self._score_one(p, gains, tr) for p, tr in zip(scenarios, runs)]
         out = {name: np.max([getattr(r, name) for r in per], axis=0)
                for name in RESPONSE_COLUMNS}
         if self.robust == "mean":

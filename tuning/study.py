@@ -36,9 +36,10 @@ from hapticsim.analysis.stability_map import top_of_feasible
 from hapticsim.loop.paper import DEFAULT_ITERATIONS, TABLE4, TABLE5
 from hapticsim.loop.params import MAX_GAIN, ParameterError
 from hapticsim.output.io import json_ready
+from hapticsim.output.scenario import Scenario
 
 __all__ = ["METHODS", "DEFAULT_METHODS", "BOX_NAMES", "VARIANTS", "Study", "Row", "run_study",
-           "rollout_note", "describe", "verdict", "ADVICE", "DEFAULT_TRAVEL", "boundary_at",
+           "rollout_note", "assess_pair", "verdict", "ADVICE", "DEFAULT_TRAVEL", "boundary_at",
            "radius_words"]
 
 #: What ``tune.py`` runs when no method is named: the paper's study and its reference.
@@ -86,7 +87,7 @@ class Row:
     position bound, and ``metrics["diverged"]`` says so); ``ripple`` the held force's peak to
     peak over the last quarter of the rollout, N (the largest over the scored Delta values; inf
     once diverged); ``check`` the exact engine's and the long horizon's word on it
-    (:func:`hapticsim.tuning.confirm.check`).
+    (:func:`hapticsim.tuning.confirm.check`); ``runs`` the rollouts it was scored with.
     """
 
     method: str
@@ -108,6 +109,11 @@ class Row:
     ripple: float = float("nan")
     check: Check | None = None
     peak_penetration: float = float("nan")
+    #: The rollouts the row was scored with at the tuning horizon and the scenario's own Delta,
+    #: engine -> Trajectory (the tuning engine's and the cross-checks'); empty for a row read
+    #: back from a checkpoint, which keeps only what results.json holds.
+    runs: dict = field(default_factory=dict, compare=False, repr=False,
+                       metadata={"checkpoint": False})
 
     @property
     def at_rest(self) -> bool:
@@ -162,6 +168,9 @@ class Study:
     variant: str = "improved"
     why: str = ""
     travel: float = DEFAULT_TRAVEL
+    #: The device block where the objective simulates a device model
+    #: (:func:`hapticsim.plants.device.describe_device`), else None.
+    device: dict | None = None
 
     @property
     def reference(self) -> Row | None:
@@ -223,10 +232,17 @@ class Study:
         return [{"kind": "penetration", "steady": steady, "peak": peak, "travel": self.travel,
                  "exceeded": over, "words": words}]
 
-    def verdict(self) -> str:
+    def verdict(self, *, advice: dict | None = None) -> str:
         """The study's verdict in one line: the recommended pair, its stability, objective and
         gap, and whether the global optimum was certified; or that no stable pair was found, and
-        why."""
+        why (``advice``: as :meth:`results`)."""
+        text = self._verdict()
+        for key, words in ADVICE.items():
+            if advice is not None and key in advice:
+                text = text.replace(words, advice[key])
+        return text
+
+    def _verdict(self) -> str:
         r = self.recommended
         o = self.objective
         if r is not None and o.params.rollouts_decide:
@@ -292,6 +308,56 @@ class Study:
     def _warning_words(self) -> str:
         """The recommendation's warnings, to append to its line ('' without any)."""
         return "".join(f"; WARNING: {w['words']}" for w in self.warnings())
+
+    def rollouts(self) -> dict:
+        """Each row's rollout on the tuning engine at the tuning horizon, method -> Trajectory:
+        the one it was scored with (:attr:`Row.runs`), simulated here only for a row that has
+        none (read back from a checkpoint)."""
+        o = self.objective
+        return {r.method: r.runs.get(o.engine) or simulate(
+                    o.params, [[r.stiffness, r.damping]], engine=o.engine, duration=o.duration,
+                    **o.engine_options) for r in self.rows}
+
+    def results(self, *, advice: dict | None = None) -> dict:
+        """The study as results.json holds it (docs/outputs.md), JSON-ready.
+
+        Parameters
+        ----------
+        advice : dict, optional
+            A front end's words for each setting of :data:`ADVICE` the verdict may advise
+            changing (the command line: its flags); the library's words by default.
+        """
+        o, params = self.objective, self.objective.params
+        rec, ref = self.recommended, self.reference
+        doc = {
+            "params": params.to_dict(),
+            "scenario": Scenario.of(params, engine=o.engine, duration=o.duration,
+                                    engine_options={k: v for k, v in o.engine_options.items()
+                                                    if k != "model"},
+                                    model=o.engine_options.get("model")).to_dict(),
+            "seed": self.seed, "engine": o.engine,
+            "objective": o.metric, "robust": o.robust,
+            "duration": o.duration, "variant": self.variant,
+            "bounds": {"stiffness": self.bounds[0], "damping": self.bounds[1]},
+            "stable_region_found": self.stable_region_found, "interrupted": self.interrupted,
+            "reference": None if ref is None else {"method": ref.method,
+                                                   "objective": ref.objective},
+            "methods": [r.to_dict() for r in self.rows],
+            "recommended": None if rec is None else {**rec.to_dict(),
+                                                     "warnings": self.warnings()},
+            "boundary": self.boundary(),
+            "gain_margin": o.margin,
+            "travel": self.travel,
+            "verdict": self.verdict(advice=advice),
+        }
+        if params.rollouts_decide:
+            doc["linear_checks"] = {"applies": False, "why": rollout_note(params)}
+        if self.device is not None:
+            doc["device"] = {**self.device, "note": (
+                "the root test, eqs. (5)-(6), passivity, the global search's certificate and "
+                "the discrete and tf cross-checks are of the linearisation along the wall "
+                "normal; the MuJoCo rows simulate the device")}
+        return json_ready(doc)
 
 
 def _regime_words(regime: dict) -> str:
@@ -363,14 +429,17 @@ def rollout_note(params) -> str:
             "part only; the verdict is the rollout's regime")
 
 
-def describe(objective: Objective, method: str, x, *, nfev=0, result=None) -> Row:
-    """Objective, metrics, stability, regime and cross-engine ITAE of the gains ``x = (k, c)``,
-    and the exact engine's and the long horizon's word on them
-    (:func:`hapticsim.tuning.confirm.check`).
+def assess_pair(objective: Objective, method: str, x, *, nfev=0, result=None) -> Row:
+    """Simulate the gains ``x = (k, c)`` on every engine and over the long horizon, and score
+    and check them: their objective, metrics, stability, regime and cross-engine ITAE, and the
+    exact engine's and the long horizon's word on them (:func:`hapticsim.tuning.confirm.check`).
 
-    With Coulomb friction the verdict is the rollout's regime, the stability entries describe
-    the linear part only (``stability["applies"]`` is False) and the tf cross-check is None.
-    Where the exact engine or the long horizon disagrees, the verdict says how.
+    Each rollout runs once: the tuning engine's at every scored Delta, the other engines' at
+    the scenario's own, the long horizon's; the row keeps those at the tuning horizon
+    (:attr:`Row.runs`). With Coulomb friction the verdict is the rollout's regime, the stability
+    entries describe the linear part only (``stability["applies"]`` is False) and the tf
+    cross-check is None. Where the exact engine or the long horizon disagrees, the verdict says
+    how.
     """
 
     p = objective.params
@@ -378,6 +447,11 @@ def describe(objective: Objective, method: str, x, *, nfev=0, result=None) -> Ro
     gains = x[None, :]
     traj = simulate(p, gains, duration=objective.duration, engine=objective.engine,
                     **objective.engine_options)
+    # The tuning engine's rollout at every Delta the objective scores (the scenario's own one
+    # is ``traj``): the objective, the peak and the engines' comparison read these.
+    scored = [traj if s is p or s == p else
+              simulate(s, gains, duration=objective.duration, engine=objective.engine,
+                       **objective.engine_options) for s in objective.scenarios()]
     metrics = compute_metrics(traj).row(0)
     metrics["diverged_at"] = traj.diverged_at(0)
     regimes = classify(traj)
@@ -395,20 +469,21 @@ def describe(objective: Objective, method: str, x, *, nfev=0, result=None) -> Ro
         st["applies"] = False
         st["note"] = rollout_note(p)
     all_delta = bool(stable_over_delta(p, gains)[0])
-    resp = replace(objective, stability_penalty=False).responses(gains)
+    resp = replace(objective, stability_penalty=False).responses(gains, runs=scored)
     peak = float(resp.peak_penetration[0])
     if not np.isfinite(peak):
         # The objective scores without rollouts (the stiffness objective): the peak is read off
         # the rollouts of its scenarios all the same.
         peak = float(replace(objective, metric="itae", stability_penalty=False)
-                     .responses(gains).peak_penetration[0])
+                     .responses(gains, runs=scored).peak_penetration[0])
     broken = violated(objective, gains[0], resp)
     stable_ok = bool(stable_enough(objective, gains)[0]) and bool(resp.unsettled[0] == 0)
     word = (regimes.describe(0) if p.rollouts_decide else
             verdict(st["exact_stable"], all_delta, objective.robust != "none"))
     checked = check(objective, x, trajectory=traj,
                     exact_trajectory=None if objective.engine_options else others.get("discrete"),
-                    exact_stable=None if p.rollouts_decide else bool(st["exact_stable"]))
+                    exact_stable=None if p.rollouts_decide else bool(st["exact_stable"]),
+                    runs=scored)
     feasible = stable_ok and not broken
     if checked.words(long=feasible):
         word += f"; {checked.words(long=feasible)}"
@@ -418,7 +493,7 @@ def describe(objective: Objective, method: str, x, *, nfev=0, result=None) -> Ro
                feasible=feasible, verdict=word,
                result=result, penetration=penetration(p, x[0]), violated=broken,
                regime=regimes.row(0), ripple=float(resp.ripple[0]), check=checked,
-               peak_penetration=peak)
+               peak_penetration=peak, runs={objective.engine: traj, **others})
 
 
 def penetration(params, stiffness: float) -> float:
@@ -558,7 +633,7 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
         if method == "global":
             first_global = res
         if res.x is not None and np.all(np.isfinite(res.x)):
-            rows.append(describe(objective, method, res.x, nfev=res.nfev, result=res))
+            rows.append(assess_pair(objective, method, res.x, nfev=res.nfev, result=res))
         if res.message == "interrupted":  # its last checkpoint stays, to resume it from there
             interrupted = True
             break
@@ -571,7 +646,7 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
     if baselines and not interrupted:
         for name, row in TABLE5.items():
             g = row.gains
-            rows.append(describe(objective, f"paper-{name}", [g.stiffness, g.damping]))
+            rows.append(assess_pair(objective, f"paper-{name}", [g.stiffness, g.damping]))
     if not interrupted and search is not None:
         rows = _reference_holds(objective, search, rows, evaluator, first=first_global)
     if search is None:
@@ -589,21 +664,29 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
                + (", or relax the constraints" if cons.active else ""))
     else:
         why = ""
+    model, device = objective.engine_options.get("model"), None
+    if model:
+        from hapticsim.plants.device import describe_device
+
+        device = describe_device(model, objective.params)
     return Study(objective=objective, seed=seed, bounds=tuple(map(tuple, np.column_stack(
         [(search or b).lower, (search or b).upper]).tolist())), rows=_with_gaps(rows),
         stable_region_found=not why, interrupted=interrupted, variant=variant, why=why,
-        travel=float(travel))
+        travel=float(travel), device=device)
 
 
 def _reference_holds(objective: Objective, box, rows: list, evaluator, first=None) -> list:
-    """``rows`` with a global row that no other feasible row beats.
+    """``rows`` with a global row that no other feasible row beats by more than its
+    certificate's gap bound.
 
     Where another row is feasible and better than the global one (by more than the
     certificate's gap bound when it is certified, by anything otherwise), or feasible where the
     global search found no feasible pair (``first``: its result), the reference search goes on
     from that row's pair: a Nelder-Mead on the tuning engine from its genes, whose best point
     (that pair at worst) becomes the global row; its certificate then says so and is not
-    certified. So every feasible row has a reference, and no gap is negative against it."""
+    certified. So every feasible row has a reference, and no gap is below minus the gap bound
+    of a certified reference (a row within that bound may beat it by a little: a gap of
+    -1e-4 under a bound of 0.2 %), nor negative against one that is not certified."""
 
     if objective.metric == "stiffness":
         return rows
@@ -637,7 +720,7 @@ def _reference_holds(objective: Objective, box, rows: list, evaluator, first=Non
                   fun=float(min(f, best.objective)), success=True,
                   message=f"{first.message}; continued from {best.method}",
                   extra={**first.extra, "certificate": new_cert})
-    row = describe(objective, "global", x, nfev=res.nfev, result=res)
+    row = assess_pair(objective, "global", x, nfev=res.nfev, result=res)
     if ref is None:      # one global row: the continued search's replaces an infeasible first
         return [row] + [r for r in rows if r.method != "global"]
     return [row if r is ref else r for r in rows]
@@ -658,7 +741,7 @@ def _stiffest_robust(objective: Objective, box, evaluator) -> list:
     res = stiffest_wall(walls, box, evaluator=evaluator)
     if not res.success:
         return []
-    row = describe(objective, STIFFEST, res.x, nfev=res.nfev, result=res)
+    row = assess_pair(objective, STIFFEST, res.x, nfev=res.nfev, result=res)
     if row.feasible and not row.confirmed and objective.params.rollouts_decide:
         row = _confirmed_below(objective, row)
     return [row]
@@ -680,7 +763,7 @@ def _confirmed_below(objective: Objective, row: Row) -> Row:
     k = row.stiffness
     for _ in range(_DOWN_STEPS):
         k *= _DOWN
-        cand = describe(objective, STIFFEST, [k, c], nfev=row.nfev, result=row.result)
+        cand = assess_pair(objective, STIFFEST, [k, c], nfev=row.nfev, result=row.result)
         if cand.confirmed:
             good = cand
             break
@@ -689,7 +772,7 @@ def _confirmed_below(objective: Objective, row: Row) -> Row:
         return row
     for _ in range(_BISECT):
         mid = float(np.sqrt(good.stiffness * fail))
-        cand = describe(objective, STIFFEST, [mid, c], nfev=row.nfev, result=row.result)
+        cand = assess_pair(objective, STIFFEST, [mid, c], nfev=row.nfev, result=row.result)
         if cand.confirmed:
             good = cand
         else:

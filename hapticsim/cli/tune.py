@@ -17,7 +17,7 @@ import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from hapticsim import ENGINES, simulate
+from hapticsim import ENGINES
 from hapticsim.analysis.regime import settling_words
 from hapticsim.cli import _common as _cli
 from hapticsim.cli import _table
@@ -27,7 +27,7 @@ from hapticsim.loop.paper import DEFAULT_ITERATIONS, TABLE4
 from hapticsim.loop.params import MAX_GAIN, ParameterError, Params
 from hapticsim.output.io import json_text, prepare_output
 from hapticsim.output.report import ReportFiles
-from hapticsim.output.scenario import Scenario, file_sha256
+from hapticsim.output.scenario import file_sha256
 from hapticsim.tuning import checkpoint as checkpoints
 from hapticsim.tuning.bounds import named_bounds
 from hapticsim.tuning.confirm import LONG
@@ -37,7 +37,6 @@ from hapticsim.tuning.pareto import pareto_front
 from hapticsim.tuning.problem import ROOT_TEST_REFUSAL
 from hapticsim.tuning.result import SearchBounds, as_bounds
 from hapticsim.tuning.study import (
-    ADVICE,
     BOX_NAMES,
     DEFAULT_TRAVEL,
     DEFAULT_METHODS,
@@ -322,55 +321,18 @@ def history_csv(study) -> str:
     return buf.getvalue()
 
 
-def write_outputs(out: Path, study, params, args) -> dict:
+def write_outputs(out: Path, study) -> dict:
     """The rendered files of the run (path -> content), for one :class:`ReportFiles`."""
     from hapticsim.output.plotting import plot_bars, plot_convergence, plot_responses
 
-    rec = study.recommended
-    ref = study.reference
-    o = study.objective
-    doc = {
-        "params": params.to_dict(),
-        "scenario": Scenario.of(params, engine=o.engine, duration=o.duration,
-                                engine_options={k: v for k, v in o.engine_options.items()
-                                                if k != "model"},
-                                model=o.engine_options.get("model")).to_dict(),
-        "seed": study.seed, "engine": study.objective.engine,
-        "objective": study.objective.metric, "robust": study.objective.robust,
-        "duration": study.objective.duration, "variant": study.variant,
-        "bounds": {"stiffness": study.bounds[0], "damping": study.bounds[1]},
-        "stable_region_found": study.stable_region_found, "interrupted": study.interrupted,
-        "reference": None if ref is None else {"method": ref.method,
-                                               "objective": ref.objective},
-        "methods": [r.to_dict() for r in study.rows],
-        "recommended": None if rec is None else {**rec.to_dict(),
-                                                 "warnings": study.warnings()},
-        "boundary": study.boundary(),
-        "gain_margin": study.objective.margin,
-        "travel": study.travel,
-        "verdict": verdict_words(study),
-    }
-    if params.rollouts_decide:
-
-        doc["linear_checks"] = {"applies": False, "why": rollout_note(params)}
-    model = study.objective.engine_options.get("model")
-    if model:
-        from hapticsim.plants.device import describe_device
-
-        doc["device"] = describe_device(model, params)
-        doc["device"]["note"] = ("the root test, eqs. (5)-(6), passivity, the global search's "
-                                 "certificate and the discrete and tf cross-checks are of the "
-                                 "linearisation along the wall normal; the MuJoCo rows simulate "
-                                 "the device")
+    params = study.objective.params
+    doc = study.results(advice=ADVICE_FLAGS)
     files = {out / "results.json": json_text(doc), out / "history.csv": history_csv(study)}
     if not study.rows:
         return files
-    runs = {r.method: simulate(params, [[r.stiffness, r.damping]], engine=study.objective.engine,
-                               duration=study.objective.duration,
-                               **study.objective.engine_options) for r in study.rows}
     files[out / "responses.png"] = plot_responses(
-        runs, title=f"{study.objective.engine}: T = {params.period} s, td = {params.delay} s, "
-                    f"Delta = {params.uncertainty}",
+        study.rollouts(), title=f"{study.objective.engine}: T = {params.period} s, td = "
+                                f"{params.delay} s, Delta = {params.uncertainty}",
         legend={r.method: f"{r.method}: k = {r.stiffness:.4g} N/m, c = {r.damping:.4g} N s/m"
                 for r in study.rows})
     files[out / "convergence.png"] = plot_convergence(
@@ -409,8 +371,7 @@ ADVICE_FLAGS = {"robust": "--robust worst", "box": "--stiffness-bounds and --dam
 
 def verdict_words(study) -> str:
     """The study's verdict with the settings it advises changing named by their flags."""
-    return _cli.flag_words(study.verdict(),
-                           [(ADVICE[key], ADVICE_FLAGS[key]) for key in ADVICE])
+    return study.verdict(advice=ADVICE_FLAGS)
 
 
 def verdict_lines(study) -> str:
@@ -679,10 +640,8 @@ def _no_stiffest_words(job: Job, study) -> str | None:
 def print_study(job: Job, study, front) -> None:
     """The scenario, the box, the table and what its columns mean, and the front."""
     args, params, model, objective = job.args, job.params, job.model, job.objective
-    if model:
-        from hapticsim.plants.device import describe_device
-
-        _cli.print_device(describe_device(model, params))
+    if study.device is not None:
+        _cli.print_device(study.device)
     print(_table.wrapped(
         f"scenario: m = {params.mass} kg, b = {params.device_damping} N s/m"
         f"{' (the device linearised, at Delta = 0)' if model else ''}, T = "
@@ -716,7 +675,7 @@ def print_study(job: Job, study, front) -> None:
 def finish(job: Job, study, front) -> int:
     """Write the outputs, say what was written and the verdict; returns the exit status."""
     out = job.out
-    files = write_outputs(out, study, job.params, job.args)
+    files = write_outputs(out, study)
     wrote = "results.json, history.csv, responses.png, convergence.png, bars.png"
     if front is not None:
         files.update(write_pareto(out, front, study))
