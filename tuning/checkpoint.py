@@ -157,7 +157,7 @@ def save(folder, *, settings: dict, state: dict) -> None:
     rename; :func:`load` checks that the two match, so a run killed between the two writes
     leaves a checkpoint that is refused, not one that is read wrong.
     """
-    from hapticsim.tuning.study import Row
+    from hapticsim.tuning.row import Row
 
     w = _Writer()
     # A row's rollouts are left out (a resumed run simulates a row again where it needs them).
@@ -181,7 +181,7 @@ def load(folder) -> tuple[dict, dict]:
     CheckpointError
         If there is none, or it cannot be read, or it is not a checkpoint of this program.
     """
-    from hapticsim.tuning.study import Row
+    from hapticsim.tuning.row import Row
 
     path = Path(folder) / _JSON
     if not path.is_file():
