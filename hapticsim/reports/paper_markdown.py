@@ -36,10 +36,10 @@ def render_markdown(data: dict, *, figures_dir: str = "figures") -> str:
     L = []
     a = L.append
     _header(data, a)
-    _table5_section(data, a, figures_dir)
-    _tuning_section(data, a, figures_dir)
-    _map_section(data, a, figures_dir)
-    _misprints_section(data, a)
+    for heading, section in _SECTIONS:
+        a(f"## {heading}")
+        a("")
+        section(data, a, figures_dir)
     _render_walls(data, a)
     a("## 6. Conclusion")
     a("")
@@ -47,6 +47,13 @@ def render_markdown(data: dict, *, figures_dir: str = "figures") -> str:
         a(f"- {line}")
     a("")
     return "\n".join(L)
+
+
+def _images(a, figures_dir: str, *images) -> None:
+    """The (alt text, file) ``images`` of ``figures_dir``, a line each, and a blank line."""
+    for alt, name in images:
+        a(f"![{alt}]({figures_dir}/{name})")
+    a("")
 
 
 def _header(data: dict, a) -> None:
@@ -72,8 +79,6 @@ def _header(data: dict, a) -> None:
 def _table5_section(data: dict, a, figures_dir: str) -> None:
     """Section 1: the paper's Table 5 gains, recomputed."""
     t5 = data["table5"]
-    a("## 1. Table 5, recomputed")
-    a("")
     for case in ("case1", "case2"):
         a(f"### {case.replace('case', 'Case ')}")
         a("")
@@ -96,19 +101,16 @@ def _table5_section(data: dict, a, figures_dir: str) -> None:
             a(f"On MuJoCo the force diverged (|F_f| > 1000 F_h): {', '.join(div)}. A diverged "
               "run's overshoot is measured at the divergence bound.")
             a("")
-    a(f"![ZN, case 1 against case 2]({figures_dir}/fig_zn_case1_case2.png)")
-    a(f"![GA gains, case 2]({figures_dir}/fig_ga_case2.png)")
-    a(f"![Table 5 gains, case 1, MuJoCo]({figures_dir}/fig_table5_case1_mujoco.png)")
-    a(f"![Table 5 gains, case 2, tf]({figures_dir}/fig_table5_case2_tf.png)")
-    a(f"![settling time and overshoot, case 1]({figures_dir}/fig_bars_case1.png)")
-    a("")
+    _images(a, figures_dir, ("ZN, case 1 against case 2", "fig_zn_case1_case2.png"),
+            ("GA gains, case 2", "fig_ga_case2.png"),
+            ("Table 5 gains, case 1, MuJoCo", "fig_table5_case1_mujoco.png"),
+            ("Table 5 gains, case 2, tf", "fig_table5_case2_tf.png"),
+            ("settling time and overshoot, case 1", "fig_bars_case1.png"))
 
 
 def _tuning_section(data: dict, a, figures_dir: str) -> None:
     """Section 2: the project's own tuning of every case."""
     tuned = data["tuned"]
-    a("## 2. The project's own tuning")
-    a("")
     a("Every case is tuned twice. The *improved* variant is the project's: GA, m-PSO, DE and "
       "CMA-ES search genes (log10 c, log10 k/c), start inside the stable set (a fifth of the "
       "population on the line k/c = b_D/m_D, where the coupling's zero cancels the device's "
@@ -154,16 +156,13 @@ def _tuning_section(data: dict, a, figures_dir: str) -> None:
                              f"k = {rec['stiffness']:.5g} N/m, c = {rec['damping']:.5g} N s/m "
                              f"({rec['method']}), objective {rec['objective']:.5g}."))
         a("")
-    a(f"![case 1 landscape]({figures_dir}/fig_landscape_case1.png)")
-    a(f"![tuned gains, case 2]({figures_dir}/fig_tuned_case2_mujoco.png)")
-    a("")
+    _images(a, figures_dir, ("case 1 landscape", "fig_landscape_case1.png"),
+            ("tuned gains, case 2", "fig_tuned_case2_mujoco.png"))
 
 
 def _map_section(data: dict, a, figures_dir: str) -> None:
     """Section 3: where the stable region is."""
     maps = data["maps"]
-    a("## 3. Where the stable region is")
-    a("")
     a("| case | largest stable k (N/m) | at c (N s/m) | eq. (5) at that c | eq. (6) at that c "
       "| MuJoCo rollouts agreeing with the root test |")
     a("|---|---|---|---|---|---|")
@@ -178,15 +177,12 @@ def _map_section(data: dict, a, figures_dir: str) -> None:
     a("A positive percentage means the condition admits stiffness that the exact sampled loop "
       "finds unstable (too optimistic).")
     a("")
-    a(f"![case 2 stability map]({figures_dir}/fig_stability_map_case2.png)")
-    a("")
+    _images(a, figures_dir, ("case 2 stability map", "fig_stability_map_case2.png"))
 
 
-def _misprints_section(data: dict, a) -> None:
+def _misprints_section(data: dict, a, figures_dir: str) -> None:
     """Section 4: what the paper's misprints change."""
     mis = data["misprints"]
-    a("## 4. What the misprints change")
-    a("")
     sw = mis["swapped_K_B_exact_stable"]
     a("1. **Eq. (2), K and B.** Read as [docs/loop.md](../docs/loop.md) does (K damping, "
       "B stiffness). Read the other way (k = K, c = B), the exact test gives: " + "; ".join(
@@ -298,3 +294,10 @@ def _conclusion(data: dict) -> list[str]:
         f"Ranking by settling time on MuJoCo in case 1: {' < '.join(ranks['case1'])}; the paper "
         f"ranks {' < '.join(paper_rank)}.")
     return out
+
+
+#: The numbered sections before the wall designer's, each (heading, its body).
+_SECTIONS = (("1. Table 5, recomputed", _table5_section),
+             ("2. The project's own tuning", _tuning_section),
+             ("3. Where the stable region is", _map_section),
+             ("4. What the misprints change", _misprints_section))
