@@ -290,3 +290,44 @@ def test_the_stiffest_wall_with_its_margin_settles_on_mujoco():
     for engine in ("mujoco", "discrete"):
         (long,) = row.check.long[engine]
         assert long["regime"] == "settles" and long["ripple"] < 0.02 * fh
+
+
+def test_a_row_keeps_the_rollouts_it_was_scored_with(robust_study):
+    # The rollout a row keeps is the one its metrics and plots read: the same bits as the pair
+    # simulated afresh, its ITAE the row's own, and a row read back without rollouts (as from a
+    # checkpoint) gets the same trajectory from Study.rollouts.
+    from dataclasses import replace
+
+    from hapticsim import compute_metrics, simulate
+
+    o = robust_study.objective
+    for row in robust_study.rows:
+        fresh = simulate(o.params, [[row.stiffness, row.damping]], engine=o.engine,
+                         duration=o.duration)
+        kept = row.runs[o.engine]
+        np.testing.assert_array_equal(kept.x, fresh.x)
+        np.testing.assert_array_equal(kept.force, fresh.force)
+        assert row.metrics["itae"] == float(compute_metrics(fresh).itae[0])
+        assert float(compute_metrics(row.runs["tf"]).itae[0]) == row.cross_check["tf"]
+    bare = replace(robust_study, rows=[replace(r, runs={}) for r in robust_study.rows])
+    for method, traj in bare.rollouts().items():
+        kept = next(r for r in robust_study.rows if r.method == method).runs[o.engine]
+        np.testing.assert_array_equal(traj.x, kept.x)
+
+
+@pytest.mark.parametrize("advice", [None, {"box": "the BOX", "robust": "ROBUST"}])
+def test_results_hold_the_rows_and_the_verdict_in_the_front_ends_words(robust_study, advice):
+    import json
+
+    from hapticsim.tuning.study import ADVICE
+
+    doc = json.loads(json.dumps(robust_study.results(advice=advice), allow_nan=False))
+    assert [m["method"] for m in doc["methods"]] == [r.method for r in robust_study.rows]
+    assert doc["recommended"]["method"] == robust_study.recommended.method
+    assert doc["reference"] == {"method": "global",
+                                "objective": robust_study.reference.objective}
+    words = robust_study.verdict()
+    for key, phrase in (advice or {}).items():
+        words = words.replace(ADVICE[key], phrase)
+    assert doc["verdict"] == words
+    assert "device" not in doc and "linear_checks" not in doc

@@ -18,7 +18,7 @@ says so. The names of those modules are importable from here too.
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 from hapticsim.tuning.assess import assess_pair
@@ -37,6 +37,7 @@ from hapticsim.loop.paper import DEFAULT_ITERATIONS, TABLE4, TABLE5
 from hapticsim.loop.params import MAX_GAIN, ParameterError
 
 __all__ = ["METHODS", "DEFAULT_METHODS", "BOX_NAMES", "VARIANTS", "Study", "Row", "run_study",
+           "StudyOptions",
            "rollout_note", "assess_pair", "verdict", "ADVICE", "DEFAULT_TRAVEL", "boundary_at",
            "radius_words"]
 
@@ -44,6 +45,28 @@ __all__ = ["METHODS", "DEFAULT_METHODS", "BOX_NAMES", "VARIANTS", "Study", "Row"
 DEFAULT_METHODS = ("global", "ga", "mpso", "zn")
 _STREAM = {"ga": 1, "mpso": 2, "de": 3, "cmaes": 4}   # one rng stream per method and seed
 _NAMES = ("stiffness bounds", "damping bounds")
+
+
+@dataclass(frozen=True, kw_only=True)
+class StudyOptions:
+    """What :func:`run_study` runs besides the objective, as one record (its keywords of the
+    same names: :meth:`keywords`). ``iterations``: ``{"mpso": ..., "ga": ...}`` or None for
+    Tables 4 and 3."""
+
+    methods: tuple = DEFAULT_METHODS
+    bounds: object = "wide"
+    seed: int = 0
+    variant: str = "improved"
+    population: int = TABLE4["population"]
+    iterations: dict | None = None
+    budget: int | None = None
+    baselines: bool = True
+    walls: bool = True
+    travel: float = DEFAULT_TRAVEL
+
+    def keywords(self) -> dict:
+        """The options as :func:`run_study`'s keywords (``methods`` among them)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 def _with_gaps(rows: list) -> list:

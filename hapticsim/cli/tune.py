@@ -42,6 +42,7 @@ from hapticsim.tuning.study import (
     DEFAULT_METHODS,
     METHODS,
     STIFFEST,
+    StudyOptions,
     VARIANTS,
     rollout_note,
     run_study,
@@ -403,18 +404,38 @@ def constraints_from_args(args, params) -> Constraints:
         raise ParameterError(msg) from None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Job:
-    """A tune run, its flags checked: what to search, on what loop, and where to write."""
+    """A tune run, its flags checked: what to search (``study``: :func:`run_study`'s options),
+    on what loop, where to write, and how to show it. The flags stop at :func:`job_from_args`:
+    ``settings`` is the checkpoint's record of them, ``statement`` the lines that state the
+    scenario before the run."""
 
-    args: argparse.Namespace
     params: Params
     model: str | None
-    methods: list
     objective: Objective
-    bounds: SearchBounds
+    study: StudyOptions
     out: Path
-    baselines: bool
+    box: str
+    box_overridden: bool
+    pareto: bool
+    pareto_points: int
+    quiet: bool
+    wide: bool
+    settings: dict
+    statement: tuple = ()
+
+    @property
+    def methods(self) -> list:
+        return list(self.study.methods)
+
+    @property
+    def bounds(self) -> SearchBounds:
+        return self.study.bounds
+
+    @property
+    def baselines(self) -> bool:
+        return self.study.baselines
 
 
 def resumed(args) -> tuple[argparse.Namespace, dict | None]:
@@ -535,42 +556,51 @@ def job_from_args(args) -> Job:
     baselines = getattr(args, "paper_gains", None)
     if baselines is None:      # a checkpoint written before the flag existed has none
         baselines = _cli.paper_device(args, params)
-    return Job(args=args, params=params, model=model, methods=methods, objective=objective,
-               bounds=bounds, out=out, baselines=baselines)
+    study = StudyOptions(methods=tuple(methods), bounds=bounds, seed=args.seed,
+                         variant=args.variant, population=args.population,
+                         iterations=({"mpso": args.iterations, "ga": args.iterations}
+                                     if args.iterations else None),
+                         budget=args.budget, baselines=baselines, travel=travel)
+    cost = _cli.mujoco_cost_words(args, params)
+    return Job(params=params, model=model, objective=objective, study=study, out=out,
+               box=args.bounds,
+               box_overridden=bool(args.stiffness_bounds or args.damping_bounds),
+               pareto=args.pareto, pareto_points=args.pareto_points, quiet=args.quiet,
+               wide=args.wide, settings=_settings(args, model),
+               statement=(_cli.scenario_words(args, params),) + ((cost,) if cost else ()))
 
 
-def search(job: Job, resume: dict | None, evaluator=None):
-    """(the study, the Pareto front or None): the methods run with progress lines and a
-    checkpoint after every iteration, from ``resume`` (a checkpoint's state) when given, on
-    ``evaluator`` (default: the one the flags ask for), which this closes."""
-    args = job.args
-    iterations = ({"mpso": args.iterations, "ga": args.iterations} if args.iterations else None)
-    totals = {m: args.iterations or n for m, n in DEFAULT_ITERATIONS.items()}
+def _settings(args, model: str | None) -> dict:
+    """The checkpoint's record of the flags (but those of :data:`_FREE_ON_RESUME`), the flags
+    given, and the SHA-256 of the --model file: what :func:`resumed` reads back."""
     settings = {k: v for k, v in vars(args).items()
                 if k not in _FREE_ON_RESUME and not k.startswith("_") and k != "command"}
     settings[_GIVEN] = sorted(_cli.given(args) - set(_FREE_ON_RESUME) - {"command"})
-    if job.model:
-        settings[_MODEL_HASH] = file_sha256(job.model)
+    if model:
+        settings[_MODEL_HASH] = file_sha256(model)
+    return settings
+
+
+def search(job: Job, resume: dict | None, evaluator):
+    """(the study, the Pareto front or None): the methods run with progress lines and a
+    checkpoint after every iteration, from ``resume`` (a checkpoint's state) when given, on
+    ``evaluator``, which this closes."""
+    iterations = job.study.iterations or {}
+    totals = {m: iterations.get(m) or n for m, n in DEFAULT_ITERATIONS.items()}
 
     def checkpoint(state):
         # Written whole after every iteration: a killed run loses at most the one in progress.
-        checkpoints.save(job.out, settings=settings, state=state)
+        checkpoints.save(job.out, settings=job.settings, state=state)
 
-    if evaluator is None:
-        evaluator = _cli.evaluator_from_args(args)
     try:
-        study = run_study(job.objective, job.methods, bounds=job.bounds, seed=args.seed,
-                          baselines=job.baselines,
-                          variant=args.variant, population=args.population,
-                          iterations=iterations, budget=args.budget,
-                          evaluator=evaluator, progress=Progress(args.quiet, totals),
-                          checkpoint=checkpoint, resume=resume,
-                          travel=getattr(args, "travel", DEFAULT_TRAVEL))
+        study = run_study(job.objective, **job.study.keywords(), evaluator=evaluator,
+                          progress=Progress(job.quiet, totals), checkpoint=checkpoint,
+                          resume=resume)
         front = None
-        if args.pareto and not study.interrupted and study.stable_region_found:
+        if job.pareto and not study.interrupted and study.stable_region_found:
             front = pareto_front(job.objective, as_bounds([list(x) for x in study.bounds]),
-                                 points=args.pareto_points, evaluator=evaluator,
-                                 progress=None if args.quiet else _pareto_progress)
+                                 points=job.pareto_points, evaluator=evaluator,
+                                 progress=None if job.quiet else _pareto_progress)
     finally:
         evaluator.close()
     return study, front
@@ -579,7 +609,7 @@ def search(job: Job, resume: dict | None, evaluator=None):
 def _legend(job: Job) -> str:
     """The lines under the table that say what its columns mean (one line under --wide, else
     wrapped to :data:`WIDTH` columns)."""
-    args, params, cons = job.args, job.params, job.objective.constraints
+    params, cons, engine = job.params, job.objective.constraints, job.objective.engine
     peak_words = ("F_h/k: steady penetration; peak: the largest penetration x - x_w over the "
                   "rollout (what the hand feels; diverged: the run left the bounds); ")
     stiffest_words = (
@@ -592,9 +622,9 @@ def _legend(job: Job) -> str:
     long = LONG * job.objective.duration
     conf_where = (f"over {long:g} s ({LONG} x the horizon) on "
                   + ("mujoco and the exact engine, which agree within 1 % and on the regime"
-                     if args.engine == "mujoco" and not job.model else
-                     "the exact engine itself" if args.engine == "discrete" else args.engine))
-    if not args.wide:
+                     if engine == "mujoco" and not job.model else
+                     "the exact engine itself" if engine == "discrete" else engine))
+    if not job.wide:
         text = (peak_words + "gap: objective against the global row; t_s: confirmed by the "
                 "band holding over the last quarter of the horizon (>X or t?: undecided); "
                 + ("ripple: the force's peak to peak over the last quarter; "
@@ -624,22 +654,22 @@ def _margin_words(margin: float) -> str:
 
 def _no_stiffest_words(job: Job, study) -> str | None:
     """Why the table has no stiffest row, or None when it has one or needs none."""
-    args = job.args
+    metric = job.objective.metric
     if any(r.method == STIFFEST for r in study.rows) or study.interrupted:
         return None
     if job.params.rollouts_decide:
-        if args.objective != "stiffness":
+        if metric != "stiffness":
             return (f"{STIFFEST}: no wall of the box comes to rest on rollouts and meets the "
                     "constraints")
         return None
-    if not (args.objective == "stiffness" and args.robust == "worst"):
+    if not (metric == "stiffness" and job.objective.robust == "worst"):
         return f"{STIFFEST}: no wall stable for every Delta in [-1, 1] meets the constraints"
     return None
 
 
 def print_study(job: Job, study, front) -> None:
     """The scenario, the box, the table and what its columns mean, and the front."""
-    args, params, model, objective = job.args, job.params, job.model, job.objective
+    params, model, objective = job.params, job.model, job.objective
     if study.device is not None:
         _cli.print_device(study.device)
     print(_table.wrapped(
@@ -649,16 +679,17 @@ def print_study(job: Job, study, front) -> None:
         + "".join(f", {w}" for w in params.hardware)
         + (f", passivity control {params.passivity_control}"
            if params.passivity_control != "none" else "") + "; engine "
-        f"{args.engine}, objective {args.objective}, robust {args.robust}, seed {args.seed}"))
+        f"{objective.engine}, objective {objective.metric}, robust {objective.robust}, seed "
+        f"{job.study.seed}"))
     print(_table.wrapped(
         f"bounds: k in [{study.bounds[0][0]:.6g}, {study.bounds[0][1]:.6g}] N/m, c in "
-        f"[{study.bounds[1][0]:.6g}, {study.bounds[1][1]:.6g}] N s/m ({args.bounds}"
-        f"{', overridden' if args.stiffness_bounds or args.damping_bounds else ''}"
+        f"[{study.bounds[1][0]:.6g}, {study.bounds[1][1]:.6g}] N s/m ({job.box}"
+        f"{', overridden' if job.box_overridden else ''}"
         f"{', stiffness floor' if objective.constraints.min_stiffness else ''}); "
-        f"variant {args.variant}"
+        f"variant {job.study.variant}"
         + (f"; constraints: {objective.constraints.describe()}"
            if objective.constraints.active else "")))
-    print(table(study, wide=args.wide))
+    print(table(study, wide=job.wide))
     print(_legend(job))
     if model:
         print(_table.wrapped(
@@ -698,10 +729,8 @@ def run(args) -> int:
     # Started (a Dask scheduler reached) before anything is printed: a refusal is one line.
     evaluator = _cli.evaluator_from_args(args)
     try:
-        print(_cli.scenario_words(args, job.params), flush=True)
-        cost = _cli.mujoco_cost_words(args, job.params)
-        if cost:
-            print(cost, flush=True)
+        for line in job.statement:
+            print(line, flush=True)
     except BaseException:
         evaluator.close()
         raise
