@@ -24,284 +24,72 @@ of :func:`hapticsim.plants.linear.device_plant`.
 
 from __future__ import annotations
 
-import csv
-from dataclasses import dataclass, field
-
 import numpy as np
-from scipy import optimize, signal
+from scipy import optimize
 
-from hapticsim.engines.friction import FrictionPlant, held_segment
-from hapticsim.loop.params import ParameterError, Params
-from hapticsim.plants.linear import device_plant
+from hapticsim.analysis.device_log import (
+    LOG_COLUMNS,
+    MIN_SAMPLES,
+    SAMPLING_TOLERANCE,
+    SIMULATE_COLUMNS,
+    DeviceLog,
+    check_log,
+    read_log,
+)
+from hapticsim.analysis.identification import MISFIT, POORLY_DETERMINED, Identification
+from hapticsim.analysis.identify_models import (
+    _COULOMB,
+    _FLEXIBLE,
+    _RIGID,
+    _Model,
+    _rigid,
+    simulate_model,
+)
+from hapticsim.loop.params import ParameterError
 
 __all__ = ["DeviceLog", "Identification", "read_log", "check_log", "identify", "simulate_model",
            "LOG_COLUMNS", "SIMULATE_COLUMNS", "MIN_SAMPLES", "SAMPLING_TOLERANCE",
            "POORLY_DETERMINED", "MISFIT"]
 
-#: The columns of a device log.
-LOG_COLUMNS = ("t", "x", "force")
-#: The first columns of ``hapticsim simulate --csv``: its ``force`` is the coupling force F_f
-#: (pushing out of the wall) and ``error`` = F_h - F_f, the net force on the handle.
-SIMULATE_COLUMNS = ("t", "x", "v", "force", "error")
-#: The fewest samples a log may have (the fit has up to 8 unknowns; fewer samples than this
-#: leave too few residual degrees of freedom to estimate the noise).
-MIN_SAMPLES = 50
-#: Uniform sampling: every step t_{k+1} - t_k within this fraction of the mean step T (logs
-#: printed with 6 decimals of a second at T = 1 ms hold within 1e-3).
-SAMPLING_TOLERANCE = 1e-3
-#: A parameter whose standard error is above this fraction of its estimate is reported as not
-#: determined by the log (the log does not excite it).
-POORLY_DETERMINED = 0.1
-#: The model is reported as not fitting the log when the residual's RMS is above this fraction
-#: of the range of x (position noise is far below it on any encoder that resolves the motion).
-MISFIT = 0.05
 
-#: The parameters of each model, in the fit's order, with their units (the initial state
-#: (x_0, v_0) is fitted after them).
-_UNITS = {"mass": "kg", "device_damping": "N s/m", "coulomb": "N", "motor_mass": "kg",
-          "motor_damping": "N s/m", "transmission_stiffness": "N/m",
-          "transmission_damping": "N s/m"}
-_SYMBOLS = {"mass": "m", "device_damping": "b", "coulomb": "f_c", "motor_mass": "m_m",
-            "motor_damping": "b_m", "transmission_stiffness": "k_t",
-            "transmission_damping": "b_t"}
-
-
-@dataclass(frozen=True, eq=False)    # compared by identity: it holds arrays
-class DeviceLog:
-    """A validated log: uniform samples of the position and the net force on the handle.
-
-    Attributes
-    ----------
-    t : ndarray, shape (N,)
-        Sample instants, s.
-    x : ndarray, shape (N,)
-        Positions the encoder read, m.
-    force : ndarray, shape (N,)
-        Net force on the handle along +x (into the wall), N, held over [t_k, t_{k+1}).
-    period : float
-        The sampling period T, s (the mean step).
-    source : str
-        ``"log"`` (columns t, x, force) or ``"simulate"`` (a ``hapticsim simulate --csv``
-        file, its net force F_h - F_f taken from its ``error`` column).
-    name : str
-        Where it came from, for messages.
-    """
-
-    t: np.ndarray
-    x: np.ndarray
-    force: np.ndarray
-    period: float
-    source: str = "log"
-    name: str = "log"
-
-    @property
-    def samples(self) -> int:
-        return int(self.t.size)
-
-
-def _columns(header: list[str], name: str) -> tuple[str, dict]:
-    """(source, column -> index) of a header; ParameterError naming missing columns."""
-    cols = [c.strip() for c in header]
-    if tuple(cols[:len(SIMULATE_COLUMNS)]) == SIMULATE_COLUMNS:
-        if "motor_position" in cols:
-            # F_h drives the handle and F_f the motor: no one force acts on one body.
-            raise ParameterError(
-                f"{name}: a hapticsim simulate CSV of a device with a flexible transmission "
-                "(its motor_position column): the user's force acts on the handle and the "
-                "coupling force on the motor, and the fit takes one force on one body; log the "
-                "motor's force and position (t,x,force) and fit with transmission=True")
-        return "simulate", {"t": 0, "x": 1, "force": 4}
-    missing = [c for c in LOG_COLUMNS if c not in cols]
-    if missing:
-        raise ParameterError(
-            f"{name}: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)} (a log "
-            f"has the header t,x,force, or is a hapticsim simulate CSV file); got "
-            f"{','.join(cols) or 'an empty header'}")
-    return "log", {c: cols.index(c) for c in LOG_COLUMNS}
-
-
-def read_log(path) -> DeviceLog:
-    """Read and validate a log file (see :func:`check_log` for the rules).
+def identify(log: DeviceLog, *, coulomb: bool = False,
+             transmission: bool = False) -> Identification:
+    """Fit the device model to a log by output error on the exact sampled model.
 
     Parameters
     ----------
-    path : str or Path
-        A CSV with the header ``t,x,force`` (more columns are ignored), or a file that
-        ``hapticsim simulate --csv`` wrote (detected by its header ``t,x,v,force,error``; the
-        net force is its ``error`` column, F_h - F_f).
-
-    Raises
-    ------
-    ParameterError
-        If the file cannot be read or breaks a rule; one line naming the rule.
-    """
-    name = str(path)
-    try:
-        # utf-8-sig: a spreadsheet program's CSV starts with a byte-order mark, read past here.
-        with open(path, newline="", encoding="utf-8-sig") as fh:
-            reader = csv.reader(fh)
-            rows = [(reader.line_num, r) for r in reader if r and any(c.strip() for c in r)]
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        raise ParameterError(f"{name}: cannot read the log: "
-                             f"{getattr(exc, 'strerror', None) or exc}") from None
-    if not rows:
-        raise ParameterError(f"{name}: empty file (a log has the header t,x,force and a row per "
-                             "sample)")
-    source, index = _columns(rows[0][1], name)
-    data = np.empty((len(rows) - 1, 3))
-    width = max(index.values()) + 1            # the cells a row needs: up to the last column read
-    for i, (line, row) in enumerate(rows[1:]):
-        if len(row) < width:
-            raise ParameterError(f"{name} line {line}: short row: {len(row)} cells where the "
-                                 f"header {','.join(rows[0][1])} needs {width}")
-        for j, col in enumerate(LOG_COLUMNS):
-            try:
-                data[i, j] = float(row[index[col]])
-            except ValueError:
-                raise ParameterError(f"{name} line {line}: column {col} must be a number; got "
-                                     f"{row[index[col]]!r}") from None
-    return check_log(data[:, 0], data[:, 1], data[:, 2], source=source, name=name)
-
-
-def check_log(t, x, force, *, source: str = "log", name: str = "log") -> DeviceLog:
-    """Validate the samples of a log and return it as a :class:`DeviceLog`.
-
-    The rules: at least :data:`MIN_SAMPLES` samples; finite values; uniform sampling (every
-    step within :data:`SAMPLING_TOLERANCE` of the mean, the mean positive); excitation (the
-    force and the position each take more than one value).
-
-    Raises
-    ------
-    ParameterError
-        Naming the rule broken.
-    """
-    t, x, force = (np.asarray(a, dtype=float).ravel() for a in (t, x, force))
-    if not t.size == x.size == force.size:
-        raise ParameterError(f"{name}: t, x and force must have one value per sample; got "
-                             f"{t.size}, {x.size} and {force.size}")
-    if t.size < MIN_SAMPLES:
-        raise ParameterError(f"{name}: too short: {t.size} samples, the fit needs at least "
-                             f"{MIN_SAMPLES}")
-    for col, values in (("t", t), ("x", x), ("force", force)):
-        bad = np.flatnonzero(~np.isfinite(values))
-        if bad.size:
-            raise ParameterError(f"{name}: column {col} must be finite; sample {bad[0]} (t row "
-                                 f"{bad[0] + 1}) is {values[bad[0]]}")
-    steps = np.diff(t)
-    period = float((t[-1] - t[0]) / (t.size - 1))
-    if not period > 0.0:
-        raise ParameterError(f"{name}: t must increase; it goes from {t[0]:g} s to {t[-1]:g} s")
-    off = np.abs(steps - period)
-    worst = int(np.argmax(off))
-    if off[worst] > SAMPLING_TOLERANCE * period:
-        raise ParameterError(
-            f"{name}: non-uniform sampling: step {worst} (t = {t[worst]:.9g} s to "
-            f"{t[worst + 1]:.9g} s) is {steps[worst]:.6g} s against the mean {period:.6g} s; "
-            f"every step must be within {SAMPLING_TOLERANCE:g} of the mean")
-    if np.ptp(force) == 0.0:
-        raise ParameterError(f"{name}: no excitation: the force is constant ({force[0]:g} N); "
-                             "the fit needs a force that varies")
-    if np.ptp(x) == 0.0:
-        raise ParameterError(f"{name}: no excitation: the position x is constant ({x[0]:g} m); "
-                             "the device must move")
-    for a in (t, x, force):
-        a.flags.writeable = False
-    return DeviceLog(t=t, x=x, force=force, period=period, source=source, name=name)
-
-
-# -- the models ------------------------------------------------------------------------------
-
-def _rigid(mass: float, damping: float, x0: float, v0: float, force: np.ndarray,
-           period: float) -> np.ndarray:
-    """Samples x_0..x_{N-1} of m x'' + b x' = F under the held ``force`` (N,), exact ZOH."""
-    # The ZOH matrices in closed form (held_segment): the ones scipy.signal.cont2discrete gives
-    # (tests/test_identify.py checks it) without a matrix exponential per evaluation. One
-    # period from v = 1 gives the column (ad01, ad11), from F = 1 the input (bd0, bd1).
-    (ad01, ad11), (bd0, bd1) = (np.concatenate(held_segment(mass, damping, 0.0, 1.0, 0.0,
-                                                            period)),
-                                np.concatenate(held_segment(mass, damping, 0.0, 0.0, 1.0,
-                                                            period)))
-    # No spring: the velocity's recursion v_{k+1} = ad11 v_k + bd1 F_k does not involve x, and
-    # x_{k+1} = x_k + ad01 v_k + bd0 F_k is a running sum; both in C (lfilter, cumsum).
-    u = force[:-1]
-    v_next = signal.lfilter([bd1], [1.0, -ad11], u, zi=[ad11 * v0])[0]
-    v = np.concatenate([[v0], v_next[:-1]])
-    return x0 + np.concatenate([[0.0], np.cumsum(ad01 * v + bd0 * u)])
-
-
-class _StartedFrictionPlant(FrictionPlant):
-    """:class:`FrictionPlant` started at the velocity ``v0`` (the loop's plant starts at rest;
-    a log may begin in motion)."""
-
-    def __init__(self, params: Params, v0: float):
-        super().__init__(params, 1)
-        self._v[:] = v0
-
-
-def _friction(mass: float, damping: float, coulomb: float, x0: float, v0: float,
-              force: np.ndarray, period: float) -> np.ndarray:
-    """Samples x_0..x_{N-1} of m x'' + b x' + f_c sgn(x') = F with stick-slip, exact."""
-    params = Params(mass=mass, device_damping=damping, coulomb=coulomb, period=period,
-                    uncertainty=0.0, initial_position=x0)
-    plant = _StartedFrictionPlant(params, v0)
-    xp, _ = plant.advance(np.zeros((force.size, 1)), force, np.ones(1, dtype=bool))
-    return xp[1:, 0]
-
-
-def _transmission(motor_mass, motor_damping, stiffness, tdamping, mass, damping, x0, v0,
-                  force, period) -> np.ndarray:
-    """Motor-side samples of the flexible device under the held motor force, exact ZOH
-    (:func:`hapticsim.plants.linear.device_plant`), from rest deflection-free at (x0, v0)."""
-    params = Params(mass=mass, device_damping=damping, motor_mass=motor_mass,
-                    motor_damping=motor_damping, transmission_stiffness=stiffness,
-                    transmission_damping=tdamping, period=period, uncertainty=0.0)
-    plant = device_plant(params)
-    # b_force is for F_f, which pushes out of the wall: the motor feels -F_f, so the logged
-    # force into the wall enters with the opposite sign.
-    sys = (plant.ad, -plant.bd_force[:, None], np.eye(4)[:1], np.zeros((1, 1)), period)
-    state = np.array([x0, v0, x0, v0])
-    _, y, _ = signal.dlsim(sys, force[:, None], x0=state)
-    return y[:, 0]
-
-
-@dataclass(frozen=True)
-class _Model:
-    names: tuple[str, ...]
-
-    def simulate(self, values, x0, v0, force, period):
-        if self.names == ("mass", "device_damping"):
-            return _rigid(*values, x0, v0, force, period)
-        if self.names == ("mass", "device_damping", "coulomb"):
-            return _friction(*values, x0, v0, force, period)
-        return _transmission(*values, x0, v0, force, period)
-
-
-_RIGID = _Model(("mass", "device_damping"))
-_COULOMB = _Model(("mass", "device_damping", "coulomb"))
-_FLEXIBLE = _Model(("motor_mass", "motor_damping", "transmission_stiffness",
-                    "transmission_damping", "mass", "device_damping"))
-
-
-def simulate_model(values: dict, log: DeviceLog, *, x0: float, v0: float) -> np.ndarray:
-    """The model's samples of x under the log's forces.
-
-    Parameters
-    ----------
-    values : dict
-        ``mass``, ``device_damping`` and, for the friction model, ``coulomb`` (SI units); for
-        the flexible one also ``motor_mass``, ``motor_damping``, ``transmission_stiffness``,
-        ``transmission_damping``.
     log : DeviceLog
-        The forces and the period.
-    x0, v0 : float
-        The initial position (m) and velocity (m/s).
+        From :func:`read_log` or :func:`check_log`.
+    coulomb : bool
+        Fit Coulomb friction f_c too (the stick-slip model).
+    transmission : bool
+        Fit a flexible transmission: the force on the motor side, x the motor-side encoder;
+        (m_m, b_m, k_t, b_t, m, b). Not with ``coulomb``.
+
+    Returns
+    -------
+    Identification
+
+    Raises
+    ------
+    ParameterError
+        If both ``coulomb`` and ``transmission`` are asked for (the project's loop has no
+        friction with a transmission).
     """
-    model = (_FLEXIBLE if "motor_mass" in values else _COULOMB if "coulomb" in values
-             else _RIGID)
-    return model.simulate([values[n] for n in model.names], x0, v0, log.force, log.period)
+    if coulomb and transmission:
+        raise ParameterError("coulomb=True and transmission=True: Coulomb friction with a "
+                             "flexible transmission is not modelled; fit one or the other")
+    model = _FLEXIBLE if transmission else _COULOMB if coulomb else _RIGID
+    m0, b0 = _tau_guess(log, _arx_guess(log))
+    rigid0 = _fit(_RIGID, log, [m0, b0])
+    if model is _RIGID:
+        start = rigid0
+    elif model is _COULOMB:
+        start = _coulomb_start(log, rigid0)
+    else:
+        start = _flexible_start(log, rigid0)
+    return _fit(model, log, start, result=True)
 
-
-# -- the fit ---------------------------------------------------------------------------------
 
 def _arx_guess(log: DeviceLog) -> tuple[float, float]:
     """(m, b) from a linear least-squares fit of the sampled model's difference equation.
@@ -348,201 +136,6 @@ def _tau_guess(log: DeviceLog, damping_guess: tuple[float, float]) -> tuple[floa
     if best is None:
         return m0, max(b0, 0.0)
     return best[1], best[2]
-
-
-@dataclass(frozen=True, eq=False)    # compared by identity: it holds arrays
-class Identification:
-    """What :func:`identify` found (SI units).
-
-    Attributes
-    ----------
-    mass, device_damping : float
-        m (kg) and b (N s/m), the mass and damping that moved with the handle (the :class:`Params`
-        field names: what a :class:`Params` of this device takes); with a flexible
-        transmission, the handle's.
-    coulomb : float or None
-        f_c (N), None when not fitted.
-    mass_stderr, device_damping_stderr, coulomb_stderr : float
-        Their standard errors (coulomb_stderr None when not fitted; inf where the log does not
-        determine a parameter at all).
-    motor_mass, motor_damping, transmission_stiffness, transmission_damping : float or None
-        The flexible transmission's m_m (kg), b_m (N s/m), k_t (N/m) and b_t (N s/m), with
-        their ``*_stderr``; None for a rigid device.
-    initial_position, initial_velocity : float
-        The fitted x_0 (m) and v_0 (m/s).
-    residual_rms : float
-        RMS of the position residual x - x_model, m.
-    samples : int
-        N.
-    period : float
-        T, s.
-    source : str
-        ``"log"`` or ``"simulate"`` (see :class:`DeviceLog`).
-    model : str
-        ``"rigid"``, ``"coulomb"`` or ``"transmission"``.
-    t, measured, fitted : ndarray, shape (N,)
-        The sample instants, the logged x and the model's x.
-    cost_evaluations : int
-        Model simulations the fit took.
-    """
-
-    mass: float
-    device_damping: float
-    mass_stderr: float
-    device_damping_stderr: float
-    initial_position: float
-    initial_velocity: float
-    residual_rms: float
-    samples: int
-    period: float
-    source: str
-    model: str
-    t: np.ndarray = field(repr=False)
-    measured: np.ndarray = field(repr=False)
-    fitted: np.ndarray = field(repr=False)
-    coulomb: float | None = None
-    coulomb_stderr: float | None = None
-    motor_mass: float | None = None
-    motor_mass_stderr: float | None = None
-    motor_damping: float | None = None
-    motor_damping_stderr: float | None = None
-    transmission_stiffness: float | None = None
-    transmission_stiffness_stderr: float | None = None
-    transmission_damping: float | None = None
-    transmission_damping_stderr: float | None = None
-    cost_evaluations: int = 0
-
-    @property
-    def residual(self) -> np.ndarray:
-        """x - x_model per sample, m."""
-        return self.measured - self.fitted
-
-    @property
-    def fitted_names(self) -> tuple[str, ...]:
-        """The physical parameters fitted, in the order the output lists them."""
-        if self.model == "transmission":
-            return _FLEXIBLE.names
-        return _COULOMB.names if self.model == "coulomb" else _RIGID.names
-
-    def estimate(self, name: str) -> tuple[float, float, str, str]:
-        """(value, standard error, unit, symbol) of a fitted parameter."""
-        return (getattr(self, name), getattr(self, f"{name}_stderr"), _UNITS[name],
-                _SYMBOLS[name])
-
-    def relative_stderr(self, name: str) -> float:
-        """Standard error over |estimate| (inf for an estimate of 0)."""
-        value, se, *_ = self.estimate(name)
-        return float(se / abs(value)) if value != 0.0 else float("inf")
-
-    @property
-    def poorly_determined(self) -> tuple[str, ...]:
-        """The parameters whose standard error is above :data:`POORLY_DETERMINED` of the
-        estimate (or not finite)."""
-        return tuple(n for n in self.fitted_names
-                     if not self.relative_stderr(n) <= POORLY_DETERMINED)
-
-    @property
-    def misfit(self) -> bool:
-        """Whether the residual's RMS is above :data:`MISFIT` of the range of x: the model does
-        not describe the log (another device, a wrong force column, a run that diverged)."""
-        return not self.residual_rms <= MISFIT * float(np.ptp(self.measured))
-
-    @property
-    def verdict(self) -> str:
-        """One line: whether the model fits and the log determines every parameter, else
-        what is wrong."""
-        if self.misfit:
-            return (f"WARNING: the model does not fit the log: the residual's RMS is "
-                    f"{self.residual_rms / np.ptp(self.measured):.0%} of the range of x (above "
-                    f"{MISFIT:.0%}); the estimates mean nothing (is the force the net force "
-                    "on the handle, into the wall? friction without coulomb=True?)")
-        bad = self.poorly_determined
-        if not bad:
-            return (f"determined: every standard error within {POORLY_DETERMINED:.0%} of its "
-                    "estimate")
-        words = ", ".join(f"{_SYMBOLS[n]} (standard error "
-                          + (f"{self.relative_stderr(n):.0%}" if np.isfinite(
-                              self.relative_stderr(n)) else "unbounded")
-                          + " of the estimate)" for n in bad)
-        return (f"WARNING: the log does not determine {words}; it does not excite "
-                f"{'that parameter' if len(bad) == 1 else 'those parameters'} (a richer force, "
-                "a longer log)")
-
-    @property
-    def meaningful(self) -> bool:
-        """Whether the fit says something of the device: the model fits the log and the log
-        determines every parameter (else :attr:`verdict` says what is wrong, and no device
-        should be built from the estimates)."""
-        return not self.misfit and not self.poorly_determined
-
-    @property
-    def device_values(self) -> dict:
-        """The :class:`Params` fields this fit gives a device, at 6 significant digits (the
-        values a user passes on): m and b, f_c where fitted and nonzero, a flexible
-        transmission's four, and the log's sampling period T. The loop delay is not among them:
-        an open-loop log holds no loop to delay."""
-        order = ("mass", "device_damping", "coulomb", "motor_mass", "motor_damping",
-                 "transmission_stiffness", "transmission_damping")
-        names = [n for n in order if n in self.fitted_names
-                 and (n != "coulomb" or self.coulomb > 0.0)]
-        values = {n: float(f"{getattr(self, n):.6g}") for n in names}
-        values["period"] = float(f"{self.period:.6g}")
-        return values
-
-    def to_dict(self) -> dict:
-        """The estimates under the :class:`Params` field names, their standard errors, the fit."""
-        doc = {}
-        for name in self.fitted_names:
-            doc[name] = getattr(self, name)
-            doc[f"{name}_stderr"] = getattr(self, f"{name}_stderr")
-        doc.update({"initial_position": self.initial_position,
-                    "initial_velocity": self.initial_velocity,
-                    "residual_rms": self.residual_rms, "samples": self.samples,
-                    "period": self.period, "source": self.source, "model": self.model,
-                    "poorly_determined": list(self.poorly_determined),
-                    "misfit": self.misfit,
-                    "verdict": self.verdict, "meaningful": self.meaningful,
-                    "device_values": self.device_values if self.meaningful else None})
-        return doc
-
-
-def identify(log: DeviceLog, *, coulomb: bool = False,
-             transmission: bool = False) -> Identification:
-    """Fit the device model to a log by output error on the exact sampled model.
-
-    Parameters
-    ----------
-    log : DeviceLog
-        From :func:`read_log` or :func:`check_log`.
-    coulomb : bool
-        Fit Coulomb friction f_c too (the stick-slip model).
-    transmission : bool
-        Fit a flexible transmission: the force on the motor side, x the motor-side encoder;
-        (m_m, b_m, k_t, b_t, m, b). Not with ``coulomb``.
-
-    Returns
-    -------
-    Identification
-
-    Raises
-    ------
-    ParameterError
-        If both ``coulomb`` and ``transmission`` are asked for (the project's loop has no
-        friction with a transmission).
-    """
-    if coulomb and transmission:
-        raise ParameterError("coulomb=True and transmission=True: Coulomb friction with a "
-                             "flexible transmission is not modelled; fit one or the other")
-    model = _FLEXIBLE if transmission else _COULOMB if coulomb else _RIGID
-    m0, b0 = _tau_guess(log, _arx_guess(log))
-    rigid0 = _fit(_RIGID, log, [m0, b0])
-    if model is _RIGID:
-        start = rigid0
-    elif model is _COULOMB:
-        start = _coulomb_start(log, rigid0)
-    else:
-        start = _flexible_start(log, rigid0)
-    return _fit(model, log, start, result=True)
 
 
 def _coulomb_start(log: DeviceLog, rigid) -> list:
@@ -623,4 +216,3 @@ def _fit(model: _Model, log: DeviceLog, start, *, result: bool = False):
         residual_rms=float(np.sqrt(np.mean(r * r))), samples=log.samples, period=log.period,
         source=log.source, model=name, t=log.t, measured=log.x, fitted=fitted,
         cost_evaluations=calls[0])
-
