@@ -30,7 +30,7 @@ from hapticsim.output.io import write_atomic
 __all__ = ["save", "load", "exists", "remove", "CheckpointError", "OPTIMIZERS", "FORMAT"]
 
 FORMAT = "hapticsim tune checkpoint"
-VERSION = 1
+VERSION = 2
 #: The optimizer classes a checkpoint may hold (SearchRecord: the global search's evaluations).
 OPTIMIZERS = {"MPSO": MPSO, "GA": GA, "SearchRecord": SearchRecord}
 _JSON, _NPZ = "checkpoint.json", "checkpoint.npz"

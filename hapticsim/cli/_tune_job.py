@@ -4,8 +4,7 @@ back from its checkpoint (:func:`resumed`): the flags stop here.
 
 from __future__ import annotations
 
-import argparse
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 from hapticsim.cli import _common as _cli
@@ -27,10 +26,6 @@ __all__ = ["Job", "job_from_args", "resumed", "constraints_from_args", "bounds_f
 
 #: Flags a resumed run may change: where and how it computes, not what.
 _FREE_ON_RESUME = ("workers", "scheduler", "dask_local", "quiet", "resume", "wide")
-
-
-#: The checkpoint's setting that lists the flags the run was given (hapticsim.cli._common.given).
-_GIVEN = "given_flags"
 
 
 #: The checkpoint's setting that holds the SHA-256 of the --model file the run read.
@@ -64,8 +59,9 @@ def constraints_from_args(args, params) -> Constraints:
 class Job:
     """A tune run, its flags checked: what to search (``study``: :func:`run_study`'s options),
     on what loop, where to write, and how to show it. The flags stop at :func:`job_from_args`:
-    ``settings`` is the checkpoint's record of them, ``statement`` the lines that state the
-    scenario before the run."""
+    ``statement`` is the lines that state the scenario before the run, ``settings`` the
+    checkpoint's record of the run (:func:`_settings`), from which :func:`resumed` builds it
+    again."""
 
     params: Params
     model: str | None
@@ -94,41 +90,102 @@ class Job:
         return self.study.baselines
 
 
-def resumed(args) -> tuple[argparse.Namespace, dict | None]:
-    """(the flags, the checkpoint's state): with --resume, the interrupted run's own flags
-    (but those of :data:`_FREE_ON_RESUME`) and where it stopped; else ``args`` and None.
+def resumed(args, defaults: dict) -> tuple[Job, dict]:
+    """(the run, the checkpoint's state) of the interrupted run in ``args.resume``: its own
+    options, rebuilt from the checkpoint's record of them (:func:`_settings`), and where it
+    stopped; the flags of :data:`_FREE_ON_RESUME` from ``args``. ``defaults``: every flag's
+    default (the value of a flag the saved run was not given).
 
     Raises
     ------
     ParameterError
-        If a flag given beside --resume (but those of :data:`_FREE_ON_RESUME`) asks for a
-        value other than the saved run's: the run continues its own scenario and method.
+        If the checkpoint cannot be read (one written by an earlier version of this program
+        is refused: its version differs), the --model file changed since, or a flag given
+        beside --resume (but those of :data:`_FREE_ON_RESUME`) asks for a value other than
+        the saved run's: the run continues its own scenario and method.
     """
-    if not args.resume:
-        return args, None
     try:
         saved, state = checkpoints.load(args.resume)
+        run = _job_record(saved)
     except checkpoints.CheckpointError as exc:
         raise ParameterError(f"--resume: {exc}") from None
-    # The flags the saved run was given (a checkpoint that lists none takes every saved value
-    # as given), so that --case and a device of the user's own resolve as they did.
-    flags = saved.pop(_GIVEN, None)
-    digest = saved.pop(_MODEL_HASH, None)
-    if saved.get("model") and digest is not None and file_sha256(saved["model"]) != digest:
-        raise ParameterError(f"--resume: the model file {saved['model']} (--model) changed "
+    model = run["objective"].engine_options.get("model")
+    digest = saved.get(_MODEL_HASH)
+    if model and digest is not None and file_sha256(model) != digest:
+        raise ParameterError(f"--resume: the model file {model} (--model) changed "
                              "since the run (its sha256 differs): the saved run is of another "
                              "device")
-    saved_given = frozenset(saved) if flags is None else frozenset(flags)
-    kept = {**saved, "out": args.resume}
+    kept = {**defaults, **saved["command_line"], "out": args.resume}
     changed = [k for k in sorted(_cli.given(args) - set(_FREE_ON_RESUME) - {"command"})
                if getattr(args, k) != kept.get(k)]
     if changed:
         names = ", ".join("--" + k.replace("_", "-") for k in changed)
         raise ParameterError(f"--resume continues the saved run's scenario and methods; "
                              f"{names} cannot change {'them' if len(changed) > 1 else 'it'}")
-    free = {k: getattr(args, k) for k in _FREE_ON_RESUME}
-    return argparse.Namespace(**{**saved, **free, "out": args.resume,
-                                 "_given": saved_given}), state
+    if "cmaes" in run["study"].methods:
+        require("cma", "cmaes", "CMA-ES")         # before any work is done or written
+    out = Path(args.resume)
+    for f in _OUTPUTS:
+        prepare_output(out / f.name, what="--out")
+    objective = run["objective"]
+    return Job(params=objective.params, model=model, out=out, quiet=args.quiet, wide=args.wide,
+               settings=saved, **run), state
+
+
+#: The records a checkpoint's settings hold, each rebuilt from its fields.
+_RECORDS = {"Params": Params, "Constraints": Constraints, "StudyOptions": StudyOptions}
+
+
+def _record(value):
+    """``value`` as the checkpoint's settings hold it: a record of :data:`_RECORDS` as its
+    class name and its fields, anything else as it is."""
+    name = type(value).__name__
+    if _RECORDS.get(name) is type(value):
+        return {"record": name, "fields": {f.name: _record(getattr(value, f.name))
+                                           for f in fields(value)}}
+    return value
+
+
+def _rebuilt(value):
+    """The record :func:`_record` wrote, rebuilt (anything else as it is)."""
+    if isinstance(value, dict) and set(value) == {"record", "fields"}:
+        cls = _RECORDS.get(value["record"])
+        if cls is None:
+            raise checkpoints.CheckpointError(f"unknown record {value['record']!r} in the "
+                                              "checkpoint's settings")
+        return cls(**{k: _rebuilt(v) for k, v in value["fields"].items()})
+    return value
+
+
+def _settings(objective: Objective, study: StudyOptions, view: dict, statement: tuple,
+              command_line: dict) -> dict:
+    """The checkpoint's record of a run: the objective and the study's options (their fields),
+    how it is shown (``view``: the box's name and whether flags overrode it, the Pareto front),
+    the lines that state its scenario, the flags it was given with their values (what
+    :func:`resumed` holds a flag given beside --resume to), and the SHA-256 of the --model
+    file."""
+    settings = {"objective": {f.name: _record(getattr(objective, f.name))
+                              for f in fields(objective)},
+                "study": _record(study), "view": view, "statement": list(statement),
+                "command_line": command_line}
+    model = objective.engine_options.get("model")
+    if model:
+        settings[_MODEL_HASH] = file_sha256(model)
+    return settings
+
+
+def _job_record(settings: dict) -> dict:
+    """The :class:`Job` fields :func:`_settings` recorded (CheckpointError where they do not
+    rebuild)."""
+    try:
+        objective = Objective(**{k: _rebuilt(v) for k, v in settings["objective"].items()})
+        study = _rebuilt(settings["study"])
+        view = settings["view"]
+        return {"objective": objective, "study": study, "statement": tuple(settings["statement"]),
+                "box": view["box"], "box_overridden": view["box_overridden"],
+                "pareto": view["pareto"], "pareto_points": view["pareto_points"]}
+    except (KeyError, TypeError, ParameterError) as exc:
+        raise checkpoints.CheckpointError(f"its settings are not a tune run's ({exc})") from None
 
 
 def _methods(args) -> list:
@@ -218,20 +275,11 @@ def job_from_args(args) -> Job:
                                      if args.iterations else None),
                          budget=args.budget, baselines=baselines, travel=travel)
     cost = _cli.mujoco_cost_words(args, params)
+    statement = (_cli.scenario_words(args, params),) + ((cost,) if cost else ())
+    view = {"box": args.bounds, "box_overridden": bool(args.stiffness_bounds
+                                                        or args.damping_bounds),
+            "pareto": args.pareto, "pareto_points": args.pareto_points}
+    given = sorted(_cli.given(args) - set(_FREE_ON_RESUME) - {"command"})
+    settings = _settings(objective, study, view, statement, {k: getattr(args, k) for k in given})
     return Job(params=params, model=model, objective=objective, study=study, out=out,
-               box=args.bounds,
-               box_overridden=bool(args.stiffness_bounds or args.damping_bounds),
-               pareto=args.pareto, pareto_points=args.pareto_points, quiet=args.quiet,
-               wide=args.wide, settings=_settings(args, model),
-               statement=(_cli.scenario_words(args, params),) + ((cost,) if cost else ()))
-
-
-def _settings(args, model: str | None) -> dict:
-    """The checkpoint's record of the flags (but those of :data:`_FREE_ON_RESUME`), the flags
-    given, and the SHA-256 of the --model file: what :func:`resumed` reads back."""
-    settings = {k: v for k, v in vars(args).items()
-                if k not in _FREE_ON_RESUME and not k.startswith("_") and k != "command"}
-    settings[_GIVEN] = sorted(_cli.given(args) - set(_FREE_ON_RESUME) - {"command"})
-    if model:
-        settings[_MODEL_HASH] = file_sha256(model)
-    return settings
+               quiet=args.quiet, wide=args.wide, settings=settings, statement=statement, **view)

@@ -326,8 +326,10 @@ def finish(job: Job, study, front) -> int:
 
 def run(args) -> int:
     """Run the subcommand on parsed flags; returns the exit status."""
-    args, state = resumed(args)
-    job = job_from_args(args)
+    if args.resume:
+        job, state = resumed(args, _defaults())
+    else:
+        job, state = job_from_args(args), None
     # Started (a Dask scheduler reached) before anything is printed: a refusal is one line.
     evaluator = _cli.evaluator_from_args(args)
     try:
@@ -339,6 +341,13 @@ def run(args) -> int:
     study, front = search(job, state, evaluator)
     print_study(job, study, front)
     return finish(job, study, front)
+
+
+def _defaults() -> dict:
+    """Every flag's default (what a run not given the flag had)."""
+    p = _cli.Parser()
+    add_arguments(p)
+    return vars(p.parse_args([]))
 
 
 def _pareto_progress(i, n, k, metric):
