@@ -489,3 +489,50 @@ def test_the_gain_margin_flag_reaches_the_stiffest_wall(run_cli, tmp_path):
     assert stable(p, 1.5 * rec["stiffness"], rec["damping"])
     assert not stable(p, 1.5 * rec["stiffness"] * (1 + 1e-4), rec["damping"])
     assert "the stiffest wall found with a gain margin of 1.5" in _verdict(out)
+
+
+def test_a_checkpoint_of_the_earlier_format_is_refused_naming_the_file(run_cli, tmp_path):
+    # Version 1 saved the run's flags; this program saves its options and refuses the old kind
+    # in one line that names the file and the rule, writing nothing.
+    import io
+
+    folder = tmp_path / "old"
+    folder.mkdir()
+    (folder / "checkpoint.json").write_text(json.dumps(
+        {"format": "hapticsim tune checkpoint", "version": 1, "arrays": [], "rows": [],
+         "next": 0, "settings": {"__dict__": {"seed": 0}}, "optimizer": None}))
+    buf = io.BytesIO()
+    np.savez(buf)
+    (folder / "checkpoint.npz").write_bytes(buf.getvalue())
+    rc, out, err = run_cli("tune.py", "--resume", "old")
+    assert rc == 2 and len(err.strip().splitlines()) == 1
+    assert "old/checkpoint.json" in err
+    assert "version 1, this program reads 2" in err
+    assert not (folder / "results.json").exists()
+
+
+@pytest.mark.parametrize("flags", [
+    ["--engine", "discrete", "--method", "ga"],
+    ["--engine", "discrete", "--robust", "worst", "--max-penetration", "0.5", "--mass", "0.02",
+     "--stiffness-bounds", "10", "500", "--iterations", "4"],
+])
+def test_a_checkpoint_rebuilds_the_run_it_records(tmp_path, flags):
+    # The options a checkpoint records come back equal: the objective (its Params and
+    # Constraints), the study's options (the box's bits too) and how the run is shown.
+    from dataclasses import replace
+
+    from hapticsim.cli._tune_job import _job_record
+    from hapticsim.tuning import checkpoint
+
+    parser = _cli.configure(_cli.Parser(prog="tune"), tune)
+    job = tune.job_from_args(parser.parse_args([*flags, "--out", str(tmp_path / "run")]))
+    checkpoint.save(tmp_path, settings=job.settings, state={"rows": [], "next": 0,
+                                                            "optimizer": None})
+    settings, _ = checkpoint.load(tmp_path)
+    back = _job_record(settings)
+    assert back["objective"] == job.objective
+    assert back["study"].bounds.lower.tobytes() == job.study.bounds.lower.tobytes()
+    assert back["study"].bounds.upper.tobytes() == job.study.bounds.upper.tobytes()
+    assert replace(back["study"], bounds=None) == replace(job.study, bounds=None)
+    assert (back["box"], back["box_overridden"], back["statement"]) == (
+        job.box, job.box_overridden, job.statement)
