@@ -34,6 +34,11 @@ DEFAULT_TRAVEL = 0.1
 
 @dataclass(frozen=True)
 class Study:
+    """What :func:`~hapticsim.tuning.study.run_study` found: its ``rows`` (each
+    :class:`~hapticsim.tuning.row.Row` with the rollouts it was scored with), the box it
+    searched (``bounds``, ((k_lo, k_hi), (c_lo, c_hi))), and the properties and methods below
+    that read them; it simulates nothing again but for a row read back from a checkpoint."""
+
     objective: Objective
     seed: int
     bounds: tuple
