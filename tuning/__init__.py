@@ -16,7 +16,10 @@ The one call most users need is :func:`tune`; the layers under it:
   processes, Dask;
 - :mod:`~hapticsim.tuning.study`, :mod:`~hapticsim.tuning.sweep`: what the command line runs
   (the reports of :mod:`hapticsim.reports` and the studies of :mod:`hapticsim.studies` run
-  above this layer).
+  above this layer); the study's parts: :mod:`~hapticsim.tuning.assess` (one gain pair
+  simulated, scored and checked), :mod:`~hapticsim.tuning.row` (its row),
+  :mod:`~hapticsim.tuning.study_result` (what a study found, results.json) and
+  :mod:`~hapticsim.tuning.study_words` (the words of its verdict).
 """
 
 from __future__ import annotations

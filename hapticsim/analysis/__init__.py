@@ -1,4 +1,7 @@
-"""Analysis: what a run or a gain pair means.
+"""Analysis: what a run or a gain pair means, and a device identified from a log
+(:mod:`~hapticsim.analysis.identify`, with :mod:`~hapticsim.analysis.device_log`: the log,
+:mod:`~hapticsim.analysis.identify_models`: the models it fits, and
+:mod:`~hapticsim.analysis.identification`: what the fit found).
 
 - :mod:`~hapticsim.analysis.metrics`: ITAE and the other force-error metrics, overshoot,
   settling, ripple;

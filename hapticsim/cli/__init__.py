@@ -1,7 +1,9 @@
 """The ``hapticsim`` command: one program, a subcommand per job.
 
 - ``hapticsim simulate``: one gain pair on one or more engines;
-- ``hapticsim tune``: tune the gains against the certified global optimum and recommend a pair;
+- ``hapticsim tune``: tune the gains against the certified global optimum and recommend a pair
+  (the run the flags ask for in :mod:`~hapticsim.cli._tune_job`, the printed study in
+  :mod:`~hapticsim.cli._tune_tables`, the files it writes in :mod:`~hapticsim.cli._tune_files`);
 - ``hapticsim map``: the stable (k, c) plane and the analytic conditions;
 - ``hapticsim video``: off-screen video of the handle against the wall;
 - ``hapticsim sweep``: largest stable stiffness and tuned gains over delays, periods and Delta;
