@@ -12,6 +12,7 @@ line that says why.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 from pathlib import Path
@@ -29,7 +30,7 @@ from hapticsim.output.io import write_atomic
 __all__ = ["save", "load", "exists", "remove", "CheckpointError", "OPTIMIZERS", "FORMAT"]
 
 FORMAT = "hapticsim tune checkpoint"
-VERSION = 1
+VERSION = 2
 #: The optimizer classes a checkpoint may hold (SearchRecord: the global search's evaluations).
 OPTIMIZERS = {"MPSO": MPSO, "GA": GA, "SearchRecord": SearchRecord}
 _JSON, _NPZ = "checkpoint.json", "checkpoint.npz"
@@ -156,10 +157,12 @@ def save(folder, *, settings: dict, state: dict) -> None:
     rename; :func:`load` checks that the two match, so a run killed between the two writes
     leaves a checkpoint that is refused, not one that is read wrong.
     """
-    from hapticsim.tuning.study import Row
+    from hapticsim.tuning.row import Row
 
     w = _Writer()
-    rows = [{f: w.value(getattr(r, f)) for f in Row.__dataclass_fields__} for r in state["rows"]]
+    # A row's rollouts are left out (a resumed run simulates a row again where it needs them).
+    kept = [f.name for f in dataclasses.fields(Row) if f.metadata.get("checkpoint", True)]
+    rows = [{f: w.value(getattr(r, f)) for f in kept} for r in state["rows"]]
     doc = {"format": FORMAT, "version": VERSION, "settings": w.value(settings),
            "next": int(state["next"]), "rows": rows, "optimizer": w.optimizer(state["optimizer"])}
     doc["arrays"] = sorted(w.arrays)
@@ -178,7 +181,7 @@ def load(folder) -> tuple[dict, dict]:
     CheckpointError
         If there is none, or it cannot be read, or it is not a checkpoint of this program.
     """
-    from hapticsim.tuning.study import Row
+    from hapticsim.tuning.row import Row
 
     path = Path(folder) / _JSON
     if not path.is_file():

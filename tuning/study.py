@@ -2,458 +2,71 @@
 
 :func:`run_study` runs the requested methods in order on one
 :class:`~hapticsim.tuning.objective.Objective` (the certified ``global`` search first: it is every
-other row's reference), adds the paper's Table 5 gains as fixed baseline rows, and describes every
-gain pair the same way: its objective on the tuning engine and its gap to the global optimum, its
-stability (exact, eqs. 5-6, passivity, and for every Delta in [-1, 1]) in numbers and in words, and
-its ITAE on the other two engines. :attr:`Study.recommended` is the best exactly stable pair of all
-rows (stable for every Delta in [-1, 1] when the objective is robust) that comes to rest over the
-confirmation horizon, or None when no row is; :meth:`Study.boundary` is the stability boundary at
-its damping and :meth:`Study.warnings` what makes it unfit to use (a penetration beyond the
-device's travel). A
-Ctrl-C ends the running method with its best point so far and skips the rest;
-:attr:`Study.interrupted` says so.
+other row's reference), adds the paper's Table 5 gains as fixed baseline rows, and assesses every
+gain pair the same way (:func:`~hapticsim.tuning.assess.assess_pair`, a
+:class:`~hapticsim.tuning.row.Row`): its objective on the tuning engine and its gap to the global
+optimum, its stability (exact, eqs. 5-6, passivity, and for every Delta in [-1, 1]) in numbers
+and in words, and its ITAE on the other two engines. What it found is a
+:class:`~hapticsim.tuning.study_result.Study`: :attr:`Study.recommended` is the best exactly
+stable pair of all rows (stable for every Delta in [-1, 1] when the objective is robust) that
+comes to rest over the confirmation horizon, or None when no row is; :meth:`Study.boundary` is
+the stability boundary at its damping, :meth:`Study.warnings` what makes it unfit to use (a
+penetration beyond the device's travel) and :meth:`Study.results` results.json. A Ctrl-C ends
+the running method with its best point so far and skips the rest; :attr:`Study.interrupted`
+says so. The names of those modules are importable from here too.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
+from hapticsim.tuning.assess import assess_pair
 from hapticsim.tuning.bounds import BOX_NAMES, named_bounds, stable_region_exists
-from hapticsim.tuning.confirm import Check, check
 from hapticsim.tuning.global_search import polish
-from hapticsim.tuning.objective import Objective, no_wall_score, stable_over_delta
-from hapticsim.tuning.problem import stable_enough
+from hapticsim.tuning.objective import Objective
 from hapticsim.tuning.result import OptimizeResult, as_bounds
 from hapticsim.tuning.rollout_search import POLISH
+from hapticsim.tuning.row import Row, verdict
 from hapticsim.tuning.stiffest import stiffest_wall
+from hapticsim.tuning.study_result import DEFAULT_TRAVEL, Study, boundary_at
+from hapticsim.tuning.study_words import ADVICE, radius_words, rollout_note
 from hapticsim.tuning.tuner import METHODS, VARIANTS, make_problem, run_method
 
-from hapticsim import ENGINES, compute_metrics, simulate, stability
-from hapticsim.analysis.regime import STABLE, classify
-from hapticsim.analysis.stability import stable_over_uncertainty
-from hapticsim.analysis.stability_map import top_of_feasible
 from hapticsim.loop.paper import DEFAULT_ITERATIONS, TABLE4, TABLE5
 from hapticsim.loop.params import MAX_GAIN, ParameterError
-from hapticsim.output.io import json_ready
 
 __all__ = ["METHODS", "DEFAULT_METHODS", "BOX_NAMES", "VARIANTS", "Study", "Row", "run_study",
-           "rollout_note", "describe", "verdict", "ADVICE", "DEFAULT_TRAVEL", "boundary_at",
+           "StudyOptions",
+           "rollout_note", "assess_pair", "verdict", "ADVICE", "DEFAULT_TRAVEL", "boundary_at",
            "radius_words"]
 
 #: What ``tune.py`` runs when no method is named: the paper's study and its reference.
 DEFAULT_METHODS = ("global", "ga", "mpso", "zn")
 _STREAM = {"ga": 1, "mpso": 2, "de": 3, "cmaes": 4}   # one rng stream per method and seed
 _NAMES = ("stiffness bounds", "damping bounds")
-#: The settings a verdict may advise changing, named as :func:`run_study`'s, the objective's and
-#: the constraints' keywords; a front end that names them otherwise (the command line: its
-#: flags) puts its own words for each phrase.
-ADVICE = {
-    "robust": "robust='worst'",
-    "box": "the box (bounds=)",
-    "budget": "population= and iterations=",
-    "floor": "Constraints.min_stiffness",
-    "wide": "bounds='wide'",
-    "penetration": "a steady penetration bound (Constraints.from_penetration)",
-    "peak": "a peak penetration bound (Constraints.max_peak_penetration)",
-    "stiffness": "the stiffness objective (metric='stiffness')",
-}
-
-#: The device's travel a recommended wall's penetration is checked against by default, m: of the
-#: order of a desktop device's range along one axis (docs/walls.md, "Penetration and travel").
-DEFAULT_TRAVEL = 0.1
 
 
-def verdict(exact_stable: bool, stable_all_delta: bool, robust: bool) -> str:
-    """The stability verdict of a pair, in words."""
-    if not exact_stable:
-        return "UNSTABLE"
-    if robust and not stable_all_delta:
-        return "UNSTABLE for some Delta"
-    return "stable"
+@dataclass(frozen=True, kw_only=True)
+class StudyOptions:
+    """What :func:`run_study` runs besides the objective, as one record (its keywords of the
+    same names: :meth:`keywords`). ``iterations``: ``{"mpso": ..., "ga": ...}`` or None for
+    Tables 4 and 3."""
 
-
-@dataclass(frozen=True)
-class Row:
-    """One gain pair of the study and what the project computes of it.
-
-    ``objective`` is the objective on the tuning engine (no penalty); ``gap`` is
-    ``objective / reference - 1`` against the global row (None without one); ``feasible`` is
-    True when the pair is exactly stable at every Delta the objective must hold and meets the
-    objective's constraints (``violated`` names those it breaks); ``penetration`` is the steady
-    penetration F_h / k, m; ``peak_penetration`` the transient one, max (x - x_w) over the
-    rollout, m (the largest over the scored Delta values; a diverged run's is held at the
-    position bound, and ``metrics["diverged"]`` says so); ``ripple`` the held force's peak to
-    peak over the last quarter of the rollout, N (the largest over the scored Delta values; inf
-    once diverged); ``check`` the exact engine's and the long horizon's word on it
-    (:func:`hapticsim.tuning.confirm.check`).
-    """
-
-    method: str
-    stiffness: float
-    damping: float
-    objective: float
-    nfev: int
-    metrics: dict
-    stability: dict
-    stable_all_delta: bool
-    cross_check: dict
-    feasible: bool = False
-    verdict: str = ""
-    gap: float | None = None
-    result: OptimizeResult | None = None
-    penetration: float = float("inf")
-    violated: tuple = ()
-    regime: dict = field(default_factory=dict)
-    ripple: float = float("nan")
-    check: Check | None = None
-    peak_penetration: float = float("nan")
-
-    @property
-    def at_rest(self) -> bool:
-        """The wall comes to rest: every run over the confirmation horizon (``settles`` or
-        ``steady-error``; under a ripple bound, a limit cycle within it), or without one the
-        rollout on the tuning horizon. A wall that limit-cycles, diverges or is undecided there
-        is never recommended, whatever the root test says."""
-        if self.check is not None:
-            return self.check.at_rest
-        return self.regime.get("regime") in (None,) + STABLE
-
-    @property
-    def confirmed(self) -> bool:
-        """Feasible, at rest (:attr:`at_rest`), confirmed over the long horizon, and agreed on
-        by the engines (:mod:`hapticsim.tuning.confirm`)."""
-        return self.feasible and self.at_rest and (self.check is None or self.check.confirmed)
-
-    def unconfirmed_words(self) -> str:
-        """Why a feasible row is not confirmed, in words ('' when it is)."""
-        if self.check is not None:
-            return self.check.words()
-        return "" if self.at_rest else f"its rollout is {_regime_words(self.regime)}"
-
-    def to_dict(self) -> dict:
-        out = {"method": self.method, "stiffness": self.stiffness, "damping": self.damping,
-               "paper_K": self.damping, "paper_B": self.stiffness,
-               "objective": self.objective, "gap": self.gap, "verdict": self.verdict,
-               "penetration": self.penetration, "peak_penetration": self.peak_penetration,
-               "ripple": self.ripple,
-               "violated": list(self.violated),
-               "feasible": self.feasible, "nfev": self.nfev, "metrics": self.metrics,
-               "stability": self.stability, "stable_all_delta": self.stable_all_delta,
-               "cross_check": self.cross_check, **self.regime}
-        if self.check is not None:
-            out.update(self.check.to_dict())
-            out["confirmed"] = self.confirmed
-        if self.result is not None:
-            out.update(nit=self.result.nit, success=self.result.success,
-                       message=self.result.message, method_objective=self.result.fun,
-                       **self.result.extra)
-        return json_ready(out)
-
-
-@dataclass(frozen=True)
-class Study:
-    objective: Objective
-    seed: int
-    bounds: tuple
-    rows: list = field(default_factory=list)
-    stable_region_found: bool = True
-    interrupted: bool = False
+    methods: tuple = DEFAULT_METHODS
+    bounds: object = "wide"
+    seed: int = 0
     variant: str = "improved"
-    why: str = ""
+    population: int = TABLE4["population"]
+    iterations: dict | None = None
+    budget: int | None = None
+    baselines: bool = True
+    walls: bool = True
     travel: float = DEFAULT_TRAVEL
 
-    @property
-    def reference(self) -> Row | None:
-        """The global row, every gap's reference (None if it was not run or found nothing)."""
-        for r in self.rows:
-            if r.method == "global" and r.feasible:
-                return r
-        return None
-
-    @property
-    def recommended(self) -> Row | None:
-        """The best confirmed row (lowest objective): feasible, agreed on by the engines and
-        confirmed over the long horizon (:attr:`Row.confirmed`); None when no row is."""
-        ok = [r for r in self.rows if r.confirmed and np.isfinite(r.objective)]
-        return min(ok, key=lambda r: r.objective) if ok else None
-
-    @property
-    def unconfirmed(self) -> list:
-        """Feasible rows that do not come to rest, or that the exact engine or the long horizon
-        does not confirm."""
-        return [r for r in self.rows if r.feasible and not r.confirmed]
-
-    def boundary(self) -> dict | None:
-        """The stability boundary at the recommended damping: ``{"stiffness", "damping",
-        "gain_margin"}`` (N/m, N s/m, and the boundary's stiffness over the recommended one),
-        the largest exactly stable k there at every Delta the objective holds (the Z-width's
-        edge: a limit, never a wall to render); None without a recommendation or where the
-        rollout decides (the root test sees only the loop's linear part)."""
-        r = self.recommended
-        if r is None or self.objective.params.rollouts_decide:
-            return None
-        k = boundary_at(self.objective, r.damping)
-        return {"stiffness": k, "damping": r.damping,
-                "gain_margin": float(k / r.stiffness) if r.stiffness > 0 else float("inf")}
-
-    def warnings(self) -> list:
-        """What makes the recommended wall unfit to use, as dicts with ``kind`` and ``words``
-        (empty when nothing does): ``{"kind": "penetration", "steady", "peak", "travel"}`` (m)
-        where its steady penetration F_h / k or its peak penetration exceeds the device's
-        :attr:`travel`."""
-        r = self.recommended
-        if r is None:
-            return []
-        steady, peak = r.penetration, r.peak_penetration
-        over = [name for name, x in (("steady", steady), ("peak", peak))
-                if (np.isfinite(x) and x > self.travel) or x == float("inf")]
-        if not over:
-            return []
-        fh = abs(self.objective.params.force)
-        o = self.objective
-        advice = (f"the stiffest wall this loop keeps stable with a gain margin of {o.margin:g}; "
-                  "a shorter period or delay, or more device damping, reach a stiffer one"
-                  if o.metric == "stiffness" else
-                  f"{ADVICE['penetration']}, {ADVICE['peak']} or {ADVICE['stiffness']} designs a "
-                  "wall within it")
-        words = (f"a {fh:g} N push sits {_length(steady)} inside the wall (peak "
-                 f"{_length(peak)}), beyond the device's travel of {_length(self.travel)}: the "
-                 f"hand goes through it, a wall of no use; {advice}")
-        return [{"kind": "penetration", "steady": steady, "peak": peak, "travel": self.travel,
-                 "exceeded": over, "words": words}]
-
-    def verdict(self) -> str:
-        """The study's verdict in one line: the recommended pair, its stability, objective and
-        gap, and whether the global optimum was certified; or that no stable pair was found, and
-        why."""
-        r = self.recommended
-        o = self.objective
-        if r is not None and o.params.rollouts_decide:
-            none = no_wall_score(o.params, o.metric, o.duration)
-            score = ("the stiffest wall found" if o.metric == "stiffness" else
-                     f"{o.metric.upper()} {r.objective:.6g} against {none:.6g} with no wall")
-            return (f"recommended: k = {r.stiffness:.6g} N/m, c = {r.damping:.6g} N s/m "
-                    f"({r.method}): {r.verdict} on {o.engine} with {o.params.rollout_reason} "
-                    f"({rollout_note(o.params)}); {_confirmed_words(r)}; {score}; "
-                    f"{_penetration_words(r)}" + self._warning_words())
-        if r is None and self.unconfirmed:
-            bad = "; ".join(f"{u.method}: {u.unconfirmed_words()}" for u in self.unconfirmed)
-            return (f"no pair recommended: every feasible row fails its confirmation: it does "
-                    f"not come to rest, or the exact engine or the long horizon does not "
-                    f"confirm it ({bad})")
-        if r is None and o.params.rollouts_decide and not self.why:
-            cons = o.constraints
-            goal = ("comes to rest or stays within the ripple bound"
-                    if cons.max_ripple is not None else "comes to rest (settles or holds a "
-                    "steady error)")
-            return (f"no pair found that {goal} on {o.engine} with "
-                    f"{o.params.rollout_reason} (every row's rollout keeps oscillating or "
-                    "diverges" + (f", or breaks the constraints ({cons.describe()})"
-                                  if cons.active else "")
-                    + f"; widen {ADVICE['box']}, or raise {ADVICE['budget']}"
-                    + (", or relax the constraints" if cons.active else "")
-                    + ")")
-        if r is None:
-            why = self.why or "the box holds feasible pairs, but no method ended on one"
-            return (f"no {'feasible' if o.constraints.active else 'stable'} pair found: "
-                    f"{why}")
-        st = r.stability
-        held = ("stable for every Delta in [-1, 1]" if r.stable_all_delta else
-                f"not stable for every Delta in [-1, 1] ({ADVICE['robust']} tunes for that)")
-        cert = ""
-        ref = self.reference
-        if ref is not None and ref.result is not None and "certificate" in ref.result.extra:
-            c = ref.result.extra["certificate"]
-            cert = (f"; global optimum certified within {100 * c['gap_bound']:.2g}%"
-                    if c["certified"] else "; global optimum not certified")
-        if o.metric == "stiffness":
-            score = "the stiffest wall found" + (f" with a gain margin of {o.margin:g}"
-                                                 if o.margin > 1 else " (no gain margin)")
-        else:
-            none = no_wall_score(o.params, o.metric, o.duration)
-            useless = "" if r.objective < none else " (no better than no wall at all)"
-            score = (f"{o.metric.upper()} {r.objective:.6g} against {none:.6g} with no wall"
-                     f"{useless}")
-        cons = (f"; meets {o.constraints.describe()}" if o.constraints.active else "")
-        agreed = f"; {_confirmed_words(r)}" if r.check is not None and r.check.long else ""
-        edge = self.boundary()
-        ratio = edge["gain_margin"]
-        edge_words = (f"; the boundary (the Z-width's edge, never a wall to render) at c = "
-                      f"{edge['damping']:.6g} N s/m is k = {edge['stiffness']:.6g} N/m, "
-                      f"{ratio:.4g} x the recommended" if np.isfinite(edge["stiffness"]) else "")
-        return (f"recommended: k = {r.stiffness:.6g} N/m, c = {r.damping:.6g} N s/m "
-                f"({r.method}): exactly stable (spectral radius "
-                f"{radius_words(st['spectral_radius'])}), {held}, "
-                f"{'passive' if st['passive'] else 'not passive'}{cons}{agreed}; {score}"
-                + ("" if r.gap is None else f", gap {100 * r.gap:+.2f}%") + cert
-                + f"; {_penetration_words(r)}{edge_words}" + self._warning_words())
-
-    def _warning_words(self) -> str:
-        """The recommendation's warnings, to append to its line ('' without any)."""
-        return "".join(f"; WARNING: {w['words']}" for w in self.warnings())
-
-
-def _regime_words(regime: dict) -> str:
-    """A row's regime dict in words (as :meth:`hapticsim.analysis.regime.Regimes.describe`)."""
-    label = regime.get("regime", "?")
-    if label == "limit-cycle" and regime.get("amplitude") is not None:
-        f = regime.get("frequency")
-        return (f"limit-cycle ({regime['amplitude'] * 1e3:.3g} mm"
-                + (f" at {f:.3g} Hz)" if f is not None else ")"))
-    if label == "undecided" and regime.get("regime_horizon") is not None:
-        return f"undecided within {regime['regime_horizon']:.4g} s"
-    return label
-
-
-def _length(x: float) -> str:
-    """A length in words, m (``inf`` spelt out for a wall of no stiffness)."""
-    return "infinitely far" if x == float("inf") else f"{x:.3g} m"
-
-
-def _penetration_words(r: Row) -> str:
-    """The recommended wall's steady and peak penetration, in words."""
-    peak = ("diverged" if r.metrics.get("diverged") else
-            f"{r.peak_penetration:.4g} m" if np.isfinite(r.peak_penetration) else "n/a")
-    steady = f"{r.penetration:.4g} m" if np.isfinite(r.penetration) else "inf"
-    return f"penetration: steady F_h / k = {steady}, peak {peak}"
-
-
-def radius_words(rho: float) -> str:
-    """A spectral radius with the digits that tell it from 1 (``0.9999999988``, not ``1``)."""
-    gap = abs(1.0 - float(rho))
-    if gap == 0 or gap >= 1e-5 or not np.isfinite(gap):
-        return f"{rho:.6g}"
-    return f"{rho:.{int(np.ceil(-np.log10(gap))) + 2}f}"
-
-
-def boundary_at(objective: Objective, damping: float, *, rtol: float = 1e-7) -> float:
-    """The stability boundary's stiffness at ``damping``, N/m: the largest k exactly stable at
-    every Delta the objective must hold (the Z-width's edge there; NaN where even a vanishing
-    stiffness is unstable), by the stability map's scan and bisection to ``rtol``."""
-    deltas = objective.check_deltas()
-    scenarios = objective.check_scenarios()
-    # Beyond eq. (6) at every Delta: surely unstable (as the stability map's scan starts).
-    k_top = max(4.0 * (p.effective_damping + damping) / p.period + 10.0 for p in scenarios)
-
-    def ok(k, c):
-        return stable_over_uncertainty(objective.params, k, c, deltas)
-
-    scan = 192 if objective.params.hardware else 48
-    return float(top_of_feasible(ok, np.array([float(damping)]), 1e-6 * k_top, k_top,
-                                 rtol=rtol, scan=scan)[0])
-
-
-def _confirmed_words(r: Row) -> str:
-    """How the recommended row was confirmed, in words."""
-    c = r.check
-    where = ", ".join(f"{c.long_words(e)} on {e}" for e in c.long)
-    if c.engines is None:
-        return f"over {c.horizon:g} s: {where}"
-    diff = c.engines["relative_difference"]
-    return (f"over {c.horizon:g} s: {where}; the exact engine agrees"
-            + (f" (objective within {100 * abs(diff):.2g} %)" if diff is not None else ""))
-
-
-def rollout_note(params) -> str:
-    """Why the linear checks are not the verdict where rollouts decide (the tables and JSON say
-    it), naming the loop's own elements that decide it."""
-    return ("root test, eqs. (5)-(6), passivity and the tf cross-check not applicable: "
-            f"{params.rollout_reason} makes the loop nonlinear, and they describe its linear "
-            "part only; the verdict is the rollout's regime")
-
-
-def describe(objective: Objective, method: str, x, *, nfev=0, result=None) -> Row:
-    """Objective, metrics, stability, regime and cross-engine ITAE of the gains ``x = (k, c)``,
-    and the exact engine's and the long horizon's word on them
-    (:func:`hapticsim.tuning.confirm.check`).
-
-    With Coulomb friction the verdict is the rollout's regime, the stability entries describe
-    the linear part only (``stability["applies"]`` is False) and the tf cross-check is None.
-    Where the exact engine or the long horizon disagrees, the verdict says how.
-    """
-
-    p = objective.params
-    x = np.asarray(x, dtype=float)
-    gains = x[None, :]
-    traj = simulate(p, gains, duration=objective.duration, engine=objective.engine,
-                    **objective.engine_options)
-    metrics = compute_metrics(traj).row(0)
-    metrics["diverged_at"] = traj.diverged_at(0)
-    regimes = classify(traj)
-    cross, others = {}, {}
-    for engine in ENGINES:
-        if engine == objective.engine:
-            continue
-        if engine == "tf" and p.rollouts_decide:
-            cross[engine] = None                    # the linear model has no friction
-            continue
-        others[engine] = simulate(p, gains, duration=objective.duration, engine=engine)
-        cross[engine] = float(compute_metrics(others[engine]).itae[0])
-    st = stability(p, gains).row(0)
-    if p.rollouts_decide:
-        st["applies"] = False
-        st["note"] = rollout_note(p)
-    all_delta = bool(stable_over_delta(p, gains)[0])
-    resp = replace(objective, stability_penalty=False).responses(gains)
-    peak = float(resp.peak_penetration[0])
-    if not np.isfinite(peak):
-        # The objective scores without rollouts (the stiffness objective): the peak is read off
-        # the rollouts of its scenarios all the same.
-        peak = float(replace(objective, metric="itae", stability_penalty=False)
-                     .responses(gains).peak_penetration[0])
-    broken = violated(objective, gains[0], resp)
-    stable_ok = bool(stable_enough(objective, gains)[0]) and bool(resp.unsettled[0] == 0)
-    word = (regimes.describe(0) if p.rollouts_decide else
-            verdict(st["exact_stable"], all_delta, objective.robust != "none"))
-    checked = check(objective, x, trajectory=traj,
-                    exact_trajectory=None if objective.engine_options else others.get("discrete"),
-                    exact_stable=None if p.rollouts_decide else bool(st["exact_stable"]))
-    feasible = stable_ok and not broken
-    if checked.words(long=feasible):
-        word += f"; {checked.words(long=feasible)}"
-    return Row(method=method, stiffness=float(x[0]), damping=float(x[1]),
-               objective=float(resp.score[0]), nfev=int(nfev), metrics=metrics,
-               stability=st, stable_all_delta=all_delta, cross_check=cross,
-               feasible=feasible, verdict=word,
-               result=result, penetration=penetration(p, x[0]), violated=broken,
-               regime=regimes.row(0), ripple=float(resp.ripple[0]), check=checked,
-               peak_penetration=peak)
-
-
-def penetration(params, stiffness: float) -> float:
-    """Steady penetration F_h / k of the wall, m (inf for k = 0)."""
-    return float(abs(params.force) / stiffness) if stiffness > 0 else float("inf")
-
-
-def violated(objective, x, response) -> tuple:
-    """Names of the constraints the gains ``x`` break (``response``: the objective's
-    :class:`~hapticsim.tuning.objective.Responses` of them, one pair)."""
-    c = objective.constraints
-    gains = np.asarray(x, dtype=float)[None, :]
-    robust = objective.robust != "none"
-    out = []
-    if not stable_enough(objective, gains)[0] and stable_over_uncertainty(
-            objective.params, gains[:, 0], gains[:, 1], objective.check_deltas())[0]:
-        # Exactly stable, but not enough: within the spectral radius bound, or not at G k.
-        at_k = replace(objective, gain_margin=1.0)
-        if c.max_spectral_radius is not None and not stable_enough(at_k, gains)[0]:
-            out.append("max_spectral_radius")
-        if objective.margin > 1.0 and stable_enough(at_k, gains)[0]:
-            out.append("gain_margin")
-    if c.min_stiffness > 0 and gains[0, 0] < c.min_stiffness:
-        out.append("min_stiffness")
-    if c.passive and c.gain_violation(objective.params, gains, robust=robust)[0] > 0:
-        out.append("passive")
-    if c.overshoot_violation(response.overshoot[0]) > 0:
-        out.append("max_overshoot")
-    if c.settling_violation(response.settling[0]) > 0:
-        out.append("max_settling")
-    if c.ripple_violation(response.ripple[0]) > 0:
-        out.append("max_ripple")
-    if c.peak_penetration_violation(response.peak_penetration[0]) > 0:
-        out.append("max_peak_penetration")
-    return tuple(out)
+    def keywords(self) -> dict:
+        """The options as :func:`run_study`'s keywords (``methods`` among them)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 def _with_gaps(rows: list) -> list:
@@ -558,7 +171,7 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
         if method == "global":
             first_global = res
         if res.x is not None and np.all(np.isfinite(res.x)):
-            rows.append(describe(objective, method, res.x, nfev=res.nfev, result=res))
+            rows.append(assess_pair(objective, method, res.x, nfev=res.nfev, result=res))
         if res.message == "interrupted":  # its last checkpoint stays, to resume it from there
             interrupted = True
             break
@@ -571,7 +184,7 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
     if baselines and not interrupted:
         for name, row in TABLE5.items():
             g = row.gains
-            rows.append(describe(objective, f"paper-{name}", [g.stiffness, g.damping]))
+            rows.append(assess_pair(objective, f"paper-{name}", [g.stiffness, g.damping]))
     if not interrupted and search is not None:
         rows = _reference_holds(objective, search, rows, evaluator, first=first_global)
     if search is None:
@@ -589,21 +202,29 @@ def run_study(objective: Objective, methods=DEFAULT_METHODS, *, bounds="wide", s
                + (", or relax the constraints" if cons.active else ""))
     else:
         why = ""
+    model, device = objective.engine_options.get("model"), None
+    if model:
+        from hapticsim.plants.device import describe_device
+
+        device = describe_device(model, objective.params)
     return Study(objective=objective, seed=seed, bounds=tuple(map(tuple, np.column_stack(
         [(search or b).lower, (search or b).upper]).tolist())), rows=_with_gaps(rows),
         stable_region_found=not why, interrupted=interrupted, variant=variant, why=why,
-        travel=float(travel))
+        travel=float(travel), device=device)
 
 
 def _reference_holds(objective: Objective, box, rows: list, evaluator, first=None) -> list:
-    """``rows`` with a global row that no other feasible row beats.
+    """``rows`` with a global row that no other feasible row beats by more than its
+    certificate's gap bound.
 
     Where another row is feasible and better than the global one (by more than the
     certificate's gap bound when it is certified, by anything otherwise), or feasible where the
     global search found no feasible pair (``first``: its result), the reference search goes on
     from that row's pair: a Nelder-Mead on the tuning engine from its genes, whose best point
     (that pair at worst) becomes the global row; its certificate then says so and is not
-    certified. So every feasible row has a reference, and no gap is negative against it."""
+    certified. So every feasible row has a reference, and no gap is below minus the gap bound
+    of a certified reference (a row within that bound may beat it by a little: a gap of
+    -1e-4 under a bound of 0.2 %), nor negative against one that is not certified."""
 
     if objective.metric == "stiffness":
         return rows
@@ -637,7 +258,7 @@ def _reference_holds(objective: Objective, box, rows: list, evaluator, first=Non
                   fun=float(min(f, best.objective)), success=True,
                   message=f"{first.message}; continued from {best.method}",
                   extra={**first.extra, "certificate": new_cert})
-    row = describe(objective, "global", x, nfev=res.nfev, result=res)
+    row = assess_pair(objective, "global", x, nfev=res.nfev, result=res)
     if ref is None:      # one global row: the continued search's replaces an infeasible first
         return [row] + [r for r in rows if r.method != "global"]
     return [row if r is ref else r for r in rows]
@@ -658,7 +279,7 @@ def _stiffest_robust(objective: Objective, box, evaluator) -> list:
     res = stiffest_wall(walls, box, evaluator=evaluator)
     if not res.success:
         return []
-    row = describe(objective, STIFFEST, res.x, nfev=res.nfev, result=res)
+    row = assess_pair(objective, STIFFEST, res.x, nfev=res.nfev, result=res)
     if row.feasible and not row.confirmed and objective.params.rollouts_decide:
         row = _confirmed_below(objective, row)
     return [row]
@@ -680,7 +301,7 @@ def _confirmed_below(objective: Objective, row: Row) -> Row:
     k = row.stiffness
     for _ in range(_DOWN_STEPS):
         k *= _DOWN
-        cand = describe(objective, STIFFEST, [k, c], nfev=row.nfev, result=row.result)
+        cand = assess_pair(objective, STIFFEST, [k, c], nfev=row.nfev, result=row.result)
         if cand.confirmed:
             good = cand
             break
@@ -689,7 +310,7 @@ def _confirmed_below(objective: Objective, row: Row) -> Row:
         return row
     for _ in range(_BISECT):
         mid = float(np.sqrt(good.stiffness * fail))
-        cand = describe(objective, STIFFEST, [mid, c], nfev=row.nfev, result=row.result)
+        cand = assess_pair(objective, STIFFEST, [mid, c], nfev=row.nfev, result=row.result)
         if cand.confirmed:
             good = cand
         else:
