@@ -109,7 +109,7 @@ class Params:
 
     ``Params()`` is the paper's Table 1 device as given: m = 0.01 kg, b = 0.022 N s/m,
     T = 1 ms, td = 10 ms and Delta = 0, and ``Params(mass=0.04, device_damping=0.03)`` a device
-    of the user's own as given, the same as the flags ``--mass 0.04 --device-damping 0.03``.
+    of the user's own as given (what the command line builds from its mass and damping options).
     The paper's cases are named: ``Params.case(2)`` (td = 10 ms, Delta = 1), ``Params.case(1)``
     (td = 0, Delta = 0), with any field changed by keyword (``Params.case(2, period=0.0005)``).
 
