@@ -18,6 +18,8 @@ from scipy import signal
 from hapticsim.loop.coupling import as_gain_arrays
 from hapticsim.loop.params import ParameterError, Params
 from hapticsim.loop.trajectory import Bounds, Trajectory, sample_count
+from hapticsim.plants.linear import LinearDevice, continuous_polynomials
+from hapticsim.plants.loop_model import loop_model
 
 __all__ = ["DELAY_MODELS", "delay_polynomials", "transfer_functions", "simulate"]
 
@@ -68,10 +70,36 @@ def _padded(*polys: np.ndarray) -> list[np.ndarray]:
     return [np.pad(p, (0, size - p.size)) for p in polys]
 
 
+def _device_polynomials(dev: LinearDevice):
+    """The device's (Delta, N_yF, N_yh, N_xF, N_xh), lowest power first, from its continuous
+    model (:func:`hapticsim.plants.linear.continuous_polynomials`): y (the sensed
+    position) and x (the handle) are (N_yF F_f + N_yh F_h) / Delta and (N_xF F_f + N_xh F_h) /
+    Delta, F_f the law's force (positive out of the wall, so N_yF < 0). All five are scaled so
+    -N_yF has a unit lowest coefficient, the scale of the law's polynomials: the rigid device's
+    Delta is then s (m_D s + b_D) and N_yF = -1."""
+    delta, nums = continuous_polynomials(dev)
+    (n_yf, n_yh), (n_xf, n_xh) = nums[dev.sensed], nums[dev.handle]
+    scale = -n_yf[np.flatnonzero(n_yf)[0]]
+    return tuple(p / scale for p in (delta, n_yf, n_yh, n_xf, n_xh))
+
+
+def _exact_quotient(num: np.ndarray, den: np.ndarray, size: np.ndarray) -> np.ndarray:
+    """num / den (lowest power first) where den divides num exactly; ``size`` is the magnitude
+    of num's terms before their cancellation, the scale of its round-off."""
+    quo, rem = P.polydiv(num, den)
+    if np.any(np.abs(rem) > 1e-9 * np.max(size)):
+        raise ArithmeticError("the device's transfer functions do not share their denominator: "
+                              f"remainder {rem} of {num} / {den}")
+    return quo
+
+
 def transfer_functions(params: Params, stiffness: float, damping: float, *,
                        delay_model: str = "taylor", pade_order: int = 3, zoh_delay: bool = False
                        ) -> tuple[np.ndarray, np.ndarray]:
     """The closed loop as (numerators, denominator), highest power first.
+
+    The device's polynomials come from the loop model (:func:`_device_polynomials`), the law's
+    (delay, velocity filter, local damping) are written here in continuous form.
 
     Returns
     -------
@@ -83,11 +111,9 @@ def transfer_functions(params: Params, stiffness: float, damping: float, *,
     """
     tau = params.delay + (params.period / 2 if zoh_delay else 0.0)
     hn, hd = delay_polynomials(tau, delay_model, pade_order=pade_order)
-    m, b = params.effective_mass, params.effective_damping
     # numpy.polynomial works lowest power first; flip in and out.
     hn, hd = hn[::-1], hd[::-1]
     s = np.array([0.0, 1.0])
-    body = np.array([0.0, b, m])               # s (m s + b): the handle
     fn, fd = _filter_polynomials(params)
     # u = (k F_d + c s F_n) / F_d y: c s + k without a filter.
     ctrl = P.polyadd(stiffness * fd, damping * P.polymul(s, fn))
@@ -97,35 +123,38 @@ def transfer_functions(params: Params, stiffness: float, damping: float, *,
         lpd = np.array([1.0, 1.0 / (2.0 * np.pi * params.local_cutoff)])
         rest = P.polymul(lpd, hd)
         gn = P.polyadd(gn, params.local_damper * P.polymul(P.polymul(s, fn), rest))
-    amp = (np.array([1.0, 1.0 / (2.0 * np.pi * params.amplifier_bandwidth)])
-           if params.has_amplifier else np.ones(1))
-    rest = P.polymul(amp, rest)                # A_d times the law's denominator but F_d
-    q = P.polymul(rest, fd)                    # A_d G_d
-    if params.has_transmission:
-        motor = np.array([0.0, params.motor_damping, params.motor_mass])
-        spring = np.array([params.transmission_stiffness, params.transmission_damping])
-        device = P.polyadd(P.polymul(motor, body), P.polymul(spring, P.polyadd(motor, body)))
-        to_sensed, force_in = spring, P.polyadd(body, spring)
-    else:
-        device, to_sensed, force_in = body, np.ones(1), np.ones(1)
-    loop, feedback = _padded(P.polymul(device, q), P.polymul(force_in, gn))
+    q = P.polymul(rest, fd)                    # G_d
+    dev = loop_model(params).device
+    delta, n_yf, n_yh, n_xf, n_xh = _device_polynomials(dev)
+    loop, feedback = _padded(P.polymul(delta, q), -P.polymul(n_yf, gn))
     den = loop + feedback
     # Where the leading terms cancel (Taylor form with m_D = c tau) leave an exact zero, so the
     # response sees the improper model for what it is rather than a round-off coefficient.
     den[np.abs(den) <= 1e-12 * (np.abs(loop) + np.abs(feedback))] = 0.0
-    sensed = P.polymul(to_sensed, rest)        # y / F_d per unit F_h, times D
-    if params.has_transmission:
-        x_row = P.polyadd(P.polymul(P.polyadd(motor, spring), q), gn)
+    sensed = P.polymul(n_yh, rest)             # y / F_d per unit F_h, times D
+    y_row = P.polymul(n_yh, q)
+    flexible = dev.handle != dev.sensed
+    if flexible:
+        # x = (N_xh G_d + G_n W) / D with W = (N_xF N_yh - N_xh N_yF) / Delta, a polynomial.
+        first, second = P.polymul(n_xf, n_yh), P.polymul(n_xh, n_yf)
+        size = np.abs(np.concatenate([first, second]))
+        x_row = P.polyadd(P.polymul(n_xh, q),
+                          P.polymul(gn, _exact_quotient(P.polysub(first, second), delta, size)))
     else:
-        x_row = P.polymul(to_sensed, q)
-    if params.has_transmission or params.has_amplifier:
-        e_row = P.polysub(den, P.polymul(to_sensed, P.polymul(amp, gn)))
+        x_row = y_row
+    if flexible or not np.array_equal(n_yh, -n_yf):
+        # F_h - F_f with F_f = N_yh G_n / D; at s = 0 the two cancel (a wall holds F_h), and
+        # that is left an exact zero, as the leading terms of D above.
+        held = P.polymul(n_yh, gn)
+        big, held = _padded(den, held)
+        e_row = big - held
+        e_row[np.abs(e_row) <= 1e-12 * (np.abs(big) + np.abs(held))] = 0.0
     else:
-        # Rigid and without a lag the force balance gives e = F_h - F_f = s (m s + b) x exactly.
-        e_row = P.polymul(body, x_row)
+        # Where F_f and F_h meet the same body, F_h - F_f = Delta x exactly.
+        e_row = P.polymul(delta, x_row)
     rows = [x_row, P.polymul(s, P.polymul(fn, sensed)), P.polymul(ctrl, sensed), e_row]
-    if params.has_transmission:
-        rows.append(P.polymul(to_sensed, q))
+    if flexible:
+        rows.append(y_row)
     n = den.size
     num = np.zeros((len(rows), n))
     for i, r in enumerate(rows):
@@ -177,7 +206,8 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
     n = sample_count(duration, params.period)
     t = np.linspace(0.0, n * params.period, n * int(oversample) + 1)
     bsz = k_all.size
-    rows = 5 if params.has_transmission else 4
+    device = loop_model(params).device
+    rows = 5 if device.handle != device.sensed else 4      # the motor side's x_m last
     sig = np.zeros((rows, bsz, t.size))
     diverged = np.full(bsz, -1, dtype=np.int64)
     for i, (k, c) in enumerate(zip(k_all, c_all)):

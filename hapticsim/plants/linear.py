@@ -22,7 +22,8 @@ from scipy import signal
 from hapticsim.loop.params import Params
 
 __all__ = ["phi", "held_segment", "held_step", "plant_matrices", "zoh_plant", "LinearDevice",
-           "continuous_device", "linear_device"]
+           "continuous_device", "linear_device", "adjugate",
+           "continuous_polynomials"]
 
 #: Below this u = t/tau, phi(u) = u - 1 + e^{-u} is summed from its series (the closed form
 #: loses digits to cancellation there).
@@ -199,3 +200,36 @@ def linear_device(params: Params) -> LinearDevice:
     return LinearDevice(a=a, b_force=force, b_drive=drive, ad=ad, bd_force=bd_force,
                        bd_drive=bd_drive, sensed=0, sensed_velocity=1,
                        handle=2 if flex else 0, handle_velocity=3 if flex else 1)
+
+
+def adjugate(ad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """det(z I - A) (highest power first, (..., n + 1)) and the matrices M_j with
+    adj(z I - A) = sum_j M_j z^(n-1-j) ((..., n, n, n)), by the Faddeev-LeVerrier recursion."""
+    n = ad.shape[-1]
+    eye = np.broadcast_to(np.eye(n), ad.shape)
+    coef = [np.ones(ad.shape[:-2])]
+    mats = [eye.copy()]
+    for j in range(1, n + 1):
+        am = ad @ mats[-1]
+        cj = -np.trace(am, axis1=-2, axis2=-1) / j
+        coef.append(cj)
+        if j < n:
+            mats.append(am + cj[..., None, None] * eye)
+    return np.stack(coef, axis=-1), np.stack(mats, axis=-3)
+
+
+def continuous_polynomials(device: LinearDevice) -> tuple[np.ndarray, np.ndarray]:
+    """The device's continuous transfer functions as polynomials, lowest power first.
+
+    Returns
+    -------
+    delta : ndarray, shape (n + 1,)
+        Delta(s) = det(s I - A), monic.
+    nums : ndarray, shape (n, 2, n)
+        N_ij(s) = row i of adj(s I - A) times input j (0: the coupling force F_f, 1: the drive):
+        state i per unit input j is N_ij / Delta.
+    """
+    delta, mats = adjugate(np.asarray(device.a))
+    inputs = np.stack([device.b_force, device.b_drive], axis=1)             # (n, 2)
+    nums = np.einsum("jik,kl->ilj", mats, inputs)
+    return delta[::-1], nums[..., ::-1]
