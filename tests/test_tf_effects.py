@@ -7,13 +7,16 @@ state-space model written from the elements' ODEs and solved exactly for the ste
 exact sampled loop (``engine="discrete"``), which the continuous model approaches as T shrinks.
 """
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 from scipy import signal
 
+import hapticsim.engines.tf as tf_engine
 from hapticsim import Gains, ParameterError, Params, simulate
+from hapticsim.plants.loop_model import loop_model
 
 FILTER_1 = dict(velocity_filter="first-order", velocity_cutoff=100.0)
 FILTER_2 = dict(velocity_filter="butterworth2", velocity_cutoff=100.0)
@@ -35,8 +38,9 @@ GAINS = Gains(50.0, 0.5)      # stable with every effect above, at td = 0 and td
 NO_DELAY = {"delay_model": "none"}
 
 
-def reference(p: Params, k: float, c: float, t: np.ndarray) -> dict:
-    """The loop's step response from its ODEs, state by state (no delay):
+def reference(p: Params, k: float, c: float, t: np.ndarray, *, ground: float = 0.0) -> dict:
+    """The loop's step response from its ODEs, state by state (no delay), with a spring of
+    ``ground`` N/m from the handle to the ground (a toy element; 0: none):
 
     device: rigid m_D x'' + b_D x' = F_h - F, or the motor side m_m x_m'' + b_m x_m' = -F +
     k_t (x - x_m) + b_t (x' - x_m') and the handle m_D x'' + b_D x' = F_h - k_t (x - x_m) -
@@ -78,10 +82,10 @@ def reference(p: Params, k: float, c: float, t: np.ndarray) -> dict:
             dz[idx["xm"]] = z[idx["vm"]]
             dz[idx["vm"]] = (-force + spring - p.motor_damping * z[idx["vm"]]) / p.motor_mass
             dz[idx["x"]] = z[idx["v"]]
-            dz[idx["v"]] = (fh - spring - b * z[idx["v"]]) / m
+            dz[idx["v"]] = (fh - spring - b * z[idx["v"]] - ground * z[idx["x"]]) / m
         else:
             dz[idx["x"]] = z[idx["v"]]
-            dz[idx["v"]] = (fh - force - b * z[idx["v"]]) / m
+            dz[idx["v"]] = (fh - force - b * z[idx["v"]] - ground * z[idx["x"]]) / m
         if p.velocity_filter == "first-order":
             dz[idx["w"]] = wc * (yd - z[idx["w"]])
         elif p.velocity_filter == "butterworth2":
@@ -121,6 +125,33 @@ def test_tf_matches_the_odes_without_delay(name):
             assert got is None, key
             continue
         # Both sides are exact for the step; what is left is the round-off of two realisations.
+        scale = np.max(np.abs(want))
+        np.testing.assert_allclose(got[0], want, rtol=0, atol=1e-8 * scale, err_msg=key)
+
+
+@pytest.mark.parametrize("name", list(EFFECTS))
+def test_a_device_element_written_once_is_seen_by_the_tf_engine(name, monkeypatch):
+    """A toy element added to the loop model's device alone, a spring k_g from the handle to the
+    ground (one entry of the continuous A), reaches the tf engine: its response is the ODEs'
+    with that spring, and far from the device's without it."""
+    p = Params(delay=0.0, uncertainty=1.0, **EFFECTS[name])
+    ground = 2000.0                                    # N/m, 40 times the wall's k
+    model = loop_model(p)
+    dev = model.device
+    a = np.array(dev.a)
+    a[dev.handle_velocity, dev.handle] -= ground / p.effective_mass
+    toy = dataclasses.replace(model, device=dev._replace(a=a))
+    plain = simulate(p, GAINS, engine="tf", duration=0.1, options=NO_DELAY)
+    monkeypatch.setattr(tf_engine, "loop_model", lambda params: toy)
+    tr = simulate(p, GAINS, engine="tf", duration=0.1, options=NO_DELAY)
+    ref = reference(p, GAINS.stiffness, GAINS.damping, tr.t, ground=ground)
+    assert not tr.diverged.any()
+    assert np.max(np.abs(plain.x[0] - ref["x"])) > 0.5 * np.max(np.abs(plain.x[0]))
+    for key, want in ref.items():
+        got = getattr(tr, key)
+        if want is None:
+            assert got is None, key
+            continue
         scale = np.max(np.abs(want))
         np.testing.assert_allclose(got[0], want, rtol=0, atol=1e-8 * scale, err_msg=key)
 

@@ -3,9 +3,11 @@
 The loop is closed in continuous time (the plant of eq. (1) with eq. (4)'s uncertainty, the
 controller c + k/s of eq. (2), the delay replaced by a rational approximation: ``taylor``,
 ``lag``, ``pade`` or ``none``), and its step responses are computed with ``scipy.signal.lsim``
-on a grid of T / oversample, exact for a constant input. Each device effect and the
-local-damping controller enter as their continuous transfer functions. docs/loop.md, "The
-transfer-function model", gives the approximations and the closed-loop formulas.
+on a grid of T / oversample, exact for a constant input. The device, its amplifier and
+transmission included, is the loop model's continuous one (:mod:`hapticsim.plants.loop_model`),
+as polynomials; the velocity filter, the delay and the local-damping controller enter as their
+continuous transfer functions. docs/loop.md, "The transfer-function model", gives the
+approximations and the closed-loop formulas.
 """
 
 from __future__ import annotations
