@@ -113,12 +113,8 @@ def reference(p: Params, k: float, c: float, t: np.ndarray, *, ground: float = 0
             "motor_position": y if flex else None}
 
 
-@pytest.mark.parametrize("name", list(EFFECTS))
-def test_tf_matches_the_odes_without_delay(name):
-    p = Params(delay=0.0, uncertainty=1.0, **EFFECTS[name])
-    tr = simulate(p, GAINS, engine="tf", duration=0.1, options=NO_DELAY)
-    ref = reference(p, GAINS.stiffness, GAINS.damping, tr.t)
-    assert not tr.diverged.any()
+def assert_matches(tr, ref: dict) -> None:
+    """The first run of ``tr`` is :func:`reference`'s ``ref``, signal by signal."""
     for key, want in ref.items():
         got = getattr(tr, key)
         if want is None:
@@ -127,6 +123,15 @@ def test_tf_matches_the_odes_without_delay(name):
         # Both sides are exact for the step; what is left is the round-off of two realisations.
         scale = np.max(np.abs(want))
         np.testing.assert_allclose(got[0], want, rtol=0, atol=1e-8 * scale, err_msg=key)
+
+
+@pytest.mark.parametrize("name", list(EFFECTS))
+def test_tf_matches_the_odes_without_delay(name):
+    p = Params(delay=0.0, uncertainty=1.0, **EFFECTS[name])
+    tr = simulate(p, GAINS, engine="tf", duration=0.1, options=NO_DELAY)
+    ref = reference(p, GAINS.stiffness, GAINS.damping, tr.t)
+    assert not tr.diverged.any()
+    assert_matches(tr, ref)
 
 
 @pytest.mark.parametrize("name", list(EFFECTS))
@@ -147,13 +152,7 @@ def test_a_device_element_written_once_is_seen_by_the_tf_engine(name, monkeypatc
     ref = reference(p, GAINS.stiffness, GAINS.damping, tr.t, ground=ground)
     assert not tr.diverged.any()
     assert np.max(np.abs(plain.x[0] - ref["x"])) > 0.5 * np.max(np.abs(plain.x[0]))
-    for key, want in ref.items():
-        got = getattr(tr, key)
-        if want is None:
-            assert got is None, key
-            continue
-        scale = np.max(np.abs(want))
-        np.testing.assert_allclose(got[0], want, rtol=0, atol=1e-8 * scale, err_msg=key)
+    assert_matches(tr, ref)
 
 
 @pytest.mark.parametrize("name", list(EFFECTS))
