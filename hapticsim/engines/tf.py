@@ -12,6 +12,8 @@ approximations and the closed-loop formulas.
 
 from __future__ import annotations
 
+import functools
+
 import control
 import numpy as np
 from numpy.polynomial import polynomial as P
@@ -20,8 +22,8 @@ from scipy import signal
 from hapticsim.loop.coupling import as_gain_arrays
 from hapticsim.loop.params import ParameterError, Params
 from hapticsim.loop.trajectory import Bounds, Trajectory, sample_count
-from hapticsim.plants.linear import LinearDevice, continuous_polynomials
-from hapticsim.plants.loop_model import loop_model
+from hapticsim.plants.linear import continuous_polynomials
+from hapticsim.plants.loop_model import LoopModel, loop_model
 
 __all__ = ["DELAY_MODELS", "delay_polynomials", "transfer_functions", "simulate"]
 
@@ -72,17 +74,23 @@ def _padded(*polys: np.ndarray) -> list[np.ndarray]:
     return [np.pad(p, (0, size - p.size)) for p in polys]
 
 
-def _device_polynomials(dev: LinearDevice):
-    """The device's (Delta, N_yF, N_yh, N_xF, N_xh), lowest power first, from its continuous
-    model (:func:`hapticsim.plants.linear.continuous_polynomials`): y (the sensed
+@functools.lru_cache(maxsize=64)
+def _device_polynomials(model: LoopModel) -> tuple[np.ndarray, ...]:
+    """The device's (Delta, N_yF, N_yh, N_xF, N_xh), lowest power first, from the model's
+    continuous device (:func:`hapticsim.plants.linear.continuous_polynomials`), once per model
+    (read them, never write them): y (the sensed
     position) and x (the handle) are (N_yF F_f + N_yh F_h) / Delta and (N_xF F_f + N_xh F_h) /
     Delta, F_f the law's force (positive out of the wall, so N_yF < 0). All five are scaled so
     -N_yF has a unit lowest coefficient, the scale of the law's polynomials: the rigid device's
     Delta is then s (m_D s + b_D) and N_yF = -1."""
+    dev = model.device
     delta, nums = continuous_polynomials(dev)
     (n_yf, n_yh), (n_xf, n_xh) = nums[dev.sensed], nums[dev.handle]
     scale = -n_yf[np.flatnonzero(n_yf)[0]]
-    return tuple(p / scale for p in (delta, n_yf, n_yh, n_xf, n_xh))
+    out = tuple(p / scale for p in (delta, n_yf, n_yh, n_xf, n_xh))
+    for p in out:
+        p.flags.writeable = False
+    return out
 
 
 def _exact_quotient(num: np.ndarray, den: np.ndarray, size: np.ndarray) -> np.ndarray:
@@ -126,8 +134,9 @@ def transfer_functions(params: Params, stiffness: float, damping: float, *,
         rest = P.polymul(lpd, hd)
         gn = P.polyadd(gn, params.local_damper * P.polymul(P.polymul(s, fn), rest))
     q = P.polymul(rest, fd)                    # G_d
-    dev = loop_model(params).device
-    delta, n_yf, n_yh, n_xf, n_xh = _device_polynomials(dev)
+    model = loop_model(params)
+    dev = model.device
+    delta, n_yf, n_yh, n_xf, n_xh = _device_polynomials(model)
     loop, feedback = _padded(P.polymul(delta, q), -P.polymul(n_yf, gn))
     den = loop + feedback
     # Where the leading terms cancel (Taylor form with m_D = c tau) leave an exact zero, so the
@@ -145,15 +154,16 @@ def transfer_functions(params: Params, stiffness: float, damping: float, *,
     else:
         x_row = y_row
     if flexible or not np.array_equal(n_yh, -n_yf):
-        # F_h - F_f with F_f = N_yh G_n / D; at s = 0 the two cancel (a wall holds F_h), and
-        # that is left an exact zero, as the leading terms of D above.
+        # F_h - F_f with F_f = N_yh G_n / D. Where the two cancel (at s = 0: a stable wall holds
+        # F_h) leave an exact zero, as in D above.
         held = P.polymul(n_yh, gn)
         big, held = _padded(den, held)
         e_row = big - held
         e_row[np.abs(e_row) <= 1e-12 * (np.abs(big) + np.abs(held))] = 0.0
     else:
-        # Where F_f and F_h meet the same body, F_h - F_f = Delta x exactly.
-        e_row = P.polymul(delta, x_row)
+        # Where F_f and F_h enter alike (N_yh = -N_yF: the rigid device without a lag), F_h - F_f
+        # is Delta G_d / D exactly, with no cancellation.
+        e_row = P.polymul(delta, q)
     rows = [x_row, P.polymul(s, P.polymul(fn, sensed)), P.polymul(ctrl, sensed), e_row]
     if flexible:
         rows.append(y_row)

@@ -17,12 +17,13 @@ import functools
 from typing import NamedTuple
 
 import numpy as np
+from numpy.polynomial import polynomial as P
 from scipy import signal
 
 from hapticsim.loop.params import Params
 
 __all__ = ["phi", "held_segment", "held_step", "plant_matrices", "zoh_plant", "LinearDevice",
-           "continuous_device", "linear_device", "adjugate",
+           "continuous_device", "linear_device",
            "continuous_polynomials"]
 
 #: Below this u = t/tau, phi(u) = u - 1 + e^{-u} is summed from its series (the closed form
@@ -202,34 +203,64 @@ def linear_device(params: Params) -> LinearDevice:
                        handle=2 if flex else 0, handle_velocity=3 if flex else 1)
 
 
-def adjugate(ad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """det(z I - A) (highest power first, (..., n + 1)) and the matrices M_j with
-    adj(z I - A) = sum_j M_j z^(n-1-j) ((..., n, n, n)), by the Faddeev-LeVerrier recursion."""
-    n = ad.shape[-1]
-    eye = np.broadcast_to(np.eye(n), ad.shape)
-    coef = [np.ones(ad.shape[:-2])]
-    mats = [eye.copy()]
-    for j in range(1, n + 1):
-        am = ad @ mats[-1]
-        cj = -np.trace(am, axis1=-2, axis2=-1) / j
-        coef.append(cj)
-        if j < n:
-            mats.append(am + cj[..., None, None] * eye)
-    return np.stack(coef, axis=-1), np.stack(mats, axis=-3)
+#: A coefficient within this fraction of the sum of its terms' magnitudes is their cancellation
+#: (a free device's det(-A) = 0, say): left an exact zero rather than round-off.
+_CANCELLED = 1e-12
+
+
+def _determinant(entries: list) -> np.ndarray:
+    """The determinant of a square matrix of polynomials (``entries[i][j]``, lowest power first),
+    by Laplace expansion over the minors of the last rows (one per set of columns), each
+    coefficient within ``_CANCELLED`` of its terms' magnitudes left an exact zero."""
+    n = len(entries)
+    minors = {0: (np.ones(1), np.ones(1))}         # column set (bit mask) -> (minor, magnitude)
+    for row in range(n - 1, -1, -1):
+        wider = {}
+        for used, (minor, size) in minors.items():
+            for col in range(n):
+                entry = entries[row][col]
+                if used >> col & 1 or not entry.any():
+                    continue
+                sign = -1.0 if bin(used & ((1 << col) - 1)).count("1") % 2 else 1.0
+                term, mag = P.polymul(sign * entry, minor), P.polymul(np.abs(entry), size)
+                key = used | 1 << col
+                if key in wider:
+                    term, mag = P.polyadd(wider[key][0], term), P.polyadd(wider[key][1], mag)
+                wider[key] = (term, mag)
+        minors = wider
+    if not minors:                                  # a zero column or row
+        return np.zeros(1)
+    det, size = minors[(1 << n) - 1]
+    det = det.copy()
+    det[np.abs(det) <= _CANCELLED * size] = 0.0
+    return det
 
 
 def continuous_polynomials(device: LinearDevice) -> tuple[np.ndarray, np.ndarray]:
     """The device's continuous transfer functions as polynomials, lowest power first.
 
+    Delta(s) = det(s I - A), and N_ij(s) = row i of adj(s I - A) times input j, which by Cramer's
+    rule is det(s I - A with column i replaced by the input vector): both by Laplace expansion,
+    so a structural zero (the free device's Delta(0)) stays exact.
+
     Returns
     -------
     delta : ndarray, shape (n + 1,)
-        Delta(s) = det(s I - A), monic.
+        Delta(s), monic.
     nums : ndarray, shape (n, 2, n)
-        N_ij(s) = row i of adj(s I - A) times input j (0: the coupling force F_f, 1: the drive):
-        state i per unit input j is N_ij / Delta.
+        N_ij for input j = 0 (the coupling force F_f) and 1 (the drive): state i per unit input
+        j is N_ij / Delta.
     """
-    delta, mats = adjugate(np.asarray(device.a))
-    inputs = np.stack([device.b_force, device.b_drive], axis=1)             # (n, 2)
-    nums = np.einsum("jik,kl->ilj", mats, inputs)
-    return delta[::-1], nums[..., ::-1]
+    a = np.asarray(device.a)
+    n = a.shape[0]
+    entries = [[np.array([-a[i, j], float(i == j)]) for j in range(n)] for i in range(n)]
+    delta = np.zeros(n + 1)
+    det = _determinant(entries)
+    delta[:det.size] = det
+    nums = np.zeros((n, 2, n))
+    for j, vec in enumerate((device.b_force, device.b_drive)):
+        for i in range(n):
+            cols = [row[:i] + [np.array([vec[r]])] + row[i + 1:] for r, row in enumerate(entries)]
+            det = _determinant(cols)[:n]
+            nums[i, j, :det.size] = det
+    return delta, nums

@@ -40,7 +40,7 @@ from numpy.polynomial import polynomial as P
 
 from hapticsim.loop.filters import low_pass_keep, velocity_filter
 from hapticsim.loop.params import Params
-from hapticsim.plants.linear import LinearDevice, adjugate, linear_device
+from hapticsim.plants.linear import LinearDevice, linear_device
 
 __all__ = ["Stage", "LawSystem", "LoopModel", "loop_model", "as_model"]
 
@@ -79,6 +79,22 @@ def _direct_form(nxt: np.ndarray, eye: np.ndarray, first: int, b, a, inp: np.nda
 def _ratio(b, a, zinv: np.ndarray) -> np.ndarray:
     """(b / a)(z^-1) at the points ``zinv``."""
     return np.polyval(np.asarray(b)[::-1], zinv) / np.polyval(np.asarray(a)[::-1], zinv)
+
+
+def _adjugate(ad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """det(z I - A) (highest power first, (..., n + 1)) and the matrices M_j with
+    adj(z I - A) = sum_j M_j z^(n-1-j) ((..., n, n, n)), by the Faddeev-LeVerrier recursion."""
+    n = ad.shape[-1]
+    eye = np.broadcast_to(np.eye(n), ad.shape)
+    coef = [np.ones(ad.shape[:-2])]
+    mats = [eye.copy()]
+    for j in range(1, n + 1):
+        am = ad @ mats[-1]
+        cj = -np.trace(am, axis1=-2, axis2=-1) / j
+        coef.append(cj)
+        if j < n:
+            mats.append(am + cj[..., None, None] * eye)
+    return np.stack(coef, axis=-1), np.stack(mats, axis=-3)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -248,7 +264,7 @@ class LoopModel:
         D_g D_h - N_y N_hy - N_v N_hv.
         """
         pl = self.device
-        dg, mats = adjugate(pl.ad)
+        dg, mats = _adjugate(pl.ad)
         ny = np.einsum("jk,k->j", mats[:, pl.sensed, :], pl.bd_force)[::-1]      # lowest first
         nv = np.einsum("jk,k->j", mats[:, pl.sensed_velocity, :], pl.bd_force)[::-1]
         dg = dg[::-1]
