@@ -78,11 +78,13 @@ def _padded(*polys: np.ndarray) -> list[np.ndarray]:
 def _device_polynomials(model: LoopModel) -> tuple[np.ndarray, ...]:
     """The device's (Delta, N_yF, N_yh, N_xF, N_xh), lowest power first, from the model's
     continuous device (:func:`hapticsim.plants.linear.continuous_polynomials`), once per model
-    (read them, never write them): y (the sensed
-    position) and x (the handle) are (N_yF F_f + N_yh F_h) / Delta and (N_xF F_f + N_xh F_h) /
-    Delta, F_f the law's force (positive out of the wall, so N_yF < 0). All five are scaled so
-    -N_yF has a unit lowest coefficient, the scale of the law's polynomials: the rigid device's
-    Delta is then s (m_D s + b_D) and N_yF = -1."""
+    (read them, never write them).
+
+    y (the sensed position) and x (the handle) are (N_yF F_f + N_yh F_h) / Delta and
+    (N_xF F_f + N_xh F_h) / Delta, F_f the law's force (positive out of the wall, so N_yF < 0).
+    All five are scaled so -N_yF has a unit lowest coefficient, as the law's polynomials have a
+    unit constant term: the rigid device's Delta is then s (m_D s + b_D) and N_yF = -1.
+    """
     dev = model.device
     delta, nums = continuous_polynomials(dev)
     (n_yf, n_yh), (n_xf, n_xh) = nums[dev.sensed], nums[dev.handle]
@@ -108,8 +110,9 @@ def transfer_functions(params: Params, stiffness: float, damping: float, *,
                        ) -> tuple[np.ndarray, np.ndarray]:
     """The closed loop as (numerators, denominator), highest power first.
 
-    The device's polynomials come from the loop model (:func:`_device_polynomials`), the law's
-    (delay, velocity filter, local damping) are written here in continuous form.
+    The device's polynomials come from the loop model's continuous device
+    (:func:`hapticsim.plants.linear.continuous_polynomials`); the law's (delay, velocity filter,
+    local damping) are written here in continuous form.
 
     Returns
     -------

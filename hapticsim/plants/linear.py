@@ -8,7 +8,9 @@ its characteristic polynomial and closed-loop matrix from it, so both work on on
 
 With an amplifier lag or a flexible transmission (docs/loop.md, "Device effects") the device has
 more states: :func:`linear_device` gives its continuous model and the same exact ZOH
-discretisation, with the coupling force and the user's drive as separate inputs.
+discretisation, with the coupling force and the user's drive as separate inputs, and
+:func:`continuous_polynomials` its continuous transfer functions as polynomials (the tf
+engine's device).
 """
 
 from __future__ import annotations
@@ -23,8 +25,7 @@ from scipy import signal
 from hapticsim.loop.params import Params
 
 __all__ = ["phi", "held_segment", "held_step", "plant_matrices", "zoh_plant", "LinearDevice",
-           "continuous_device", "linear_device",
-           "continuous_polynomials"]
+           "continuous_device", "linear_device", "continuous_polynomials"]
 
 #: Below this u = t/tau, phi(u) = u - 1 + e^{-u} is summed from its series (the closed form
 #: loses digits to cancellation there).
