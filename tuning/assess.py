@@ -102,10 +102,10 @@ def violated(objective, x, response) -> tuple:
     if not stable_enough(objective, gains)[0] and stable_over_uncertainty(
             objective.params, gains[:, 0], gains[:, 1], objective.check_deltas())[0]:
         # Exactly stable, but not enough: within the spectral radius bound, or not at G k.
-        at_k = replace(objective, gain_margin=1.0)
-        if c.max_spectral_radius is not None and not stable_enough(at_k, gains)[0]:
+        at_k = stable_enough(replace(objective, gain_margin=1.0), gains)[0]
+        if c.max_spectral_radius is not None and not at_k:
             out.append("max_spectral_radius")
-        if objective.margin > 1.0 and stable_enough(at_k, gains)[0]:
+        if objective.margin > 1.0 and at_k:
             out.append("gain_margin")
     if c.min_stiffness > 0 and gains[0, 0] < c.min_stiffness:
         out.append("min_stiffness")

@@ -233,12 +233,10 @@ def mujoco_cost_words(args, params: Params, *, horizon: float | None = None) -> 
     if getattr(args, "engine", None) != "mujoco" or not (params.has_amplifier
                                                          or params.has_transmission):
         return ""
-    from hapticsim.engines.mujoco import CEILING, default_substeps
-    from hapticsim.engines.rk4_steps import fewest_substeps
+    from hapticsim.engines.mujoco import substep_range
 
     horizon = float(args.duration if horizon is None else horizon)
-    most = CEILING * default_substeps(params, horizon=horizon)
-    fewest = fewest_substeps(params)
+    fewest, most = substep_range(params, horizon=horizon)
     what = " and ".join(w for w, on in (("an amplifier lag", params.has_amplifier),
                                          ("a flexible transmission", params.has_transmission))
                         if on)

@@ -22,7 +22,8 @@ from mujoco import rollout
 
 from hapticsim.engines.model_cache import PerThread
 from hapticsim.engines.mujoco_friction import EventFrictionPlant, stretch_substeps
-from hapticsim.engines.rk4_steps import RK4_TOLERANCE, fastest_rate, run_substeps
+from hapticsim.engines.rk4_steps import (RK4_TOLERANCE, fastest_rate, fewest_substeps,
+                                         run_substeps)
 from hapticsim.engines.sampled import MAX_BLOCK, SampledPlant, SampleHistory, run_sampled
 from hapticsim.loop.coupling import as_gain_arrays
 from hapticsim.loop.params import ParameterError, Params
@@ -31,7 +32,7 @@ from hapticsim.plants.mjcf import FRICTION_FORMS, ModelIndex, load_model, model_
 
 __all__ = ["MujocoPlant", "FlexiblePlant", "simulate", "cached_model", "default_substeps",
            "device_substeps", "rk4_substeps", "fastest_rate", "FRICTION_SUBSTEPS",
-           "RK4_TOLERANCE", "RK4_SAFETY"]
+           "RK4_TOLERANCE", "RK4_SAFETY", "CEILING", "substep_range"]
 
 #: MuJoCo resets any state whose entries pass 1e10 (mjMAXVAL); divergence must be caught first.
 MAX_POSITION_BOUND = 1e5
@@ -467,6 +468,13 @@ def device_substeps(params: Params, *, horizon: float) -> int:
     return rk4_substeps(fastest_rate(params), params.period, horizon)
 
 
+def substep_range(params: Params, *, horizon: float) -> tuple[int, int]:
+    """(fewest, most) RK4 steps per period a run of ``horizon`` s with an amplifier lag or a
+    transmission takes: the ladder's first rung (:func:`hapticsim.engines.rk4_steps.
+    fewest_substeps`) and :data:`CEILING` x :func:`default_substeps`."""
+    return fewest_substeps(params), CEILING * default_substeps(params, horizon=horizon)
+
+
 def default_substeps(params: Params, friction: str = "events", *, horizon: float) -> int:
     """RK4 steps per period (per stretch between friction events) of a run of ``horizon`` s: 1
     unless the period is long against the device's time constant
@@ -508,20 +516,17 @@ class _Groups:
         for _, plant in self._parts:
             plant.close()
 
-    def _gather(self, pieces, shape_of) -> list:
+    def _gather(self, pieces) -> tuple:
         """Arrays over the whole batch from each part's ``pieces`` (tuples of arrays whose
         last axis is that part's runs)."""
-        out = None
+        out = [np.empty(a.shape[:-1] + (self._b,)) for a in pieces[0]]
         for (rows, _), got in zip(self._parts, pieces):
-            if out is None:
-                out = [np.empty(shape_of(a)) for a in got]
             for whole, a in zip(out, got):
                 whole[..., rows] = a
-        return out
+        return tuple(out)
 
     def state(self):
-        return tuple(self._gather([p.state() for _, p in self._parts],
-                                  lambda a: a.shape[:-1] + (self._b,)))
+        return self._gather([p.state() for _, p in self._parts])
 
     def advance(self, forces: np.ndarray, drive: np.ndarray, active: np.ndarray):
         if self._pool is None:
@@ -530,20 +535,17 @@ class _Groups:
             jobs = [self._pool.submit(p.advance, forces[:, rows], drive, active[rows])
                     for rows, p in self._parts]
             got = [job.result() for job in jobs]
-        return tuple(self._gather(got, lambda a: a.shape[:-1] + (self._b,)))
+        return self._gather(got)
 
     def _handle_rows(self, k: int, m: int) -> np.ndarray:
-        return self._gather([(p.handle_rows(k, m),) for _, p in self._parts],
-                            lambda a: a.shape[:-1] + (self._b,))[0]
+        return self._gather([(p.handle_rows(k, m),) for _, p in self._parts])[0]
 
     def _outputs(self, n: int) -> dict:
+        # Each part's (runs, n) arrays, gathered along the runs.
         got = [p.outputs(n) for _, p in self._parts]
         names = list(got[0])
-        out = {name: np.empty((self._b, n)) for name in names}
-        for (rows, _), part in zip(self._parts, got):
-            for name in names:
-                out[name][rows] = part[name]
-        return out
+        whole = self._gather([tuple(part[name].T for name in names) for part in got])
+        return {name: a.T for name, a in zip(names, whole)}
 
 
 def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bounds,
@@ -575,7 +577,8 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
     if friction not in FRICTION_FORMS:
         raise ParameterError(f"friction must be one of {', '.join(FRICTION_FORMS)}; "
                              f"got {friction!r}")
-    batch = as_gain_arrays(stiffness, damping)[0].size
+    k, c = as_gain_arrays(stiffness, damping)
+    batch = k.size
     if device is not None and (params.has_amplifier or params.has_transmission):
         raise ParameterError("amplifier_bandwidth and a flexible transmission are the shipped "
                              "slider's only: unset them to run a device model")
@@ -594,9 +597,9 @@ def simulate(params: Params, stiffness, damping, *, duration: float, bounds: Bou
                 and (params.has_amplifier or params.has_transmission)):
             # Each run at the steps its own predicted gap asks for (rk4_steps), at most
             # CEILING x the rule's count.
-            k, c = as_gain_arrays(stiffness, damping)
             steps = np.maximum(run_substeps(params, k, c, duration=duration, bounds=bounds,
-                                            ceiling=CEILING * sub), stretch_substeps(params))
+                                            ceiling=substep_range(params, horizon=duration)[1]),
+                               stretch_substeps(params))
         else:
             steps = np.full(batch, sub)
         counts = np.unique(steps)

@@ -100,8 +100,7 @@ class _PerRun(SampledPlant):
     def __init__(self, params: Params, batch_size: int, substeps: np.ndarray):
         self._p = p = linear_device(params)
         # 0 steps stands for the exact ZOH map.
-        maps = {int(n): rk4_device(params, int(n)) if n else linear_device(params)
-                for n in np.unique(substeps)}
+        maps = {int(n): rk4_device(params, int(n)) if n else p for n in np.unique(substeps)}
         pick = [maps[int(n)] for n in substeps]
         self._ads = np.stack([m.ad for m in pick])
         self._bf = np.stack([m.bd_force for m in pick])
@@ -149,6 +148,17 @@ def _gaps(run: Trajectory, exact: Trajectory) -> np.ndarray:
     return gap
 
 
+def _beside_exact(params: Params, stiffness: np.ndarray, damping: np.ndarray, *,
+                  duration: float, bounds: Bounds, substeps) -> tuple[Trajectory, Trajectory]:
+    """(MuJoCo's predicted runs at ``substeps``, the exact runs), in one batch."""
+    b = stiffness.size
+    both = predicted(params, np.concatenate([stiffness, stiffness]),
+                     np.concatenate([damping, damping]), duration=duration, bounds=bounds,
+                     substeps=np.concatenate([np.broadcast_to(substeps, (b,)),
+                                              np.zeros(b, dtype=np.int64)]))
+    return both.take(slice(0, b)), both.take(slice(b, 2 * b))
+
+
 def predicted_gap(params: Params, stiffness, damping, *, duration: float, substeps,
                   bounds: Bounds | None = None) -> np.ndarray:
     """Each run's gap from the exact solution (:data:`RK4_TOLERANCE`'s measure) on MuJoCo at
@@ -157,9 +167,8 @@ def predicted_gap(params: Params, stiffness, damping, *, duration: float, subste
 
     k, c = as_gain_arrays(stiffness, damping)
     bounds = Bounds.for_params(params) if bounds is None else bounds
-    exact = predicted(params, k, c, duration=duration, bounds=bounds)
-    return _gaps(predicted(params, k, c, duration=duration, bounds=bounds, substeps=substeps),
-                 exact)
+    return _gaps(*_beside_exact(params, k, c, duration=duration, bounds=bounds,
+                                substeps=substeps))
 
 
 def fastest_rate(params: Params) -> float:
@@ -202,18 +211,15 @@ def run_substeps(params: Params, stiffness: np.ndarray, damping: np.ndarray, *, 
 
     top = int(np.ceil(np.log(ceiling / first) / np.log(LADDER) - 1e-9))  # the ceiling's rung
     jump = int(round(np.log(JUMP) / np.log(LADDER)))
+    b = stiffness.size
     # Per run: the highest rung known to miss (-1: none yet), the lowest known to hold (top + 1:
     # none yet), and the rung to predict next.
-    low = np.full(stiffness.size, -1)
-    high = np.full(stiffness.size, top + 1)
-    b = stiffness.size
+    low = np.full(b, -1)
+    high = np.full(b, top + 1)
     probe = np.zeros(b, dtype=np.int64)
-    # The exact runs and the first rung's in one batch.
-    both = predicted(params, np.concatenate([stiffness, stiffness]),
-                     np.concatenate([damping, damping]), duration=duration, bounds=bounds,
-                     substeps=np.concatenate([np.zeros(b, dtype=np.int64), np.full(b, first)]))
-    exact = both.take(slice(0, b))
-    run, rows = both.take(slice(b, 2 * b)), np.arange(b)
+    run, exact = _beside_exact(params, stiffness, damping, duration=duration, bounds=bounds,
+                               substeps=first)
+    rows = np.arange(b)
     while True:
         g = _gaps(run, exact.take(rows))
         held = g <= target
